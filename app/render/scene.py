@@ -1,0 +1,219 @@
+"""SkeletonRenderer: instanced capsule bones, sphere joints, ground grid and shadows.
+
+Works on any moderngl context (the browser's window or a standalone EGL one). Per call
+of :meth:`SkeletonRenderer.draw`, all bones of all views go into one instance texture and all
+joints into another (one upload per kind), then each view draws its range with one call per
+kind (plus one per kind for the shadow).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import moderngl
+import numpy as np
+
+from .camera import OrbitCamera
+from .shaders import load_program
+from .skeleton import Skeleton, shade
+
+BACKGROUND = (0.93, 0.94, 0.96)
+GROUND = (0.86, 0.87, 0.89)
+GRID_LINE = (0.62, 0.64, 0.68)
+LIGHT_DIR = np.array([0.35, 0.85, 0.40]) / np.linalg.norm([0.35, 0.85, 0.40])
+BONE_RADIUS = 0.018     # in skeleton heights
+JOINT_RADIUS = 0.026
+
+
+@dataclass
+class Figure:
+    """One pose to draw.
+
+    positions: ``(joints, 3)`` drawing units (skeleton heights, ground y = 0, see skeleton.normalise).
+    color: base RGB (0..1); left/right limbs are shaded from it.
+    weight: radius multiplier (key poses heavier). fade: 0..1 blend towards the background
+    (onion-skin ghosts). tint: optional RGB mixed in at ``tint_amount`` (matched segments).
+    """
+
+    positions: np.ndarray
+    skeleton: Skeleton
+    color: np.ndarray
+    weight: float = 1.0
+    fade: float = 0.0
+    tint: np.ndarray | None = None
+    tint_amount: float = 0.5
+    shadow: bool = True
+
+
+@dataclass
+class View:
+    """A viewport ``rect`` (x, y, w, h) in framebuffer pixels, GL convention (y from the bottom)."""
+
+    rect: tuple[int, int, int, int]
+    camera: OrbitCamera
+    figures: Sequence[Figure] = field(default_factory=list)
+    background: tuple[float, float, float] = BACKGROUND
+    grid: bool = True
+    ground_center: np.ndarray | None = None  # (x, z) of the grid centre; camera target if None
+
+
+def capsule_mesh(segments: int = 12, rings: int = 4) -> np.ndarray:
+    """Triangle vertices ``(n, 4)``: unit offset (x, y, z) and end flag (0 at p0, 1 at p1).
+
+    A UV sphere cut at its equator into two hemispheres (``rings`` latitude bands each);
+    the band between the duplicated equators is the cylinder.
+    """
+    lat = np.r_[np.linspace(-np.pi / 2, 0, rings + 1), np.linspace(0, np.pi / 2, rings + 1)]
+    end = np.r_[np.zeros(rings + 1), np.ones(rings + 1)]
+    lon = np.linspace(0, 2 * np.pi, segments + 1)
+    cl, sl = np.cos(lat)[:, None], np.sin(lat)[:, None]
+    ring = np.stack([cl * np.cos(lon), cl * np.sin(lon), np.broadcast_to(sl, (len(lat), len(lon)))], -1)
+    flag = np.broadcast_to(end[:, None, None], (len(lat), len(lon), 1))
+    v = np.concatenate([ring, flag], -1)          # (rows, cols, 4)
+    a, b = v[:-1, :-1], v[:-1, 1:]
+    c, d = v[1:, :-1], v[1:, 1:]
+    tris = np.stack([a, b, d, a, d, c], 2)        # (rows-1, cols-1, 6, 4)
+    return tris.reshape(-1, 4).astype(np.float32)
+
+
+class _InstanceTexture:
+    """RGBA32F texture, 3 texels wide, one row per instance; grows by doubling."""
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx, self.rows, self.tex = ctx, 0, None
+
+    def upload(self, data: np.ndarray) -> None:
+        n = max(len(data), 1)
+        if n > self.rows:
+            if self.tex is not None:
+                self.tex.release()
+            self.rows = 1 << (n - 1).bit_length()
+            self.tex = self.ctx.texture((3, self.rows), 4, dtype="f4")
+            self.tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        if len(data):
+            self.tex.write(np.ascontiguousarray(data, np.float32), viewport=(0, 0, 3, len(data)))
+
+
+class SkeletonRenderer:
+    """Draws :class:`View` lists into the currently bound framebuffer of ``ctx``."""
+
+    def __init__(self, ctx: moderngl.Context, shader_dir=None):
+        self.ctx = ctx
+        self.figure_prog = load_program(ctx, "instance.vert", "lit.frag", shader_dir)
+        self.grid_prog = load_program(ctx, "grid.vert", "grid.frag", shader_dir)
+        mesh = capsule_mesh()
+        self._mesh_vbo = ctx.buffer(mesh.tobytes())
+        self._mesh_count = len(mesh)
+        self.figure_vao = ctx.vertex_array(self.figure_prog, [(self._mesh_vbo, "3f 1f", "in_offset", "in_end")])
+        quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], np.float32)
+        self._quad_vbo = ctx.buffer(quad.tobytes())
+        self.grid_vao = ctx.vertex_array(self.grid_prog, [(self._quad_vbo, "2f", "in_corner")])
+        self._bones = _InstanceTexture(ctx)
+        self._joints = _InstanceTexture(ctx)
+
+    # --- instance data -----------------------------------------------------------------
+    @staticmethod
+    def instances(figures: Sequence[Figure], background) -> tuple[np.ndarray, np.ndarray]:
+        """Bone rows ``(nb, 12)`` and joint rows ``(nj, 12)``: p0, r, p1, 0, rgb, 0."""
+        bones, joints = [], []
+        bg = np.asarray(background, float)
+        for f in figures:
+            sk, pos = f.skeleton, np.asarray(f.positions, np.float32)
+            color = np.asarray(f.color, float)
+            if f.tint is not None:
+                color = color * (1 - f.tint_amount) + np.asarray(f.tint, float) * f.tint_amount
+            b, j = sk.bones, sk.joints
+            bc = shade(color, sk.side[b[:, 0]])
+            jc = shade(color * 0.85, sk.side[j])
+            if f.fade:
+                bc = bc * (1 - f.fade) + bg * f.fade
+                jc = jc * (1 - f.fade) + bg * f.fade
+            nb, nj = len(b), len(j)
+            rows = np.zeros((nb, 12), np.float32)
+            rows[:, 0:3], rows[:, 3] = pos[b[:, 0]], BONE_RADIUS * f.weight
+            rows[:, 4:7], rows[:, 8:11] = pos[b[:, 1]], bc
+            bones.append(rows)
+            rows = np.zeros((nj, 12), np.float32)
+            rows[:, 0:3] = rows[:, 4:7] = pos[j]
+            rows[:, 3], rows[:, 8:11] = JOINT_RADIUS * f.weight, jc
+            joints.append(rows)
+        empty = np.zeros((0, 12), np.float32)
+        return (np.concatenate(bones) if bones else empty, np.concatenate(joints) if joints else empty)
+
+    # --- drawing -----------------------------------------------------------------------
+    def draw(self, views: Sequence[View], framebuffer: moderngl.Framebuffer | None = None) -> None:
+        """Clear and draw each view inside its own rect of ``framebuffer`` (default: the bound one)."""
+        ctx = self.ctx
+        fbo = framebuffer or ctx.fbo
+        fbo.use()
+        per_view, bone_rows, joint_rows = [], [], []
+        nb = nj = 0
+        for v in views:
+            # Shadow-casting figures first: their bones are then the prefix the shadow pass draws.
+            figs = sorted(v.figures, key=lambda f: not f.shadow)
+            b, j = self.instances(figs, v.background)
+            n_shadow = sum(len(f.skeleton.bones) for f in figs if f.shadow)
+            per_view.append((nb, len(b), n_shadow, nj, len(j)))
+            bone_rows.append(b)
+            joint_rows.append(j)
+            nb += len(b)
+            nj += len(j)
+        self._bones.upload(np.concatenate(bone_rows) if bone_rows else np.zeros((0, 12)))
+        self._joints.upload(np.concatenate(joint_rows) if joint_rows else np.zeros((0, 12)))
+
+        prog = self.figure_prog
+        prog["u_light_dir"].value = tuple(LIGHT_DIR)
+        prog["u_instances"].value = 0
+        prog["u_ground"].value = 0.0
+        for v, (b0, bn, sn, j0, jn) in zip(views, per_view):
+            x, y, w, h = (int(t) for t in v.rect)
+            fbo.viewport = (x, y, w, h)
+            fbo.scissor = (x, y, w, h)
+            fbo.clear(*v.background, 1.0, depth=1.0, viewport=(x, y, w, h))
+            vp = v.camera.view_projection(w / max(h, 1))
+            vp_bytes = np.ascontiguousarray(vp.T, np.float32).tobytes()
+            ctx.enable(moderngl.DEPTH_TEST)
+            ctx.disable(moderngl.CULL_FACE)
+            ctx.disable(moderngl.BLEND)
+            if v.grid:
+                self._draw_grid(v, vp_bytes)
+            prog["u_view_proj"].write(vp_bytes)
+            prog["u_eye"].value = tuple(float(t) for t in v.camera.eye())
+            # Shadow: flattened bones, no depth, MIN blend so overlaps stay one shade.
+            if sn:
+                ctx.disable(moderngl.DEPTH_TEST)
+                ctx.enable(moderngl.BLEND)
+                ctx.blend_equation = moderngl.MIN
+                prog["u_shadow"].value = True
+                prog["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
+                prog["u_base"].value = b0
+                self._bones.tex.use(0)
+                self.figure_vao.render(moderngl.TRIANGLES, instances=sn)
+                ctx.blend_equation = moderngl.FUNC_ADD
+                ctx.disable(moderngl.BLEND)
+                ctx.enable(moderngl.DEPTH_TEST)
+            prog["u_shadow"].value = False
+            if bn:
+                prog["u_base"].value = b0
+                self._bones.tex.use(0)
+                self.figure_vao.render(moderngl.TRIANGLES, instances=bn)
+            if jn:
+                prog["u_base"].value = j0
+                self._joints.tex.use(0)
+                self.figure_vao.render(moderngl.TRIANGLES, instances=jn)
+        fbo.scissor = None
+
+    def _draw_grid(self, v: View, vp_bytes: bytes) -> None:
+        g = self.grid_prog
+        center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
+        extent = max(4.0, v.camera.distance * 2.5)
+        g["u_view_proj"].write(vp_bytes)
+        g["u_center"].value = (float(center[0]), float(center[1]))
+        g["u_extent"].value = float(extent)
+        g["u_ground"].value = 0.0
+        g["u_cell"].value = 0.25
+        g["u_ground_color"].value = GROUND
+        g["u_line_color"].value = GRID_LINE
+        g["u_background"].value = tuple(v.background)
+        self.grid_vao.render(moderngl.TRIANGLES)

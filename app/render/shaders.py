@@ -1,0 +1,57 @@
+"""GLSL programs loaded from the repository's ``shaders/`` folder at run time.
+
+A missing file or a compiler/linker failure raises :class:`ShaderError`, which names the
+file and carries the GLSL compiler's own message.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+
+import moderngl
+
+SHADER_DIR = Path(os.environ.get("MOCAPSPHERE_SHADERS", Path(__file__).resolve().parents[2] / "shaders"))
+
+
+class ShaderError(Exception):
+    """A shader file is missing, unreadable, or fails to compile or link."""
+
+    def __init__(self, path: str | Path, message: str):
+        self.path = str(path)
+        self.message = message.strip()
+        super().__init__(f"{self.path}: {self.message}")
+
+
+def read_shader(name: str, shader_dir: str | Path | None = None) -> tuple[Path, str]:
+    """Return ``(path, source)`` of shader file ``name``; raise ShaderError if absent."""
+    path = Path(shader_dir or SHADER_DIR) / name
+    try:
+        return path, path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ShaderError(path, f"cannot read shader file ({exc.strerror or exc})") from None
+
+
+def load_program(
+    ctx: moderngl.Context, vertex: str, fragment: str, shader_dir: str | Path | None = None
+) -> moderngl.Program:
+    """Compile and link ``vertex`` + ``fragment`` (file names in the shader folder)."""
+    vpath, vsrc = read_shader(vertex, shader_dir)
+    fpath, fsrc = read_shader(fragment, shader_dir)
+    try:
+        return ctx.program(vertex_shader=vsrc, fragment_shader=fsrc)
+    except moderngl.Error as exc:
+        raise _shader_error(str(exc), vpath, fpath) from None
+
+
+def _shader_error(message: str, vpath: Path, fpath: Path) -> ShaderError:
+    # moderngl reports "GLSL Compiler failed\n\nvertex_shader\n====\n<log>"; keep only the log
+    # and name the file of the stage that failed.
+    log = re.sub(r"^GLSL (Compiler|Linker) failed\s*", "", message)
+    log = re.sub(r"^\w+\n=+\n", "", log).strip()
+    if "vertex_shader" in message:
+        return ShaderError(vpath, f"GLSL compile error:\n{log}")
+    if "fragment_shader" in message:
+        return ShaderError(fpath, f"GLSL compile error:\n{log}")
+    return ShaderError(f"{vpath} + {fpath.name}", f"GLSL link error:\n{log}")

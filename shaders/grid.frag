@@ -1,0 +1,28 @@
+#version 330 core
+// Procedural grid lines, antialiased with screen-space derivatives, fading to the background.
+in vec2 v_xz;
+
+uniform vec2 u_center;
+uniform float u_extent;
+uniform float u_cell;          // minor line spacing (skeleton heights)
+uniform vec3 u_ground_color;
+uniform vec3 u_line_color;
+uniform vec3 u_background;
+
+out vec4 f_color;
+
+float grid_line(vec2 p, float spacing, float width) {
+    vec2 q = p / spacing;
+    vec2 d = fwidth(q);
+    vec2 g = abs(fract(q - 0.5) - 0.5) / max(d, 1e-6);
+    return 1.0 - min(min(g.x, g.y) / width, 1.0);
+}
+
+void main() {
+    float minor = grid_line(v_xz, u_cell, 1.0);
+    float major = grid_line(v_xz, u_cell * 4.0, 1.6);
+    vec3 color = mix(u_ground_color, u_line_color, max(minor * 0.45, major * 0.85));
+    float dist = length(v_xz - u_center) / u_extent;
+    color = mix(color, u_background, smoothstep(0.45, 1.0, dist));
+    f_color = vec4(color, 1.0);
+}
