@@ -1,0 +1,134 @@
+"""Hyper-sphere cover: per-frame distance to each key pose's nearest centre, and the cover labels.
+
+A key pose k has centres ``M_{j,k}`` (one per marked frame); its cover domain ``D_k`` is the union of
+balls of radius ``delta`` around them. A frame lies in ``D_k`` exactly when its distance to pose k's
+nearest centre is ``<= delta``, so the distances (computed once) are all a query needs; every delta
+after that is one threshold pass.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import MocapError
+
+# Rows per block: bounds the (block, centres) temporaries to a few MiB whatever the library size.
+BLOCK_ROWS = 65536
+
+
+def _as_centre_stack(centres, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """Stack every pose's centres into one ``(M, width)`` float32 array plus ``(p,)`` start offsets."""
+    if len(centres) == 0:
+        raise MocapError("a query needs at least one key pose")
+    blocks = []
+    for k, c in enumerate(centres):
+        c = np.asarray(c, dtype=np.float32)
+        if c.ndim == 1:
+            c = c[None, :]
+        if c.ndim != 2 or c.shape[0] == 0 or c.shape[1] != width:
+            raise MocapError(f"pose {k + 1} centres have shape {c.shape}, expected (m, {width}) with m >= 1")
+        if not np.all(np.isfinite(c)):
+            raise MocapError(f"pose {k + 1} has a centre that is not finite")
+        blocks.append(c)
+    offsets = np.cumsum([0] + [b.shape[0] for b in blocks[:-1]]).astype(np.intp)
+    return np.concatenate(blocks, axis=0), offsets
+
+
+def nearest_pose_distances(features, centres, *, block_rows: int = BLOCK_ROWS) -> np.ndarray:
+    """Distance from every frame to each pose's nearest centre.
+
+    Args:
+        features: ``(n, d)`` frame features (float32; a ``np.memmap`` is read block by block).
+        centres: list of ``p`` arrays, pose k's centres ``(m_k, d)``.
+    Returns:
+        ``(n, p)`` float32: entry ``[i, k]`` = min over pose k's centres of ``||features[i] - c||``.
+
+    Brute force ``||a||^2 + ||b||^2 - 2 a.b`` in float32 blocks: one small matrix product per block, so
+    ~100k frames x ~8 centres takes a few milliseconds. Rounding can make tiny squared distances
+    negative, hence the clamp at 0 before the square root (absolute error ~1e-3 near 0 for unit-vector
+    features, far below any useful delta).
+    """
+    features = np.asarray(features) if not isinstance(features, np.ndarray) else features
+    if features.ndim != 2:
+        raise MocapError(f"features must be (frames, dims), got shape {features.shape}")
+    n, d = features.shape
+    stack, offsets = _as_centre_stack(centres, d)
+    p = len(offsets)
+    neg2_stack = -2.0 * stack  # (M, d): the product's left operand, scaled once
+    stack_sq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
+    bounds = list(offsets) + [stack.shape[0]]
+    out = np.empty((n, p), dtype=np.float32)
+    for lo in range(0, n, block_rows):  # loop over blocks, not frames
+        block = np.asarray(features[lo:lo + block_rows], dtype=np.float32)
+        # Centres on rows, frames on columns: each pose's min is then a fast reduction over
+        # contiguous rows. ||a||^2 is the same for all centres, so it is added after the min.
+        part = neg2_stack @ block.T  # (M, b) = -2 c.a
+        part += stack_sq
+        best = np.empty((p, block.shape[0]), dtype=np.float32)
+        for k in range(p):  # loop over poses
+            np.min(part[bounds[k]:bounds[k + 1]], axis=0, out=best[k])
+        best += np.einsum("ij,ij->i", block, block)[None, :]
+        np.maximum(best, 0.0, out=best)
+        np.sqrt(best, out=best)
+        out[lo:lo + block_rows] = best.T
+    return out
+
+
+def check_delta(delta) -> float:
+    """Return ``delta`` as a float, or raise MocapError unless it is a finite positive number."""
+    if isinstance(delta, bool) or not isinstance(delta, (int, float, np.integer, np.floating)):
+        raise MocapError(f"delta must be a number, got {delta!r}")
+    delta = float(delta)
+    if not math.isfinite(delta) or delta <= 0.0:
+        raise MocapError(f"delta must be a finite positive number, got {delta!r}")
+    return delta
+
+
+def nearest_pose(distances: np.ndarray, valid_mask=None) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the nearest pose and its distance; both independent of delta.
+
+    Args:
+        distances: ``(n, p)`` from :func:`nearest_pose_distances`.
+        valid_mask: optional ``(n,)`` bool; False frames get distance ``inf`` (never covered).
+    Returns:
+        ``(best (n,) int16 1-based pose number, min_distance (n,) float32)``. Ties go to the lower pose
+        number (``np.argmin`` returns the first minimum).
+    """
+    distances = np.asarray(distances)
+    if distances.ndim != 2 or distances.shape[1] == 0:
+        raise MocapError(f"distances must be (frames, poses), got shape {distances.shape}")
+    best = np.argmin(distances, axis=1)
+    mind = np.take_along_axis(distances, best[:, None], axis=1)[:, 0].astype(np.float32, copy=True)
+    if valid_mask is not None:
+        valid_mask = np.asarray(valid_mask, dtype=bool)
+        if valid_mask.shape != (distances.shape[0],):
+            raise MocapError(f"valid_mask must have shape ({distances.shape[0]},), got {valid_mask.shape}")
+        mind[~valid_mask] = np.inf
+    return (best + 1).astype(np.int16), mind
+
+
+def labels_from_nearest(best: np.ndarray, min_distance: np.ndarray, delta) -> np.ndarray:
+    """The cover labels from :func:`nearest_pose` output: ``(n,)`` int16, ``best`` where covered else 0.
+
+    This is the cheap per-delta pass (one comparison over the frames).
+    """
+    delta = check_delta(delta)
+    return np.where(min_distance <= np.float32(delta), best, np.int16(0)).astype(np.int16, copy=False)
+
+
+def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
+    """The Cover Sequence of frames: ``(n,)`` int16.
+
+    Args:
+        distances: ``(n, p)`` distances to each pose's nearest centre.
+        delta: cover radius, a finite positive number (else MocapError).
+        valid_mask: optional ``(n,)`` bool; frames where it is False get 0.
+    Returns:
+        label ``1 + argmin_k distances[i, k]`` if that minimum is ``<= delta``, else 0. A frame inside
+        several cover domains gets the nearest pose; on an exact tie, the lower pose number.
+    """
+    delta = check_delta(delta)
+    best, mind = nearest_pose(distances, valid_mask)
+    return labels_from_nearest(best, mind, delta)

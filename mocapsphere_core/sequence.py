@@ -1,0 +1,127 @@
+"""Cover Sequences: simplification and the Remark / part sequence search.
+
+Simplification follows the paper's example ``[0,0,1,1,0,2,2,0,3,4,4] -> [1,2,3,4]``: the 0s are
+dropped FIRST and the remaining runs are then collapsed, so two runs of the same pose separated only by
+uncovered frames collapse into one element (``[1,0,1,2] -> [1,2]``). Each simplified element keeps the
+first and last frame of the span it collapsed (the 0s inside that span included).
+
+Everything here works on whole arrays; the only Python loops are over a pattern's length.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import MocapError
+
+
+def _as_labels(labels) -> np.ndarray:
+    labels = np.asarray(labels)
+    if labels.ndim != 1:
+        raise MocapError(f"labels must be one-dimensional, got shape {labels.shape}")
+    if labels.size and not np.issubdtype(labels.dtype, np.integer):
+        raise MocapError(f"labels must be integers, got dtype {labels.dtype}")
+    return labels
+
+
+def simplify_many(labels, row_starts) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Simplify many concatenated Cover Sequences at once (no run crosses a motion boundary).
+
+    Args:
+        labels: ``(n,)`` int labels of all motions concatenated (0 = uncovered).
+        row_starts: ``(motions + 1,)`` int row offsets; motion i = rows ``row_starts[i]:row_starts[i+1]``.
+    Returns:
+        ``(values, starts, ends, motion)``, each ``(elements,)``: the pose of each simplified element,
+        the first and last ROW of its collapsed span (global rows, not per-motion frames), and the
+        motion it belongs to. Elements are in row order, so each motion's elements are contiguous.
+    """
+    labels = _as_labels(labels)
+    row_starts = np.asarray(row_starts, dtype=np.int64)
+    rows = np.flatnonzero(labels)  # (c,) covered rows: dropping the 0s first
+    vals = labels[rows]
+    motion = np.searchsorted(row_starts, rows, side="right") - 1
+    # A new element starts where the pose changes or a new motion begins.
+    new = np.empty(rows.size, dtype=bool)
+    if rows.size:
+        new[0] = True
+        np.not_equal(vals[1:], vals[:-1], out=new[1:])
+        new[1:] |= motion[1:] != motion[:-1]
+    first = np.flatnonzero(new)
+    last = np.empty_like(first)
+    last[:-1] = first[1:] - 1
+    if first.size:
+        last[-1] = rows.size - 1
+    return vals[first], rows[first], rows[last], motion[first]
+
+
+def simplify(labels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Simplify one Cover Sequence.
+
+    Args:
+        labels: ``(n,)`` int labels of one motion's frames (0 = uncovered).
+    Returns:
+        ``(values, starts, ends)``, each ``(elements,)``: pose numbers with 0s dropped and runs collapsed,
+        and the first / last frame index of each element's span.
+        ``[0,0,1,1,0,2,2,0,3,4,4]`` -> values ``[1,2,3,4]``, starts ``[2,5,8,9]``, ends ``[3,6,8,10]``.
+    """
+    labels = _as_labels(labels)
+    values, starts, ends, _ = simplify_many(labels, np.array([0, labels.size], dtype=np.int64))
+    return values, starts, ends
+
+
+def find_occurrences(values, pattern, groups=None) -> np.ndarray:
+    """Start indices of every contiguous occurrence of ``pattern`` in ``values``.
+
+    Args:
+        values: ``(e,)`` simplified sequence.
+        pattern: ``(L,)`` sequence to find, ``L >= 1``.
+        groups: optional ``(e,)`` non-decreasing group ids (the motion of each element); an occurrence
+            must lie inside one group.
+    Returns:
+        ``(k,)`` int64 ascending start indices (a numpy array; ``list()`` it if needed).
+    """
+    values = np.asarray(values)
+    pattern = np.asarray(pattern)
+    if pattern.ndim != 1 or pattern.size == 0:
+        raise MocapError("a search pattern must be a non-empty one-dimensional sequence")
+    length = pattern.size
+    count = values.size - length + 1
+    if count <= 0:
+        return np.zeros(0, dtype=np.int64)
+    hit = values[:count] == pattern[0]
+    for j in range(1, length):  # loop over the pattern, vectorised over the sequence
+        hit &= values[j:j + count] == pattern[j]
+    if groups is not None and length > 1:
+        groups = np.asarray(groups)
+        hit &= groups[:count] == groups[length - 1:length - 1 + count]
+    return np.flatnonzero(hit).astype(np.int64)
+
+
+def remark_sequence(p: int) -> tuple[int, ...]:
+    """The Remark Sequence ``(1, ..., p)``."""
+    return tuple(range(1, p + 1))
+
+
+def part_sequences(p: int) -> list[tuple[int, ...]]:
+    """The part sequences of the Remark Sequence ``[1..p]``: it with one element removed.
+
+    Only for ``p >= 3`` (a part sequence of 1 or 2 poses would make "main similar" nearly meaningless),
+    so ``p < 3`` gives ``[]``. Ordered by the removed element: ``p=3`` -> ``[(2,3), (1,3), (1,2)]``.
+    """
+    if p < 3:
+        return []
+    full = remark_sequence(p)
+    return [full[:k] + full[k + 1:] for k in range(p)]
+
+
+def occurrence_ranges(starts, ends, indices, length: int) -> np.ndarray:
+    """Frame ranges of occurrences: ``(k, 2)`` int64 rows ``[starts[i], ends[i + length - 1]]``.
+
+    Args:
+        starts, ends: ``(e,)`` element spans from :func:`simplify` (frames) or :func:`simplify_many` (rows).
+        indices: ``(k,)`` occurrence start indices from :func:`find_occurrences`.
+        length: the pattern length.
+    """
+    indices = np.asarray(indices, dtype=np.int64)
+    return np.stack([np.asarray(starts)[indices], np.asarray(ends)[indices + length - 1]], axis=1).astype(
+        np.int64).reshape(-1, 2)

@@ -1,0 +1,62 @@
+"""cover: distances against a naive cdist reference, labels, ties, delta validation."""
+
+import numpy as np
+import pytest
+from scipy.spatial.distance import cdist
+
+from mocapsphere_core.cover import cover_labels, nearest_pose, nearest_pose_distances
+from mocapsphere_core.errors import MocapError
+
+
+def _unit_features(rng, n):
+    """(n, 24) float32 made of 8 unit 3-vectors, like real limb features."""
+    v = rng.normal(size=(n, 8, 3))
+    return (v / np.linalg.norm(v, axis=2, keepdims=True)).reshape(n, 24).astype(np.float32)
+
+
+def test_distances_match_cdist_reference():
+    rng = np.random.default_rng(1)
+    feats = _unit_features(rng, 1000)
+    centres = [feats[[3, 70]], feats[[500]], _unit_features(rng, 3)]
+    got = nearest_pose_distances(feats, centres, block_rows=128)  # several blocks + a ragged last one
+    ref = np.stack([cdist(feats.astype(np.float64), c.astype(np.float64)).min(axis=1) for c in centres], axis=1)
+    assert got.shape == (1000, 3) and got.dtype == np.float32
+    np.testing.assert_allclose(got, ref, atol=2e-3)
+    assert got[3, 0] < 2e-3 and got[500, 1] < 2e-3  # a centre's own frame is at ~0, never NaN
+
+
+def test_distances_read_a_memmap(tmp_path):
+    rng = np.random.default_rng(2)
+    feats = _unit_features(rng, 300)
+    mm = np.memmap(tmp_path / "f.bin", dtype=np.float32, mode="w+", shape=feats.shape)
+    mm[:] = feats
+    centres = [feats[[1]], feats[[2, 3]]]
+    np.testing.assert_allclose(nearest_pose_distances(mm, centres), nearest_pose_distances(feats, centres))
+
+
+def test_labels_threshold_and_mask():
+    d = np.array([[0.1, 0.5], [0.7, 0.3], [0.9, 0.8], [0.2, 0.2], [0.4, 0.6]], dtype=np.float32)
+    lab = cover_labels(d, 0.5)
+    assert lab.dtype == np.int16
+    assert lab.tolist() == [1, 2, 0, 1, 1]  # row 3 is a tie: the lower pose number wins
+    assert cover_labels(d, 0.5, valid_mask=np.array([True, False, True, True, False])).tolist() == [1, 0, 0, 1, 0]
+    assert cover_labels(d, 0.1).tolist() == [1, 0, 0, 0, 0]  # <= delta is covered
+
+
+def test_nearest_pose_is_delta_independent():
+    d = np.array([[0.3, 0.2, 0.2]], dtype=np.float32)
+    best, mind = nearest_pose(d)
+    assert best.tolist() == [2] and mind.tolist() == [pytest.approx(0.2)]
+
+
+@pytest.mark.parametrize("delta", [0, -1.0, float("nan"), float("inf"), "0.5", None, True])
+def test_bad_delta(delta):
+    with pytest.raises(MocapError):
+        cover_labels(np.zeros((2, 2), np.float32), delta)
+
+
+def test_bad_centres():
+    with pytest.raises(MocapError):
+        nearest_pose_distances(np.zeros((4, 24), np.float32), [])
+    with pytest.raises(MocapError):
+        nearest_pose_distances(np.zeros((4, 24), np.float32), [np.zeros((1, 23))])
