@@ -1,0 +1,426 @@
+"""Queries by example: the query file schema, and running a query over a library index.
+
+Query file (JSON), shared by the app, the CLI and the tests::
+
+    {"clip": "bvh/09_01.bvh",            # path relative to the index's data dir, or absolute
+     "key_poses": [[12, 40], [75], [130]],  # key_poses[k]: 0-based MOTION frames of the clip marked as pose k+1
+     "delta": 0.6,                        # optional; absent -> default_delta(centres)
+     "method": "paper",                   # optional, default "paper"
+     "name": "run", "frame_range": [0, 200]}  # optional
+
+A clip path that is not absolute is looked up relative to the index's data dir, then relative to the
+query file's folder. Unknown fields are errors, so typos never pass silently.
+
+:func:`run_query` computes the distances from every library frame to each pose's nearest centre ONCE;
+:meth:`QueryResult.at_delta` is then one threshold pass plus a vectorised simplify/search over the whole
+index, cheap enough for the app's delta slider.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_distances
+from .errors import MocapError
+from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_many
+
+QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "name", "frame_range")
+REQUIRED_FIELDS = ("clip", "key_poses")
+DEFAULT_METHOD = "paper"
+
+# default_delta: this fraction of the median distance between centres of different poses, so that
+# typical balls of two different poses do not overlap. With one pose (no pair) or coincident poses the
+# query carries no scale, and FALLBACK_DELTA (a radius in the 24-D unit-bone-vector space) is used.
+DEFAULT_DELTA_FRACTION = 0.5
+FALLBACK_DELTA = 0.6
+
+SIMILAR = "similar"
+MAIN_SIMILAR = "main_similar"
+_KIND_NAMES = {1: SIMILAR, 2: MAIN_SIMILAR}
+
+
+def _short(value) -> str:
+    """A value's repr cut to one short line, for error messages."""
+    text = repr(value).replace("\n", " ")
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+@dataclass
+class Query:
+    """A parsed, schema-checked query. ``source`` is the query file (for messages and clip lookup)."""
+
+    clip: str
+    key_poses: list[list[int]]
+    delta: float | None = None
+    method: str = DEFAULT_METHOD
+    name: str | None = None
+    frame_range: tuple[int, int] | None = None
+    source: str | None = field(default=None, compare=False)
+
+    @property
+    def poses(self) -> int:
+        """The number of key poses p (the Remark Sequence is ``[1..p]``)."""
+        return len(self.key_poses)
+
+    def _error(self, reason: str) -> MocapError:
+        return MocapError(reason, path=self.source)
+
+    @classmethod
+    def from_dict(cls, d, source=None) -> "Query":
+        """Check ``d`` against the schema; every problem is a one-line MocapError naming ``source``."""
+        def fail(reason):
+            return MocapError(reason, path=None if source is None else str(source))
+
+        if not isinstance(d, dict):
+            raise fail(f"a query must be a JSON object, got {type(d).__name__}")
+        unknown = [k for k in d if k not in QUERY_FIELDS]
+        if unknown:
+            raise fail(f"unknown field(s) {', '.join(map(_short, unknown))}; allowed: {', '.join(QUERY_FIELDS)}")
+        for k in REQUIRED_FIELDS:
+            if k not in d:
+                raise fail(f"missing field '{k}'")
+
+        clip = d["clip"]
+        if not isinstance(clip, str) or not clip.strip():
+            raise fail(f"'clip' must be a non-empty path string, got {_short(clip)}")
+
+        poses = d["key_poses"]
+        if not isinstance(poses, list):
+            raise fail(f"'key_poses' must be a list of lists of frame numbers, got {_short(poses)}")
+        if not poses:
+            raise fail("'key_poses' is empty: mark at least one key pose")
+        key_poses, owner = [], {}
+        for k, frames in enumerate(poses):
+            if not isinstance(frames, list):
+                raise fail(f"key pose {k + 1} must be a list of frame numbers, got {_short(frames)}")
+            if not frames:
+                raise fail(f"key pose {k + 1} has no frames")
+            for f in frames:
+                if not _is_int(f):
+                    raise fail(f"key pose {k + 1}: frame {_short(f)} is not an integer")
+                if f < 0:
+                    raise fail(f"key pose {k + 1}: frame {f} is negative")
+                if owner.get(int(f), k) != k:
+                    raise fail(f"frame {f} is marked as both pose {owner[int(f)] + 1} and pose {k + 1}")
+                owner[int(f)] = k
+            key_poses.append([int(f) for f in frames])
+
+        delta = d.get("delta")
+        if delta is not None:
+            if isinstance(delta, bool) or not isinstance(delta, (int, float)):
+                raise fail(f"'delta' must be a number, got {_short(delta)}")
+            if not math.isfinite(delta) or delta <= 0:
+                raise fail(f"'delta' must be a finite positive number, got {_short(delta)}")
+            delta = float(delta)
+
+        method = d.get("method", DEFAULT_METHOD)
+        if not isinstance(method, str) or method not in MATCHERS:
+            raise fail(f"unknown method {_short(method)}; known: {', '.join(sorted(MATCHERS))}")
+
+        name = d.get("name")
+        if name is not None and not isinstance(name, str):
+            raise fail(f"'name' must be a string, got {_short(name)}")
+
+        frame_range = d.get("frame_range")
+        if frame_range is not None:
+            if (not isinstance(frame_range, list) or len(frame_range) != 2
+                    or not all(_is_int(v) for v in frame_range)):
+                raise fail(f"'frame_range' must be [start, end] integers, got {_short(frame_range)}")
+            if not 0 <= frame_range[0] <= frame_range[1]:
+                raise fail(f"'frame_range' {frame_range} must satisfy 0 <= start <= end")
+            frame_range = (int(frame_range[0]), int(frame_range[1]))
+
+        return cls(clip=clip, key_poses=key_poses, delta=delta, method=method, name=name,
+                   frame_range=frame_range, source=None if source is None else str(source))
+
+    def to_dict(self) -> dict:
+        """The JSON object of this query (``from_dict(q.to_dict()) == q``)."""
+        d = {"clip": self.clip, "key_poses": [list(f) for f in self.key_poses], "method": self.method}
+        if self.delta is not None:
+            d["delta"] = self.delta
+        if self.name is not None:
+            d["name"] = self.name
+        if self.frame_range is not None:
+            d["frame_range"] = list(self.frame_range)
+        return d
+
+    def resolve_clip(self, data_dir=None) -> Path:
+        """The clip file: absolute path; else under ``data_dir``; else beside the query file."""
+        clip = Path(self.clip).expanduser()
+        candidates = [clip] if clip.is_absolute() else []
+        if not clip.is_absolute():
+            if data_dir is not None:
+                candidates.append(Path(data_dir) / clip)
+            if self.source is not None:
+                candidates.append(Path(self.source).parent / clip)
+        for c in candidates:
+            if c.is_file():
+                return c
+        looked = ", ".join(str(c) for c in candidates) or str(clip)
+        raise self._error(f"clip '{self.clip}' not found (looked at {looked})")
+
+    def check_frames(self, frames: int) -> None:
+        """Raise a MocapError naming the query file unless every frame lies in the clip's 0..frames-1."""
+        for k, fs in enumerate(self.key_poses):
+            for f in fs:
+                if f >= frames:
+                    raise self._error(
+                        f"key pose {k + 1}: frame {f} is out of range for clip '{self.clip}' "
+                        f"({frames} frames, 0..{frames - 1})")
+        if self.frame_range is not None and self.frame_range[1] >= frames:
+            raise self._error(
+                f"'frame_range' {list(self.frame_range)} is out of range for clip '{self.clip}' ({frames} frames)")
+
+
+def load_query(path) -> Query:
+    """Read and check a query JSON file; every problem is a one-line MocapError naming the file."""
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise MocapError(f"cannot read query: {exc.__class__.__name__}: {exc}".replace("\n", " "), path=path)
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise MocapError(f"malformed JSON: {exc.msg} (column {exc.colno})", path=path, line=exc.lineno)
+    return Query.from_dict(data, source=path)
+
+
+def save_query(query: Query, path) -> None:
+    """Write ``query`` as JSON (the schema above)."""
+    Path(path).write_text(json.dumps(query.to_dict(), indent=2) + "\n", encoding="utf-8")
+
+
+def default_delta(centres) -> float:
+    """The delta used when a query gives none, from the query alone.
+
+    ``DEFAULT_DELTA_FRACTION`` x the median Euclidean distance over all pairs of centres belonging to
+    DIFFERENT poses; ``FALLBACK_DELTA`` when there is no such pair (one pose) or that median is 0.
+
+    Args:
+        centres: list of ``(m_k, 24)`` arrays, one per pose.
+    """
+    dists = []
+    for a in range(len(centres)):
+        for b in range(a + 1, len(centres)):
+            ca, cb = np.asarray(centres[a], np.float64), np.asarray(centres[b], np.float64)
+            dists.append(np.sqrt(((ca[:, None, :] - cb[None, :, :]) ** 2).sum(-1)).ravel())
+    if not dists:
+        return FALLBACK_DELTA
+    med = float(np.median(np.concatenate(dists)))
+    return DEFAULT_DELTA_FRACTION * med if med > 0 and math.isfinite(med) else FALLBACK_DELTA
+
+
+@dataclass
+class Match:
+    """One retrieved motion.
+
+    ``file`` is the entry's path relative to the data dir; ``entry`` its index in ``index.entries``;
+    ``match`` "similar" (contains the Remark Sequence) or "main_similar" (contains a part sequence);
+    ``segments`` every occurrence's ``[start_frame, end_frame]`` (inclusive, file frame numbers).
+    """
+
+    file: str
+    entry: int
+    match: str
+    score: float
+    segments: list[list[int]]
+
+
+def valid_rows(index) -> np.ndarray:
+    """``(total_frames,)`` bool: False for rows before each entry's ``first_frame`` (never covered)."""
+    starts = np.asarray(index.starts, dtype=np.int64)
+    counts = np.diff(starts)
+    first = np.array([getattr(e, "first_frame", 0) or 0 for e in index.entries], dtype=np.int64)
+    local = np.arange(starts[-1], dtype=np.int64) - np.repeat(starts[:-1], counts)
+    return local >= np.repeat(first, counts)
+
+
+class QueryResult:
+    """The paper's method over one index: distances kept, matches for any delta on demand.
+
+    Attributes:
+        distances: ``(total_frames, p)`` float32, distance of each row to each pose's nearest centre.
+        nearest: ``(total_frames,)`` int16 1-based nearest pose (ties: lower pose number).
+        min_distance: ``(total_frames,)`` float32, its distance; ``inf`` on rows before ``first_frame``.
+        delta: the query's delta, or :func:`default_delta` when it gave none.
+    """
+
+    def __init__(self, index, query: Query, distances: np.ndarray, delta: float):
+        self.index = index
+        self.query = query
+        self.entries = list(index.entries)
+        self.starts = np.asarray(index.starts, dtype=np.int64)
+        self.files = [str(e.path) for e in self.entries]
+        self.distances = distances
+        self.nearest, self.min_distance = nearest_pose(distances, valid_rows(index))
+        self.poses = distances.shape[1]
+        self.delta = check_delta(delta)
+        self._cache_delta = None
+        self._cache_labels = None
+
+    def _delta(self, delta) -> float:
+        return self.delta if delta is None else check_delta(delta)
+
+    def labels(self, delta=None) -> np.ndarray:
+        """``(total_frames,)`` int16 cover labels of the whole index at ``delta`` (default: ``self.delta``)."""
+        delta = self._delta(delta)
+        if delta != self._cache_delta:
+            self._cache_labels = labels_from_nearest(self.nearest, self.min_distance, delta)
+            self._cache_delta = delta
+        return self._cache_labels
+
+    def labels_for(self, entry_index: int, delta=None) -> np.ndarray:
+        """``(frames,)`` int16 cover labels of one motion (for the app's cover strip)."""
+        return self.labels(delta)[self.starts[entry_index]:self.starts[entry_index + 1]]
+
+    def sequence_for(self, entry_index: int, delta=None):
+        """One motion's simplified Cover Sequence ``(values, starts, ends)`` in its frame numbers."""
+        return simplify(self.labels_for(entry_index, delta))
+
+    def _search(self, delta: float, with_segments: bool):
+        """Vectorised over the whole index: ``kinds (motions,) int8`` (0 none, 1 similar, 2 main similar)
+        and, if asked, the matched segments as global rows ``(seg_motion, seg_start, seg_end)``."""
+        labels = self.labels(delta)
+        values, rs, re_, motion = simplify_many(labels, self.starts)
+        kinds = np.zeros(len(self.entries), dtype=np.int8)
+        seg = []
+        full = remark_sequence(self.poses)
+        hit = find_occurrences(values, full, motion)
+        kinds[motion[hit]] = 1
+        seg.append((motion[hit], rs[hit], re_[hit + len(full) - 1]))
+        for part in part_sequences(self.poses):
+            hit = find_occurrences(values, part, motion)
+            hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
+            kinds[motion[hit]] = 2
+            seg.append((motion[hit], rs[hit], re_[hit + len(part) - 1]))
+        if not with_segments:
+            return kinds, None
+        seg_m, seg_s, seg_e = (np.concatenate(a) for a in zip(*seg))
+        # Distinct occurrences in row order (rows are global, so this also groups by motion).
+        pairs = np.unique(np.stack([seg_s, seg_e], axis=1), axis=0)
+        m = np.searchsorted(self.starts, pairs[:, 0], side="right") - 1
+        return kinds, (m, pairs[:, 0], pairs[:, 1])
+
+    def match_kinds(self, delta=None) -> np.ndarray:
+        """``(motions,)`` int8: 0 not retrieved, 1 similar, 2 main similar. Cheapest per-delta pass."""
+        return self._search(self._delta(delta), with_segments=False)[0]
+
+    def scores(self, delta, seg_m, seg_s, seg_e) -> np.ndarray:
+        """``(motions,)`` float64: mean of ``1 - min_distance / delta`` over the covered frames in the
+        union of a motion's matched segments (1 = every frame on a centre, 0 = on the ball's rim)."""
+        labels = self.labels(delta)
+        covered = np.flatnonzero(labels)
+        closeness = np.concatenate([[0.0], np.cumsum(1.0 - self.min_distance[covered].astype(np.float64) / delta)])
+        n = len(self.entries)
+        if seg_s.size == 0:
+            return np.zeros(n)
+        # Merge overlapping segments so no frame counts twice (rows of different motions never overlap).
+        order = np.argsort(seg_s, kind="stable")
+        s, e, m = seg_s[order], seg_e[order], seg_m[order]
+        reach = np.maximum.accumulate(e)
+        new = np.ones(s.size, dtype=bool)
+        new[1:] = s[1:] > reach[:-1]
+        first = np.flatnonzero(new)
+        a = np.searchsorted(covered, s[first], side="left")
+        b = np.searchsorted(covered, np.maximum.reduceat(e, first), side="right")
+        total = np.bincount(m[first], weights=closeness[b] - closeness[a], minlength=n)
+        count = np.bincount(m[first], weights=(b - a).astype(np.float64), minlength=n)
+        return np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+    def at_delta(self, delta=None) -> list[Match]:
+        """The ranked matches at ``delta`` (default: ``self.delta``).
+
+        Ranking: every "similar" before every "main_similar"; within each, higher score first (see
+        :meth:`scores`); then file path, for determinism.
+        """
+        delta = self._delta(delta)
+        kinds, (seg_m, seg_s, seg_e) = self._search(delta, with_segments=True)
+        score = self.scores(delta, seg_m, seg_s, seg_e)
+        # Segments per motion: seg_m is sorted, so each motion's segments are one slice.
+        lo = np.searchsorted(seg_m, np.arange(len(self.entries)), side="left")
+        hi = np.searchsorted(seg_m, np.arange(len(self.entries)), side="right")
+        matches = []
+        for i in np.flatnonzero(kinds):  # loop over matched motions only
+            base = self.starts[i]
+            segs = np.stack([seg_s[lo[i]:hi[i]] - base, seg_e[lo[i]:hi[i]] - base], axis=1).tolist()
+            matches.append(Match(file=self.files[i], entry=int(i), match=_KIND_NAMES[int(kinds[i])],
+                                 score=float(score[i]), segments=segs))
+        matches.sort(key=lambda mt: (mt.match != SIMILAR, -mt.score, mt.file))
+        return matches
+
+    def to_json(self, delta=None) -> dict:
+        """``{"delta": D, "results": [{"file", "match", "score", "segments"}, ...]}`` in rank order."""
+        delta = self._delta(delta)
+        return {"delta": delta,
+                "results": [{"file": m.file, "match": m.match, "score": round(m.score, 6),
+                             "segments": m.segments} for m in self.at_delta(delta)]}
+
+
+def query_centres(query: Query, clip_features) -> list[np.ndarray]:
+    """The centres: ``[clip_features[key_poses[k]] for k]``, each ``(m_k, 24)`` float32 (frames checked)."""
+    clip_features = np.asarray(clip_features, dtype=np.float32)
+    if clip_features.ndim != 2:
+        raise MocapError(f"clip features must be (frames, dims), got shape {clip_features.shape}",
+                         path=query.source)
+    query.check_frames(clip_features.shape[0])
+    return [clip_features[np.asarray(f, dtype=np.intp)] for f in query.key_poses]
+
+
+def _run_paper(index, query: Query, centres: list[np.ndarray]) -> QueryResult:
+    """The paper's hyper-sphere cover matcher."""
+    features = index.features
+    if features.ndim != 2 or features.shape[1] != centres[0].shape[1]:
+        raise MocapError(f"index features have shape {features.shape}, clip features have "
+                         f"{centres[0].shape[1]} columns", path=query.source)
+    distances = nearest_pose_distances(features, centres)
+    delta = query.delta if query.delta is not None else default_delta(centres)
+    return QueryResult(index, query, distances, delta)
+
+
+# Method name -> matcher(index, query, centres) -> result with at_delta / to_json / labels_for.
+# New methods are added here; "paper" stays exactly the paper's method.
+MATCHERS: dict[str, Callable] = {"paper": _run_paper}
+
+
+def run_query(index, query: Query, *, clip_features=None) -> QueryResult:
+    """Run ``query`` over ``index``.
+
+    Args:
+        index: a LibraryIndex (``entries``, ``features (total_frames, 24)``, ``starts (motions+1,)``,
+            ``data_dir``).
+        query: a checked :class:`Query`.
+        clip_features: optional ``(frames, 24)`` features of the query clip; when None the clip is
+            resolved (:meth:`Query.resolve_clip`) and loaded with ``motion.load_motion``.
+    """
+    if query.method not in MATCHERS:
+        raise MocapError(f"unknown method {_short(query.method)}; known: {', '.join(sorted(MATCHERS))}",
+                         path=query.source)
+    if clip_features is None:
+        from .motion import load_motion  # lazy: motion.py sits on the heavier parsing floor
+        clip_features = load_motion(query.resolve_clip(getattr(index, "data_dir", None))).features
+    return MATCHERS[query.method](index, query, query_centres(query, clip_features))
+
+
+def format_results_table(result: QueryResult, delta=None, limit: int | None = None) -> str:
+    """A plain-text ranked table of the matches at ``delta`` for the CLI."""
+    delta = result._delta(delta)
+    matches = result.at_delta(delta)
+    lines = [f"delta {delta:.4g}: {len(matches)} of {len(result.entries)} motions retrieved "
+             f"({sum(m.match == SIMILAR for m in matches)} similar)"]
+    if matches:
+        width = max(len(m.file) for m in matches)
+        lines.append(f"{'rank':>4}  {'file':<{width}}  {'match':<12}  {'score':>6}  segments")
+        for r, m in enumerate(matches[:limit] if limit else matches, 1):
+            segs = " ".join(f"{s}-{e}" for s, e in m.segments)
+            lines.append(f"{r:>4}  {m.file:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
+    return "\n".join(lines)
