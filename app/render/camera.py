@@ -73,12 +73,18 @@ class OrbitCamera:
         self.target = np.array([point[0], self.target[1], point[2]], float)
 
     def frame_bounds(self, lo: np.ndarray, hi: np.ndarray, aspect: float, margin: float = 1.08) -> None:
-        """Reset view: aim at the box centre and back off until its bounding sphere fits."""
+        """Reset view: aim at the box centre and back off until all 8 corners fit the view
+        (keeps yaw and pitch; ``margin`` > 1 leaves a border)."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         self.target = (lo + hi) / 2
-        radius = max(float(np.linalg.norm(hi - lo)) / 2, 0.3)
-        half = min(self.fov_y / 2, math.atan(math.tan(self.fov_y / 2) * aspect))
-        self.distance = margin * radius / math.sin(half)
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        self.distance = 1.0
+        rot = self.view()[:3, :3].astype(float)          # rows: right, up, back (towards the eye)
+        local = (corners - self.target) @ rot.T
+        tan_v = math.tan(self.fov_y / 2) / margin
+        tan_h = tan_v * aspect
+        need = np.maximum(np.abs(local[:, 0]) / tan_h, np.abs(local[:, 1]) / tan_v) + local[:, 2]
+        self.distance = max(float(need.max()), 0.3)
 
     def frame_figure(self, root: np.ndarray, aspect: float) -> None:
         """Frame one standing figure by its height (1 unit) so every motion fills its view alike."""

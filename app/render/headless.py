@@ -1,0 +1,97 @@
+"""Headless images: one frame, a filmstrip, side-by-side playback, via EGL + MSAA + pillow."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from PIL import Image
+
+from . import labels
+from .camera import OrbitCamera
+from .context import OffscreenTarget, standalone_context
+from .filmstrip import filmstrip
+from .scene import SkeletonRenderer, View
+from .viewports import Track, grid_rects, playback_views, reset_camera
+
+_RENDERER: SkeletonRenderer | None = None
+
+
+def headless_renderer() -> SkeletonRenderer:
+    """A SkeletonRenderer on the process's standalone EGL context (built once)."""
+    global _RENDERER
+    if _RENDERER is None:
+        _RENDERER = SkeletonRenderer(standalone_context())
+    return _RENDERER
+
+
+def render_views(views: Sequence[View], size: tuple[int, int], samples: int = 4) -> Image.Image:
+    """Draw ``views`` into a fresh ``size`` MSAA target and return the resolved image."""
+    r = headless_renderer()
+    target = OffscreenTarget(r.ctx, size, samples)
+    try:
+        target.fbo.clear(1.0, 1.0, 1.0, 1.0)
+        r.draw(views, target.fbo)
+        return target.image()
+    finally:
+        target.release()
+
+
+def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: int, size=13) -> None:
+    """Frame numbers above each pose; key poses bold and boxed."""
+    pts = camera.project(np.array([a[1] for a in anchors]), rect, height)
+    for (frame, _, is_key), (x, y) in zip(anchors, pts):
+        if is_key:
+            labels.text(layer_draw, (x, y), str(frame), size=size + 2, anchor="mb", box=True, bold=True)
+        else:
+            labels.text(layer_draw, (x, y), str(frame), size=size - 2, anchor="mb", fill=(110, 110, 120))
+
+
+def render_frame(track: Track, frame: int, size=(800, 600), *, samples=4, caption: str | None = None) -> Image.Image:
+    rect = (0, 0, *size)
+    view = View(rect, reset_camera(track, frame, rect), [track.figure(frame)])
+    img = render_views([view], size, samples)
+    if caption:
+        layer, d = labels.overlay(img)
+        labels.text(d, (10, 8), caption, size=16, box=True)
+        img = labels.flatten(img, layer)
+    return img
+
+
+def render_strip(track: Track, frames: Sequence[int], size=(1280, 400), *, key_frames=(), mode="spread",
+                 samples=4, caption: str | None = None) -> Image.Image:
+    rect = (0, 0, *size)
+    view, anchors = filmstrip(track, frames, rect, key_frames=key_frames, mode=mode)
+    img = render_views([view], size, samples)
+    layer, d = labels.overlay(img)
+    show = anchors if len(anchors) <= 40 else [a for a in anchors if a[2]]
+    draw_strip_labels(d, show, view.camera, rect, size[1])
+    if caption:
+        labels.text(d, (10, 8), caption, size=16, box=True)
+    return labels.flatten(img, layer)
+
+
+def render_playback(tracks: Sequence[Track], seconds: float, fps: float = 15, size=(960, 540), *,
+                    samples=4, follow_root=True) -> list[Image.Image]:
+    """Side-by-side playback: one image per tick of a shared clock, each track in its own tile
+    looping its matched segment (or whole clip), labelled with its track label."""
+    rects = grid_rects(len(tracks), size)
+    cams = [reset_camera(t, t.frame_at(0.0), r) for t, r in zip(tracks, rects)]
+    images = []
+    for i in range(max(1, int(round(seconds * fps)))):
+        time_s = i / fps
+        views = playback_views(tracks, time_s, rects, cams, follow_root=follow_root)
+        img = render_views(views, size, samples)
+        layer, d = labels.overlay(img)
+        for t, rect in zip(tracks, rects):
+            l, top, _, _ = labels.gl_rect_to_box(rect, size[1])
+            labels.text(d, (l + 6, top + 5), f"{t.label}  frame {t.frame_at(time_s)}", size=13, box=True)
+        images.append(labels.flatten(img, layer))
+    return images
+
+
+def save_animation(images: Sequence[Image.Image], path, fps: float = 15) -> None:
+    """Animated GIF or APNG (by suffix), looping forever."""
+    images = list(images)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0,
+                   **({"optimize": False} if str(path).lower().endswith(".gif") else {}))

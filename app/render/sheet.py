@@ -1,0 +1,67 @@
+"""Contact sheet of retrieval results (the paper's Fig. 5): one tile per retrieved motion.
+
+Each tile is a filmstrip of the motion's matched segment (poses spread along a line, the
+segment's first and last frames drawn heavier) with a caption: file name, match type, score.
+Built from plain :class:`SheetTile` values, so it is testable without an index.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+from PIL import Image
+
+from . import labels
+from .filmstrip import filmstrip, sample_frames
+from .headless import draw_strip_labels, render_views
+from .viewports import Track, grid_rects
+
+TITLE_H = 34
+CAPTION_H = 24
+
+
+@dataclass
+class SheetTile:
+    """track: the motion; segment: inclusive matched frames; caption: the tile's label line;
+    key_frames: frames drawn heavier (default: the segment's ends)."""
+
+    track: Track
+    segment: tuple[int, int]
+    caption: str
+    key_frames: Sequence[int] | None = None
+
+
+def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int | None = None,
+                 poses: int = 7, title: str | None = None, samples: int = 4) -> Image.Image:
+    """A grid image, one tile per entry of ``tiles``, labelled; ``poses`` poses per strip."""
+    n = max(len(tiles), 1)
+    cols = cols or min(n, 3)
+    rows = math.ceil(n / cols)
+    gap = 4
+    top = TITLE_H if title else 0
+    size = (cols * tile_size[0] + gap * (cols - 1), top + rows * tile_size[1] + gap * (rows - 1))
+    rects = grid_rects(n, size, cols=cols, gap=gap, top=top)
+    views, strips = [], []
+    for tile, rect in zip(tiles, rects):
+        s, e = (int(v) for v in tile.segment)
+        tile.track.segment = (s, e)
+        keys = tile.key_frames if tile.key_frames is not None else (s, e)
+        # Leave room for the caption: the 3D view is the rect minus the caption band.
+        x, y, w, h = rect
+        view, anchors = filmstrip(tile.track, sample_frames(s, e, poses), (x, y, w, h - CAPTION_H),
+                                  key_frames=keys, mode="spread", highlight=False)
+        views.append(view)
+        strips.append((view, anchors))
+    img = render_views(views, size, samples) if views else Image.new("RGB", size, (255, 255, 255))
+    layer, d = labels.overlay(img)
+    if title:
+        d.rectangle((0, 0, size[0], top - 1), fill=(40, 44, 52, 255))
+        labels.text(d, (10, top // 2), title, size=17, fill=(255, 255, 255), anchor="lm")
+    for tile, rect, (view, anchors) in zip(tiles, rects, strips):
+        l, t, r, b = labels.gl_rect_to_box(rect, size[1])
+        d.rectangle((l, t, r - 1, t + CAPTION_H - 1), fill=(250, 250, 252, 255))
+        labels.text(d, (l + 6, t + CAPTION_H // 2), tile.caption, size=14, anchor="lm")
+        draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12)
+    return labels.flatten(img, layer)
