@@ -28,7 +28,7 @@ import numpy as np
 
 from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_distances
 from .errors import MocapError
-from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_many
+from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "name", "frame_range")
 REQUIRED_FIELDS = ("clip", "key_poses")
@@ -221,6 +221,18 @@ def default_delta(centres) -> float:
 
 
 @dataclass
+class _Pass:
+    """One delta's threshold pass over the whole index, all arrays in global rows: ``rows (c,)`` covered
+    rows; per simplified element ``(e,)``: ``values``, ``starts``, ``ends``, ``motion``."""
+
+    rows: np.ndarray
+    values: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    motion: np.ndarray
+
+
+@dataclass
 class Match:
     """One retrieved motion.
 
@@ -265,23 +277,31 @@ class QueryResult:
         self.nearest, self.min_distance = nearest_pose(distances, valid_rows(index))
         self.poses = distances.shape[1]
         self.delta = check_delta(delta)
-        self._cache_delta = None
-        self._cache_labels = None
+        counts = np.diff(self.starts)
+        # (total_frames,) motion of each row, so per-delta passes gather instead of searching.
+        self._row_motion = np.repeat(np.arange(len(self.entries), dtype=np.int32), counts)
+        self._pass = (None, None)  # (delta, _Pass) of the last threshold pass
 
     def _delta(self, delta) -> float:
         return self.delta if delta is None else check_delta(delta)
 
+    def _threshold(self, delta: float) -> "_Pass":
+        """The one threshold pass at ``delta`` (cached for the last delta): covered rows and the
+        simplified Cover Sequences of the whole index."""
+        if self._pass[0] != delta:
+            rows = np.flatnonzero(self.min_distance <= np.float32(delta))
+            values, rs, re_, motion = simplify_covered(rows, self.nearest[rows], self._row_motion[rows])
+            self._pass = (delta, _Pass(rows, values, rs, re_, motion))
+        return self._pass[1]
+
     def labels(self, delta=None) -> np.ndarray:
         """``(total_frames,)`` int16 cover labels of the whole index at ``delta`` (default: ``self.delta``)."""
-        delta = self._delta(delta)
-        if delta != self._cache_delta:
-            self._cache_labels = labels_from_nearest(self.nearest, self.min_distance, delta)
-            self._cache_delta = delta
-        return self._cache_labels
+        return labels_from_nearest(self.nearest, self.min_distance, self._delta(delta))
 
     def labels_for(self, entry_index: int, delta=None) -> np.ndarray:
         """``(frames,)`` int16 cover labels of one motion (for the app's cover strip)."""
-        return self.labels(delta)[self.starts[entry_index]:self.starts[entry_index + 1]]
+        lo, hi = self.starts[entry_index], self.starts[entry_index + 1]
+        return labels_from_nearest(self.nearest[lo:hi], self.min_distance[lo:hi], self._delta(delta))
 
     def sequence_for(self, entry_index: int, delta=None):
         """One motion's simplified Cover Sequence ``(values, starts, ends)`` in its frame numbers."""
@@ -289,27 +309,30 @@ class QueryResult:
 
     def _search(self, delta: float, with_segments: bool):
         """Vectorised over the whole index: ``kinds (motions,) int8`` (0 none, 1 similar, 2 main similar)
-        and, if asked, the matched segments as global rows ``(seg_motion, seg_start, seg_end)``."""
-        labels = self.labels(delta)
-        values, rs, re_, motion = simplify_many(labels, self.starts)
+        and, if asked, the matched segments as global rows ``(seg_motion, seg_start, seg_end)``, each
+        distinct occurrence once, sorted by row (so also grouped by motion)."""
+        ps = self._threshold(delta)
+        values, rs, re_, motion = ps.values, ps.starts, ps.ends, ps.motion
         kinds = np.zeros(len(self.entries), dtype=np.int8)
         seg = []
         full = remark_sequence(self.poses)
         hit = find_occurrences(values, full, motion)
         kinds[motion[hit]] = 1
-        seg.append((motion[hit], rs[hit], re_[hit + len(full) - 1]))
+        seg.append((rs[hit], re_[hit + len(full) - 1]))
         for part in part_sequences(self.poses):
             hit = find_occurrences(values, part, motion)
             hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
             kinds[motion[hit]] = 2
-            seg.append((motion[hit], rs[hit], re_[hit + len(part) - 1]))
+            seg.append((rs[hit], re_[hit + len(part) - 1]))
         if not with_segments:
             return kinds, None
-        seg_m, seg_s, seg_e = (np.concatenate(a) for a in zip(*seg))
-        # Distinct occurrences in row order (rows are global, so this also groups by motion).
-        pairs = np.unique(np.stack([seg_s, seg_e], axis=1), axis=0)
-        m = np.searchsorted(self.starts, pairs[:, 0], side="right") - 1
-        return kinds, (m, pairs[:, 0], pairs[:, 1])
+        seg_s, seg_e = (np.concatenate(x) for x in zip(*seg))
+        order = np.lexsort((seg_e, seg_s))
+        seg_s, seg_e = seg_s[order], seg_e[order]
+        keep = np.ones(seg_s.size, dtype=bool)
+        keep[1:] = (seg_s[1:] != seg_s[:-1]) | (seg_e[1:] != seg_e[:-1])
+        seg_s, seg_e = seg_s[keep], seg_e[keep]
+        return kinds, (self._row_motion[seg_s].astype(np.int64), seg_s, seg_e)
 
     def match_kinds(self, delta=None) -> np.ndarray:
         """``(motions,)`` int8: 0 not retrieved, 1 similar, 2 main similar. Cheapest per-delta pass."""
@@ -317,24 +340,29 @@ class QueryResult:
 
     def scores(self, delta, seg_m, seg_s, seg_e) -> np.ndarray:
         """``(motions,)`` float64: mean of ``1 - min_distance / delta`` over the covered frames in the
-        union of a motion's matched segments (1 = every frame on a centre, 0 = on the ball's rim)."""
-        labels = self.labels(delta)
-        covered = np.flatnonzero(labels)
-        closeness = np.concatenate([[0.0], np.cumsum(1.0 - self.min_distance[covered].astype(np.float64) / delta)])
+        union of a motion's matched segments (1 = every frame on a centre, 0 = on the ball's rim).
+
+        ``seg_*`` are ``(segments,)`` as returned by ``_search``: sorted by start row."""
         n = len(self.entries)
         if seg_s.size == 0:
             return np.zeros(n)
+        covered = self._threshold(delta).rows
+        # Only the covered rows inside matched motions matter: restrict the prefix sum to those.
+        lo = np.searchsorted(covered, seg_s[0])
+        hi = np.searchsorted(covered, seg_e.max(), side="right")
+        covered = covered[lo:hi]
+        closeness = np.empty(covered.size + 1)
+        closeness[0] = 0.0
+        np.cumsum(1.0 - self.min_distance[covered].astype(np.float64) / delta, out=closeness[1:])
         # Merge overlapping segments so no frame counts twice (rows of different motions never overlap).
-        order = np.argsort(seg_s, kind="stable")
-        s, e, m = seg_s[order], seg_e[order], seg_m[order]
-        reach = np.maximum.accumulate(e)
-        new = np.ones(s.size, dtype=bool)
-        new[1:] = s[1:] > reach[:-1]
+        reach = np.maximum.accumulate(seg_e)
+        new = np.ones(seg_s.size, dtype=bool)
+        new[1:] = seg_s[1:] > reach[:-1]
         first = np.flatnonzero(new)
-        a = np.searchsorted(covered, s[first], side="left")
-        b = np.searchsorted(covered, np.maximum.reduceat(e, first), side="right")
-        total = np.bincount(m[first], weights=closeness[b] - closeness[a], minlength=n)
-        count = np.bincount(m[first], weights=(b - a).astype(np.float64), minlength=n)
+        a = np.searchsorted(covered, seg_s[first], side="left")
+        b = np.searchsorted(covered, np.maximum.reduceat(seg_e, first), side="right")
+        total = np.bincount(seg_m[first], weights=closeness[b] - closeness[a], minlength=n)
+        count = np.bincount(seg_m[first], weights=(b - a).astype(np.float64), minlength=n)
         return np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
     def at_delta(self, delta=None) -> list[Match]:

@@ -38,20 +38,30 @@ def simplify_many(labels, row_starts) -> tuple[np.ndarray, np.ndarray, np.ndarra
     labels = _as_labels(labels)
     row_starts = np.asarray(row_starts, dtype=np.int64)
     rows = np.flatnonzero(labels)  # (c,) covered rows: dropping the 0s first
-    vals = labels[rows]
     motion = np.searchsorted(row_starts, rows, side="right") - 1
+    return simplify_covered(rows, labels[rows], motion)
+
+
+def simplify_covered(rows, values, motion) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The core of :func:`simplify_many`, given only the covered rows (the 0s already dropped).
+
+    Args:
+        rows: ``(c,)`` ascending covered rows; values: ``(c,)`` their poses; motion: ``(c,)`` their motions.
+    Returns:
+        ``(values, starts, ends, motion)`` per simplified element, as :func:`simplify_many`.
+    """
     # A new element starts where the pose changes or a new motion begins.
     new = np.empty(rows.size, dtype=bool)
     if rows.size:
         new[0] = True
-        np.not_equal(vals[1:], vals[:-1], out=new[1:])
+        np.not_equal(values[1:], values[:-1], out=new[1:])
         new[1:] |= motion[1:] != motion[:-1]
     first = np.flatnonzero(new)
     last = np.empty_like(first)
     last[:-1] = first[1:] - 1
     if first.size:
         last[-1] = rows.size - 1
-    return vals[first], rows[first], rows[last], motion[first]
+    return values[first], rows[first], rows[last], motion[first]
 
 
 def simplify(labels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
