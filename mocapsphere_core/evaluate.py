@@ -1,0 +1,154 @@
+"""Retrieval quality over FILES: precision, recall and F1 against a labels CSV, and delta sweeps.
+
+A file is *retrieved* when its match is "similar" or "main_similar"; it is *relevant* when its label
+equals the query clip's label. The query's own file counts like any other. With nothing retrieved the
+precision is 0 (not undefined), with nothing relevant the recall is 0, and F1 is 0 when both are 0.
+"""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path, PurePosixPath
+
+import numpy as np
+
+from .errors import MocapError
+
+SWEEP_DTYPE = np.dtype([("delta", np.float64), ("precision", np.float64), ("recall", np.float64),
+                        ("f1", np.float64), ("tp", np.int64), ("fp", np.int64), ("fn", np.int64)])
+
+
+def read_labels(path, column: str = "label") -> dict[str, str]:
+    """Read a labels CSV: ``{value of the 'file' column: value of column}``.
+
+    CMU's file has ``file,subject,trial,description,label`` (use ``column="label"``); Bandai's has
+    ``file,content,style,take`` (use ``column="content"``). Rows with an empty label are skipped.
+    """
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.DictReader(fh)
+            fields = reader.fieldnames or []
+            for need in ("file", column):
+                if need not in fields:
+                    raise MocapError(f"labels CSV has no '{need}' column (columns: {', '.join(fields)})",
+                                     path=path, line=1)
+            labels = {}
+            for row in reader:
+                name, label = (row.get("file") or "").strip(), (row.get(column) or "").strip()
+                if name and label:
+                    labels[name] = label
+    except OSError as exc:
+        raise MocapError(f"cannot read labels: {exc}", path=path)
+    except (csv.Error, UnicodeDecodeError) as exc:
+        raise MocapError(f"malformed labels CSV: {exc}", path=path)
+    return labels
+
+
+def label_of(file: str, labels: dict[str, str]) -> str | None:
+    """The label of a data-dir-relative ``file``: by relative path, else by basename; else None."""
+    posix = PurePosixPath(str(file).replace("\\", "/"))
+    return labels.get(str(posix), labels.get(posix.name))
+
+
+def entry_labels(result, labels: dict[str, str]) -> np.ndarray:
+    """``(motions,)`` object array: each index entry's label from ``labels`` (else its ``.label``)."""
+    out = [label_of(e.path, labels) for e in result.entries]
+    out = [lab if lab is not None else getattr(e, "label", None) for lab, e in zip(out, result.entries)]
+    return np.array(out, dtype=object)
+
+
+def clip_label(result, labels: dict[str, str]) -> str | None:
+    """The label of the query's clip: by its path relative to the index's data dir (when the clip
+    resolves inside it), else by its path as written in the query, else by basename; None if unknown."""
+    clip = result.query.clip
+    candidates = [clip]
+    data_dir = getattr(result.index, "data_dir", None)
+    if data_dir is not None:
+        try:
+            path = result.query.resolve_clip(data_dir)
+            candidates.insert(0, path.resolve().relative_to(Path(data_dir).resolve()).as_posix())
+        except (MocapError, ValueError):
+            pass
+    for c in candidates:
+        lab = label_of(c, labels)
+        if lab is not None:
+            return lab
+    return None
+
+
+def _counts(retrieved: np.ndarray, relevant: np.ndarray) -> tuple[int, int, int]:
+    tp = int(np.count_nonzero(retrieved & relevant))
+    return tp, int(np.count_nonzero(retrieved)) - tp, int(np.count_nonzero(relevant)) - tp
+
+
+def _prf(tp, fp, fn):
+    """Vectorised precision, recall, F1 (0 where undefined)."""
+    tp, fp, fn = (np.asarray(x, dtype=np.float64) for x in (tp, fp, fn))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        p = np.where(tp + fp > 0, tp / np.maximum(tp + fp, 1), 0.0)
+        r = np.where(tp + fn > 0, tp / np.maximum(tp + fn, 1), 0.0)
+        f = np.where(p + r > 0, 2 * p * r / np.where(p + r > 0, p + r, 1), 0.0)
+    return p, r, f
+
+
+def evaluate_query(result, labels: dict[str, str], query_label: str, delta=None) -> dict:
+    """Precision / recall / F1 over files at ``delta`` (default: the result's delta).
+
+    Returns ``dict(precision, recall, f1, tp, fp, fn, retrieved, relevant)``; ``retrieved`` and
+    ``relevant`` are sorted lists of file paths.
+    """
+    kinds = result.match_kinds(delta)
+    relevant = entry_labels(result, labels) == query_label
+    retrieved = kinds > 0
+    tp, fp, fn = _counts(retrieved, relevant)
+    p, r, f = _prf(tp, fp, fn)
+    files = np.array(result.files, dtype=object)
+    return dict(precision=float(p), recall=float(r), f1=float(f), tp=tp, fp=fp, fn=fn,
+                retrieved=sorted(files[retrieved].tolist()), relevant=sorted(files[relevant].tolist()))
+
+
+def sweep_delta(result, labels: dict[str, str], query_label: str, deltas) -> np.ndarray:
+    """Precision / recall / F1 at each delta: a ``(len(deltas),)`` structured array of SWEEP_DTYPE
+    (fields delta, precision, recall, f1, tp, fp, fn). Each delta costs one ``match_kinds`` pass."""
+    deltas = np.asarray(deltas, dtype=np.float64).ravel()
+    relevant = entry_labels(result, labels) == query_label
+    rows = np.zeros(deltas.size, dtype=SWEEP_DTYPE)
+    rows["delta"] = deltas
+    for j, d in enumerate(deltas):  # loop over deltas; each pass is vectorised over the index
+        rows["tp"][j], rows["fp"][j], rows["fn"][j] = _counts(result.match_kinds(float(d)) > 0, relevant)
+    rows["precision"], rows["recall"], rows["f1"] = _prf(rows["tp"], rows["fp"], rows["fn"])
+    return rows
+
+
+def default_deltas(result, count: int = 40) -> np.ndarray:
+    """``(count,)`` deltas for a sweep: from 0.1x to 3x the result's delta, evenly spaced."""
+    return np.linspace(0.1, 3.0, count) * result.delta
+
+
+def best_delta(rows: np.ndarray) -> np.void:
+    """The sweep row with the highest F1; ties go to the smaller delta."""
+    if len(rows) == 0:
+        raise MocapError("a delta sweep needs at least one delta")
+    order = np.lexsort((rows["delta"], -rows["f1"]))
+    return rows[order[0]]
+
+
+def write_sweep_csv(rows: np.ndarray, path) -> None:
+    """Write a sweep as CSV with a header ``delta,precision,recall,f1,tp,fp,fn``."""
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(SWEEP_DTYPE.names)
+        for r in rows:
+            w.writerow([f"{r['delta']:.6g}", f"{r['precision']:.6f}", f"{r['recall']:.6f}",
+                        f"{r['f1']:.6f}", int(r["tp"]), int(r["fp"]), int(r["fn"])])
+
+
+def evaluation_report(name: str, stats: dict, rows: np.ndarray | None = None) -> str:
+    """A short text report for the CLI: the query's numbers at its delta and the best-F1 delta."""
+    lines = [f"{name}: precision {stats['precision']:.3f}  recall {stats['recall']:.3f}  f1 {stats['f1']:.3f}"
+             f"  (tp {stats['tp']}, fp {stats['fp']}, fn {stats['fn']}; {len(stats['relevant'])} relevant)"]
+    if rows is not None and len(rows):
+        b = best_delta(rows)
+        lines.append(f"  best delta {b['delta']:.4g}: precision {b['precision']:.3f}  recall {b['recall']:.3f}"
+                     f"  f1 {b['f1']:.3f}")
+    return "\n".join(lines)
