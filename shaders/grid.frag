@@ -8,6 +8,8 @@ uniform float u_cell;          // minor line spacing (skeleton heights)
 uniform vec3 u_ground_color;
 uniform vec3 u_line_color;
 uniform vec3 u_background;
+uniform vec3 u_marker;         // (x, z, radius) of a ring on the ground; radius <= 0: none
+uniform vec3 u_marker_color;
 
 out vec4 f_color;
 
@@ -24,5 +26,12 @@ void main() {
     vec3 color = mix(u_ground_color, u_line_color, max(minor * 0.45, major * 0.85));
     float dist = length(v_xz - u_center) / u_extent;
     color = mix(color, u_background, smoothstep(0.45, 1.0, dist));
+    if (u_marker.z > 0.0) {
+        // Ring marking the current key pose (under the figure's root).
+        float d = abs(length(v_xz - u_marker.xy) - u_marker.z);
+        float w = max(fwidth(d), 1e-6);
+        float ring = 1.0 - smoothstep(0.012, 0.012 + 1.5 * w, d);
+        color = mix(color, u_marker_color, ring);
+    }
     f_color = vec4(color, 1.0);
 }

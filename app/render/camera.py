@@ -89,7 +89,7 @@ class OrbitCamera:
     def frame_figure(self, root: np.ndarray, aspect: float) -> None:
         """Frame one standing figure by its height (1 unit) so every motion fills its view alike."""
         self.frame_bounds(np.array([root[0] - 0.35, 0.0, root[2] - 0.35]),
-                          np.array([root[0] + 0.35, 1.05, root[2] + 0.35]), aspect, margin=0.95)
+                          np.array([root[0] + 0.35, 1.05, root[2] + 0.35]), aspect, margin=1.02)
 
     def project(self, points: np.ndarray, rect: tuple[int, int, int, int], image_height: int) -> np.ndarray:
         """Pixel coordinates ``(n, 2)`` (x right, y down from the image top) of world ``points`` (n, 3)."""

@@ -18,7 +18,7 @@ from .scene import Figure, View
 from .skeleton import heading_rotation
 from .viewports import HIGHLIGHT, KEY_WEIGHT, Track
 
-SPACING = 0.42      # skeleton heights between poses in 'spread' mode
+SPACING = 0.52      # skeleton heights between poses in 'spread' mode
 GHOST_FADE = 0.55
 
 

@@ -12,7 +12,7 @@ from .camera import OrbitCamera
 from .context import OffscreenTarget, standalone_context
 from .filmstrip import filmstrip
 from .scene import SkeletonRenderer, View
-from .viewports import Track, grid_rects, playback_views, reset_camera
+from .viewports import Track, grid_rects, playback_views, reset_camera, track_view
 
 _RENDERER: SkeletonRenderer | None = None
 
@@ -49,7 +49,7 @@ def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: in
 
 def render_frame(track: Track, frame: int, size=(800, 600), *, samples=4, caption: str | None = None) -> Image.Image:
     rect = (0, 0, *size)
-    view = View(rect, reset_camera(track, frame, rect), [track.figure(frame)])
+    view = track_view(track, frame, rect, reset_camera(track, frame, rect))
     img = render_views([view], size, samples)
     if caption:
         layer, d = labels.overlay(img)
@@ -71,16 +71,19 @@ def render_strip(track: Track, frames: Sequence[int], size=(1280, 400), *, key_f
     return labels.flatten(img, layer)
 
 
-def render_playback(tracks: Sequence[Track], seconds: float, fps: float = 15, size=(960, 540), *,
-                    samples=4, follow_root=True) -> list[Image.Image]:
+def render_playback(tracks: Sequence[Track], seconds: float, fps: float = 15, size=(800, 450), *,
+                    samples=4, follow_root=True, highlight=None) -> list[Image.Image]:
     """Side-by-side playback: one image per tick of a shared clock, each track in its own tile
-    looping its matched segment (or whole clip), labelled with its track label."""
+    looping its matched segment (or whole clip), labelled with its track label. Segment tint is
+    off by default when every track loops its own segment (it would tint every frame)."""
+    if highlight is None:
+        highlight = not all(t.segment for t in tracks)
     rects = grid_rects(len(tracks), size)
     cams = [reset_camera(t, t.frame_at(0.0), r) for t, r in zip(tracks, rects)]
     images = []
     for i in range(max(1, int(round(seconds * fps)))):
         time_s = i / fps
-        views = playback_views(tracks, time_s, rects, cams, follow_root=follow_root)
+        views = playback_views(tracks, time_s, rects, cams, follow_root=follow_root, highlight=highlight)
         img = render_views(views, size, samples)
         layer, d = labels.overlay(img)
         for t, rect in zip(tracks, rects):

@@ -24,6 +24,7 @@ GRID_LINE = (0.62, 0.64, 0.68)
 LIGHT_DIR = np.array([0.35, 0.85, 0.40]) / np.linalg.norm([0.35, 0.85, 0.40])
 BONE_RADIUS = 0.018     # in skeleton heights
 JOINT_RADIUS = 0.026
+MARKER_RADIUS = 0.22
 
 
 @dataclass
@@ -56,6 +57,8 @@ class View:
     background: tuple[float, float, float] = BACKGROUND
     grid: bool = True
     ground_center: np.ndarray | None = None  # (x, z) of the grid centre; camera target if None
+    marker: tuple[float, float] | None = None  # (x, z): a ring on the ground (current key pose)
+    marker_color: tuple[float, float, float] = (0.95, 0.55, 0.05)
 
 
 def capsule_mesh(segments: int = 12, rings: int = 4) -> np.ndarray:
@@ -216,4 +219,9 @@ class SkeletonRenderer:
         g["u_ground_color"].value = GROUND
         g["u_line_color"].value = GRID_LINE
         g["u_background"].value = tuple(v.background)
+        if v.marker is not None:
+            g["u_marker"].value = (float(v.marker[0]), float(v.marker[1]), MARKER_RADIUS)
+            g["u_marker_color"].value = tuple(v.marker_color)
+        else:
+            g["u_marker"].value = (0.0, 0.0, 0.0)
         self.grid_vao.render(moderngl.TRIANGLES)

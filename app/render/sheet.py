@@ -65,3 +65,20 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
         labels.text(d, (l + 6, t + CAPTION_H // 2), tile.caption, size=14, anchor="lm")
         draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12)
     return labels.flatten(img, layer)
+
+
+def match_key_frames(result, match, segment, delta=None) -> list[int]:
+    """Per key pose k, the frame inside ``segment`` covered by k that lies nearest its centre
+    (``result`` is a ``mocapsphere_core.query.QueryResult``). Poses not covered there are skipped."""
+    import numpy as np
+
+    s, e = segment
+    labels = np.asarray(result.labels_for(match.entry, delta))[s:e + 1]
+    base = int(result.starts[match.entry])
+    frames = []
+    for k in range(1, result.poses + 1):
+        hit = np.flatnonzero(labels == k)
+        if hit.size:
+            d = np.asarray(result.distances[base + s + hit, k - 1])
+            frames.append(int(s + hit[np.argmin(d)]))
+    return sorted(set(frames))

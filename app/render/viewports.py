@@ -73,9 +73,15 @@ class Track:
         frame = int(np.clip(frame, 0, self.frames - 1))
         in_seg = self.segment is not None and self.segment[0] <= frame <= self.segment[1]
         kw.setdefault("tint", HIGHLIGHT if (highlight and in_seg) else None)
-        kw.setdefault("tint_amount", 0.3)
+        kw.setdefault("tint_amount", 0.25)
         kw.setdefault("weight", KEY_WEIGHT if frame in set(self.key_frames) else 1.0)
         return Figure(self.positions[frame], self.skeleton, self.color, **kw)
+
+    def near_key(self, frame: int, window_s: float = 0.1) -> bool:
+        """True when ``frame`` is within ``window_s`` seconds of a key-pose frame (so a mark stays
+        visible during playback instead of flashing for one frame)."""
+        w = window_s / self.frame_time
+        return any(abs(frame - k) <= w for k in self.key_frames)
 
     def bounds(self, frames: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
         p = self.positions[frames or slice(None)].reshape(-1, 3)
@@ -119,13 +125,19 @@ def reset_camera(track: Track, frame: int, rect, camera: OrbitCamera | None = No
     return cam
 
 
+def track_view(track: Track, frame: int, rect, camera: OrbitCamera, *, follow_root: bool = True,
+               highlight: bool = True) -> View:
+    """The View of ``track`` at ``frame``: tinted inside its matched segment (if ``highlight``),
+    a ground ring under the root near a key-pose frame; the camera follows the root if asked."""
+    root = track.positions[frame, 0]
+    if follow_root:
+        camera.follow(root)
+    marker = (float(root[0]), float(root[2])) if track.near_key(frame) else None
+    return View(rect, camera, [track.figure(frame, highlight=highlight)], marker=marker)
+
+
 def playback_views(tracks: Sequence[Track], time_s: float, rects, cameras: Sequence[OrbitCamera],
-                   *, follow_root: bool = True) -> list[View]:
-    """One View per track at shared time ``time_s``; cameras follow the root if asked."""
-    views = []
-    for tr, rect, cam in zip(tracks, rects, cameras):
-        f = tr.frame_at(time_s)
-        if follow_root:
-            cam.follow(tr.positions[f, 0])
-        views.append(View(rect, cam, [tr.figure(f)]))
-    return views
+                   *, follow_root: bool = True, highlight: bool = True) -> list[View]:
+    """One View per track at shared clock time ``time_s`` (each loops its segment)."""
+    return [track_view(tr, tr.frame_at(time_s), rect, cam, follow_root=follow_root, highlight=highlight)
+            for tr, rect, cam in zip(tracks, rects, cameras)]
