@@ -120,9 +120,9 @@ def sweep_delta(result, labels: dict[str, str], query_label: str, deltas) -> np.
     return rows
 
 
-def default_deltas(result, count: int = 40) -> np.ndarray:
-    """``(count,)`` deltas for a sweep: from 0.1x to 3x the result's delta, evenly spaced."""
-    return np.linspace(0.1, 3.0, count) * result.delta
+def default_deltas(result) -> np.ndarray:
+    """``(30,)`` deltas for a sweep: 0.1x, 0.2x, ... 3.0x the result's delta (1.0x included)."""
+    return np.arange(1, 31) / 10.0 * result.delta
 
 
 def best_delta(rows: np.ndarray) -> np.void:

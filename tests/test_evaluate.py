@@ -131,3 +131,37 @@ def test_real_label_files_read():
     assert len(cmu) == 71 and cmu["01_01.bvh"] == "jump"
     bandai = read_labels(SHARED / "bandai1" / "labels.csv", column="content")
     assert len(bandai) == 174 and sum(v == "walk" for v in bandai.values()) == 30
+
+
+def test_default_deltas_include_the_query_delta(result):
+    from mocapsphere_core.evaluate import default_deltas
+
+    d = default_deltas(result)
+    assert d.size == 30 and np.any(np.isclose(d, result.delta)) and d.min() > 0
+
+
+CMU_FILES = ["02_01.bvh", "07_01.bvh", "07_02.bvh", "08_01.bvh", "01_02.bvh", "02_03.bvh", "09_01.bvh"]
+
+
+@pytest.mark.skipif(not (SHARED / "cmu" / "labels.csv").is_file(), reason="shared data not present")
+def test_real_cmu_walk_query(tmp_path):
+    load_motion = pytest.importorskip("mocapsphere_core.motion").load_motion
+    data = SHARED / "cmu"
+    files = [f for f in CMU_FILES if (data / "bvh" / f).is_file()]
+    motions = [load_motion(data / "bvh" / f) for f in files]
+    starts = np.concatenate([[0], np.cumsum([len(m.features) for m in motions])]).astype(np.int64)
+    index = FakeIndex(data, [FakeEntry(f"bvh/{f}", len(m.features), m.first_frame) for f, m in zip(files, motions)],
+                      np.concatenate([m.features for m in motions]).astype(np.float32), starts)
+    qpath = tmp_path / "walk.json"
+    qpath.write_text('{"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]]}')
+    from mocapsphere_core.query import load_query
+
+    res = run_query(index, load_query(qpath))  # loads the clip through motion.load_motion
+    own = [m for m in res.at_delta() if m.file == "bvh/02_01.bvh"]
+    assert own and own[0].match == "similar"
+    assert any(s <= 200 and 290 <= e for s, e in own[0].segments)
+    assert all(res.labels_for(i)[: e.first_frame].sum() == 0 for i, e in enumerate(index.entries))
+    labels = read_labels(data / "labels.csv")
+    assert clip_label(res, labels) == "walk"
+    rows = sweep_delta(res, labels, "walk", np.linspace(0.2, 2.0, 10))
+    assert np.all((rows["precision"] >= 0) & (rows["precision"] <= 1)) and best_delta(rows)["f1"] > 0
