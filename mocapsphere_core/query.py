@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -95,13 +96,13 @@ class Query:
             raise fail(f"'clip' must be a non-empty path string, got {_short(clip)}")
 
         poses = d["key_poses"]
-        if not isinstance(poses, list):
+        if not isinstance(poses, (list, tuple)):
             raise fail(f"'key_poses' must be a list of lists of frame numbers, got {_short(poses)}")
         if not poses:
             raise fail("'key_poses' is empty: mark at least one key pose")
         key_poses, owner = [], {}
         for k, frames in enumerate(poses):
-            if not isinstance(frames, list):
+            if not isinstance(frames, (list, tuple)):
                 raise fail(f"key pose {k + 1} must be a list of frame numbers, got {_short(frames)}")
             if not frames:
                 raise fail(f"key pose {k + 1} has no frames")
@@ -117,7 +118,7 @@ class Query:
 
         delta = d.get("delta")
         if delta is not None:
-            if isinstance(delta, bool) or not isinstance(delta, (int, float)):
+            if isinstance(delta, bool) or not isinstance(delta, numbers.Real):
                 raise fail(f"'delta' must be a number, got {_short(delta)}")
             if not math.isfinite(delta) or delta <= 0:
                 raise fail(f"'delta' must be a finite positive number, got {_short(delta)}")
@@ -133,7 +134,7 @@ class Query:
 
         frame_range = d.get("frame_range")
         if frame_range is not None:
-            if (not isinstance(frame_range, list) or len(frame_range) != 2
+            if (not isinstance(frame_range, (list, tuple)) or len(frame_range) != 2
                     or not all(_is_int(v) for v in frame_range)):
                 raise fail(f"'frame_range' must be [start, end] integers, got {_short(frame_range)}")
             if not 0 <= frame_range[0] <= frame_range[1]:

@@ -43,7 +43,8 @@ class FakeIndex:
 def motion_from_labels(labels, noise=0.0, seed=0):
     """(frames, 24) features whose cover labels at delta 0.5 are exactly ``labels`` (0 = far)."""
     rng = np.random.default_rng(seed)
-    feats = np.where(np.asarray(labels)[:, None] > 0, POSES[np.asarray(labels)], FAR[None, :])
+    labels = np.asarray(labels, dtype=np.intp)
+    feats = np.where(labels[:, None] > 0, POSES[labels], FAR[None, :])
     return (feats + noise * rng.standard_normal(feats.shape) / np.sqrt(24)).astype(np.float32)
 
 
@@ -256,3 +257,55 @@ def test_frames_out_of_range_for_clip(tmp_path, poses, frame_range):
     with pytest.raises(MocapError, match="out of range") as err:
         run_query(index, load_query(path), clip_features=CLIP)  # CLIP has 6 frames: 0..5
     assert "\n" not in str(err.value) and str(path) in str(err.value)
+
+
+def _naive_matches(label_lists, p):
+    """Per-motion Python reference of the paper's rule: (file index, kind, segments)."""
+    from mocapsphere_core.sequence import part_sequences
+
+    out = []
+    for i, labels in enumerate(label_lists):
+        vals, spans = [], []
+        for f, lab in enumerate(labels):
+            if lab == 0:
+                continue
+            if vals and vals[-1] == lab:
+                spans[-1][1] = f
+            else:
+                vals.append(lab)
+                spans.append([f, f])
+
+        def occ(pattern):
+            L = len(pattern)
+            return [[spans[j][0], spans[j + L - 1][1]] for j in range(len(vals) - L + 1)
+                    if vals[j:j + L] == list(pattern)]
+
+        full = occ(range(1, p + 1))
+        if full:
+            out.append((i, "similar", full))
+            continue
+        parts = sorted({tuple(s) for part in part_sequences(p) for s in occ(part)})
+        if parts:
+            out.append((i, "main_similar", [list(s) for s in parts]))
+    return out
+
+
+from hypothesis import given, settings, strategies as st  # noqa: E402
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 4), st.lists(st.lists(st.integers(0, 4), min_size=0, max_size=25), min_size=1, max_size=6))
+def test_vectorised_search_equals_per_motion_reference(p, label_lists):
+    label_lists = [[lab if lab <= p else 0 for lab in labels] for labels in label_lists]
+    motions = {f"m{i}.bvh": motion_from_labels(labels).reshape(-1, 24) for i, labels in enumerate(label_lists)}
+    index = make_index(motions)
+    res = run_query(index, q(key_poses=[[k] for k in range(1, p + 1)]), clip_features=CLIP)
+    got = sorted((m.entry, m.match, m.segments) for m in res.at_delta())
+    assert got == sorted(_naive_matches(label_lists, p))
+    for i, labels in enumerate(label_lists):
+        assert res.labels_for(i).tolist() == labels
+
+
+def test_numpy_delta_and_tuples_accepted():
+    query = Query.from_dict({"clip": "a.bvh", "key_poses": ((1,), (np.int64(2),)), "delta": np.float32(0.5)})
+    assert query.key_poses == [[1], [2]] and query.delta == 0.5
