@@ -152,3 +152,30 @@ def evaluation_report(name: str, stats: dict, rows: np.ndarray | None = None) ->
         lines.append(f"  best delta {b['delta']:.4g}: precision {b['precision']:.3f}  recall {b['recall']:.3f}"
                      f"  f1 {b['f1']:.3f}")
     return "\n".join(lines)
+
+
+def evaluate_query_file(index, query_path, labels: dict[str, str], *, delta=None, deltas=None,
+                        sweep_csv=None) -> dict:
+    """Everything ``mocapsphere eval`` needs for one query file.
+
+    Loads and runs the query, takes the clip's label from ``labels``, scores it at ``delta`` (default: the
+    query's own / default delta), sweeps ``deltas`` (default :func:`default_deltas`) and, if
+    ``sweep_csv`` is given, writes the sweep there. Returns the :func:`evaluate_query` dict plus
+    ``query`` (path), ``label``, ``delta``, ``sweep`` (rows), ``best`` (best row) and ``report`` (text).
+    """
+    from .query import load_query, run_query
+
+    query = load_query(query_path)
+    result = run_query(index, query)
+    label = clip_label(result, labels)
+    if label is None:
+        raise MocapError(f"the query clip '{query.clip}' has no label in the labels file", path=query_path)
+    used = result.delta if delta is None else float(delta)
+    stats = evaluate_query(result, labels, label, used)
+    rows = sweep_delta(result, labels, label, default_deltas(result) if deltas is None else deltas)
+    if sweep_csv is not None:
+        write_sweep_csv(rows, sweep_csv)
+    name = query.name or Path(query_path).stem
+    stats.update(query=str(query_path), label=label, delta=used, sweep=rows, best=best_delta(rows),
+                 report=evaluation_report(f"{name} [{label}] at delta {used:.4g}", stats, rows))
+    return stats

@@ -165,3 +165,26 @@ def test_real_cmu_walk_query(tmp_path):
     assert clip_label(res, labels) == "walk"
     rows = sweep_delta(res, labels, "walk", np.linspace(0.2, 2.0, 10))
     assert np.all((rows["precision"] >= 0) & (rows["precision"] <= 1)) and best_delta(rows)["f1"] > 0
+
+
+def test_evaluate_query_file(tmp_path, monkeypatch):
+    import sys
+    import types
+
+    from mocapsphere_core.evaluate import evaluate_query_file
+
+    f = [feats(v) for v in LIBRARY.values()]
+    (tmp_path / "bvh").mkdir()
+    (tmp_path / "bvh" / "a1.bvh").write_text("x")
+    index = FakeIndex(tmp_path, [FakeEntry(p, len(x)) for p, x in zip(LIBRARY, f)], np.concatenate(f),
+                      np.concatenate([[0], np.cumsum([len(x) for x in f])]).astype(np.int64))
+    fake = types.ModuleType("mocapsphere_core.motion")
+    fake.load_motion = lambda path: types.SimpleNamespace(features=CLIP, first_frame=0)
+    monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
+    qpath = tmp_path / "walk.json"
+    qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5}')
+    out = evaluate_query_file(index, qpath, LABELS, sweep_csv=tmp_path / "walk.csv")
+    assert out["label"] == "walk" and (out["tp"], out["fp"], out["fn"]) == (2, 2, 1)
+    assert (tmp_path / "walk.csv").is_file() and "best delta" in out["report"]
+    with pytest.raises(MocapError, match="no label"):
+        evaluate_query_file(index, qpath, {})

@@ -1,7 +1,6 @@
 """sequence: simplification (paper's example), search, part sequences."""
 
 import numpy as np
-import pytest
 
 from mocapsphere_core.sequence import (find_occurrences, occurrence_ranges, part_sequences, simplify,
                                        simplify_many)
