@@ -1,0 +1,393 @@
+"""BVH text -> joint hierarchy + channel table + ``(frames, channels)`` motion array.
+
+The HIERARCHY block is small and parsed line by line; the MOTION block is parsed in bulk with
+``np.fromstring`` and then checked (value count, per-line row length, finite values), so a file of
+any length costs a few numpy passes. Every problem raises :class:`MocapError` with file and line.
+
+Dialects handled: any channel subset per joint (positions on any joint), per-joint rotation
+order, ``End Site``, joint names with spaces or punctuation, tabs, CRLF / lone CR line ends,
+scientific notation, no final newline, several ROOTs (each becomes a root with parent -1).
+"""
+
+from __future__ import annotations
+
+import re
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import MocapError
+
+CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
+_CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
+_NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
+# Hostile input guards: far beyond any real skeleton, small enough to never exhaust memory.
+MAX_JOINTS = 4096
+MAX_DEPTH = 512
+
+
+@dataclass(frozen=True)
+class Hierarchy:
+    """The skeleton of a BVH file.
+
+    Attributes:
+        names: joint names, in file order (``joints`` of them).
+        parents: ``(joints,)`` int32, parent index of each joint, -1 for a ROOT; parents come first.
+        offsets: ``(joints, 3)`` float64 OFFSET of each joint in its parent's frame.
+        channels: per joint, the tuple of its channel names in file order (for example
+            ``("Xposition", "Yposition", "Zposition", "Zrotation", "Yrotation", "Xrotation")``).
+        end_sites: ``(joints, 3)`` float64 OFFSET of the joint's End Site, NaN where it has none.
+    """
+
+    names: tuple[str, ...]
+    parents: np.ndarray
+    offsets: np.ndarray
+    channels: tuple[tuple[str, ...], ...]
+    end_sites: np.ndarray
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.names)
+
+    @property
+    def channel_starts(self) -> np.ndarray:
+        """``(joints,)`` int64 column of each joint's first channel in the motion array."""
+        counts = np.array([len(c) for c in self.channels], dtype=np.int64)
+        return np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+
+    @property
+    def num_channels(self) -> int:
+        return sum(len(c) for c in self.channels)
+
+    def index(self, name: str) -> int:
+        return self.names.index(name)
+
+
+@dataclass(frozen=True)
+class BvhMotion:
+    """A parsed BVH file.
+
+    Attributes:
+        path: where it was read from (``"<string>"`` for text).
+        hierarchy: the skeleton.
+        frame_time: seconds per frame, from the file unless overridden.
+        motion: ``(frames, channels)`` float64, columns in hierarchy channel order.
+    """
+
+    path: str
+    hierarchy: Hierarchy
+    frame_time: float
+    motion: np.ndarray
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.motion.shape[0])
+
+
+def read_bvh(path: str | Path, *, frame_time: float | None = None,
+             allow_truncated: bool = False) -> BvhMotion:
+    """Read a BVH file.
+
+    Args:
+        path: the file.
+        frame_time: seconds per frame to use instead of the file's ``Frame Time`` (for libraries
+            whose converter wrote a wrong rate, for example raw amc2bvh files that claim 30 fps).
+        allow_truncated: keep the complete frames of a file with fewer frame lines than
+            ``Frames:`` (with a warning) instead of raising. Missing frames are never filled in.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise MocapError("is a directory, not a BVH file", path) from None
+    except OSError as exc:
+        raise MocapError(f"cannot read file: {exc.strerror or exc}", path) from None
+    return parse_bvh(raw, path, frame_time=frame_time, allow_truncated=allow_truncated)
+
+
+def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: float | None = None,
+              allow_truncated: bool = False) -> BvhMotion:
+    """Parse BVH text (or bytes). See :func:`read_bvh` for the options."""
+    path = str(path)
+    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    if b"\x00" in raw:
+        raise MocapError("binary data (NUL bytes), not a BVH text file", path)
+    if b"\r" in raw:
+        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+    match = re.search(rb"^[ \t]*MOTION[ \t]*$", raw, flags=re.MULTILINE)
+    if match is None:
+        if not raw.strip():
+            raise MocapError("empty file", path)
+        raise MocapError("no MOTION section", path, raw.count(b"\n") + 1)
+    # Only the header is decoded as text; the MOTION block stays bytes for the bulk parser.
+    try:
+        text = raw[:match.start()].decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise MocapError(f"invalid UTF-8 (byte 0x{raw[exc.start]:02x})", path, line) from None
+    header_lines = text.split("\n")
+    hierarchy = _parse_hierarchy(header_lines, path)
+    motion_line = len(header_lines)  # 1-based line number of "MOTION"
+    file_time, motion = _parse_motion(raw[match.end():], motion_line, hierarchy.num_channels,
+                                      path, allow_truncated)
+    if frame_time is not None:
+        if not (np.isfinite(frame_time) and frame_time > 0):
+            raise MocapError(f"frame time override must be a positive number, got {frame_time!r}", path)
+        file_time = float(frame_time)
+    return BvhMotion(path=path, hierarchy=hierarchy, frame_time=file_time, motion=motion)
+
+
+def _parse_float(token: str, path: str, line: int, what: str) -> float:
+    try:
+        value = float(token)
+    except ValueError:
+        raise MocapError(f"{what}: {token[:40]!r} is not a number", path, line) from None
+    if not np.isfinite(value):
+        raise MocapError(f"{what}: {token[:40]!r} is not a finite number", path, line)
+    return value
+
+
+def _parse_hierarchy(lines: list[str], path: str) -> Hierarchy:
+    """Parse the HIERARCHY block, one line at a time (lines are 0-based here, 1-based in errors)."""
+    names: list[str] = []
+    parents: list[int] = []
+    offsets: list[tuple[float, float, float] | None] = []
+    channels: list[tuple[str, ...] | None] = []
+    end_sites: dict[int, tuple[float, float, float]] = {}
+    # Stack of open blocks: joint index, or -2 for an End Site whose parent is the joint below it.
+    stack: list[int] = []
+    pending: int | None = None  # joint/end site declared, its "{" not yet seen
+    seen_hierarchy = False
+    end_site_offset: tuple[float, float, float] | None = None
+
+    for number, raw in enumerate(lines, start=1):
+        tokens = raw.split()
+        if not tokens:
+            continue
+        key = tokens[0]
+        upper = key.upper()
+        if not seen_hierarchy:
+            if upper != "HIERARCHY":
+                raise MocapError(f"expected HIERARCHY, found {raw.strip()[:40]!r}", path, number)
+            seen_hierarchy = True
+            continue
+        opens = tokens[-1] == "{" and upper not in ("{",)
+        if opens:
+            tokens = tokens[:-1]
+        if upper in ("ROOT", "JOINT"):
+            if pending is not None:
+                raise MocapError("expected '{' after the previous joint", path, number)
+            name = raw.strip()[len(key):].strip()
+            if name.endswith("{"):
+                name = name[:-1].strip()
+            if not name:
+                raise MocapError(f"{key} without a name", path, number)
+            if upper == "ROOT" and stack:
+                raise MocapError("ROOT inside another joint", path, number)
+            if upper == "JOINT" and (not stack or stack[-1] < 0):
+                raise MocapError("JOINT outside a joint block", path, number)
+            if len(names) >= MAX_JOINTS:
+                raise MocapError(f"more than {MAX_JOINTS} joints", path, number)
+            names.append(name)
+            parents.append(stack[-1] if stack else -1)
+            offsets.append(None)
+            channels.append(None)
+            pending = len(names) - 1
+            if opens:
+                stack.append(pending)
+                pending = None
+        elif upper == "END":
+            if len(tokens) < 2 or tokens[1].upper() != "SITE":
+                raise MocapError(f"expected 'End Site', found {raw.strip()[:40]!r}", path, number)
+            if not stack or stack[-1] < 0 or pending is not None:
+                raise MocapError("End Site outside a joint block", path, number)
+            pending = -2
+            end_site_offset = None
+            if opens:
+                stack.append(-2)
+                pending = None
+        elif upper == "{":
+            if pending is None:
+                raise MocapError("unexpected '{'", path, number)
+            stack.append(pending)
+            pending = None
+        elif upper == "}":
+            if pending is not None or not stack:
+                raise MocapError("unexpected '}'", path, number)
+            closed = stack.pop()
+            if closed == -2:
+                if end_site_offset is None:
+                    raise MocapError("End Site without OFFSET", path, number)
+                # A second End Site on one joint is legal but rare; the first one is kept.
+                end_sites.setdefault(stack[-1], end_site_offset)
+            else:
+                if offsets[closed] is None:
+                    raise MocapError(f"joint {names[closed]!r} has no OFFSET", path, number)
+                if channels[closed] is None:
+                    channels[closed] = ()
+        elif upper == "OFFSET":
+            if pending is not None or not stack:
+                raise MocapError("OFFSET outside a joint block", path, number)
+            if len(tokens) != 4:
+                raise MocapError(f"OFFSET needs 3 numbers, found {len(tokens) - 1}", path, number)
+            value = tuple(_parse_float(t, path, number, "OFFSET") for t in tokens[1:])
+            if stack[-1] == -2:
+                end_site_offset = value
+            else:
+                if offsets[stack[-1]] is not None:
+                    raise MocapError("second OFFSET in one joint", path, number)
+                offsets[stack[-1]] = value
+        elif upper == "CHANNELS":
+            if pending is not None or not stack or stack[-1] < 0:
+                raise MocapError("CHANNELS outside a joint block", path, number)
+            if channels[stack[-1]] is not None:
+                raise MocapError("second CHANNELS in one joint", path, number)
+            try:
+                count = int(tokens[1])
+            except (IndexError, ValueError):
+                raise MocapError("CHANNELS needs a count", path, number) from None
+            listed = tokens[2:]
+            if count != len(listed):
+                raise MocapError(f"CHANNELS says {count} but lists {len(listed)}", path, number)
+            chans = []
+            for token in listed:
+                canonical = _CHANNEL_LOOKUP.get(token.lower())
+                if canonical is None:
+                    raise MocapError(f"unknown channel {token[:40]!r}", path, number)
+                if canonical in chans:
+                    raise MocapError(f"channel {canonical} listed twice", path, number)
+                chans.append(canonical)
+            channels[stack[-1]] = tuple(chans)
+        else:
+            raise MocapError(f"unexpected {raw.strip()[:40]!r} in HIERARCHY", path, number)
+        if len(stack) > MAX_DEPTH:
+            raise MocapError(f"joints nested deeper than {MAX_DEPTH}", path, number)
+
+    last = len(lines)
+    if not seen_hierarchy:
+        raise MocapError("no HIERARCHY section", path, last)
+    if stack or pending is not None:
+        raise MocapError("HIERARCHY ends inside an open joint block (missing '}')", path, last)
+    if not names:
+        raise MocapError("HIERARCHY has no joints", path, last)
+    ends = np.full((len(names), 3), np.nan)
+    for joint, value in end_sites.items():
+        ends[joint] = value
+    return Hierarchy(
+        names=tuple(names),
+        parents=np.asarray(parents, dtype=np.int32),
+        offsets=np.asarray(offsets, dtype=np.float64).reshape(-1, 3),
+        channels=tuple(c if c is not None else () for c in channels),
+        end_sites=ends,
+    )
+
+
+def _parse_motion(block: bytes, motion_line: int, num_channels: int, path: str,
+                  allow_truncated: bool) -> tuple[float, np.ndarray]:
+    """Parse ``Frames:``, ``Frame Time:`` and the frame lines after the MOTION keyword.
+
+    ``block`` is the file's bytes right after ``MOTION`` (line ``motion_line``).
+    Returns the frame time and the ``(frames, channels)`` float64 array.
+    """
+    pos = 0
+    line = motion_line
+    fields = {}
+    for label in ("frames", "frame time"):
+        text = ""
+        while not text:  # the rest of the MOTION line, then blank lines, are skipped
+            end = block.find(b"\n", pos)
+            if end < 0:
+                if pos >= len(block):
+                    raise MocapError(f"missing '{label.title()}:' line", path, line)
+                end = len(block)
+            text = block[pos:end].decode("utf-8", "replace").strip()
+            if not text:
+                pos, line = end + 1, line + 1
+        key, _, value = text.partition(":")
+        if key.strip().lower() != label:
+            raise MocapError(f"expected '{label.title()}:', found {text[:40]!r}", path, line)
+        fields[label] = (value.strip(), line)
+        pos, line = end + 1, line + 1
+
+    frames_text, frames_line = fields["frames"]
+    if not re.fullmatch(r"\d{1,18}", frames_text):
+        raise MocapError(f"Frames: {frames_text[:40]!r} is not a whole number", path, frames_line)
+    declared = int(frames_text)
+    time_text, time_line = fields["frame time"]
+    frame_time = _parse_float(time_text, path, time_line, "Frame Time")
+    if frame_time <= 0:
+        raise MocapError(f"Frame Time must be positive, got {time_text!r}", path, time_line)
+
+    first_data_line = line
+    data = block[pos:].rstrip()
+    # rstrip keeps leading blank lines: count them so errors name the right line.
+    stripped = data.lstrip(b" \t")
+    while stripped.startswith(b"\n"):
+        data = stripped[1:]
+        first_data_line += 1
+        stripped = data.lstrip(b" \t")
+    if num_channels == 0:
+        raise MocapError("the skeleton has no channels", path, motion_line)
+    if not data:
+        rows = 0
+        values = np.empty(0)
+    else:
+        rows = data.count(b"\n") + 1
+        with warnings.catch_warnings():
+            # Unparsable text makes fromstring stop early with a DeprecationWarning; the count
+            # check below turns that into an error with a line number.
+            warnings.simplefilter("ignore")
+            values = np.fromstring(data, dtype=np.float64, sep=" ")
+    if values.size != rows * num_channels or not _rows_have_length(data, rows, num_channels):
+        bad, reason = _find_bad_row(data.decode("utf-8", "replace"), num_channels)
+        raise MocapError(reason, path, first_data_line + bad)
+    motion = values.reshape(rows, num_channels)
+    finite = np.isfinite(motion).all(axis=1)
+    if not finite.all():
+        bad = int(np.argmin(finite))
+        raise MocapError("frame has a NaN or infinite value", path, first_data_line + bad)
+    if rows > declared:
+        raise MocapError(f"{rows - declared} frame lines beyond Frames: {declared}", path,
+                         first_data_line + declared)
+    if rows < declared:
+        if not allow_truncated:
+            raise MocapError(f"truncated: Frames: {declared} but only {rows} frame lines", path,
+                             first_data_line + rows)
+        warnings.warn(f"{path}: truncated, keeping {rows} of {declared} frames", stacklevel=3)
+    return frame_time, np.ascontiguousarray(motion)
+
+
+def _rows_have_length(data: bytes, rows: int, num_channels: int) -> bool:
+    """Whether every line of ``data`` holds exactly ``num_channels`` tokens (vectorised over bytes).
+
+    The total count alone would accept one short row beside one long row. With ``rows * C``
+    tokens in all, every row has ``C`` exactly when each newline falls between token ``C*r - 1``
+    and token ``C*r``, which needs only the token-start and newline positions.
+    """
+    if rows == 0:
+        return True
+    raw = np.frombuffer(data, dtype=np.uint8)
+    solid = raw > 32  # not space, tab, newline or another control character
+    starts = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
+    if solid[0]:
+        starts = np.concatenate([[0], starts])
+    newlines = np.flatnonzero(raw == 10)
+    if starts.size != rows * num_channels or newlines.size != rows - 1:
+        return False
+    last_of_row = starts[num_channels - 1::num_channels][:-1]
+    first_of_next = starts[num_channels::num_channels]
+    return bool(((last_of_row < newlines) & (newlines < first_of_next)).all())
+
+
+def _find_bad_row(data: str, num_channels: int) -> tuple[int, str]:
+    """Locate the first malformed frame line (error path only: runs per line, but only once)."""
+    for index, text in enumerate(data.split("\n")):
+        tokens = text.split()
+        if len(tokens) != num_channels:
+            return index, f"frame line has {len(tokens)} values, expected {num_channels}"
+        for token in tokens:
+            if not _NUMBER.fullmatch(token):
+                return index, f"{token[:40]!r} is not a number"
+    return 0, "frame data could not be parsed"

@@ -1,0 +1,149 @@
+"""``mocapsphere index|query|eval``: the command line over the core package.
+
+Exit status: 0 success, 1 some input failed (for ``index``: some files were skipped, the index
+of the good ones is still written), 2 a bad request (unreadable query, missing index...). Errors
+print as one line ``mocapsphere: path:line: reason``, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .errors import MocapError
+
+
+def _progress_printer(stream=sys.stderr):
+    """A progress bar on a terminal, sparse lines otherwise (CI logs)."""
+    tty = stream.isatty()
+    state = {"last": -1}
+
+    def show(done: int, total: int, rel: str) -> None:
+        if tty:
+            width = 30
+            filled = int(width * done / max(total, 1))
+            stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {rel[-40:]:<40}")
+            if done == total:
+                stream.write("\n")
+            stream.flush()
+        else:
+            step = int(10 * done / max(total, 1))
+            if step != state["last"]:
+                state["last"] = step
+                stream.write(f"indexed {done}/{total}\n")
+
+    return show
+
+
+def cmd_index(args) -> int:
+    from .index import build_index
+
+    start = time.perf_counter()
+    index = build_index(args.data_dir, args.out, workers=args.workers,
+                        progress=None if args.quiet else _progress_printer(),
+                        frame_time=(1.0 / args.fps) if args.fps else None,
+                        include_tpose=args.include_tpose, skeletons=args.skeletons)
+    seconds = time.perf_counter() - start
+    for error in index.errors:
+        print(f"skipped {error.path}: {error.error}", file=sys.stderr)
+    print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
+          f"-> {index.path}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
+    return 1 if index.errors else 0
+
+
+def _load(args):
+    from .index import load_index, stale_entries
+    from .query import load_query
+
+    index = load_index(args.index)
+    stale = stale_entries(index)
+    if stale:
+        print(f"warning: {len(stale)} indexed files changed or vanished since indexing "
+              f"(first: {stale[0]}); re-run `mocapsphere index`", file=sys.stderr)
+    return index, load_query
+
+
+def cmd_query(args) -> int:
+    from .query import format_results_table, run_query
+
+    index, load_query = _load(args)
+    query = load_query(args.query)
+    if args.delta is not None:
+        query = query.with_delta(args.delta)
+    result = run_query(index, query)
+    delta = result.delta
+    if args.json:
+        json.dump(result.to_json(delta), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(format_results_table(result, delta))
+    return 0
+
+
+def cmd_eval(args) -> int:
+    from .evaluate import evaluate_queries
+
+    index, load_query = _load(args)
+    queries = [load_query(q) for q in args.queries]
+    out_dir = Path(args.out) if args.out else None
+    report = evaluate_queries(index, queries, labels_path=args.labels, column=args.label_column,
+                              sweep_dir=out_dir, delta=args.delta)
+    print(report)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("index", help="index the BVH files below DATA_DIR (incremental)")
+    p.add_argument("data_dir")
+    p.add_argument("--out", help="index folder (default: a cache folder per library, never inside DATA_DIR)")
+    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
+    p.add_argument("--fps", type=float, default=None,
+                   help="frame rate of every file in this library, overriding the files' Frame Time "
+                        "(raw amc2bvh output claims 30 fps for 120 Hz CMU data: use --fps 120)")
+    p.add_argument("--include-tpose", action="store_true",
+                   help="also retrieve frame 0 of cgspeed CMU files (a synthetic T-pose)")
+    p.add_argument("--skeletons", help="a JSON or TOML role table for further skeletons")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_index)
+
+    p = sub.add_parser("query", help="run a query file against an index")
+    p.add_argument("index", help="index folder, or the library folder of a default index")
+    p.add_argument("query", help="query JSON file")
+    p.add_argument("--delta", type=float, default=None, help="cover radius, overriding the query's")
+    p.add_argument("--json", action="store_true", help="machine-readable results on stdout")
+    p.set_defaults(func=cmd_query)
+
+    p = sub.add_parser("eval", help="precision / recall / F1 of queries, with a delta sweep")
+    p.add_argument("index")
+    p.add_argument("queries", nargs="+", metavar="QUERY.json")
+    p.add_argument("--labels", required=True, help="labels CSV (a 'file' column plus the label column)")
+    p.add_argument("--label-column", default="label", help="column holding the class (CMU: label, Bandai: content)")
+    p.add_argument("--delta", type=float, default=None, help="evaluate at this delta instead of each query's")
+    p.add_argument("--out", help="folder for the per-query delta-sweep CSV files")
+    p.set_defaults(func=cmd_eval)
+
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except MocapError as exc:
+        print(f"mocapsphere: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("mocapsphere: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

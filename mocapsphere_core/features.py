@@ -1,0 +1,77 @@
+"""Body frame and the paper's 24-D limb feature: 8 unit bone vectors ``(frames, 24)`` float32.
+
+Body frame per frame (Wei et al.): origin at the root; OY = unit(spine_top - root); preliminary
+OX' = hip_left - hip_right; OZ = unit(OX' x OY); OX = OY x OZ. Expressing the limb vectors in it
+removes position and facing; making them unit vectors removes scale.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import MocapError
+from .skeletons import LIMB_ORDER, SkeletonRoles
+
+#: A frame axis or bone shorter than this fraction of the skeleton's size is treated as zero:
+#: building a frame from it would turn rounding noise into a direction.
+DEGENERATE_FRACTION = 1e-6
+FEATURE_DIM = 3 * len(LIMB_ORDER)
+
+
+def _scale(positions: np.ndarray) -> float:
+    """A length for relative tolerances: the extent of the joints over the whole clip."""
+    extent = float(np.ptp(positions.reshape(-1, 3), axis=0).max()) if positions.size else 0.0
+    return extent if extent > 0 else 1.0
+
+
+def body_frames(positions: np.ndarray, roles: SkeletonRoles, path: str | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The paper's body frame for every frame.
+
+    Args:
+        positions: ``(frames, joints, 3)`` world positions, indexed like the hierarchy.
+        roles: which joints are root, spine top and hips.
+    Returns:
+        origins ``(frames, 3)`` and axes ``(frames, 3, 3)`` whose rows are OX, OY, OZ (unit,
+        orthogonal, right-handed), so ``axes @ v`` expresses a world vector ``v`` in the frame.
+    Raises:
+        MocapError: when the up axis or the hip axis is (near) zero, or the two are parallel.
+    """
+    origin = positions[:, roles.root]
+    up = positions[:, roles.spine_top] - origin
+    across = positions[:, roles.hip_left] - positions[:, roles.hip_right]
+    tolerance = DEGENERATE_FRACTION * _scale(positions)
+    up_len = np.linalg.norm(up, axis=-1)
+    forward = np.cross(across, up)
+    forward_len = np.linalg.norm(forward, axis=-1)
+    for length, what in ((up_len, "up axis (root to spine top)"),
+                         (np.linalg.norm(across, axis=-1), "hip axis (right hip to left hip)"),
+                         (forward_len / np.maximum(up_len, tolerance), "hip axis across the up axis")):
+        bad = np.flatnonzero(length <= tolerance)
+        if bad.size:
+            raise MocapError(f"degenerate body frame: {what} has zero length in {bad.size} frame(s), "
+                             f"first frame {int(bad[0])}; check the skeleton's role table", path)
+    oy = up / up_len[:, None]
+    oz = forward / forward_len[:, None]
+    ox = np.cross(oy, oz)
+    return origin, np.stack([ox, oy, oz], axis=1)
+
+
+def limb_features(positions: np.ndarray, roles: SkeletonRoles, path: str | None = None) -> np.ndarray:
+    """The 24-D feature: 8 limb directions as unit vectors in the body frame.
+
+    Args:
+        positions: ``(frames, joints, 3)`` world positions, indexed like the hierarchy.
+        roles: the skeleton's roles; limbs in :data:`~mocapsphere_core.skeletons.LIMB_ORDER`.
+    Returns:
+        ``(frames, 24)`` float32: limb ``i`` occupies columns ``3i:3i+3`` as (x, y, z) in OX, OY, OZ.
+    """
+    _, axes = body_frames(positions, roles, path)
+    bones = positions[:, roles.limbs[:, 1]] - positions[:, roles.limbs[:, 0]]  # (frames, 8, 3)
+    lengths = np.linalg.norm(bones, axis=-1)
+    zero = lengths <= DEGENERATE_FRACTION * _scale(positions)
+    if zero.any():
+        frame, limb = np.argwhere(zero)[0]
+        raise MocapError(f"zero-length limb {LIMB_ORDER[limb]} in frame {int(frame)}", path)
+    local = np.einsum("fij,fbj->fbi", axes, bones / lengths[..., None])
+    return np.ascontiguousarray(local.reshape(len(positions), FEATURE_DIM), dtype=np.float32)
