@@ -24,6 +24,7 @@ void main() {
     vec3 h = normalize(u_light_dir + v);
     float spec = pow(max(dot(n, h), 0.0), 32.0);
     float rim = pow(1.0 - max(dot(n, v), 0.0), 3.0);
-    vec3 color = v_color * (0.28 + 0.17 * hemi + 0.62 * diffuse) + vec3(0.22 * spec) + v_color * 0.15 * rim;
+    float head = max(dot(n, v), 0.0);   // fill light from the viewer, so faces turned to us read
+    vec3 color = v_color * (0.22 + 0.15 * hemi + 0.5 * diffuse + 0.3 * head) + vec3(0.2 * spec) + v_color * 0.12 * rim;
     f_color = vec4(color, 1.0);
 }

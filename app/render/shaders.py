@@ -50,8 +50,20 @@ def _shader_error(message: str, vpath: Path, fpath: Path) -> ShaderError:
     # and name the file of the stage that failed.
     log = re.sub(r"^GLSL (Compiler|Linker) failed\s*", "", message)
     log = re.sub(r"^\w+\n=+\n", "", log).strip()
-    if "vertex_shader" in message:
-        return ShaderError(vpath, f"GLSL compile error:\n{log}")
-    if "fragment_shader" in message:
-        return ShaderError(fpath, f"GLSL compile error:\n{log}")
+    for stage, path in (("vertex_shader", vpath), ("fragment_shader", fpath)):
+        if stage in message:
+            return ShaderError(path, f"GLSL compile error:\n{log}{_quote_lines(log, path)}")
     return ShaderError(f"{vpath} + {fpath.name}", f"GLSL link error:\n{log}")
+
+
+def _quote_lines(log: str, path: Path) -> str:
+    """The source lines a Mesa-style log (``0:LINE(COL): error``) points at, for context."""
+    try:
+        src = path.read_text(encoding="utf-8").splitlines()
+    except OSError:
+        return ""
+    quoted = []
+    for n in sorted({int(m) for m in re.findall(r"^\d+:(\d+)\(", log, re.M)})[:5]:
+        if 1 <= n <= len(src):
+            quoted.append(f"  line {n}: {src[n - 1].strip()}")
+    return ("\n" + "\n".join(quoted)) if quoted else ""
