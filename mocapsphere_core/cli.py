@@ -67,14 +67,13 @@ def _load(args):
 
 
 def cmd_query(args) -> int:
+    from .cover import check_delta
     from .query import format_results_table, run_query
 
     index, load_query = _load(args)
     query = load_query(args.query)
-    if args.delta is not None:
-        query = query.with_delta(args.delta)
+    delta = None if args.delta is None else check_delta(args.delta)
     result = run_query(index, query)
-    delta = result.delta
     if args.json:
         json.dump(result.to_json(delta), sys.stdout)
         sys.stdout.write("\n")
@@ -84,14 +83,19 @@ def cmd_query(args) -> int:
 
 
 def cmd_eval(args) -> int:
-    from .evaluate import evaluate_queries
+    from .cover import check_delta
+    from .evaluate import evaluate_query_file, read_labels
 
-    index, load_query = _load(args)
-    queries = [load_query(q) for q in args.queries]
+    index, _ = _load(args)
+    labels = read_labels(args.labels, args.label_column)
+    delta = None if args.delta is None else check_delta(args.delta)
     out_dir = Path(args.out) if args.out else None
-    report = evaluate_queries(index, queries, labels_path=args.labels, column=args.label_column,
-                              sweep_dir=out_dir, delta=args.delta)
-    print(report)
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    for query_path in args.queries:
+        sweep_csv = out_dir / f"{Path(query_path).stem}.sweep.csv" if out_dir else None
+        out = evaluate_query_file(index, query_path, labels, delta=delta, sweep_csv=sweep_csv)
+        print(out["report"])
     return 0
 
 
