@@ -45,13 +45,6 @@ def cache_dir() -> Path:
     return d
 
 
-def index_cache_path(data_dir: str | Path) -> Path:
-    """Where the index of ``data_dir`` is cached: one per folder, keyed by its absolute path."""
-    p = Path(data_dir).resolve()
-    key = hashlib.sha1(str(p).encode()).hexdigest()[:12]
-    return cache_dir() / "indexes" / f"{p.name or 'root'}-{key}.msidx"
-
-
 # ---------------------------------------------------------------------------------------------
 # core adapter
 
@@ -170,12 +163,20 @@ def suggest_key_poses(features: np.ndarray, start: int, end: int, p: int = 4) ->
 
 
 def suggest_delta_from_poses(centres: list[np.ndarray]) -> float | None:
-    """Half the smallest distance between centres of *different* poses, so cover domains don't overlap.
+    """A delta from the query's own poses: the core's ``default_delta`` (half the median distance between
+    centres of different poses, so typical cover domains do not overlap); half the smallest such
+    distance when the core is not importable.
 
     ``centres``: per pose an ``(m_k, 24)`` array.  ``None`` with fewer than two poses.
     """
     if len(centres) < 2:
         return None
+    try:  # the core's own default (half the median distance between different poses' centres)
+        from mocapsphere_core.query import default_delta
+
+        return round(float(default_delta(centres)), 3)
+    except ImportError:  # pragma: no cover - core not importable
+        pass
     best = np.inf
     for a in range(len(centres)):
         for b in range(a + 1, len(centres)):
@@ -210,7 +211,16 @@ def prf(retrieved: set[str], relevant: set[str]) -> tuple[float, float, float]:
 
 
 def read_labels_csv(path: Path) -> dict[str, str]:
-    """``file -> label`` from a labels CSV (``file``/``label`` columns); file names are base names."""
+    """``file -> label`` from a labels CSV: the core's reader (``label`` column, else Bandai's ``content``)."""
+    try:
+        from mocapsphere_core.evaluate import read_labels
+    except ImportError:  # pragma: no cover - core not importable
+        read_labels = None
+    if read_labels is not None:
+        try:
+            return read_labels(path, "label")
+        except Exception:
+            return read_labels(path, "content")
     out: dict[str, str] = {}
     with open(path, newline="", encoding="utf-8") as fh:
         for row in csv.DictReader(fh):
@@ -376,12 +386,9 @@ class BrowserState:
                 break
         self.indexing = True
         self.progress = (0, 0)
-        out = index_cache_path(d)
-        out.parent.mkdir(parents=True, exist_ok=True)
-
         def run():
-            try:
-                idx = self.core.build_index(self.data_dir, out, workers=self.workers, progress=self._on_progress)
+            try:  # the core caches the index per folder and re-reads only new or changed files
+                idx = self.core.build_index(self.data_dir, None, workers=self.workers, progress=self._on_progress)
                 self._index_done.put(("ok", idx))
             except Exception as exc:
                 self._index_done.put(("error", f"{d}: indexing failed: {_describe(exc)}"))
@@ -431,7 +438,7 @@ class BrowserState:
     def entry_label(self, i: int) -> str | None:
         e = self.index.entries[i]
         lab = getattr(e, "label", None)
-        return lab or self.labels.get(Path(e.path).name)
+        return lab or self.labels.get(e.path) or self.labels.get(Path(e.path).name)
 
     def entry_abs(self, i: int) -> str:
         return str(Path(self.data_dir) / self.index.entries[i].path)
@@ -470,7 +477,8 @@ class BrowserState:
             elif isinstance(err, dict):
                 out.append((str(err.get("path", "")), str(err.get("message", err.get("error", "")))))
             else:
-                out.append((str(getattr(err, "path", "") or ""), str(getattr(err, "message", err))))
+                msg = getattr(err, "error", None) or getattr(err, "message", None) or err
+                out.append((str(getattr(err, "path", "") or ""), str(msg)))
         return out
 
     def _load_motion_abs(self, path: str):
@@ -565,14 +573,27 @@ class BrowserState:
         if not self._ensure_query_clip():
             return
         f = self.clock.frame if frame is None else int(frame)
+        if self._owner(f) is not None:
+            self.warn(f"frame {f} is already pose {self._owner(f) + 1}")
+            return
         self.key_poses.append(KeyPose([f]))
         self._query_changed()
+
+    def _owner(self, frame: int) -> int | None:
+        for k, kp in enumerate(self.key_poses):
+            if frame in kp.frames:
+                return k
+        return None
 
     def mark_example(self, k: int, frame: int | None = None) -> None:
         """Mark ``frame`` as another example (another centre) of pose ``k`` (0-based)."""
         if not self._ensure_query_clip() or not 0 <= k < len(self.key_poses):
             return
         f = self.clock.frame if frame is None else int(frame)
+        owner = self._owner(f)
+        if owner is not None and owner != k:
+            self.warn(f"frame {f} is already pose {owner + 1}")
+            return
         if f not in self.key_poses[k].frames:
             self.key_poses[k].frames.append(f)
         self._query_changed()
@@ -677,6 +698,7 @@ class BrowserState:
             key_poses=[list(kp.frames) for kp in self.key_poses],
             delta=self.delta,
             method=self.method,
+            frame_range=tuple(self.selection) if self.selection and self.selected == self.query_entry else None,
         )
 
     def run_query(self) -> bool:
@@ -788,6 +810,17 @@ class BrowserState:
         if not rel or self.result is None:
             self.pr_curve = None
             return
+        if hasattr(self.result, "match_kinds"):  # the real core: its own sweep, one pass per delta
+            try:
+                from mocapsphere_core import evaluate as ev
+
+                labels = {e.path: self.entry_label(i) for i, e in enumerate(self.index.entries)
+                          if self.entry_label(i)}
+                rows = ev.sweep_delta(self.result, labels, self.query_label(), ev.default_deltas(self.result))
+                self.pr_curve = {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
+                return
+            except Exception as exc:
+                self.warn(f"delta sweep: {_describe(exc)}")
         deltas = np.linspace(0.05, 2.0, 40)
         ps, rs, fs = [], [], []
         for d in deltas:
@@ -812,12 +845,15 @@ class BrowserState:
     # -- files -------------------------------------------------------------------------------
 
     def query_dict(self) -> dict:
-        return {
+        d = {
             "clip": self.query_clip,
             "key_poses": [list(kp.frames) for kp in self.key_poses],
             "delta": self.delta,
             "method": self.method,
         }
+        if self.selection:
+            d["frame_range"] = list(self.selection)
+        return d
 
     def save_query(self, path: str | Path) -> bool:
         try:

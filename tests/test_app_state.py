@@ -178,13 +178,14 @@ def make_fake_core(tmp_path: Path):
         key_poses: list
         delta: float = 0.6
         method: str = "paper"
+        frame_range: tuple | None = None
 
     def run_query(idx, q, clip_features=None):
         calls["query"] += 1
         return FakeResult(idx, [np.asarray(clip_features)[k] for k in q.key_poses])
 
     def save_query(q, path):
-        Path(path).write_text(json.dumps(q.__dict__))
+        Path(path).write_text(json.dumps(dict(q.__dict__, frame_range=None)))
 
     def load_query(path):
         d = json.loads(Path(path).read_text())

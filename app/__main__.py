@@ -1,0 +1,5 @@
+import sys
+
+from app.window import main
+
+sys.exit(main())

@@ -1,0 +1,75 @@
+"""Evaluation and messages: precision/recall/F1 against the query clip's label, the precision-recall
+curve over delta (ImPlot) with the current delta as a draggable line, and the message log."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from app.panels.common import ERROR_COLOR, WARN_COLOR
+
+
+def draw(ui, state) -> None:
+    if not imgui.begin("Evaluation")[0]:
+        imgui.end()
+        return
+    if imgui.begin_tab_bar("evtabs"):
+        if imgui.begin_tab_item("Evaluation")[0]:
+            _evaluation(state)
+            imgui.end_tab_item()
+        errs = sum(m.level == "error" for m in state.messages)
+        if imgui.begin_tab_item(f"Messages ({errs} errors)###msgs")[0]:
+            _messages(state)
+            imgui.end_tab_item()
+        imgui.end_tab_bar()
+    imgui.end()
+
+
+def _evaluation(state) -> None:
+    lab = state.query_label()
+    if lab is None:
+        imgui.text_wrapped("Precision and recall appear when the query clip has a label (labels.csv).")
+        return
+    ev = state.evaluation()
+    if ev is None:
+        imgui.text(f"query label: {lab}. Run the query to evaluate it.")
+        return
+    p, r, f = ev
+    imgui.text(f"label '{lab}':  precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
+    curve = state.pr_curve
+    if curve is None:
+        return
+    avail = imgui.get_content_region_avail()
+    size = imgui.ImVec2(avail.x / 2 - 4, max(avail.y, 120))
+    if implot.begin_plot("over delta", size):
+        implot.setup_axes("delta", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.lock)
+        implot.setup_axis_limits(implot.ImAxis_.y1, 0, 1.05)
+        d = np.ascontiguousarray(curve["delta"], np.float64)
+        for name in ("precision", "recall", "f1"):
+            implot.plot_line(name, d, np.ascontiguousarray(curve[name], np.float64))
+        changed, x, *_ = implot.drag_line_x(0, state.delta, imgui.ImVec4(1, 1, 1, 0.9), 2)
+        if changed:
+            state.set_delta(max(0.01, x))
+        implot.end_plot()
+    imgui.same_line()
+    if implot.begin_plot("precision-recall", size):
+        implot.setup_axes("recall", "precision", implot.AxisFlags_.lock, implot.AxisFlags_.lock)
+        implot.setup_axes_limits(0, 1.05, 0, 1.05)
+        implot.plot_line("PR", np.ascontiguousarray(curve["recall"], np.float64),
+                         np.ascontiguousarray(curve["precision"], np.float64))
+        implot.plot_scatter("current delta", np.array([r], np.float64), np.array([p], np.float64))
+        implot.end_plot()
+
+
+def _messages(state) -> None:
+    if imgui.small_button("clear"):
+        state.messages.clear()
+    imgui.begin_child("log")
+    for m in reversed(state.messages[-200:]):
+        col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.8, 0.8, 0.8, 1)
+        imgui.text_colored(imgui.ImVec4(*col), time.strftime("%H:%M:%S", time.localtime(m.time)))
+        imgui.same_line()
+        imgui.text_wrapped(m.text)
+    imgui.end_child()

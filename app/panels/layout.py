@@ -1,0 +1,314 @@
+"""One UI frame of the browser: menu bar, the docked panels, the 3D viewport window, keyboard.
+
+:class:`BrowserUI` is backend-free: the real window (GLFW) and the headless test harness (EGL) both
+call :meth:`BrowserUI.frame` between ``imgui.new_frame()`` and ``imgui.render()``, then
+:meth:`BrowserUI.draw_scene` to draw the 3D views into the rectangle the viewport window reserved.
+"""
+
+from __future__ import annotations
+
+import traceback
+from pathlib import Path
+from typing import Callable
+
+from imgui_bundle import imgui
+
+from app.panels import evaluation, keyposes, library, results, timeline
+from app.panels.common import ERROR_COLOR, MATCH_COLORS, WARN_COLOR, u32
+
+# First-use layout for a 1280x800 window (x, y, w, h as fractions); the ini file remembers changes.
+LAYOUT = {
+    "Library": (0.0, 0.0, 0.235, 0.52),
+    "Key poses": (0.0, 0.52, 0.235, 0.48),
+    "Viewport": (0.235, 0.0, 0.485, 0.70),
+    "Timeline": (0.235, 0.70, 0.485, 0.30),
+    "Query": (0.72, 0.0, 0.28, 0.62),
+    "Evaluation": (0.72, 0.62, 0.28, 0.38),
+}
+
+SHORTCUTS = """space      play / pause
+left/right step one frame (shift: ten)
+home/end   start / end of the query range
+[ / ]      set query range start / end
+K          mark the current frame as a new key pose
+E          mark it as another example of the last pose
+enter      run the query
+- / =      delta down / up
+G          clip view / side by side
+pgup/pgdn  previous / next page of results
+ctrl+S     save the query    ctrl+O  open a folder"""
+
+
+class BrowserUI:
+    """Draws :class:`app.state.BrowserState`; owns only view choices (mode, prompts, caches)."""
+
+    def __init__(self, state, scene=None):
+        self.state = state
+        self.scene = scene  # a BrowserScene (None: panels without 3D, e.g. layout tests)
+        self.view_mode = "clip"  # "clip" | "grid"
+        self.suggest_p = 4
+        self.run_cache: dict = {}
+        self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
+        self._views = []
+        self._prompt: tuple[str, str, Callable[[str], object]] | None = None
+        self._prompt_open = False
+        self.show_help = False
+        self.request_screenshot: str | None = None
+        self.request_contact_sheet: str | None = None
+        self.quit = False
+        self._last_rows_id = None
+        self._failed: set[str] = set()
+
+    # -- prompts (a path text box instead of native file dialogs: works everywhere) ----------
+
+    def prompt(self, title: str, default: str, action: Callable[[str], object]) -> None:
+        self._prompt = (title, default, action)
+        self._prompt_open = True
+
+    def _draw_prompt(self) -> None:
+        if self._prompt is None:
+            return
+        title, value, action = self._prompt
+        if self._prompt_open:
+            imgui.open_popup(title)
+            self._prompt_open = False
+        imgui.set_next_window_size(imgui.ImVec2(560, 0))
+        if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
+            imgui.text("Path:")
+            imgui.set_next_item_width(540)
+            if imgui.is_window_appearing():
+                imgui.set_keyboard_focus_here()
+            entered, value = imgui.input_text("##path", value, imgui.InputTextFlags_.enter_returns_true)
+            self._prompt = (title, value, action)
+            if imgui.button("OK", imgui.ImVec2(120, 0)) or entered:
+                self._prompt = None
+                imgui.close_current_popup()
+                action(value)
+            imgui.same_line()
+            if imgui.button("Cancel", imgui.ImVec2(120, 0)) or imgui.is_key_pressed(imgui.Key.escape):
+                self._prompt = None
+                imgui.close_current_popup()
+            imgui.end_popup()
+
+    # -- frame -------------------------------------------------------------------------------
+
+    def frame(self) -> None:
+        """Build this frame's UI (between new_frame and render)."""
+        s = self.state
+        rows_id = id(s.result)
+        if rows_id != self._last_rows_id:  # a new query result: show the results side by side
+            self._last_rows_id = rows_id
+            self.run_cache.clear()
+            if s.result is not None and s.rows:
+                self.view_mode = "grid"
+        self._menu()
+        vp = imgui.get_main_viewport()
+        ox, oy = vp.work_pos.x, vp.work_pos.y
+        W, H = vp.work_size.x, vp.work_size.y
+        for name, (x, y, w, h) in LAYOUT.items():
+            imgui.set_next_window_pos(imgui.ImVec2(ox + x * W, oy + y * H), imgui.Cond_.first_use_ever)
+            imgui.set_next_window_size(imgui.ImVec2(w * W, h * H), imgui.Cond_.first_use_ever)
+            draw = {"Viewport": lambda ui, st: ui._viewport(), "Library": library.draw,
+                    "Key poses": keyposes.draw, "Timeline": timeline.draw, "Query": results.draw,
+                    "Evaluation": evaluation.draw}[name]
+            try:
+                draw(self, s)
+            except Exception as exc:  # a panel bug becomes a message; ImGui recovers the stack
+                if name not in self._failed:
+                    self._failed.add(name)
+                    traceback.print_exc()
+                    s.error(f"{name} panel: {exc.__class__.__name__}: {exc}")
+        self._draw_prompt()
+        if self.show_help:
+            imgui.set_next_window_pos(imgui.ImVec2(W / 2 - 200, H / 2 - 150), imgui.Cond_.appearing)
+            _, self.show_help = imgui.begin("Keyboard", True, imgui.WindowFlags_.always_auto_resize)
+            imgui.text(SHORTCUTS)
+            imgui.end()
+        self._keyboard()
+
+    def _menu(self) -> None:
+        s = self.state
+        if not imgui.begin_main_menu_bar():
+            return
+        if imgui.begin_menu("File"):
+            if imgui.menu_item_simple("Open folder...", "Ctrl+O"):
+                self.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+            imgui.separator()
+            if imgui.menu_item_simple("Load query...", ""):
+                self.prompt("Load query", str(Path.cwd() / "query.json"), s.load_query)
+            if imgui.menu_item_simple("Save query...", "Ctrl+S", False, bool(s.key_poses)):
+                self.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+            imgui.separator()
+            has = s.result is not None
+            if imgui.menu_item_simple("Export results (JSON)...", "", False, has):
+                self.prompt("Export results", str(Path.cwd() / "results.json"), s.export_results)
+            if imgui.menu_item_simple("Export results (CSV)...", "", False, has):
+                self.prompt("Export results", str(Path.cwd() / "results.csv"), s.export_results)
+            imgui.separator()
+            if imgui.menu_item_simple("Save screenshot...", "F12"):
+                self.prompt("Save screenshot", str(Path.cwd() / "screenshot.png"),
+                            lambda p: setattr(self, "request_screenshot", p))
+            if imgui.menu_item_simple("Save contact sheet...", "", False, has):
+                self.prompt("Save contact sheet", str(Path.cwd() / "contact-sheet.png"),
+                            lambda p: setattr(self, "request_contact_sheet", p))
+            imgui.separator()
+            if imgui.menu_item_simple("Quit", "Ctrl+Q"):
+                self.quit = True
+            imgui.end_menu()
+        if imgui.begin_menu("View"):
+            if imgui.menu_item_simple("Clip view", "G", self.view_mode == "clip"):
+                self.view_mode = "clip"
+            if imgui.menu_item_simple("Side by side", "G", self.view_mode == "grid"):
+                self.view_mode = "grid"
+            if self.scene is not None:
+                _, self.scene.follow_root = imgui.menu_item("Follow root", "", self.scene.follow_root)
+            imgui.end_menu()
+        if imgui.begin_menu("Help"):
+            if imgui.menu_item_simple("Keyboard shortcuts", "F1"):
+                self.show_help = True
+            imgui.end_menu()
+        if s.messages:  # the latest message, always in sight
+            m = s.messages[-1]
+            col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.7, 0.8, 0.7, 1)
+            imgui.same_line(0, 30)
+            imgui.text_colored(imgui.ImVec4(*col), m.text[:140])
+        imgui.end_main_menu_bar()
+
+    # -- the 3D viewport window --------------------------------------------------------------
+
+    def _viewport(self) -> None:
+        s = self.state
+        imgui.push_style_var(imgui.StyleVar_.window_padding, imgui.ImVec2(2, 2))
+        imgui.set_next_window_bg_alpha(0.0)
+        opened = imgui.begin("Viewport", None, imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse)[0]
+        imgui.pop_style_var()
+        self.scene_rect = None
+        self._views = []
+        if not opened:
+            imgui.end()
+            return
+        if imgui.radio_button("Clip", self.view_mode == "clip"):
+            self.view_mode = "clip"
+        imgui.same_line()
+        n = len(s.rows)
+        if imgui.radio_button(f"Side by side ({n})", self.view_mode == "grid"):
+            self.view_mode = "grid"
+        imgui.same_line()
+        if self.view_mode == "grid":
+            if imgui.arrow_button("##prev", imgui.Dir.left):
+                s.page(-1)
+            imgui.same_line()
+            imgui.text(f"page {s.grid_page + 1}/{s.grid_pages()}")
+            imgui.same_line()
+            if imgui.arrow_button("##next", imgui.Dir.right):
+                s.page(1)
+            imgui.same_line()
+            if imgui.small_button("Pause" if s.grid_clock.playing else "Play"):
+                s.grid_clock.playing = not s.grid_clock.playing
+        elif s.selected is not None:
+            imgui.text(Path(s.index.entries[s.selected].path).name + (f"  [{s.entry_label(s.selected)}]"
+                                                                       if s.entry_label(s.selected) else ""))
+        p = imgui.get_cursor_screen_pos()
+        avail = imgui.get_content_region_avail()
+        w, h = max(avail.x, 1), max(avail.y, 1)
+        imgui.invisible_button("scene", imgui.ImVec2(w, h))
+        self.scene_rect = (p.x, p.y, w, h)
+        io = imgui.get_io()
+        if self.scene is not None:
+            fb_h = io.display_size.y
+            rect_gl = (int(p.x), int(fb_h - p.y - h), int(w), int(h))
+            if self.view_mode == "clip":
+                if imgui.is_item_active() and imgui.is_mouse_dragging(0, 1.0):
+                    self.scene.camera.orbit(-io.mouse_delta.x * 0.01, io.mouse_delta.y * 0.01)
+                if imgui.is_item_hovered() and io.mouse_wheel:
+                    self.scene.camera.zoom(0.9 ** io.mouse_wheel)
+                self._views = self.scene.clip_view(s, rect_gl)
+                if s.motion is None:
+                    dl = imgui.get_window_draw_list()
+                    dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35),
+                                "Select a motion in the Library to see it here.")
+            else:
+                self._views, tiles = self.scene.grid(s, rect_gl, int(fb_h))
+                dl = imgui.get_window_draw_list()
+                for t in tiles:
+                    row = s.rows[t.row]
+                    x, y, tw, th = t.rect
+                    col = u32(*MATCH_COLORS.get(row.match, (0.3, 0.3, 0.3, 1)))
+                    dl.add_rect_filled(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + 18), u32(1, 1, 1, 0.75))
+                    dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12),
+                                f"{t.row + 1}. {Path(row.file).stem}")
+                    dl.add_text(imgui.ImVec2(x + tw - 100, y + 2), col,
+                                "similar" if row.match == "similar" else "main similar")
+                    if t.frame is None:
+                        dl.add_text(imgui.ImVec2(x + 8, y + 26), u32(0.3, 0.3, 0.3), "loading...")
+                    else:
+                        a, b = row.segment
+                        dl.add_text(imgui.ImVec2(x + 4, y + th - 16), u32(0.3, 0.3, 0.35),
+                                    f"frames {a}-{b}  @{t.frame}")
+                if not tiles:
+                    dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35),
+                                "No results yet: mark key poses and run the query.")
+                if imgui.is_item_clicked(0):
+                    mx, my = io.mouse_pos.x, io.mouse_pos.y
+                    for t in tiles:
+                        x, y, tw, th = t.rect
+                        if x <= mx < x + tw and y <= my < y + th:
+                            s.open_result(t.row)
+                            self.view_mode = "clip"
+        imgui.end()
+
+    def draw_scene(self, framebuffer=None) -> None:
+        """Draw the 3D views reserved this frame (after imgui.render, before its draw data)."""
+        if self.scene is not None and self._views:
+            self.scene.draw(self._views, framebuffer)
+
+    # -- keyboard ----------------------------------------------------------------------------
+
+    def _keyboard(self) -> None:
+        io = imgui.get_io()
+        if io.want_text_input:
+            return
+        s = self.state
+        K = imgui.Key
+        pressed = imgui.is_key_pressed
+        ctrl, shift = io.key_ctrl, io.key_shift
+        if pressed(K.space, False):
+            s.play_toggle()
+        if pressed(K.left_arrow):
+            s.step(-10 if shift else -1)
+        if pressed(K.right_arrow):
+            s.step(10 if shift else 1)
+        if pressed(K.home, False):
+            s.seek(s.selection[0] if s.selection else 0)
+        if pressed(K.end, False):
+            s.seek(s.selection[1] if s.selection else s.clock.frames - 1)
+        if pressed(K.left_bracket, False) and s.motion is not None:
+            s.set_selection(s.clock.frame, s.selection[1] if s.selection else s.clock.frames - 1)
+        if pressed(K.right_bracket, False) and s.motion is not None:
+            s.set_selection(s.selection[0] if s.selection else 0, s.clock.frame)
+        if pressed(K.k, False) and not ctrl:
+            s.mark_new_pose()
+        if pressed(K.e, False) and not ctrl and s.key_poses:
+            s.mark_example(len(s.key_poses) - 1)
+        if pressed(K.enter, False) or pressed(K.keypad_enter, False):
+            s.run_query()
+        if pressed(K.minus):
+            s.set_delta(s.delta * 0.97)
+        if pressed(K.equal):
+            s.set_delta(s.delta / 0.97)
+        if pressed(K.g, False) and not ctrl:
+            self.view_mode = "grid" if self.view_mode == "clip" else "clip"
+        if pressed(K.page_down):
+            s.page(1)
+        if pressed(K.page_up):
+            s.page(-1)
+        if pressed(K.f1, False):
+            self.show_help = True
+        if pressed(K.f12, False):
+            self.request_screenshot = str(Path.cwd() / "screenshot.png")
+        if ctrl and pressed(K.s, False) and s.key_poses:
+            self.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+        if ctrl and pressed(K.o, False):
+            self.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+        if ctrl and pressed(K.q, False):
+            self.quit = True

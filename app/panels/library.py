@@ -1,0 +1,73 @@
+"""Library panel: open a folder, indexing progress, the filterable motion list, failed files."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from imgui_bundle import imgui
+
+from app.panels.common import ERROR_COLOR, duration
+
+TABLE_FLAGS = (imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.scroll_y
+               | imgui.TableFlags_.resizable | imgui.TableFlags_.sizing_stretch_prop)
+
+
+def draw(ui, state) -> None:
+    if not imgui.begin("Library")[0]:
+        imgui.end()
+        return
+    if imgui.button("Open folder..."):
+        ui.prompt("Open folder", str(state.data_dir or Path.cwd()), state.open_library)
+    imgui.same_line()
+    imgui.text_disabled(str(state.data_dir) if state.data_dir else "no folder open")
+    if state.indexing:
+        done, total = state.progress
+        frac = done / total if total else 0.0
+        imgui.progress_bar(frac, imgui.ImVec2(-1, 0), f"indexing {done}/{total}" if total else "indexing...")
+    imgui.set_next_item_width(-1)
+    _, state.filter_text = imgui.input_text_with_hint("##filter", "filter by name or label (e.g. walk)",
+                                                      state.filter_text)
+    idx = state.index
+    errors = state.library_errors()
+    avail = imgui.get_content_region_avail()
+    table_h = avail.y - (imgui.get_frame_height_with_spacing() * (1 + min(len(errors), 4)) if errors else 0)
+    if idx is not None and imgui.begin_table("motions", 5, TABLE_FLAGS, imgui.ImVec2(0, max(table_h, 80))):
+        imgui.table_setup_scroll_freeze(0, 1)
+        for name, w in (("name", 1.6), ("duration", 1.0), ("frames", 0.9), ("fps", 0.6), ("label", 1.0)):
+            imgui.table_setup_column(name, 0, w)
+        imgui.table_headers_row()
+        shown = state.filtered_entries()
+        clipper = imgui.ListClipper()
+        clipper.begin(len(shown))
+        while clipper.step():
+            for i in shown[clipper.display_start:clipper.display_end]:
+                e = idx.entries[i]
+                imgui.table_next_row()
+                imgui.table_next_column()
+                sel = state.selected == i
+                clicked, _ = imgui.selectable(f"{Path(e.path).stem}##m{i}", sel,
+                                              imgui.SelectableFlags_.span_all_columns)
+                if clicked:
+                    state.select(i)
+                if imgui.is_item_hovered():
+                    imgui.set_tooltip(e.path)
+                imgui.table_next_column()
+                imgui.text(duration(e.frames, e.frame_time))
+                imgui.table_next_column()
+                imgui.text(str(e.frames))
+                imgui.table_next_column()
+                imgui.text(f"{1 / e.frame_time:.0f}" if e.frame_time else "?")
+                imgui.table_next_column()
+                imgui.text(state.entry_label(i) or "")
+        imgui.end_table()
+    elif idx is None and not state.indexing:
+        imgui.text_wrapped("Open a folder of BVH files (File > Open folder, or start the browser with DATA_DIR).")
+    if errors:
+        imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), f"{len(errors)} file(s) failed to load:")
+        imgui.begin_child("errors", imgui.ImVec2(0, 0))
+        for path, msg in errors:
+            imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), Path(path).name)
+            imgui.same_line()
+            imgui.text_wrapped(msg)
+        imgui.end_child()
+    imgui.end()

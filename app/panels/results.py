@@ -1,0 +1,83 @@
+"""Query panel: delta slider (live: thresholds kept distances), suggest delta, run, and the ranked
+results with a cover-sequence strip each; click a result to open it at its matched segment."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from imgui_bundle import imgui
+
+from app.panels.common import MATCH_COLORS, cover_strip, help_marker, runs
+
+DELTA_RANGE = (0.02, 2.0)
+
+
+def draw(ui, state) -> None:
+    if not imgui.begin("Query")[0]:
+        imgui.end()
+        return
+    imgui.text("delta")
+    imgui.same_line()
+    imgui.set_next_item_width(-110)
+    changed, d = imgui.slider_float("##delta", state.delta, *DELTA_RANGE, "%.3f",
+                                    imgui.SliderFlags_.logarithmic)
+    if changed:
+        state.set_delta(d)
+    imgui.same_line()
+    if imgui.button("Suggest delta"):
+        state.suggest_delta()
+    ready = bool(state.key_poses) and state.index is not None
+    if not ready:
+        imgui.begin_disabled()
+    if imgui.button("Run query (Enter)", imgui.ImVec2(-1, 0)):
+        state.run_query()
+    if not ready:
+        imgui.end_disabled()
+    if state.result is None:
+        imgui.text_wrapped("Mark key poses on a clip, then run the query. Moving delta afterwards "
+                           "updates the results live.")
+        imgui.end()
+        return
+    sim = sum(r.match == "similar" for r in state.rows)
+    imgui.text(f"{sim} similar, {len(state.rows) - sim} main similar")
+    imgui.same_line()
+    imgui.text_disabled(f"(update {state.last_delta_ms:.1f} ms)")
+    help_marker("similar: the motion's cover sequence contains the whole Remark Sequence 1..p;\n"
+                "main similar: it contains it with one pose left out.\n"
+                "Strip: frames coloured by the pose whose cover domain holds them; outlined: matched segments.")
+    imgui.begin_child("rows")
+    clipper = imgui.ListClipper()
+    clipper.begin(len(state.rows), 38)
+    while clipper.step():
+        for r in range(clipper.display_start, clipper.display_end):
+            row = state.rows[r]
+            imgui.push_id(r)
+            p = imgui.get_cursor_screen_pos()
+            w = imgui.get_content_region_avail().x
+            clicked, _ = imgui.selectable("##row", state.result_selected == r, 0, imgui.ImVec2(0, 34))
+            if clicked:
+                state.open_result(r)
+                ui.view_mode = "clip"
+            if imgui.is_item_hovered():
+                segs = ", ".join(f"{a}-{b}" for a, b in row.segments[:6])
+                imgui.set_tooltip(f"{row.file}\nsegments: {segs}\nclick to open at its segment")
+            dl = imgui.get_window_draw_list()
+            col = imgui.color_convert_float4_to_u32(imgui.ImVec4(*MATCH_COLORS.get(row.match, (1, 1, 1, 1))))
+            white = imgui.color_convert_float4_to_u32(imgui.ImVec4(0.92, 0.92, 0.92, 1))
+            grey = imgui.color_convert_float4_to_u32(imgui.ImVec4(0.6, 0.6, 0.6, 1))
+            dl.add_text(imgui.ImVec2(p.x + 2, p.y + 1), white, f"{r + 1:>2}. {Path(row.file).stem}")
+            dl.add_text(imgui.ImVec2(p.x + 100, p.y + 1), col, "similar" if row.match == "similar" else "main similar")
+            seg = row.segment
+            dl.add_text(imgui.ImVec2(p.x + 200, p.y + 1), grey,
+                        f"{row.score:.2f}  {len(row.segments)} seg {seg[0]}-{seg[1]}  {row.label or ''}")
+            labels = state.cover_labels(row.entry)
+            key = (row.entry, state.delta)
+            cr = ui.run_cache.get(key)
+            if cr is None and labels is not None:
+                if len(ui.run_cache) > 256:
+                    ui.run_cache.clear()
+                cr = ui.run_cache[key] = runs(labels)
+            cover_strip(dl, p.x + 2, p.y + 18, w - 4, 12, labels, row.segments, cr)
+            imgui.pop_id()
+    imgui.end_child()
+    imgui.end()

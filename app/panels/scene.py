@@ -1,0 +1,185 @@
+"""The browser's 3D content, drawn with ``app.render`` on whatever moderngl context the window has.
+
+``BrowserScene`` turns :class:`app.state.BrowserState` into renderer ``View`` lists: the clip view (one
+figure, camera following the root), the side-by-side grid (one tile per result, looping its matched
+segment on the shared clock), and small offscreen images for the key-pose thumbnails and the filmstrip
+that ImGui shows with ``imgui.image``.  No skeleton GL drawing of its own: that is the renderer's job.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from app.render.camera import OrbitCamera
+from app.render.filmstrip import filmstrip, sample_frames
+from app.render.scene import SkeletonRenderer, View
+from app.render.viewports import Track, grid_rects
+
+# Pose k's colour (1-based; 0 = uncovered is left blank): the same in timeline ticks, strips, thumbnails.
+POSE_COLORS = np.array([
+    [0.12, 0.47, 0.71], [0.89, 0.40, 0.10], [0.17, 0.63, 0.17], [0.84, 0.15, 0.16],
+    [0.58, 0.40, 0.74], [0.55, 0.34, 0.29], [0.89, 0.47, 0.76], [0.74, 0.74, 0.13],
+    [0.09, 0.75, 0.81], [0.50, 0.50, 0.50],
+])
+
+
+def pose_color(k: int) -> tuple[float, float, float]:
+    """RGB of pose ``k`` (1-based)."""
+    return tuple(float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
+
+
+class ImageTarget:
+    """A texture-backed framebuffer the renderer draws into and ImGui shows (``glo`` is the id)."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int]):
+        self.size = size
+        self.texture = ctx.texture(size, 4)
+        self.depth = ctx.depth_renderbuffer(size)
+        self.fbo = ctx.framebuffer([self.texture], self.depth)
+
+    @property
+    def glo(self) -> int:
+        return self.texture.glo
+
+    def release(self) -> None:
+        for o in (self.fbo, self.texture, self.depth):
+            o.release()
+
+
+@dataclass
+class Tile:
+    """One grid tile as drawn: screen rect (x, y, w, h from the top left), result row, frame."""
+
+    rect: tuple[float, float, float, float]
+    row: int
+    frame: int | None  # None while the motion loads
+
+
+class BrowserScene:
+    """Draws the clip view and the results grid; caches tracks per motion and small images."""
+
+    THUMB = (96, 96)
+
+    def __init__(self, ctx: moderngl.Context):
+        self.ctx = ctx
+        self.renderer = SkeletonRenderer(ctx)
+        self.camera = OrbitCamera()
+        self.follow_root = True
+        self._camera_for: object = None
+        self._tracks: dict[int, tuple[object, Track]] = {}
+        self._thumbs: dict[tuple, ImageTarget] = {}
+        self._strip: tuple[tuple, ImageTarget] | None = None
+        self.grid_cameras = [OrbitCamera() for _ in range(16)]
+
+    # -- tracks ------------------------------------------------------------------------------
+
+    def track(self, motion, color_index: int = 0) -> Track:
+        key = id(motion)
+        hit = self._tracks.get(key)
+        if hit is None or hit[0] is not motion:
+            if len(self._tracks) > 48:
+                self._tracks.clear()
+            hit = (motion, Track.from_motion(motion, color_index=color_index))
+            self._tracks[key] = hit
+        return hit[1]
+
+    # -- clip view ---------------------------------------------------------------------------
+
+    def clip_view(self, state, rect_gl: tuple[int, int, int, int]) -> list[View]:
+        """The selected motion at the clock's frame; key-pose frames heavier."""
+        m = state.motion
+        if m is None:
+            return [View(rect_gl, self.camera, [])]
+        tr = self.track(m)
+        tr.key_frames = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else ()
+        tr.segment = state.selection
+        f = min(state.clock.frame, tr.frames - 1)
+        if self._camera_for is not m:  # a new clip: frame the figure once, then the user orbits
+            self._camera_for = m
+            self.camera.frame_figure(tr.positions[f, 0], rect_gl[2] / max(rect_gl[3], 1))
+            self.camera.distance *= 1.25
+        if self.follow_root:
+            self.camera.follow(tr.positions[f, 0])
+        return [View(rect_gl, self.camera, [tr.figure(f, highlight=False)])]
+
+    # -- grid --------------------------------------------------------------------------------
+
+    def grid(self, state, rect_gl: tuple[int, int, int, int], fb_height: int) -> tuple[list[View], list[Tile]]:
+        """Tiles of the current grid page: each loops its first matched segment on the shared clock."""
+        rows = state.grid_rows()
+        n = state.tiles
+        x0, y0, w, h = rect_gl
+        cols = int(round(np.sqrt(n)))
+        rects = [(x0 + x, y0 + y, tw, th) for x, y, tw, th in grid_rects(n, (w, h), cols=cols, gap=3)]
+        views, tiles = [], []
+        for slot, r in enumerate(rows):
+            rect = rects[slot]
+            row = state.rows[r]
+            screen = (rect[0], fb_height - rect[1] - rect[3], rect[2], rect[3])
+            m = state.motions.get(state.entry_abs(row.entry)) if row.entry >= 0 else None
+            if m is None:
+                views.append(View(rect, self.grid_cameras[slot], []))
+                tiles.append(Tile(screen, r, None))
+                continue
+            tr = self.track(m, color_index=0 if row.match == "similar" else 1)
+            s, e = row.segment
+            tr.segment = (min(s, tr.frames - 1), min(e, tr.frames - 1))
+            f = tr.frame_at(state.grid_clock.time)
+            cam = self.grid_cameras[slot]
+            cam.frame_figure(tr.positions[f, 0], rect[2] / max(rect[3], 1))
+            bg = (0.93, 0.95, 0.98) if row.match == "similar" else (0.96, 0.95, 0.92)
+            views.append(View(rect, cam, [tr.figure(f, highlight=False)], background=bg))
+            tiles.append(Tile(screen, r, f))
+        for slot in range(len(rows), n):  # empty tiles stay background, no stale figure
+            views.append(View(rects[slot], self.grid_cameras[slot], [], grid=False))
+        return views, tiles
+
+    def draw(self, views: list[View], framebuffer=None) -> None:
+        self.renderer.draw(views, framebuffer)
+
+    # -- small images ------------------------------------------------------------------------
+
+    def thumbnail(self, motion, frame: int, k: int) -> int:
+        """Texture id of a ``THUMB``-sized image of ``motion`` at ``frame`` (pose ``k`` 1-based)."""
+        key = (id(motion), int(frame), int(k))
+        t = self._thumbs.get(key)
+        if t is None:
+            if len(self._thumbs) > 64:
+                for old in self._thumbs.values():
+                    old.release()
+                self._thumbs.clear()
+            t = ImageTarget(self.ctx, self.THUMB)
+            tr = self.track(motion)
+            cam = OrbitCamera()
+            rect = (0, 0, *self.THUMB)
+            cam.frame_figure(tr.positions[frame, 0], 1.0)
+            fig = tr.figure(frame, highlight=False)
+            fig.color = np.asarray(pose_color(k))
+            fig.tint = None
+            self.renderer.draw([View(rect, cam, [fig], grid=False)], t.fbo)
+            self._thumbs[key] = t
+        return t.glo
+
+    def filmstrip_image(self, state, size: tuple[int, int]) -> int | None:
+        """Texture id of the filmstrip of the query range: poses spread along X, key poses heavier."""
+        m = state.motion
+        if m is None or size[0] < 32 or size[1] < 16:
+            return None
+        tr = self.track(m)
+        a, b = state.selection or (int(getattr(m, "first_frame", 0)), tr.frames - 1)
+        keys = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else []
+        frames = sorted(set(sample_frames(a, b, 12)) | {f for f in keys if a <= f <= b})
+        key = (id(m), a, b, tuple(keys), size)
+        if self._strip is not None and self._strip[0] == key:
+            return self._strip[1].glo
+        if self._strip is not None:
+            self._strip[1].release()
+        t = ImageTarget(self.ctx, size)
+        tr.segment = None
+        view, _ = filmstrip(tr, frames, (0, 0, *size), key_frames=keys)
+        self.renderer.draw([view], t.fbo)
+        self._strip = (key, t)
+        return t.glo

@@ -1,0 +1,121 @@
+"""Timeline panel: transport (play/pause, speed, step, loop), the scrub bar with the query range and
+key-pose ticks, and the filmstrip of the query range (key poses heavier)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from imgui_bundle import imgui
+
+from app.panels.common import help_marker, pose_u32, u32
+
+SPEEDS = (0.25, 0.5, 1.0, 2.0)
+
+
+def draw(ui, state) -> None:
+    if not imgui.begin("Timeline")[0]:
+        imgui.end()
+        return
+    c = state.clock
+    if state.motion is None:
+        imgui.text_disabled("Select a motion in the Library.")
+        imgui.end()
+        return
+    if imgui.button("Pause" if c.playing else "Play", imgui.ImVec2(60, 0)):
+        state.play_toggle()
+    imgui.same_line()
+    if imgui.arrow_button("##back", imgui.Dir.left):
+        state.step(-1)
+    imgui.same_line()
+    if imgui.arrow_button("##fwd", imgui.Dir.right):
+        state.step(1)
+    imgui.same_line()
+    _, c.loop = imgui.checkbox("loop", c.loop)
+    imgui.same_line()
+    imgui.set_next_item_width(70)
+    if imgui.begin_combo("##speed", f"{c.speed:g}x"):
+        for s in SPEEDS:
+            if imgui.selectable(f"{s:g}x", c.speed == s)[0]:
+                c.speed = s
+        imgui.end_combo()
+    imgui.same_line()
+    t = c.frame * c.frame_time
+    imgui.text(f"frame {c.frame} / {c.frames - 1}   {t:6.2f} s")
+    imgui.same_line()
+    imgui.text_disabled(Path(state.index.entries[state.selected].path).name if state.selected is not None else "")
+
+    # range (query clip) controls
+    sel = state.selection
+    if imgui.small_button("[ range start"):
+        state.set_selection(c.frame, sel[1] if sel else c.frames - 1)
+    imgui.same_line()
+    if imgui.small_button("range end ]"):
+        state.set_selection(sel[0] if sel else 0, c.frame)
+    imgui.same_line()
+    if imgui.small_button("clear range"):
+        state.set_selection(None)
+    imgui.same_line()
+    imgui.text(f"query clip: {sel[0]}-{sel[1]} ({(sel[1] - sel[0] + 1) * c.frame_time:.2f} s)" if sel
+               else "query clip: whole motion")
+    help_marker("Drag on the bar to scrub. Shift+drag selects the query clip range.\n"
+                "Ticks mark key poses (colour = pose number).")
+
+    timeline_bar(state, 34)
+    # filmstrip of the query range
+    avail = imgui.get_content_region_avail()
+    h = int(min(avail.y - 4, 140))
+    if h > 30 and ui.scene is not None:
+        w = int(avail.x)
+        tex = ui.scene.filmstrip_image(state, (w, h))
+        if tex is not None:
+            imgui.image(imgui.ImTextureRef(tex), imgui.ImVec2(w, h), imgui.ImVec2(0, 1), imgui.ImVec2(1, 0))
+            if imgui.is_item_hovered():
+                imgui.set_tooltip("Filmstrip of the query clip: key poses heavier, in full colour")
+    imgui.end()
+
+
+def timeline_bar(state, height: float) -> None:
+    """The scrub bar: a custom widget drawn with the window's draw list."""
+    c = state.clock
+    dl = imgui.get_window_draw_list()
+    p = imgui.get_cursor_screen_pos()
+    w = max(imgui.get_content_region_avail().x, 10)
+    imgui.invisible_button("timeline", imgui.ImVec2(w, height))
+    n = max(c.frames - 1, 1)
+
+    def fx(f):
+        return p.x + w * f / n
+
+    io = imgui.get_io()
+    if imgui.is_item_active():
+        f = int(round((io.mouse_pos.x - p.x) / w * n))
+        f = max(0, min(c.frames - 1, f))
+        if imgui.is_item_activated():
+            state._drag_anchor = f
+        if io.key_shift:
+            state.set_selection(getattr(state, "_drag_anchor", f), f)
+            c.seek(f)
+        else:
+            c.playing = False
+            c.seek(f)
+    dl.add_rect_filled(p, imgui.ImVec2(p.x + w, p.y + height), u32(0.18, 0.19, 0.22), 3.0)
+    first = getattr(state.motion, "first_frame", 0)
+    if first:
+        dl.add_rect_filled(p, imgui.ImVec2(fx(first), p.y + height), u32(0.30, 0.12, 0.12, 0.7), 3.0)
+    if state.selection:
+        a, b = state.selection
+        dl.add_rect_filled(imgui.ImVec2(fx(a), p.y), imgui.ImVec2(fx(b), p.y + height), u32(0.35, 0.55, 0.85, 0.45))
+    # second ticks
+    secs = int(c.frames * c.frame_time)
+    step = max(1, secs // 12)
+    for s in range(0, secs + 1, step):
+        x = fx(s / c.frame_time)
+        dl.add_line(imgui.ImVec2(x, p.y + height - 6), imgui.ImVec2(x, p.y + height), u32(0.6, 0.6, 0.6), 1.0)
+        dl.add_text(imgui.ImVec2(x + 2, p.y + height - 15), u32(0.6, 0.6, 0.6), f"{s}s")
+    if state.query_entry == state.selected:
+        for f, k in state.key_frames():
+            x = fx(f)
+            dl.add_rect_filled(imgui.ImVec2(x - 2, p.y), imgui.ImVec2(x + 2, p.y + height * 0.6), pose_u32(k))
+            dl.add_text(imgui.ImVec2(x + 3, p.y), pose_u32(k), str(k))
+    x = fx(c.frame)
+    dl.add_line(imgui.ImVec2(x, p.y - 2), imgui.ImVec2(x, p.y + height + 2), u32(1, 1, 1), 2.0)
