@@ -1,0 +1,63 @@
+"""Shared fixtures: where the real data lives (read in place, never copied), and a per-test
+index cache so no test writes to ~/.cache.
+
+Fixtures: ``shared_data`` (``../shared/data``), ``cmu_dir``, ``bandai_dir`` (each skips with a clear
+reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``tmp_cache``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+# Test helpers such as tests/synthetic.py import as top-level modules from any working directory.
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+def _need(path: Path) -> Path:
+    if not path.is_dir():
+        pytest.skip(f"real data not found at {path} (tests read ../shared/data in place)")
+    return path
+
+
+@pytest.fixture(autouse=True)
+def tmp_cache(tmp_path_factory, monkeypatch) -> Path:
+    """``MOCAPSPHERE_CACHE`` pointed at a fresh folder for every test: default index folders go there."""
+    folder = tmp_path_factory.mktemp("cache")
+    monkeypatch.setenv("MOCAPSPHERE_CACHE", str(folder))
+    return folder
+
+
+@pytest.fixture(scope="session")
+def shared_data() -> Path:
+    return _need(SHARED_DATA)
+
+
+@pytest.fixture(scope="session")
+def cmu_dir(shared_data) -> Path:
+    return _need(shared_data / "cmu")
+
+
+@pytest.fixture(scope="session")
+def bandai_dir(shared_data) -> Path:
+    return _need(shared_data / "bandai1")
+
+
+@pytest.fixture(scope="session")
+def cmu_files(cmu_dir) -> list[Path]:
+    files = sorted((cmu_dir / "bvh").glob("*.bvh"))
+    if not files:
+        pytest.skip(f"no BVH files in {cmu_dir / 'bvh'}")
+    return files
+
+
+@pytest.fixture(scope="session")
+def bandai_files(bandai_dir) -> list[Path]:
+    files = sorted((bandai_dir / "bvh").glob("*.bvh"))
+    if not files:
+        pytest.skip(f"no BVH files in {bandai_dir / 'bvh'}")
+    return files
