@@ -38,7 +38,6 @@ def _setup_imgui(ini: str | None) -> None:
     implot.create_context()
     io = imgui.get_io()
     io.config_flags |= imgui.ConfigFlags_.docking_enable
-    io.config_flags |= imgui.ConfigFlags_.nav_enable_keyboard
     io.set_ini_filename(ini or "")
     # A Python exception inside a panel leaves Begin/End unbalanced: let ImGui recover, not assert.
     io.config_error_recovery = True

@@ -14,6 +14,7 @@ def draw(ui, state) -> None:
         return
     if imgui.button("Mark new pose (K)"):
         state.mark_new_pose()
+    ui.mark("mark_pose")
     imgui.same_line()
     imgui.set_next_item_width(70)
     _, ui.suggest_p = imgui.input_int("##p", ui.suggest_p)
@@ -21,6 +22,7 @@ def draw(ui, state) -> None:
     imgui.same_line()
     if imgui.button("Suggest"):
         state.suggest_poses(ui.suggest_p)
+    ui.mark("suggest_poses")
     help_marker("Suggest proposes p poses for the query clip range (cluster centres of the feature\n"
                 "trajectory, in time order). Edit them freely afterwards.")
     if state.key_poses and imgui.small_button("clear all"):

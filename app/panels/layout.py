@@ -58,6 +58,16 @@ class BrowserUI:
         self.quit = False
         self._last_rows_id = None
         self._failed: set[str] = set()
+        self.hits: dict[str, tuple[float, float, float, float]] = {}  # item rects: tests, xdotool
+
+    def mark(self, name: str) -> None:
+        """Remember the last item's screen rect under ``name`` (scripted input finds widgets by it)."""
+        a, b = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+        self.hits[name] = (a.x, a.y, b.x - a.x, b.y - a.y)
+
+    def hit_center(self, name: str) -> tuple[float, float]:
+        x, y, w, h = self.hits[name]
+        return x + w / 2, y + h / 2
 
     # -- prompts (a path text box instead of native file dialogs: works everywhere) ----------
 
@@ -95,6 +105,7 @@ class BrowserUI:
     def frame(self) -> None:
         """Build this frame's UI (between new_frame and render)."""
         s = self.state
+        self.hits = {}
         rows_id = id(s.result)
         if rows_id != self._last_rows_id:  # a new query result: show the results side by side
             self._last_rows_id = rows_id
@@ -193,6 +204,7 @@ class BrowserUI:
         n = len(s.rows)
         if imgui.radio_button(f"Side by side ({n})", self.view_mode == "grid"):
             self.view_mode = "grid"
+        self.mark("side_by_side")
         imgui.same_line()
         if self.view_mode == "grid":
             if imgui.arrow_button("##prev", imgui.Dir.left):
@@ -212,6 +224,7 @@ class BrowserUI:
         avail = imgui.get_content_region_avail()
         w, h = max(avail.x, 1), max(avail.y, 1)
         imgui.invisible_button("scene", imgui.ImVec2(w, h))
+        self.mark("viewport")
         self.scene_rect = (p.x, p.y, w, h)
         io = imgui.get_io()
         if self.scene is not None:

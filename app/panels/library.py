@@ -27,6 +27,7 @@ def draw(ui, state) -> None:
     imgui.set_next_item_width(-1)
     _, state.filter_text = imgui.input_text_with_hint("##filter", "filter by name or label (e.g. walk)",
                                                       state.filter_text)
+    ui.mark("filter")
     idx = state.index
     errors = state.library_errors()
     avail = imgui.get_content_region_avail()
@@ -47,6 +48,7 @@ def draw(ui, state) -> None:
                 sel = state.selected == i
                 clicked, _ = imgui.selectable(f"{Path(e.path).stem}##m{i}", sel,
                                               imgui.SelectableFlags_.span_all_columns)
+                ui.mark(f"library_row_{i}")
                 if clicked:
                     state.select(i)
                 if imgui.is_item_hovered():

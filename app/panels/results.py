@@ -21,16 +21,19 @@ def draw(ui, state) -> None:
     imgui.set_next_item_width(-110)
     changed, d = imgui.slider_float("##delta", state.delta, *DELTA_RANGE, "%.3f",
                                     imgui.SliderFlags_.logarithmic)
+    ui.mark("delta")
     if changed:
         state.set_delta(d)
     imgui.same_line()
     if imgui.button("Suggest delta"):
         state.suggest_delta()
+    ui.mark("suggest_delta")
     ready = bool(state.key_poses) and state.index is not None
     if not ready:
         imgui.begin_disabled()
     if imgui.button("Run query (Enter)", imgui.ImVec2(-1, 0)):
         state.run_query()
+    ui.mark("run_query")
     if not ready:
         imgui.end_disabled()
     if state.result is None:
@@ -55,6 +58,7 @@ def draw(ui, state) -> None:
             p = imgui.get_cursor_screen_pos()
             w = imgui.get_content_region_avail().x
             clicked, _ = imgui.selectable("##row", state.result_selected == r, 0, imgui.ImVec2(0, 34))
+            ui.mark(f"result_row_{r}")
             if clicked:
                 state.open_result(r)
                 ui.view_mode = "clip"

@@ -23,6 +23,7 @@ def draw(ui, state) -> None:
         return
     if imgui.button("Pause" if c.playing else "Play", imgui.ImVec2(60, 0)):
         state.play_toggle()
+    ui.mark("play")
     imgui.same_line()
     if imgui.arrow_button("##back", imgui.Dir.left):
         state.step(-1)
@@ -61,6 +62,7 @@ def draw(ui, state) -> None:
                 "Ticks mark key poses (colour = pose number).")
 
     timeline_bar(state, 34)
+    ui.mark("timeline")
     # filmstrip of the query range
     avail = imgui.get_content_region_avail()
     h = int(min(avail.y - 4, 140))

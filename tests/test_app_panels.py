@@ -1,0 +1,178 @@
+"""Headless panel tests: the browser's ImGui UI rendered through EGL into an offscreen framebuffer,
+driven by simulated mouse and keyboard input, on the CMU sample; results checked against the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+CMU = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu"
+pytestmark = [pytest.mark.gl, pytest.mark.shared_data,
+              pytest.mark.skipif(not (CMU / "bvh").is_dir(), reason="CMU sample not present")]
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    d = tmp_path_factory.mktemp("cache")
+    old = os.environ.get("MOCAPSPHERE_CACHE")
+    os.environ["MOCAPSPHERE_CACHE"] = str(d)
+    yield d
+    if old is None:
+        os.environ.pop("MOCAPSPHERE_CACHE", None)
+    else:
+        os.environ["MOCAPSPHERE_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def browser(cache):
+    from app.state import BrowserState
+    from app.window import HeadlessBrowser
+
+    state = BrowserState(autosave_path=cache / "autosave.json", workers=2)
+    host = HeadlessBrowser(state, (1280, 800))
+    host.frame()
+    state.open_library(CMU)
+    frames = 0
+    while state.indexing and frames < 3000:  # the UI keeps drawing while the index builds
+        host.frame()
+        frames += 1
+    assert state.index is not None and len(state.index.entries) == 71
+    yield host
+    host.close()
+
+
+def _frame_x(host, frame):
+    x, y, w, h = host.ui.hits["timeline"]
+    n = host.state.clock.frames - 1
+    return x + w * frame / n, y + h / 2
+
+
+def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
+    from imgui_bundle import imgui
+
+    host, state = browser, browser.state
+    # filter the library by typing, then click the motion
+    host.click(*host.ui.hit_center("filter"))
+    imgui.get_io().add_input_characters_utf8("07_01")
+    host.frame()
+    host.frame()
+    assert state.filtered_entries() == [state.find_entry("bvh/07_01.bvh")]
+    host.click(*host.ui.hit_center("viewport"))  # leave the text box so shortcuts reach the browser
+    row = f"library_row_{state.find_entry('bvh/07_01.bvh')}"
+    host.click(*host.ui.hit_center(row))
+    assert state.selected == state.find_entry("bvh/07_01.bvh") and state.motion is not None
+
+    # shift+drag on the timeline selects the query clip range
+    io = imgui.get_io()
+    io.add_key_event(imgui.Key.mod_shift, True)
+    host.drag(*_frame_x(host, 1), *_frame_x(host, 140))
+    io.add_key_event(imgui.Key.mod_shift, False)
+    host.frame()
+    a, b = state.selection
+    assert abs(a - 1) <= 1 and abs(b - 140) <= 1
+
+    # scrub to four frames and mark each with K
+    wanted = [26, 68, 88, 129]
+    for f in wanted:
+        host.drag(*_frame_x(host, f - 20), *_frame_x(host, f))
+        assert abs(state.clock.frame - f) <= 1
+        host.key(imgui.Key.k)
+    assert len(state.key_poses) == 4
+    marked = [kp.frames[0] for kp in state.key_poses]
+    assert all(abs(m - f) <= 1 for m, f in zip(marked, wanted))
+
+    # a thumbnail per pose is on screen: the key-poses panel is not blank
+    img = host.image()
+    assert img.std() > 10
+
+    # move delta with the slider, run the query with the button
+    x, y, w, h = host.ui.hits["delta"]
+    host.drag(x + w * 0.5, y + h / 2, x + w * 0.62, y + h / 2)
+    d1 = state.delta
+    assert 0.02 < d1 < 2.0
+    host.click(*host.ui.hit_center("run_query"))
+    assert state.result is not None and state.rows
+    host.frame()
+    assert host.ui.view_mode == "grid"  # a new result shows the retrieved motions side by side
+
+    # live delta: the slider thresholds the kept distances, no new query runs
+    result = state.result
+    host.drag(x + w * 0.62, y + h / 2, x + w * 0.45, y + h / 2)
+    assert state.result is result and state.delta < d1
+    assert state.last_delta_ms < 50
+
+    # the panel's results agree with `mocapsphere query` for the same query JSON
+    q = tmp_path / "q.json"
+    assert state.save_query(q)
+    saved = json.loads(q.read_text())
+    assert saved["key_poses"] == [[m] for m in marked] and saved["clip"] == "bvh/07_01.bvh"
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(state.index.path), str(q), "--json"],
+                         capture_output=True, text=True, env=dict(os.environ), timeout=300)
+    assert out.returncode == 0, out.stderr
+    cli = json.loads(out.stdout)
+    assert cli["delta"] == pytest.approx(state.delta)
+    shown = [(r.file, r.match, [list(s) for s in r.segments]) for r in state.rows]
+    assert shown == [(r["file"], r["match"], r["segments"]) for r in cli["results"]]
+    assert len(shown) > 0
+
+    # open a result: the clip view shows it looping its matched segment
+    host.ui.view_mode = "clip"
+    host.frame()
+    r = min(1, len(state.rows) - 1)
+    assert f"result_row_{r}" in host.ui.hits, (len(state.rows), state.delta, sorted(host.ui.hits))
+    host.click(*host.ui.hit_center(f"result_row_{r}"))
+    row = state.rows[r]
+    assert state.selected == row.entry and state.clock.range_start == row.segment[0]
+    assert state.clock.playing
+
+
+def test_grid_plays_results_on_one_clock(browser):
+    host, state = browser, browser.state
+    assert state.rows
+    host.ui.view_mode = "grid"
+    for _ in range(30):  # let the loader thread fill the tiles
+        host.frame(1 / 60)
+        if not state.motions.busy():
+            break
+    host.frame()
+    img = host.image()
+    x, y, w, h = (int(v) for v in host.ui.hits["viewport"])
+    tile = img[y + 30:y + h // 3, x + 10:x + w // 3 - 10]
+    # a light viewport background with a dark-blue figure in it
+    assert tile.mean() > 150
+    assert (np.abs(tile.astype(int) - [31, 100, 170]).sum(-1) < 120).sum() > 50
+    t0 = state.grid_clock.time
+    host.frame(0.1)
+    assert state.grid_clock.time == pytest.approx(t0 + 0.1)
+
+
+def test_keyboard_play_step_and_errors_never_crash(browser, tmp_path):
+    from imgui_bundle import imgui
+
+    host, state = browser, browser.state
+    state.clock.playing = False
+    f = state.clock.frame
+    host.key(imgui.Key.right_arrow)
+    assert state.clock.frame == f + 1
+    host.key(imgui.Key.left_arrow)
+    assert state.clock.frame == f
+    host.key(imgui.Key.space)
+    assert state.clock.playing
+    host.key(imgui.Key.space)
+    assert not state.clock.playing
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"clip": "bvh/07_01.bvh", "key_poses": [[1], "x"]}')
+    n = len(state.key_poses)
+    assert not state.load_query(bad)
+    host.frame()
+    assert state.messages[-1].level == "error" and "bad.json" in state.messages[-1].text
+    assert len(state.key_poses) == n
+    state.open_library(tmp_path / "nope")
+    host.frame()
+    assert "not a readable folder" in state.messages[-1].text
