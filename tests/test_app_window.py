@@ -1,0 +1,38 @@
+"""The real browser window under Xvfb, in a subprocess (a GLX window after an EGL context in this
+pytest process would abort it): start on the CMU sample, run a scripted session, check the screenshot."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+import window_smoke
+
+CMU = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu"
+pytestmark = [pytest.mark.window, pytest.mark.shared_data,
+              pytest.mark.skipif(not (CMU / "bvh").is_dir(), reason="CMU sample not present"),
+              pytest.mark.skipif(not shutil.which("Xvfb"), reason="Xvfb not installed")]
+
+
+def test_browser_window_opens_on_cmu_and_shows_viewport_and_panels(tmp_path, tmp_cache):
+    out = tmp_path / "window.png"
+    r = window_smoke.run(str(CMU), str(out), cache=str(tmp_cache))
+    assert r.returncode == 0, r.stderr[-3000:]
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape == (800, 1280, 3)
+    assert img.std() > 20  # not blank
+    # panels: ImGui's dark theme on the left (library) and right (query) columns
+    assert img[100:400, 10:290].mean() < 90
+    assert img[100:400, 930:1270].mean() < 110
+    # viewport: the light 3D scene in the centre with dark-blue figures in it
+    centre = img[60:540, 310:910]
+    assert centre.mean() > 150
+    assert (np.abs(centre - [31, 100, 170]).sum(-1) < 120).sum() > 500
+    # the coloured cover strips of the results list (pose colours) are drawn
+    strips = img[90:480, 930:1270]
+    orange = (np.abs(strips - [227, 102, 25]).sum(-1) < 60).sum()
+    assert orange > 100

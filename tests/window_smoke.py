@@ -1,0 +1,70 @@
+"""Start the real browser window under Xvfb (starting Xvfb when DISPLAY is unset), drive it with a
+script (and xdotool when installed), take a screenshot. Used by tests/test_app_window.py and by hand:
+
+    python tests/window_smoke.py DATA_DIR OUT.png
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+SCRIPT = [
+    {"select": "bvh/07_01.bvh"},
+    {"range": [1, 140]},
+    {"frames": 5},
+    {"seek": 26}, {"mark": None}, {"seek": 68}, {"mark": None},
+    {"seek": 88}, {"mark": None}, {"seek": 129}, {"mark": None},
+    {"delta": 0.6},
+    {"run_query": None},
+    {"frames": 40},
+]
+
+
+def start_xvfb(display: str = ":99") -> subprocess.Popen | None:
+    """An Xvfb on ``display`` (1280x800x24), or None when one already answers there."""
+    if not shutil.which("Xvfb"):
+        raise RuntimeError("Xvfb not installed (apt-get install xvfb xauth)")
+    proc = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    sock = Path(f"/tmp/.X11-unix/X{display.lstrip(':')}")
+    for _ in range(100):
+        if sock.exists():
+            return proc
+        if proc.poll() is not None:
+            return None  # the display was taken: assume a server is there
+        time.sleep(0.05)
+    return proc
+
+
+def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
+    env = dict(os.environ)
+    xvfb = None
+    if not env.get("DISPLAY"):
+        display = f":{90 + os.getpid() % 9}"
+        xvfb = start_xvfb(display)
+        env["DISPLAY"] = display
+    env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
+        json.dump(SCRIPT, fh)
+    try:
+        return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", fh.name, "--screenshot", out_png,
+                               "--frames", "10", "--no-restore"], env=env, capture_output=True, text=True,
+                              timeout=timeout)
+    finally:
+        os.unlink(fh.name)
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait(10)
+
+
+if __name__ == "__main__":
+    r = run(sys.argv[1], sys.argv[2])
+    print(r.stdout, r.stderr, sep="\n")
+    sys.exit(r.returncode)
