@@ -37,6 +37,11 @@ def body_frames(positions: np.ndarray, roles: SkeletonRoles, path: str | None = 
     Raises:
         MocapError: when the up axis or the hip axis is (near) zero, or the two are parallel.
     """
+    finite = np.isfinite(positions).reshape(len(positions), -1).all(axis=1)
+    if not finite.all():  # huge but finite file values can overflow in FK; inf - inf gives NaN
+        bad = np.flatnonzero(~finite)
+        raise MocapError(f"joint positions are not finite (values too large) in {bad.size} frame(s), "
+                         f"first frame {int(bad[0])}", path)
     origin = positions[:, roles.root]
     up = positions[:, roles.spine_top] - origin
     across = positions[:, roles.hip_left] - positions[:, roles.hip_right]
