@@ -9,7 +9,7 @@ Layout of an index folder::
 Writes are atomic: a new feature file under a fresh name is written and fsynced, then the
 manifest that names it replaces the old one by ``os.replace``. A crash at any point leaves the
 previous manifest and the feature file it names intact. Loading verifies version and checksums
-and never unpickles. Re-running reuses every motion whose size and mtime are unchanged.
+and never unpickles. Re-running reuses every motion whose size, mtime and SHA-1 are unchanged.
 """
 
 from __future__ import annotations
@@ -265,7 +265,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                     info = path.stat()
                 except OSError:
                     info = None
-                if info is not None and info.st_size == old[0].size and info.st_mtime_ns == old[0].mtime_ns:
+                if (info is not None and info.st_size == old[0].size and info.st_mtime_ns == old[0].mtime_ns
+                        and _sha1_file(path) == old[0].sha1):
                     reuse[rel] = old
                     continue
             tasks.append((str(path), rel, settings))
@@ -313,6 +314,19 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
         for item in pool.map(_extract, tasks, chunksize=max(1, len(tasks) // (workers * 8))):
             record(item)
     return results
+
+
+def _sha1_file(path: Path) -> str | None:
+    """Content hash of a file about to be reused: a rewrite within one mtime tick, or one whose
+    mtime was put back, keeps size and mtime but not the hash (hashing costs far less than parsing)."""
+    digest = hashlib.sha1()
+    try:
+        with open(path, "rb") as handle:
+            for block in iter(lambda: handle.read(1 << 20), b""):
+                digest.update(block)
+    except OSError:
+        return None
+    return digest.hexdigest()
 
 
 def _size(path: str) -> int:
@@ -366,7 +380,9 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     _fsync_write(tmp, lambda h: h.write(json.dumps(manifest, indent=1).encode()))
     os.replace(tmp, out / MANIFEST)
     _fsync_dir(out)
-    for stale in out.glob("features-*.npy*"):  # older matrices nobody names any more
+    # Older matrices nobody names any more, and temporary files of runs killed mid-write
+    # (the caller holds the lock, so no other run is writing them).
+    for stale in [*out.glob("features-*.npy*"), *out.glob(MANIFEST + ".*.tmp")]:
         if stale.name != name:
             try:
                 stale.unlink()
@@ -383,6 +399,8 @@ def _fsync_dir(folder: Path) -> None:
 
 
 def _sha256_array(array: np.ndarray) -> str:
+    if array.size == 0:  # memoryview cannot cast an empty (0, 24) view
+        return hashlib.sha256(b"").hexdigest()
     return hashlib.sha256(memoryview(np.ascontiguousarray(array)).cast("B")).hexdigest()
 
 
@@ -405,6 +423,8 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
         raise MocapError("no index here (run `mocapsphere index DATA_DIR` first)", manifest_path) from None
     try:
         manifest = json.loads(raw)
+        if not isinstance(manifest, dict):
+            raise TypeError("manifest is not a JSON object")
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
         if manifest.get("format") != INDEX_FORMAT:
             raise MocapError("not a MocapSphere index", manifest_path)
@@ -421,7 +441,7 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
         raise MocapError(f"corrupt manifest ({type(exc).__name__}): rebuild the index", manifest_path) from None
     try:
         features = np.load(features_path, mmap_mode="r" if mmap else None, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
         raise MocapError(f"cannot read feature matrix ({exc}): rebuild the index", features_path) from None
     if features.shape != shape or features.dtype != np.float32 or (shape and shape[1] != FEATURE_DIM):
         raise MocapError(f"feature matrix is {features.shape} {features.dtype}, manifest says {shape}",
