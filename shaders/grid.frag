@@ -17,7 +17,9 @@ float grid_line(vec2 p, float spacing, float width) {
     vec2 q = p / spacing;
     vec2 d = fwidth(q);
     vec2 g = abs(fract(q - 0.5) - 0.5) / max(d, 1e-6);
-    return 1.0 - min(min(g.x, g.y) / width, 1.0);
+    float line = 1.0 - min(min(g.x, g.y) / width, 1.0);
+    // Cells under a few pixels would alias: fade those lines out.
+    return line * (1.0 - smoothstep(0.15, 0.5, max(d.x, d.y)));
 }
 
 void main() {

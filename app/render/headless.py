@@ -30,8 +30,8 @@ def render_views(views: Sequence[View], size: tuple[int, int], samples: int = 4)
     r = headless_renderer()
     target = OffscreenTarget(r.ctx, size, samples)
     try:
-        target.fbo.clear(1.0, 1.0, 1.0, 1.0)
-        r.draw(views, target.fbo)
+        target.fbo.clear(1.0, 1.0, 1.0, 1.0, depth=1.0)   # gaps between tiles stay white
+        r.draw(views, target.fbo, clear=False)
         return target.image()
     finally:
         target.release()

@@ -61,23 +61,34 @@ class View:
     marker_color: tuple[float, float, float] = (0.95, 0.55, 0.05)
 
 
-def capsule_mesh(segments: int = 12, rings: int = 4) -> np.ndarray:
-    """Triangle vertices ``(n, 4)``: unit offset (x, y, z) and end flag (0 at p0, 1 at p1).
+def _grid_mesh(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices ``(rows*cols, 4)`` and triangle indices of a (rows, cols, 4) vertex grid.
 
-    A UV sphere cut at its equator into two hemispheres (``rings`` latitude bands each);
-    the band between the duplicated equators is the cylinder.
-    """
-    lat = np.r_[np.linspace(-np.pi / 2, 0, rings + 1), np.linspace(0, np.pi / 2, rings + 1)]
-    end = np.r_[np.zeros(rings + 1), np.ones(rings + 1)]
-    lon = np.linspace(0, 2 * np.pi, segments + 1)
-    cl, sl = np.cos(lat)[:, None], np.sin(lat)[:, None]
-    ring = np.stack([cl * np.cos(lon), cl * np.sin(lon), np.broadcast_to(sl, (len(lat), len(lon)))], -1)
-    flag = np.broadcast_to(end[:, None, None], (len(lat), len(lon), 1))
-    v = np.concatenate([ring, flag], -1)          # (rows, cols, 4)
-    a, b = v[:-1, :-1], v[:-1, 1:]
-    c, d = v[1:, :-1], v[1:, 1:]
-    tris = np.stack([a, b, d, a, d, c], 2)        # (rows-1, cols-1, 6, 4)
-    return tris.reshape(-1, 4).astype(np.float32)
+    Indexed so llvmpipe, which shades vertices on the calling thread, shades each once."""
+    rows, cols = v.shape[:2]
+    i = np.arange(rows * cols).reshape(rows, cols)
+    a, b, c, d = i[:-1, :-1], i[:-1, 1:], i[1:, :-1], i[1:, 1:]
+    idx = np.stack([a, b, d, a, d, c], -1).reshape(-1)
+    return v.reshape(-1, 4).astype(np.float32), idx.astype(np.int32)
+
+
+def cylinder_mesh(segments: int = 10) -> tuple[np.ndarray, np.ndarray]:
+    """Open cylinder for bones: vertices ``(n, 4)`` = unit radial offset (x, y, 0) and end flag
+    (0 at p0, 1 at p1), and triangle indices. Its ends hide inside the (larger) joint spheres."""
+    a = np.linspace(0, 2 * np.pi, segments + 1)
+    ring = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], -1)
+    v = np.stack([np.c_[ring, np.zeros(len(a))], np.c_[ring, np.ones(len(a))]])
+    return _grid_mesh(v)
+
+
+def sphere_mesh(segments: int = 10, rings: int = 6) -> tuple[np.ndarray, np.ndarray]:
+    """UV sphere for joints: vertices ``(n, 4)`` = unit offset (= normal) and end flag 0, indices."""
+    lat = np.linspace(-np.pi / 2, np.pi / 2, rings + 1)[:, None]
+    lon = np.linspace(0, 2 * np.pi, segments + 1)[None, :]
+    v = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon),
+                  np.broadcast_to(np.sin(lat), (rings + 1, segments + 1)),
+                  np.zeros((rings + 1, segments + 1))], -1)
+    return _grid_mesh(v)
 
 
 class _InstanceTexture:
@@ -105,13 +116,21 @@ class SkeletonRenderer:
         self.ctx = ctx
         self.figure_prog = load_program(ctx, "instance.vert", "lit.frag", shader_dir)
         self.grid_prog = load_program(ctx, "grid.vert", "grid.frag", shader_dir)
-        mesh = capsule_mesh()
-        self._mesh_vbo = ctx.buffer(mesh.tobytes())
-        self._mesh_count = len(mesh)
-        self.figure_vao = ctx.vertex_array(self.figure_prog, [(self._mesh_vbo, "3f 1f", "in_offset", "in_end")])
+        fmt = ("3f 1f", "in_offset", "in_end")
+        self._buffers = []
+
+        def vao(mesh):
+            vbo, ibo = ctx.buffer(mesh[0].tobytes()), ctx.buffer(mesh[1].tobytes())
+            self._buffers += [vbo, ibo]
+            return ctx.vertex_array(self.figure_prog, [(vbo, *fmt)], index_buffer=ibo, index_element_size=4)
+
+        self.bone_vao = vao(cylinder_mesh())
+        self.joint_vao = vao(sphere_mesh())
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], np.float32)
         self._quad_vbo = ctx.buffer(quad.tobytes())
         self.grid_vao = ctx.vertex_array(self.grid_prog, [(self._quad_vbo, "2f", "in_corner")])
+        self.background_prog = load_program(ctx, "background.vert", "background.frag", shader_dir)
+        self.background_vao = ctx.vertex_array(self.background_prog, [(self._quad_vbo, "2f", "in_corner")])
         self._bones = _InstanceTexture(ctx)
         self._joints = _InstanceTexture(ctx)
 
@@ -145,11 +164,20 @@ class SkeletonRenderer:
         return (np.concatenate(bones) if bones else empty, np.concatenate(joints) if joints else empty)
 
     # --- drawing -----------------------------------------------------------------------
-    def draw(self, views: Sequence[View], framebuffer: moderngl.Framebuffer | None = None) -> None:
-        """Clear and draw each view inside its own rect of ``framebuffer`` (default: the bound one)."""
+    def draw(self, views: Sequence[View], framebuffer: moderngl.Framebuffer | None = None, *,
+             clear: bool = True) -> None:
+        """Draw each view inside its own rect of ``framebuffer`` (default: the bound one).
+
+        ``clear=True`` clears the whole framebuffer once to the first view's background (a fast
+        full clear). ``clear=False`` leaves pixels outside the views alone (a window with other
+        content) and paints each view's background and depth with a quad instead.
+        """
         ctx = self.ctx
         fbo = framebuffer or ctx.fbo
         fbo.use()
+        if clear:
+            fbo.viewport = (0, 0, *fbo.size)
+            fbo.clear(*(views[0].background if views else BACKGROUND), 1.0, depth=1.0)
         per_view, bone_rows, joint_rows = [], [], []
         nb = nj = 0
         for v in views:
@@ -162,6 +190,7 @@ class SkeletonRenderer:
             joint_rows.append(j)
             nb += len(b)
             nj += len(j)
+        # One upload per kind for all views of this frame.
         self._bones.upload(np.concatenate(bone_rows) if bone_rows else np.zeros((0, 12)))
         self._joints.upload(np.concatenate(joint_rows) if joint_rows else np.zeros((0, 12)))
 
@@ -169,30 +198,33 @@ class SkeletonRenderer:
         prog["u_light_dir"].value = tuple(LIGHT_DIR)
         prog["u_instances"].value = 0
         prog["u_ground"].value = 0.0
+        prog["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
+        ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
+        ctx.enable(moderngl.DEPTH_TEST)
         for v, (b0, bn, sn, j0, jn) in zip(views, per_view):
             x, y, w, h = (int(t) for t in v.rect)
             fbo.viewport = (x, y, w, h)
-            fbo.scissor = (x, y, w, h)
-            fbo.clear(*v.background, 1.0, depth=1.0, viewport=(x, y, w, h))
             vp = v.camera.view_projection(w / max(h, 1))
             vp_bytes = np.ascontiguousarray(vp.T, np.float32).tobytes()
-            ctx.enable(moderngl.DEPTH_TEST)
-            ctx.disable(moderngl.CULL_FACE)
-            ctx.disable(moderngl.BLEND)
+            if not clear or tuple(v.background) != tuple(views[0].background):
+                ctx.depth_func = "1"        # overwrite colour and depth of this rect
+                self.background_prog["u_background"].value = tuple(v.background)
+                self.background_vao.render(moderngl.TRIANGLES)
+            ctx.depth_func = "<="
             if v.grid:
-                self._draw_grid(v, vp_bytes)
+                self._draw_ground(v, vp)
             prog["u_view_proj"].write(vp_bytes)
             prog["u_eye"].value = tuple(float(t) for t in v.camera.eye())
-            # Shadow: flattened bones, no depth, MIN blend so overlaps stay one shade.
             if sn:
+                # Shadow: bones flattened on the ground, no depth test, MIN blend so that
+                # overlapping pieces stay one shade.
                 ctx.disable(moderngl.DEPTH_TEST)
                 ctx.enable(moderngl.BLEND)
                 ctx.blend_equation = moderngl.MIN
                 prog["u_shadow"].value = True
-                prog["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
                 prog["u_base"].value = b0
                 self._bones.tex.use(0)
-                self.figure_vao.render(moderngl.TRIANGLES, instances=sn)
+                self.bone_vao.render(moderngl.TRIANGLES, instances=sn)
                 ctx.blend_equation = moderngl.FUNC_ADD
                 ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
@@ -200,20 +232,19 @@ class SkeletonRenderer:
             if bn:
                 prog["u_base"].value = b0
                 self._bones.tex.use(0)
-                self.figure_vao.render(moderngl.TRIANGLES, instances=bn)
+                self.bone_vao.render(moderngl.TRIANGLES, instances=bn)
             if jn:
                 prog["u_base"].value = j0
                 self._joints.tex.use(0)
-                self.figure_vao.render(moderngl.TRIANGLES, instances=jn)
-        fbo.scissor = None
+                self.joint_vao.render(moderngl.TRIANGLES, instances=jn)
+        ctx.depth_func = "<"
 
-    def _draw_grid(self, v: View, vp_bytes: bytes) -> None:
+    def _draw_ground(self, v: View, vp: np.ndarray) -> None:
         g = self.grid_prog
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
-        extent = max(4.0, v.camera.distance * 2.5)
-        g["u_view_proj"].write(vp_bytes)
+        g["u_view_proj"].write(np.ascontiguousarray(vp.T, np.float32).tobytes())
         g["u_center"].value = (float(center[0]), float(center[1]))
-        g["u_extent"].value = float(extent)
+        g["u_extent"].value = float(max(4.0, v.camera.distance * 2.5))
         g["u_ground"].value = 0.0
         g["u_cell"].value = 0.25
         g["u_ground_color"].value = GROUND
