@@ -45,6 +45,9 @@ def _setup_imgui(ini: str | None) -> None:
     imgui.style_colors_dark()
     st = imgui.get_style()
     st.window_rounding = 3.0
+    # opaque panels: the scene's full clear never tints them, and llvmpipe blends less
+    bg = st.color_(imgui.Col_.window_bg)
+    st.set_color_(imgui.Col_.window_bg, imgui.ImVec4(bg.x, bg.y, bg.z, 1.0))
     st.frame_rounding = 2.0
 
 
@@ -145,7 +148,8 @@ def contact_sheet(ctx, scene: BrowserScene, state, cols: int = 4, tile=(300, 240
         a, b = row.segment
         f = min((a + b) // 2, tr.frames - 1)
         cam = OrbitCamera()
-        cam.frame_figure(tr.positions[f, 0], rect[2] / rect[3])
+        tr.segment = (min(a, tr.frames - 1), min(b, tr.frames - 1))
+        scene.frame_tile(cam, tr, f, rect)
         views.append(View(rect, cam, [tr.figure(f, highlight=False)]))
         labels.append((rect, f"{i + 1}. {Path(row.file).stem}  {row.match.replace('_', ' ')}  {row.score:.2f}",
                        f"frames {a}-{b}"))

@@ -37,7 +37,8 @@ def _evaluation(state) -> None:
         imgui.text(f"query label: {lab}. Run the query to evaluate it.")
         return
     p, r, f = ev
-    imgui.text(f"label '{lab}':  precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
+    imgui.text(f"query label '{lab}' at delta {state.delta:.3f}:")
+    imgui.text(f"precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
     curve = state.pr_curve
     if curve is None:
         return

@@ -47,6 +47,7 @@ class BrowserUI:
         self.scene = scene  # a BrowserScene (None: panels without 3D, e.g. layout tests)
         self.view_mode = "clip"  # "clip" | "grid"
         self.suggest_p = 4
+        self.library_seen = None  # last selection the library list scrolled to
         self.run_cache: dict = {}
         self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
         self._views = []
@@ -190,14 +191,22 @@ class BrowserUI:
     def _viewport(self) -> None:
         s = self.state
         imgui.push_style_var(imgui.StyleVar_.window_padding, imgui.ImVec2(2, 2))
-        imgui.set_next_window_bg_alpha(0.0)
-        opened = imgui.begin("Viewport", None, imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse)[0]
+        # no_background: the 3D scene drawn underneath shows through, and llvmpipe blends no extra quad
+        flags = (imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse
+                 | imgui.WindowFlags_.no_background)
+        opened = imgui.begin("Viewport", None, flags)[0]
         imgui.pop_style_var()
         self.scene_rect = None
         self._views = []
         if not opened:
             imgui.end()
             return
+        # the toolbar row gets its own dark plate: the window has no background over the scene
+        tp, ww = imgui.get_cursor_screen_pos(), imgui.get_window_width()
+        wp = imgui.get_window_pos()
+        imgui.get_window_draw_list().add_rect_filled(
+            imgui.ImVec2(wp.x, tp.y - 2), imgui.ImVec2(wp.x + ww, tp.y + imgui.get_frame_height() + 2),
+            imgui.get_color_u32(imgui.Col_.window_bg))
         if imgui.radio_button("Clip", self.view_mode == "clip"):
             self.view_mode = "clip"
         imgui.same_line()
@@ -247,6 +256,7 @@ class BrowserUI:
                     row = s.rows[t.row]
                     x, y, tw, th = t.rect
                     col = u32(*MATCH_COLORS.get(row.match, (0.3, 0.3, 0.3, 1)))
+                    dl.add_rect(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + th), u32(0.55, 0.57, 0.62), 0.0, 1.0)
                     dl.add_rect_filled(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + 18), u32(1, 1, 1, 0.75))
                     dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12),
                                 f"{t.row + 1}. {Path(row.file).stem}")

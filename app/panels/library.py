@@ -38,8 +38,15 @@ def draw(ui, state) -> None:
             imgui.table_setup_column(name, 0, w)
         imgui.table_headers_row()
         shown = state.filtered_entries()
+        scroll_to = None
+        if state.selected != ui.library_seen:  # selected elsewhere (a result, a query): bring it in view
+            ui.library_seen = state.selected
+            if state.selected in shown and not imgui.is_window_hovered(imgui.HoveredFlags_.child_windows):
+                scroll_to = shown.index(state.selected)
         clipper = imgui.ListClipper()
         clipper.begin(len(shown))
+        if scroll_to is not None:
+            clipper.include_item_by_index(scroll_to)
         while clipper.step():
             for i in shown[clipper.display_start:clipper.display_end]:
                 e = idx.entries[i]
@@ -51,6 +58,9 @@ def draw(ui, state) -> None:
                 ui.mark(f"library_row_{i}")
                 if clicked:
                     state.select(i)
+                    ui.library_seen = i
+                if scroll_to is not None and i == shown[scroll_to]:
+                    imgui.set_scroll_here_y(0.5)
                 if imgui.is_item_hovered():
                     imgui.set_tooltip(e.path)
                 imgui.table_next_column()

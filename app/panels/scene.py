@@ -73,6 +73,7 @@ class BrowserScene:
         self._thumbs: dict[tuple, ImageTarget] = {}
         self._strip: tuple[tuple, ImageTarget] | None = None
         self.grid_cameras = [OrbitCamera() for _ in range(16)]
+        self._extent: dict[tuple, tuple[float, float]] = {}
 
     # -- tracks ------------------------------------------------------------------------------
 
@@ -129,13 +130,27 @@ class BrowserScene:
             tr.segment = (min(s, tr.frames - 1), min(e, tr.frames - 1))
             f = tr.frame_at(state.grid_clock.time)
             cam = self.grid_cameras[slot]
-            cam.frame_figure(tr.positions[f, 0], rect[2] / max(rect[3], 1))
+            self.frame_tile(cam, tr, f, rect)
             bg = (0.93, 0.95, 0.98) if row.match == "similar" else (0.96, 0.95, 0.92)
-            views.append(View(rect, cam, [tr.figure(f, highlight=False)], background=bg))
+            # no ground grid in tiles: its shader is a third of a 3x3 frame on llvmpipe; shadows stay
+            views.append(View(rect, cam, [tr.figure(f, highlight=False)], background=bg, grid=False))
             tiles.append(Tile(screen, r, f))
         for slot in range(len(rows), n):  # empty tiles stay background, no stale figure
             views.append(View(rects[slot], self.grid_cameras[slot], [], grid=False))
         return views, tiles
+
+    def frame_tile(self, cam: OrbitCamera, tr: Track, f: int, rect) -> None:
+        """Frame a tile by its segment's vertical extent (stable size), centred on the current root."""
+        s, e = tr.segment
+        key = (id(tr), s, e)
+        ext = self._extent.get(key)
+        if ext is None:
+            y = tr.positions[s:e + 1, :, 1]
+            ext = self._extent[key] = (float(y.min()), float(y.max()))
+        root = tr.positions[f, 0]
+        lo = np.array([root[0] - 0.35, ext[0], root[2] - 0.35])
+        hi = np.array([root[0] + 0.35, ext[1] + 0.05, root[2] + 0.35])
+        cam.frame_bounds(lo, hi, rect[2] / max(rect[3], 1), margin=0.95)
 
     def draw(self, views: list[View], framebuffer=None) -> None:
         self.renderer.draw(views, framebuffer)
@@ -155,7 +170,8 @@ class BrowserScene:
             tr = self.track(motion)
             cam = OrbitCamera()
             rect = (0, 0, *self.THUMB)
-            cam.frame_figure(tr.positions[frame, 0], 1.0)
+            pose = tr.positions[frame]
+            cam.frame_bounds(pose.min(0), pose.max(0), 1.0, margin=0.9)  # the pose fills its thumbnail
             fig = tr.figure(frame, highlight=False)
             fig.color = np.asarray(pose_color(k))
             fig.tint = None
