@@ -9,14 +9,24 @@ after that is one threshold pass.
 from __future__ import annotations
 
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 from .errors import MocapError
 
-# Rows per block: bounds the (block, centres) temporaries to a few MiB whatever the library size.
+# Rows per block, at most: bounds the (block, centres) temporaries to a few MiB whatever the library size.
 BLOCK_ROWS = 65536
-
+# Blocks are sized so that each matrix product has rows * dims * centres <= this, below OpenBLAS's
+# threshold for going multi-threaded (65536 * GEMM_MULTITHREAD_THRESHOLD 4): measured on a busy
+# 2-core machine, BLAS's own threads on these thin products spin on a shared core and made the
+# 100k-frame cover pass 3-5x slower (median 22 ms vs 6 ms). Parallelism comes from THREAD_ROWS below.
+SINGLE_THREAD_PRODUCT = 262144
+# With at least this many rows per thread, chunks of blocks run in a thread pool (numpy releases the
+# GIL in the products and ufuncs); smaller libraries stay on the calling thread.
+THREAD_ROWS = 262144
+_MIN_BLOCK = 256
 
 def _as_centre_stack(centres, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Stack every pose's centres into one ``(M, width)`` float32 array plus ``(p,)`` start offsets."""
@@ -36,45 +46,79 @@ def _as_centre_stack(centres, width: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(blocks, axis=0), offsets
 
 
-def nearest_pose_distances(features, centres, *, block_rows: int = BLOCK_ROWS) -> np.ndarray:
+def nearest_pose_distances(features, centres, *, block_rows: int | None = None) -> np.ndarray:
     """Distance from every frame to each pose's nearest centre.
 
     Args:
         features: ``(n, d)`` frame features (float32; a ``np.memmap`` is read block by block).
         centres: list of ``p`` arrays, pose k's centres ``(m_k, d)``.
+        block_rows: rows per block (default: sized to the number of centres, see
+            ``SINGLE_THREAD_PRODUCT``; at most ``BLOCK_ROWS``).
     Returns:
         ``(n, p)`` float32: entry ``[i, k]`` = min over pose k's centres of ``||features[i] - c||``.
 
-    Brute force ``||a||^2 + ||b||^2 - 2 a.b`` in float32 blocks: one small matrix product per block, so
-    ~100k frames x ~8 centres takes a few milliseconds. Rounding can make tiny squared distances
-    negative, hence the clamp at 0 before the square root (absolute error ~1e-3 near 0 for unit-vector
-    features, far below any useful delta).
+    Brute force ``||a||^2 + ||b||^2 - 2 a.b`` in float32 blocks: one small single-threaded matrix
+    product per block, blocks spread over threads for large libraries (see ``THREAD_ROWS``).
+    Measured in bench/bench_scale.py against scipy's cKDTree (over the centres or the library) and
+    faiss: brute force wins for every query size an animator marks (docs/scale.md). Rounding can make
+    tiny squared distances negative, hence the clamp at 0 before the square root (absolute error ~1e-3
+    near 0 for unit-vector features, far below any useful delta).
     """
     features = np.asarray(features) if not isinstance(features, np.ndarray) else features
     if features.ndim != 2:
         raise MocapError(f"features must be (frames, dims), got shape {features.shape}")
     n, d = features.shape
     stack, offsets = _as_centre_stack(centres, d)
-    p = len(offsets)
-    neg2_stack = -2.0 * stack  # (M, d): the product's left operand, scaled once
-    stack_sq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
-    bounds = list(offsets) + [stack.shape[0]]
+    p, m = len(offsets), stack.shape[0]
+    if block_rows is None:
+        block_rows = SINGLE_THREAD_PRODUCT // max(1, d * m) // _MIN_BLOCK * _MIN_BLOCK
+        block_rows = int(min(BLOCK_ROWS, max(_MIN_BLOCK, block_rows)))
+    block_rows = max(1, int(block_rows))
+    stack_sq = np.einsum("ij,ij->i", stack, stack)
     out = np.empty((n, p), dtype=np.float32)
-    for lo in range(0, n, block_rows):  # loop over blocks, not frames
-        block = np.asarray(features[lo:lo + block_rows], dtype=np.float32)
-        # Centres on rows, frames on columns: each pose's min is then a fast reduction over
-        # contiguous rows. ||a||^2 is the same for all centres, so it is added after the min.
-        part = neg2_stack @ block.T  # (M, b) = -2 c.a
-        part += stack_sq
-        best = np.empty((p, block.shape[0]), dtype=np.float32)
-        for k in range(p):  # loop over poses
-            np.min(part[bounds[k]:bounds[k + 1]], axis=0, out=best[k])
-        best += np.einsum("ij,ij->i", block, block)[None, :]
-        np.maximum(best, 0.0, out=best)
-        np.sqrt(best, out=best)
-        out[lo:lo + block_rows] = best.T
-    return out
+    if m == p:  # one centre per pose: no min, so frames on rows and the product writes into out
+        neg2_t = np.ascontiguousarray(-2.0 * stack.T)  # (d, p)
 
+        def work(lo: int, hi: int) -> None:
+            for a in range(lo, hi, block_rows):  # loop over blocks, not frames
+                block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
+                best = out[a:a + block.shape[0]]
+                np.matmul(block, neg2_t, out=best)  # (b, p) = -2 a.c
+                best += stack_sq
+                best += np.einsum("ij,ij->i", block, block)[:, None]
+                np.maximum(best, 0.0, out=best)
+                np.sqrt(best, out=best)
+    else:
+        neg2 = -2.0 * stack  # (M, d): the product's left operand, scaled once
+        stack_sq_col = stack_sq[:, None]
+        bounds = list(offsets) + [m]
+
+        def work(lo: int, hi: int) -> None:
+            scratch = np.empty((p, block_rows), dtype=np.float32)
+            for a in range(lo, hi, block_rows):  # loop over blocks, not frames
+                block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
+                best = scratch[:, :block.shape[0]]
+                # Centres on rows, frames on columns: each pose's min is then a fast reduction over
+                # contiguous rows. ||a||^2 is the same for all centres, so it is added after the min.
+                part = neg2 @ block.T  # (M, b) = -2 c.a
+                part += stack_sq_col
+                for k in range(p):  # loop over poses
+                    np.min(part[bounds[k]:bounds[k + 1]], axis=0, out=best[k])
+                best += np.einsum("ij,ij->i", block, block)[None, :]
+                np.maximum(best, 0.0, out=best)
+                np.sqrt(best, out=best)
+                out[a:a + block.shape[0]] = best.T
+
+    threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
+    if threads <= 1:
+        work(0, n)
+    else:
+        chunk = max(block_rows, n // (threads * 8)) // block_rows * block_rows  # whole blocks per chunk
+        spans = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        with ThreadPoolExecutor(threads) as pool:
+            for _ in pool.map(lambda span: work(*span), spans):  # re-raises a worker's error
+                pass
+    return out
 
 def check_delta(delta) -> float:
     """Return ``delta`` as a float, or raise MocapError unless it is a finite positive number."""
