@@ -118,24 +118,36 @@ def _describe(exc: BaseException) -> str:
 # suggestions (delegate to mocapsphere_core when it offers them)
 
 
-def suggest_key_poses(features: np.ndarray, start: int, end: int, p: int = 4) -> list[int]:
-    """Propose ``p`` key-pose frames in ``[start, end]`` of a clip's ``(frames, 24)`` features.
+def suggest_key_poses(features: np.ndarray, start: int, end: int, p: int = 4, *,
+                      frame_time: float | None = None, first_frame: int = 0) -> list[list[int]]:
+    """Propose ``p`` key poses in ``[start, end]`` of a clip's ``(frames, 24)`` features.
 
-    k-means (deterministic farthest-point seeding) on the range's feature trajectory; each cluster is
-    represented by its frame nearest the centre, and the poses are returned in time order, which is
-    the order of the Remark Sequence.  Delegates to ``mocapsphere_core`` when it has a version.
+    Returns per pose its example frames (Remark-Sequence order).  Delegates to
+    ``mocapsphere_core.suggest.suggest_key_poses`` (cycle-aware, marks each pose in every steady cycle)
+    when the core has it; otherwise :func:`cluster_key_poses`, one frame per pose.
     """
-    try:  # one source of truth once the core grows its own
-        from mocapsphere_core import query as _q  # noqa: F401
-
-        core_fn = getattr(_q, "suggest_key_poses", None)
-    except Exception:  # pragma: no cover - core not importable
-        core_fn = None
-    if core_fn is not None:
+    try:
+        from mocapsphere_core.suggest import suggest_key_poses as core_suggest
+    except ImportError:
+        core_suggest = None
+    if core_suggest is not None and frame_time:
         try:
-            return [int(f) for f in core_fn(features, start, end, p)]
-        except TypeError:
-            pass  # a different signature: fall back to ours
+            sug = core_suggest(features, frame_time, poses=int(p), frame_range=(int(start), int(end)),
+                               first_frame=int(first_frame))
+            poses = [sorted({int(f) for f in fs}) for fs in sug.key_poses if len(fs)]
+            if poses:
+                return poses
+        except Exception:  # a core change or an odd clip: the local rule still answers
+            pass
+    return [[f] for f in cluster_key_poses(features, start, end, p)]
+
+
+def cluster_key_poses(features: np.ndarray, start: int, end: int, p: int = 4) -> list[int]:
+    """``p`` key-pose frames in ``[start, end]``: k-means on the range's feature trajectory.
+
+    Farthest-point seeding (deterministic) puts the seeds at the trajectory's extremes; each cluster is
+    represented by its frame nearest the centre, returned in time order (the Remark Sequence's order).
+    """
     start, end = sorted((int(start), int(end)))
     x = np.asarray(features[start : end + 1], dtype=np.float64)
     n = len(x)
@@ -639,13 +651,16 @@ class BrowserState:
             self.warn("open a motion first")
             return []
         a, b = self.selection or (int(getattr(self.motion, "first_frame", 0)), self.clock.frames - 1)
-        frames = suggest_key_poses(np.asarray(self.motion.features), a, b, p)
+        poses = suggest_key_poses(np.asarray(self.motion.features), a, b, p,
+                                  frame_time=float(self.motion.frame_time),
+                                  first_frame=int(getattr(self.motion, "first_frame", 0)))
         if not self._ensure_query_clip():
             return []
-        self.key_poses = [KeyPose([f]) for f in frames]
-        self.info(f"suggested {len(frames)} key poses in frames {a}-{b}: {frames}")
+        self.key_poses = [KeyPose(list(fs)) for fs in poses]
+        self.info(f"suggested {len(poses)} key poses in frames {a}-{b}: {[fs[0] for fs in poses]}"
+                  + (f" ({sum(map(len, poses))} example frames)" if sum(map(len, poses)) > len(poses) else ""))
         self._query_changed()
-        return frames
+        return [fs[0] for fs in poses]
 
     def pose_centres(self) -> list[np.ndarray]:
         feats = self._query_features()
@@ -680,7 +695,7 @@ class BrowserState:
             how = "best F1 against the clip's label"
         if d is None:
             d = suggest_delta_from_poses(self.pose_centres())
-            how = "half the distance between the closest two key poses"
+            how = "from the spacing of the key poses: half the median distance between different poses"
         if d is None:
             self.warn("mark at least two key poses to suggest delta")
             return None

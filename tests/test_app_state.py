@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from app.clock import PlaybackClock, SharedClock, loop_frame
-from app.state import BrowserState, Core, suggest_delta_from_poses, suggest_key_poses, prf
+from app.state import BrowserState, Core, cluster_key_poses, prf, suggest_delta_from_poses, suggest_key_poses
 
 
 # -- clocks --------------------------------------------------------------------------------------
@@ -56,9 +56,11 @@ def test_suggest_key_poses_finds_the_distinct_poses_in_time_order():
     feats = np.zeros((60, 24), np.float32)
     for k, (a, b) in enumerate([(0, 15), (15, 30), (30, 45), (45, 60)]):
         feats[a:b, k] = 1.0
-    frames = suggest_key_poses(feats, 0, 59, 4)
+    frames = cluster_key_poses(feats, 0, 59, 4)
     assert len(frames) == 4 and frames == sorted(frames)
     assert [int(np.argmax(feats[f])) for f in frames] == [0, 1, 2, 3]
+    poses = suggest_key_poses(feats, 0, 59, 4)  # no frame time: the local rule, one frame per pose
+    assert poses == [[f] for f in frames]
 
 
 def test_suggest_delta_from_pose_spacing():
