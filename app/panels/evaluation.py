@@ -46,6 +46,7 @@ def _evaluation(state) -> None:
     size = imgui.ImVec2(avail.x / 2 - 4, max(avail.y, 120))
     if implot.begin_plot("over delta", size):
         implot.setup_axes("delta", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.lock)
+        implot.setup_legend(implot.Location_.south_east)
         implot.setup_axis_limits(implot.ImAxis_.y1, 0, 1.05)
         d = np.ascontiguousarray(curve["delta"], np.float64)
         for name in ("precision", "recall", "f1"):
@@ -55,12 +56,16 @@ def _evaluation(state) -> None:
             state.set_delta(max(0.01, x))
         implot.end_plot()
     imgui.same_line()
-    if implot.begin_plot("precision-recall", size):
+    if implot.begin_plot("precision-recall", size, implot.Flags_.no_legend):
         implot.setup_axes("recall", "precision", implot.AxisFlags_.lock, implot.AxisFlags_.lock)
         implot.setup_axes_limits(0, 1.05, 0, 1.05)
         implot.plot_line("PR", np.ascontiguousarray(curve["recall"], np.float64),
                          np.ascontiguousarray(curve["precision"], np.float64))
-        implot.plot_scatter("current delta", np.array([r], np.float64), np.array([p], np.float64))
+        spec = implot.Spec()
+        spec.marker = implot.Marker_.circle
+        spec.marker_size = 5
+        implot.plot_scatter("current delta", np.array([r], np.float64), np.array([p], np.float64), spec)
+        implot.plot_text(f"delta {state.delta:.2f}", r, p, imgui.ImVec2(-38 if r > 0.6 else 38, -10))
         implot.end_plot()
 
 

@@ -115,8 +115,9 @@ class BrowserUI:
                 self.view_mode = "grid"
         self._menu()
         vp = imgui.get_main_viewport()
-        ox, oy = vp.work_pos.x, vp.work_pos.y
-        W, H = vp.work_size.x, vp.work_size.y
+        menu_h = imgui.get_frame_height()  # the work area shrinks only after the menu bar's first frame
+        ox, oy = vp.pos.x, vp.pos.y + menu_h
+        W, H = vp.size.x, vp.size.y - menu_h
         for name, (x, y, w, h) in LAYOUT.items():
             imgui.set_next_window_pos(imgui.ImVec2(ox + x * W, oy + y * H), imgui.Cond_.first_use_ever)
             imgui.set_next_window_size(imgui.ImVec2(w * W, h * H), imgui.Cond_.first_use_ever)
