@@ -128,6 +128,8 @@ def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: f
     """Parse BVH text (or bytes). See :func:`read_bvh` for the options."""
     path = str(path)
     raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    if raw.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte-order mark written by some Windows tools
+        raw = raw[3:]
     if b"\x00" in raw:
         raise MocapError("binary data (NUL bytes), not a BVH text file", path)
     if b"\r" in raw:

@@ -98,6 +98,15 @@ def test_scientific_notation(fmt, rtol):
     np.testing.assert_allclose(bvh.motion, motion, rtol=rtol)
 
 
+def test_braces_on_the_keyword_line_and_utf8_bom():
+    text = ("HIERARCHY\nROOT a {\n OFFSET 0 0 0\n CHANNELS 1 Xrotation\n JOINT b {\n  OFFSET 0 1 0\n"
+            "  End Site {\n   OFFSET 0 1 0\n  }\n }\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n5\n")
+    for data in (text, b"\xef\xbb\xbf" + text.encode()):
+        bvh = parse_bvh(data)
+        assert bvh.hierarchy.names == ("a", "b") and bvh.motion.tolist() == [[5.0]]
+        np.testing.assert_array_equal(bvh.hierarchy.end_sites[1], [0, 1, 0])
+
+
 def test_several_roots_each_a_root():
     a, b = small_skeleton(("a", "a1", "a2")), small_skeleton(("b", "b1", "b2"))
     motion = np.concatenate([motion_for(a, seed=1), motion_for(b, seed=2)], axis=1)

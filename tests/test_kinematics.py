@@ -142,6 +142,7 @@ def test_axis_rotations_match_scipy():
                                    Rotation.from_euler(name, angles[:, None], degrees=True).as_matrix(), atol=1e-12)
 
 
+@pytest.mark.shared_data
 def test_real_cmu_file_matches_scipy(cmu_files):
     from mocapsphere_core.bvh import read_bvh
 
@@ -149,5 +150,3 @@ def test_real_cmu_file_matches_scipy(cmu_files):
     short = type(bvh)(bvh.path, bvh.hierarchy, bvh.frame_time, bvh.motion[:200])
     np.testing.assert_allclose(world_positions(short), reference_fk(short)[1], atol=1e-8)
 
-
-test_real_cmu_file_matches_scipy = pytest.mark.shared_data(test_real_cmu_file_matches_scipy)
