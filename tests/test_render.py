@@ -147,19 +147,19 @@ def test_renderer_works_on_the_bound_framebuffer_of_any_context(pose):
 
 def test_missing_shader_file_names_it(tmp_path):
     with pytest.raises(ShaderError) as exc:
-        load_program(standalone_context(), "nope.vert", "lit.frag", tmp_path)
+        load_program(standalone_context(), "nope.vert", "figure.frag", tmp_path)
     assert "nope.vert" in str(exc.value)
 
 
 def test_broken_shader_names_file_and_compiler_message(tmp_path):
     for f in SHADER_DIR.iterdir():
         shutil.copy(f, tmp_path / f.name)
-    src = (tmp_path / "lit.frag").read_text()
-    (tmp_path / "lit.frag").write_text(src.replace("float diffuse =", "flot diffuse ="))
+    src = (tmp_path / "figure.frag").read_text()
+    (tmp_path / "figure.frag").write_text(src.replace("float diffuse =", "flot diffuse ="))
     with pytest.raises(ShaderError) as exc:
         SkeletonRenderer(standalone_context(), shader_dir=tmp_path)
     msg = str(exc.value)
-    assert "lit.frag" in msg and "error" in msg.lower() and "flot" in msg
+    assert "figure.frag" in msg and "error" in msg.lower() and "flot" in msg
 
 
 def test_contact_sheet_one_tile_per_result_not_blank():

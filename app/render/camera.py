@@ -51,9 +51,12 @@ class OrbitCamera:
     def view(self) -> np.ndarray:
         return look_at(self.eye(), np.asarray(self.target, float))
 
+    @property
+    def near(self) -> float:
+        return max(self.distance * 0.02, 1e-3)
+
     def projection(self, aspect: float) -> np.ndarray:
-        near = max(self.distance * 0.02, 1e-3)
-        return perspective(self.fov_y, aspect, near, self.distance * 20 + 20)
+        return perspective(self.fov_y, aspect, self.near, self.distance * 20 + 20)
 
     def view_projection(self, aspect: float) -> np.ndarray:
         return self.projection(aspect) @ self.view()

@@ -8,6 +8,7 @@ kind (plus one per kind for the shadow).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -25,6 +26,12 @@ LIGHT_DIR = np.array([0.35, 0.85, 0.40]) / np.linalg.norm([0.35, 0.85, 0.40])
 BONE_RADIUS = 0.018     # in skeleton heights
 JOINT_RADIUS = 0.026
 MARKER_RADIUS = 0.22
+GL_SAMPLE_ALPHA_TO_COVERAGE = 0x809E
+
+
+def _mat(m: np.ndarray) -> bytes:
+    """Row-major numpy (4, 4) -> column-major bytes for a GLSL mat4."""
+    return np.ascontiguousarray(np.asarray(m).T, np.float32).tobytes()
 
 
 @dataclass
@@ -61,36 +68,6 @@ class View:
     marker_color: tuple[float, float, float] = (0.95, 0.55, 0.05)
 
 
-def _grid_mesh(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices ``(rows*cols, 4)`` and triangle indices of a (rows, cols, 4) vertex grid.
-
-    Indexed so llvmpipe, which shades vertices on the calling thread, shades each once."""
-    rows, cols = v.shape[:2]
-    i = np.arange(rows * cols).reshape(rows, cols)
-    a, b, c, d = i[:-1, :-1], i[:-1, 1:], i[1:, :-1], i[1:, 1:]
-    idx = np.stack([a, b, d, a, d, c], -1).reshape(-1)
-    return v.reshape(-1, 4).astype(np.float32), idx.astype(np.int32)
-
-
-def cylinder_mesh(segments: int = 10) -> tuple[np.ndarray, np.ndarray]:
-    """Open cylinder for bones: vertices ``(n, 4)`` = unit radial offset (x, y, 0) and end flag
-    (0 at p0, 1 at p1), and triangle indices. Its ends hide inside the (larger) joint spheres."""
-    a = np.linspace(0, 2 * np.pi, segments + 1)
-    ring = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], -1)
-    v = np.stack([np.c_[ring, np.zeros(len(a))], np.c_[ring, np.ones(len(a))]])
-    return _grid_mesh(v)
-
-
-def sphere_mesh(segments: int = 10, rings: int = 6) -> tuple[np.ndarray, np.ndarray]:
-    """UV sphere for joints: vertices ``(n, 4)`` = unit offset (= normal) and end flag 0, indices."""
-    lat = np.linspace(-np.pi / 2, np.pi / 2, rings + 1)[:, None]
-    lon = np.linspace(0, 2 * np.pi, segments + 1)[None, :]
-    v = np.stack([np.cos(lat) * np.cos(lon), np.cos(lat) * np.sin(lon),
-                  np.broadcast_to(np.sin(lat), (rings + 1, segments + 1)),
-                  np.zeros((rings + 1, segments + 1))], -1)
-    return _grid_mesh(v)
-
-
 class _InstanceTexture:
     """RGBA32F texture, 3 texels wide, one row per instance; grows by doubling."""
 
@@ -114,22 +91,17 @@ class SkeletonRenderer:
 
     def __init__(self, ctx: moderngl.Context, shader_dir=None):
         self.ctx = ctx
-        self.figure_prog = load_program(ctx, "instance.vert", "lit.frag", shader_dir)
+        self.figure_prog = load_program(ctx, "figure.vert", "figure.frag", shader_dir)
+        self.shadow_prog = load_program(ctx, "shadow.vert", "shadow.frag", shader_dir)
         self.grid_prog = load_program(ctx, "grid.vert", "grid.frag", shader_dir)
-        fmt = ("3f 1f", "in_offset", "in_end")
-        self._buffers = []
-
-        def vao(mesh):
-            vbo, ibo = ctx.buffer(mesh[0].tobytes()), ctx.buffer(mesh[1].tobytes())
-            self._buffers += [vbo, ibo]
-            return ctx.vertex_array(self.figure_prog, [(vbo, *fmt)], index_buffer=ibo, index_element_size=4)
-
-        self.bone_vao = vao(cylinder_mesh())
-        self.joint_vao = vao(sphere_mesh())
+        self.background_prog = load_program(ctx, "background.vert", "background.frag", shader_dir)
+        strip = np.array([[0, -1], [0, 1], [1, -1], [1, 1]], np.float32)   # impostor quad corners
+        self._strip_vbo = ctx.buffer(strip.tobytes())
+        self.figure_vao = ctx.vertex_array(self.figure_prog, [(self._strip_vbo, "2f", "in_corner")])
+        self.shadow_vao = ctx.vertex_array(self.shadow_prog, [(self._strip_vbo, "2f", "in_corner")])
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], np.float32)
         self._quad_vbo = ctx.buffer(quad.tobytes())
         self.grid_vao = ctx.vertex_array(self.grid_prog, [(self._quad_vbo, "2f", "in_corner")])
-        self.background_prog = load_program(ctx, "background.vert", "background.frag", shader_dir)
         self.background_vao = ctx.vertex_array(self.background_prog, [(self._quad_vbo, "2f", "in_corner")])
         self._bones = _InstanceTexture(ctx)
         self._joints = _InstanceTexture(ctx)
@@ -165,12 +137,14 @@ class SkeletonRenderer:
 
     # --- drawing -----------------------------------------------------------------------
     def draw(self, views: Sequence[View], framebuffer: moderngl.Framebuffer | None = None, *,
-             clear: bool = True) -> None:
+             clear: bool = True, msaa: bool | None = None) -> None:
         """Draw each view inside its own rect of ``framebuffer`` (default: the bound one).
 
         ``clear=True`` clears the whole framebuffer once to the first view's background (a fast
         full clear). ``clear=False`` leaves pixels outside the views alone (a window with other
         content) and paints each view's background and depth with a quad instead.
+        ``msaa``: whether the framebuffer is multisampled (edge coverage via alpha-to-coverage);
+        None detects it from the colour attachment.
         """
         ctx = self.ctx
         fbo = framebuffer or ctx.fbo
@@ -194,18 +168,26 @@ class SkeletonRenderer:
         self._bones.upload(np.concatenate(bone_rows) if bone_rows else np.zeros((0, 12)))
         self._joints.upload(np.concatenate(joint_rows) if joint_rows else np.zeros((0, 12)))
 
-        prog = self.figure_prog
-        prog["u_light_dir"].value = tuple(LIGHT_DIR)
-        prog["u_instances"].value = 0
-        prog["u_ground"].value = 0.0
-        prog["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
+        if msaa is None:
+            att = fbo.color_attachments
+            msaa = bool(att) and getattr(att[0], "samples", 0) > 1
+        prog, shadow = self.figure_prog, self.shadow_prog
+        prog["u_instances"].value = shadow["u_instances"].value = 0
+        prog["u_msaa"].value = shadow["u_msaa"].value = msaa
+        shadow["u_light_dir"].value = tuple(LIGHT_DIR)
+        shadow["u_ground"].value = 0.0
+        shadow["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
         ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         ctx.enable(moderngl.DEPTH_TEST)
+        if msaa:
+            ctx.enable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)   # impostor edges -> sample coverage
         for v, (b0, bn, sn, j0, jn) in zip(views, per_view):
             x, y, w, h = (int(t) for t in v.rect)
             fbo.viewport = (x, y, w, h)
-            vp = v.camera.view_projection(w / max(h, 1))
-            vp_bytes = np.ascontiguousarray(vp.T, np.float32).tobytes()
+            aspect = w / max(h, 1)
+            cam = v.camera
+            view, proj = cam.view(), cam.projection(aspect)
+            vp = proj @ view
             if not clear or tuple(v.background) != tuple(views[0].background):
                 ctx.depth_func = "1"        # overwrite colour and depth of this rect
                 self.background_prog["u_background"].value = tuple(v.background)
@@ -213,38 +195,44 @@ class SkeletonRenderer:
             ctx.depth_func = "<="
             if v.grid:
                 self._draw_ground(v, vp)
-            prog["u_view_proj"].write(vp_bytes)
-            prog["u_eye"].value = tuple(float(t) for t in v.camera.eye())
             if sn:
                 # Shadow: bones flattened on the ground, no depth test, MIN blend so that
                 # overlapping pieces stay one shade.
                 ctx.disable(moderngl.DEPTH_TEST)
                 ctx.enable(moderngl.BLEND)
                 ctx.blend_equation = moderngl.MIN
-                prog["u_shadow"].value = True
-                prog["u_base"].value = b0
+                shadow["u_view_proj"].write(_mat(vp))
+                shadow["u_base"].value = b0
                 self._bones.tex.use(0)
-                self.bone_vao.render(moderngl.TRIANGLES, instances=sn)
+                self.shadow_vao.render(moderngl.TRIANGLE_STRIP, instances=sn)
                 ctx.blend_equation = moderngl.FUNC_ADD
                 ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
-            prog["u_shadow"].value = False
+            if bn or jn:
+                prog["u_view"].write(_mat(view))
+                prog["u_proj"].write(_mat(proj))
+                prog["u_aspect"].value = aspect
+                prog["u_near"].value = cam.near
+                prog["u_light_view"].value = tuple(view[:3, :3] @ LIGHT_DIR)
+                prog["u_pixel"].value = 2 * math.tan(cam.fov_y / 2) / max(h, 1)
             if bn:
                 prog["u_base"].value = b0
                 self._bones.tex.use(0)
-                self.bone_vao.render(moderngl.TRIANGLES, instances=bn)
+                self.figure_vao.render(moderngl.TRIANGLE_STRIP, instances=bn)
             if jn:
                 prog["u_base"].value = j0
                 self._joints.tex.use(0)
-                self.joint_vao.render(moderngl.TRIANGLES, instances=jn)
+                self.figure_vao.render(moderngl.TRIANGLE_STRIP, instances=jn)
+        if msaa:
+            ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
         ctx.depth_func = "<"
 
     def _draw_ground(self, v: View, vp: np.ndarray) -> None:
         g = self.grid_prog
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
-        g["u_view_proj"].write(np.ascontiguousarray(vp.T, np.float32).tobytes())
+        g["u_view_proj"].write(_mat(vp))
         g["u_center"].value = (float(center[0]), float(center[1]))
-        g["u_extent"].value = float(max(4.0, v.camera.distance * 2.5))
+        g["u_extent"].value = float(max(3.0, v.camera.distance * 2.0))
         g["u_ground"].value = 0.0
         g["u_cell"].value = 0.25
         g["u_ground_color"].value = GROUND

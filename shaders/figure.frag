@@ -1,0 +1,90 @@
+#version 330 core
+// Ray-cast capsule (iq's capsule intersection) with analytic edge coverage fed to
+// alpha-to-coverage, so silhouettes stay antialiased under MSAA; lit in view space.
+flat in vec3 v_a;
+flat in vec3 v_b;
+flat in float v_r;
+flat in vec3 v_color;
+noperspective in vec3 v_dir;
+
+uniform mat4 u_proj;
+uniform vec3 u_light_view;    // towards the light, view space
+uniform float u_pixel;        // angle of one pixel (radians), for edge coverage
+uniform bool u_msaa;
+
+out vec4 f_color;
+
+float capsule_hit(vec3 rd, vec3 pa, vec3 pb, float ra) {
+    vec3 ba = pb - pa;
+    vec3 oa = -pa;
+    float baba = dot(ba, ba);
+    float bard = dot(ba, rd);
+    float baoa = dot(ba, oa);
+    float rdoa = dot(rd, oa);
+    float oaoa = dot(oa, oa);
+    float a = baba - bard * bard;
+    float b = baba * rdoa - baoa * bard;
+    float c = baba * oaoa - baoa * baoa - ra * ra * baba;
+    float h = b * b - a * c;
+    if (baba > 1e-10 && h >= 0.0 && a > 1e-10) {
+        float t = (-b - sqrt(h)) / a;
+        float y = baoa + t * bard;
+        if (y > 0.0 && y < baba) return t;
+    }
+    vec3 ends[2] = vec3[2](pa, pb);
+    float best = -1.0;
+    for (int i = 0; i < 2; i++) {        // the end caps (or the sphere when pa == pb)
+        vec3 oc = -ends[i];
+        float bb = dot(rd, oc);
+        float cc = dot(oc, oc) - ra * ra;
+        float hh = bb * bb - cc;
+        if (hh >= 0.0) {
+            float t = -bb - sqrt(hh);
+            if (t > 0.0 && (best < 0.0 || t < best)) best = t;
+        }
+    }
+    return best;
+}
+
+void main() {
+    vec3 rd = normalize(v_dir);
+    vec3 ba = v_b - v_a;
+    float baba = max(dot(ba, ba), 1e-12);
+    // Closest approach of the ray to the segment: gives edge coverage and a fringe point.
+    float bard = dot(ba, rd);
+    float denom = baba - bard * bard;
+    float s = denom > 1e-10 ? clamp((dot(ba, -v_a) * 1.0 + bard * dot(rd, v_a)) / denom, 0.0, 1.0) : 0.0;
+    // iterate once: closest point on segment to the ray
+    vec3 c = v_a + ba * s;
+    vec3 on_ray = rd * max(dot(c, rd), 0.0);
+    s = clamp(dot(on_ray - v_a, ba) / baba, 0.0, 1.0);
+    c = v_a + ba * s;
+    on_ray = rd * max(dot(c, rd), 0.0);
+    float dist = length(on_ray - c);
+    float px = max(dot(c, rd), 1e-4) * u_pixel;
+    float coverage = clamp((v_r - dist) / px + 0.5, 0.0, 1.0);
+    if (coverage <= 0.0 || (!u_msaa && coverage < 0.5)) discard;
+
+    float t = capsule_hit(rd, v_a, v_b, v_r);
+    vec3 hit, n;
+    if (t > 0.0) {
+        hit = rd * t;
+        float h = clamp(dot(hit - v_a, ba) / baba, 0.0, 1.0);
+        n = normalize(hit - (v_a + ba * h));
+    } else {                               // the antialiased fringe just outside the silhouette
+        n = normalize(on_ray - c + vec3(0.0, 0.0, 1e-6));
+        hit = c + n * v_r;
+    }
+    vec4 clip = u_proj * vec4(hit, 1.0);
+    gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, 0.0, 1.0);
+
+    vec3 v = -rd;
+    float diffuse = max(dot(n, u_light_view), 0.0);
+    float hemi = 0.5 + 0.5 * n.y;
+    vec3 hv = normalize(u_light_view + v);
+    float spec = pow(max(dot(n, hv), 0.0), 32.0);
+    float head = max(dot(n, v), 0.0);   // fill light from the viewer, so faces turned to us read
+    float rim = pow(1.0 - head, 3.0);
+    vec3 color = v_color * (0.22 + 0.15 * hemi + 0.5 * diffuse + 0.3 * head) + vec3(0.2 * spec) + v_color * 0.12 * rim;
+    f_color = vec4(color, coverage);
+}

@@ -1,0 +1,53 @@
+#version 330 core
+// Bones and joints as ray-cast capsule impostors: one screen-space quad per instance.
+// (A capsule with p0 == p1 is a sphere, so joints use the same path.) Instance data lives in
+// an RGBA32F texture, 3 texels per row: (p0, radius), (p1, -), (rgb, -); all viewports share
+// one upload and each draws its range from row u_base. llvmpipe shades vertices on the
+// calling thread and rasterises MSAA per sample, so 2 triangles per bone beats a mesh.
+in vec2 in_corner;   // x: 0 = p0 end, 1 = p1 end; y: -1 / +1 side
+
+uniform sampler2D u_instances;
+uniform int u_base;
+uniform mat4 u_view;
+uniform mat4 u_proj;
+uniform float u_aspect;
+uniform float u_near;
+
+flat out vec3 v_a;        // view-space endpoints, radius, colour
+flat out vec3 v_b;
+flat out float v_r;
+flat out vec3 v_color;
+noperspective out vec3 v_dir;   // view-space ray direction through this pixel
+
+void main() {
+    int row = u_base + gl_InstanceID;
+    vec4 t0 = texelFetch(u_instances, ivec2(0, row), 0);
+    vec4 t1 = texelFetch(u_instances, ivec2(1, row), 0);
+    vec4 t2 = texelFetch(u_instances, ivec2(2, row), 0);
+    float r = t0.w;
+    vec3 a = (u_view * vec4(t0.xyz, 1.0)).xyz;
+    vec3 b = (u_view * vec4(t1.xyz, 1.0)).xyz;
+    v_a = a; v_b = b; v_r = r; v_color = t2.rgb;
+
+    // Keep the quad in front of the near plane: clip the segment there, cull if all behind.
+    float zlim = -(u_near + r);
+    if (a.z > zlim && b.z > zlim) { gl_Position = vec4(2.0, 2.0, 2.0, 1.0); v_dir = vec3(0.0); return; }
+    if (a.z > zlim) a = mix(b, a, (zlim - b.z) / (a.z - b.z));
+    if (b.z > zlim) b = mix(a, b, (zlim - a.z) / (b.z - a.z));
+
+    // Isotropic screen space q = (ndc.x * aspect, ndc.y); focal length f = proj[1][1].
+    float f = u_proj[1][1];
+    vec2 qa = f * a.xy / -a.z;
+    vec2 qb = f * b.xy / -b.z;
+    // Projected radius, widened for the off-axis stretch of a sphere's silhouette, plus a pixel.
+    float ra = f * r / (-a.z - r);
+    float rb = f * r / (-b.z - r);
+    float rho = max(ra, rb) * 1.15 + 2.0 * f * 0.002;
+    vec2 d = qb - qa;
+    d = dot(d, d) > 1e-12 ? normalize(d) : vec2(1.0, 0.0);
+    vec2 n = vec2(-d.y, d.x);
+    vec2 q = (in_corner.x < 0.5 ? qa - d * rho : qb + d * rho) + n * rho * in_corner.y;
+    vec2 ndc = vec2(q.x / u_aspect, q.y);
+    v_dir = vec3(ndc.x / u_proj[0][0], ndc.y / u_proj[1][1], -1.0);
+    gl_Position = vec4(ndc, 0.0, 1.0);
+}
