@@ -26,6 +26,7 @@ from .errors import MocapError
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
+_ASCII_SPACE = re.compile(r"\s+", re.ASCII)
 # Hostile input guards: far beyond any real skeleton, small enough to never exhaust memory.
 MAX_JOINTS = 4096
 MAX_DEPTH = 512
@@ -403,7 +404,10 @@ def _rows_have_length(data: bytes, rows: int, num_channels: int) -> bool:
 def _find_bad_row(data: str, num_channels: int) -> tuple[int, str]:
     """Locate the first malformed frame line (error path only: runs per line, but only once)."""
     for index, text in enumerate(data.split("\n")):
-        tokens = text.split()
+        # ASCII whitespace only: str.split() would also split on U+00A0 and the like, which the
+        # bulk reader rejects, and then no line would be blamed (or the wrong one).
+        tokens = _ASCII_SPACE.split(text.strip(" \t\v\f"))
+        tokens = [t for t in tokens if t]
         if len(tokens) != num_channels:
             return index, f"frame line has {len(tokens)} values, expected {num_channels}"
         for token in tokens:

@@ -205,6 +205,17 @@ def test_bad_frame_lines_name_their_line(change):
     assert err.line == target, str(err)
 
 
+@pytest.mark.parametrize("separator", ["\u00a0", "\u2003", "\u3000"])
+def test_unicode_space_in_a_frame_line_blames_that_line(separator):
+    root = small_skeleton()
+    text = syn.write_bvh(root, motion_for(root))
+    lines = text.split("\n")
+    target = line_of(text, "Frame Time: " + repr(1 / 120)) + 3
+    lines[target - 1] = lines[target - 1].replace(" ", separator, 1)
+    err = error_of("\n".join(lines))
+    assert err.line == target, str(err)
+
+
 def test_short_row_beside_long_row_is_caught():
     """Same total value count, wrong per-row lengths: must not be silently reshaped."""
     root = small_skeleton()

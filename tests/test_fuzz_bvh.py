@@ -214,6 +214,8 @@ def m_frame_line_length(rng, data):
 
 def m_extra_frames(rng, data):
     lines = [line for line in _lines(data) if line.strip()]
+    if not lines:
+        return data
     return b"\n".join(lines + [lines[-1]] * rng.choice([1, 2, 50])) + b"\n"
 
 
@@ -279,9 +281,28 @@ def check_error(err: MocapError, data: bytes) -> str | None:
     if not str(err).startswith(PATH):
         return f"str() does not start with the path: {err}"
     if err.line is not None:
-        total = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").count(b"\n") + 1
-        if not 1 <= err.line <= total + 1:
-            return f"line {err.line} outside the file's {total} lines: {err}"
+        lines = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n").split(b"\n")
+        if not 1 <= err.line <= len(lines) + 1:
+            return f"line {err.line} outside the file's {len(lines)} lines: {err}"
+        named = lines[err.line - 1] if err.line <= len(lines) else b""
+        return _blames_the_right_line(err, named)
+    return None
+
+
+def _blames_the_right_line(err: MocapError, named: bytes) -> str | None:
+    """For frame-line errors, the named line must show the fault the reason describes."""
+    tokens = [t for t in re.split(rb"[ \t\v\f]+", named) if t]
+    count = re.match(r"frame line has (\d+) values", err.reason)
+    if count and len(tokens) != int(count.group(1)):
+        return f"line {err.line} has {len(tokens)} values, not the {count.group(1)} the error says: {err}"
+    if err.reason.startswith("frame has a NaN or infinite value"):
+        def finite(token):
+            try:
+                return np.isfinite(float(token))
+            except ValueError:
+                return True
+        if all(finite(t) for t in tokens):
+            return f"line {err.line} holds no NaN or infinite value: {err}"
     return None
 
 
