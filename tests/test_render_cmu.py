@@ -53,3 +53,33 @@ def test_cli_bad_frame_is_a_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "07_01.bvh" in err and "out of range" in err
     assert not (tmp_path / "x.png").exists()
+
+
+def test_cli_sheet_for_a_walk_query_has_one_tile_per_result(tmp_path):
+    from mocapsphere_core.index import build_index
+    from mocapsphere_core.query import load_query, run_query
+
+    from app.render.viewports import grid_rects
+
+    examples = Path(__file__).resolve().parents[1] / "examples" / "cmu" / "walk.json"
+    if not examples.is_file():
+        pytest.skip("examples/cmu/walk.json not present")
+    index_dir = tmp_path / "idx"
+    build_index(CMU.parent, index_dir, workers=2)
+    matches = run_query(__import__("mocapsphere_core.index", fromlist=["load_index"]).load_index(index_dir),
+                        load_query(examples)).at_delta()
+    out = tmp_path / "sheet.png"
+    assert main(["sheet", str(index_dir), str(examples), "--out", str(out), "--limit", "5",
+                 "--tile", "200x110", "--cols", "3", "--samples", "0"]) == 0
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    n = 1 + min(5, len(matches))               # the query's tile, then the results
+    rects = grid_rects(n, (img.shape[1], img.shape[0]), cols=3, gap=4, top=34)
+    assert img.shape[0] == 34 + 2 * 110 + 4
+    for i, (x, y, w, h) in enumerate(rects):
+        tile = img[img.shape[0] - y - h: img.shape[0] - y, x: x + w]
+        assert tile.std() > 10                  # not blank
+        if i == 0:                              # the query, in dark slate
+            assert (tile.sum(-1) < 250).sum() > 50
+        else:                                   # a coloured result figure
+            chroma = np.abs(tile - tile.mean(-1, keepdims=True)).sum(-1)
+            assert (chroma > 40).sum() > 50

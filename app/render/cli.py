@@ -14,6 +14,8 @@ from pathlib import Path
 
 from .shaders import ShaderError
 
+QUERY_COLOR = (0.22, 0.24, 0.30)   # the query's tile: dark slate, unlike any result colour
+
 
 def _size(text: str) -> tuple[int, int]:
     try:
@@ -102,7 +104,8 @@ def cmd_sheet(a) -> None:
     tiles = []
     if not a.no_query_tile:
         clip = query.resolve_clip(data_dir)
-        tr = _track(clip, color_index=9)
+        tr = _track(clip)
+        tr.color = QUERY_COLOR
         keys = sorted({f for frames in query.key_poses for f in frames})
         s, e = query.frame_range or (min(keys), max(keys))
         tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}  key poses {keys}", key_frames=keys))

@@ -33,6 +33,16 @@ class SheetTile:
     key_frames: Sequence[int] | None = None
 
 
+def strip_frames(start: int, end: int, keys: Sequence[int], poses: int) -> list[int]:
+    """About ``poses`` frames over [start, end] that include every key frame; evenly spaced
+    fillers too close to a key frame are dropped so poses do not pile up."""
+    keys = sorted({int(k) for k in keys if start <= k <= end})
+    fill = sample_frames(start, end, max(poses, 2))
+    gap = (end - start) / max(2 * (poses - 1), 1)
+    fill = [f for f in fill if all(abs(f - k) >= gap for k in keys)]
+    return sorted(set(keys) | set(fill))
+
+
 def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int | None = None,
                  poses: int = 7, title: str | None = None, samples: int = 4) -> Image.Image:
     """A grid image, one tile per entry of ``tiles``, labelled; ``poses`` poses per strip."""
@@ -50,7 +60,7 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
         keys = tile.key_frames if tile.key_frames is not None else (s, e)
         # Leave room for the caption: the 3D view is the rect minus the caption band.
         x, y, w, h = rect
-        view, anchors = filmstrip(tile.track, sample_frames(s, e, poses), (x, y, w, h - CAPTION_H),
+        view, anchors = filmstrip(tile.track, strip_frames(s, e, keys, poses), (x, y, w, h - CAPTION_H),
                                   key_frames=keys, mode="spread", highlight=False)
         views.append(view)
         strips.append((view, anchors))
