@@ -26,6 +26,7 @@ from .errors import MocapError
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
 _NUMBER = re.compile(r"[+-]?(?:(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?|nan|inf|infinity)", re.IGNORECASE)
+_TEXT_BYTES = b"\t\n" + bytes(range(32, 127))  # what frame data may hold
 _ASCII_SPACE = re.compile(r"\s+", re.ASCII)
 # Hostile input guards: far beyond any real skeleton, small enough to never exhaust memory.
 MAX_JOINTS = 4096
@@ -354,6 +355,13 @@ def _parse_motion(block: bytes, motion_line: int, num_channels: int, path: str,
         motion = np.empty((0, num_channels))
     else:
         rows = data.count(b"\n") + 1
+        # loadtxt decodes as Latin-1 and takes bytes such as 0xA0, 0x85 or 0x1C for spaces, so
+        # binary junk or invalid UTF-8 could pass as separators: frame data must be plain text.
+        junk = data.translate(None, _TEXT_BYTES)  # what is left once text bytes are deleted (C speed)
+        if junk:
+            at = data.find(junk[:1])
+            line = first_data_line + data.count(b"\n", 0, at)
+            raise MocapError(f"byte 0x{junk[0]:02x} in frame data (not a number or space)", path, line)
         # loadtxt's C reader parses and checks every row's length in one pass (about 1.7x faster
         # than fromstring alone, bit-identical values). It skips blank lines, so the shape check
         # against the newline count also catches those; any failure is located by _find_bad_row.

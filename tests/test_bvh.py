@@ -205,8 +205,8 @@ def test_bad_frame_lines_name_their_line(change):
     assert err.line == target, str(err)
 
 
-@pytest.mark.parametrize("separator", ["\u00a0", "\u2003", "\u3000"])
-def test_unicode_space_in_a_frame_line_blames_that_line(separator):
+@pytest.mark.parametrize("separator", ["\u00a0", "\u2003", "\u3000", "\x1c", "\x0b", "\x85"])
+def test_odd_space_in_a_frame_line_blames_that_line(separator):
     root = small_skeleton()
     text = syn.write_bvh(root, motion_for(root))
     lines = text.split("\n")
@@ -288,6 +288,17 @@ def test_frames_far_larger_than_data_does_not_allocate():
     err = error_of(syn.write_bvh(root, motion_for(root), frames_declared=10**12))
     assert "truncated" in err.reason
     error_of(syn.write_bvh(root, motion_for(root), frames_declared=10**30))  # not even a sane integer
+
+
+@pytest.mark.parametrize("junk", [b"\xa0", b"\x85", b"\xff", b"\x1c", b"\x07"])
+def test_junk_bytes_in_frame_data_are_errors_not_spaces(junk):
+    root = small_skeleton()
+    text = syn.write_bvh(root, motion_for(root))
+    target = line_of(text, "Frame Time: " + repr(1 / 120)) + 2
+    lines = text.encode().split(b"\n")
+    lines[target - 1] = lines[target - 1].replace(b" ", junk, 1)
+    err = error_of(b"\n".join(lines))
+    assert err.line == target and f"0x{junk[0]:02x}" in err.reason
 
 
 def test_invalid_utf8_in_header_names_its_line():
