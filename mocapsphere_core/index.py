@@ -182,7 +182,7 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray 
         return rel, fields, motion.features, None
     except MocapError as exc:
         return rel, None, None, str(exc)
-    except (OSError, MemoryError, ValueError) as exc:  # unreadable file, or a reader bug: report, go on
+    except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
         return rel, None, None, f"{abs_path}: {type(exc).__name__}: {exc}"
 
 
