@@ -200,7 +200,7 @@ class HeadlessBrowser(_Host):
         self.ui.frame()
         imgui.render()
         self.fbo.use()
-        self.fbo.clear(0.10, 0.10, 0.12, 1.0)
+        self.fbo.clear(*self.ui.clear_color())
         self.ui.draw_scene(self.fbo)
         self.fbo.use()
         self.fbo.viewport = (0, 0, *self.size)
@@ -299,7 +299,7 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
 
     last = time.perf_counter()
     n = 0
-    times = []
+    times, phases = [], []
     try:
         while not glfw.window_should_close(window) and not host.ui.quit:
             glfw.poll_events()
@@ -311,14 +311,21 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
             imgui.new_frame()
             host.ui.frame()
             imgui.render()
+            t_ui = time.perf_counter()
             w, h = glfw.get_framebuffer_size(window)
             ctx.screen.use()
             ctx.screen.viewport = (0, 0, w, h)
-            ctx.clear(0.10, 0.10, 0.12, 1.0)
+            ctx.clear(*host.ui.clear_color())
             host.ui.draw_scene(ctx.screen)
+            if stats is not None:
+                ctx.finish()
+            t_scene = time.perf_counter()
             ctx.screen.use()
             ctx.screen.viewport = (0, 0, w, h)
             imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+            if stats is not None:
+                ctx.finish()
+                phases.append((t_ui - now, t_scene - t_ui, time.perf_counter() - t_scene))
             n += 1
             scripted = script is not None and script.step(host)
             done = frames is not None and n >= frames and not scripted
@@ -333,6 +340,7 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
         state.autosave(force=bool(state.key_poses))
         if stats is not None:
             stats["frame_times"] = times
+            stats["phases"] = phases  # (ui build, scene GL, imgui GL) seconds per frame
         imgui.save_ini_settings_to_disk(str(cache_dir() / "browser-layout.ini"))
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()

@@ -59,6 +59,9 @@ def main(argv=None) -> int:
         warm = 80  # script frames plus grid warm-up (motions load in the background)
         run_window(state, script=script, frames=warm + args.frames, vsync=False, stats=stats)
         ft = [t * 1000 for t in stats["frame_times"][warm:]]
+        ph = stats["phases"][warm:]
+        phase_ms = {k: round(statistics.median(p[i] for p in ph) * 1000, 2)
+                    for i, k in enumerate(("ui_build", "scene_gl", "imgui_gl"))}
         tiles = len(state.grid_rows())
         # delta latency: a slider move -> thresholded, ranked result rows (what the panel shows)
         deltas = [0.3 + 0.6 * i / 99 for i in range(100)]
@@ -72,12 +75,14 @@ def main(argv=None) -> int:
         summary = {
             "index_s": round(index_s, 2), "results": len(state.rows), "grid_tiles_playing": tiles,
             "frame_ms_median": round(statistics.median(ft), 2), "frame_ms_p95": round(percentile(ft, 95), 2),
-            "frame_ms_max": round(max(ft), 2), "frames": len(ft),
+            "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms,
+            "load_average": os.getloadavg()[0], "cpus": os.cpu_count(),
             "delta_ms_median": round(statistics.median(lat), 3), "delta_ms_p95": round(percentile(lat, 95), 3),
         }
         print(f"library indexed/loaded in {index_s:.2f} s; {len(state.rows)} results, {tiles} tiles playing")
         print(f"frame time 1280x800, panels + 3x3 grid: median {summary['frame_ms_median']} ms, "
-              f"p95 {summary['frame_ms_p95']} ms (target < 16 ms)")
+              f"p95 {summary['frame_ms_p95']} ms (target < 16 ms); phases {phase_ms}; "
+              f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
         print(f"delta change -> updated results: median {summary['delta_ms_median']} ms, "
               f"p95 {summary['delta_ms_p95']} ms (target < 5 ms)")
         print(json.dumps(summary))

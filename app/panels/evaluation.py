@@ -12,7 +12,7 @@ from app.panels.common import ERROR_COLOR, WARN_COLOR
 
 
 def draw(ui, state) -> None:
-    if not imgui.begin("Evaluation")[0]:
+    if not ui.begin("Evaluation"):
         imgui.end()
         return
     if imgui.begin_tab_bar("evtabs"):

@@ -9,7 +9,7 @@ from app.panels.common import help_marker, pose_u32
 
 
 def draw(ui, state) -> None:
-    if not imgui.begin("Key poses")[0]:
+    if not ui.begin("Key poses"):
         imgui.end()
         return
     if imgui.button("Mark new pose (K)"):

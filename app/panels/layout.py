@@ -16,15 +16,8 @@ from imgui_bundle import imgui
 from app.panels import evaluation, keyposes, library, results, timeline
 from app.panels.common import ERROR_COLOR, MATCH_COLORS, WARN_COLOR, u32
 
-# First-use layout for a 1280x800 window (x, y, w, h as fractions); the ini file remembers changes.
-LAYOUT = {
-    "Library": (0.0, 0.0, 0.235, 0.52),
-    "Key poses": (0.0, 0.52, 0.235, 0.48),
-    "Viewport": (0.235, 0.0, 0.485, 0.70),
-    "Timeline": (0.235, 0.70, 0.485, 0.30),
-    "Query": (0.72, 0.0, 0.28, 0.62),
-    "Evaluation": (0.72, 0.62, 0.28, 0.38),
-}
+# First-start dock layout (fractions of the node being split); the ini file remembers changes.
+DOCK = {"left": 0.235, "right": 0.28 / 0.765, "library": 0.52, "query": 0.62, "timeline": 0.30}
 
 SHORTCUTS = """space      play / pause
 left/right step one frame (shift: ten)
@@ -59,6 +52,8 @@ class BrowserUI:
         self.quit = False
         self._last_rows_id = None
         self._failed: set[str] = set()
+        self._docked: dict[str, bool] = {}
+        self._dock_id = 0
         self.hits: dict[str, tuple[float, float, float, float]] = {}  # item rects: tests, xdotool
 
     def mark(self, name: str) -> None:
@@ -69,6 +64,44 @@ class BrowserUI:
     def hit_center(self, name: str) -> tuple[float, float]:
         x, y, w, h = self.hits[name]
         return x + w / 2, y + h / 2
+
+    # -- docking ---------------------------------------------------------------------------
+
+    @staticmethod
+    def _build_dock(dock_id: int, vp) -> None:
+        """The first-start layout: library and key poses left, query and evaluation right, the 3D
+        viewport in the centre over the timeline. ImGui's ini file remembers what the user changes."""
+        I = imgui.internal
+        I.dock_builder_remove_node(dock_id)
+        I.dock_builder_add_node(dock_id, I.DockNodeFlagsPrivate_.dock_space)
+        I.dock_builder_set_node_size(dock_id, vp.work_size)
+        left, rest = I.dock_builder_split_node_py(dock_id, imgui.Dir.left, DOCK["left"])[1:]
+        right, centre = I.dock_builder_split_node_py(rest, imgui.Dir.right, DOCK["right"])[1:]
+        lib, poses = I.dock_builder_split_node_py(left, imgui.Dir.up, DOCK["library"])[1:]
+        query, ev = I.dock_builder_split_node_py(right, imgui.Dir.up, DOCK["query"])[1:]
+        tl, view = I.dock_builder_split_node_py(centre, imgui.Dir.down, DOCK["timeline"])[1:]
+        # ``view`` stays empty: the central node, where the 3D scene shows through (passthru)
+        for name, node in (("Library", lib), ("Key poses", poses), ("Query", query), ("Evaluation", ev),
+                           ("Timeline", tl)):
+            I.dock_builder_dock_window(name, node)
+        I.dock_builder_finish(dock_id)
+
+    def begin(self, name: str, flags: int = 0) -> bool:
+        """``imgui.begin`` for a panel (call ``imgui.end`` after, as usual).
+
+        Docked panels draw no background: the window is cleared to the panel colour underneath
+        (:meth:`clear_color`), which on llvmpipe halves ImGui's fill cost. Floating panels keep theirs.
+        """
+        if self._docked.get(name):
+            flags |= imgui.WindowFlags_.no_background
+        opened = imgui.begin(name, None, flags)[0]
+        self._docked[name] = imgui.is_window_docked()
+        return opened
+
+    @staticmethod
+    def clear_color() -> tuple[float, float, float, float]:
+        c = imgui.get_style().color_(imgui.Col_.window_bg)
+        return (c.x, c.y, c.z, 1.0)
 
     # -- prompts (a path text box instead of native file dialogs: works everywhere) ----------
 
@@ -115,15 +148,14 @@ class BrowserUI:
                 self.view_mode = "grid"
         self._menu()
         vp = imgui.get_main_viewport()
-        menu_h = imgui.get_frame_height()  # the work area shrinks only after the menu bar's first frame
-        ox, oy = vp.pos.x, vp.pos.y + menu_h
-        W, H = vp.size.x, vp.size.y - menu_h
-        for name, (x, y, w, h) in LAYOUT.items():
-            imgui.set_next_window_pos(imgui.ImVec2(ox + x * W, oy + y * H), imgui.Cond_.first_use_ever)
-            imgui.set_next_window_size(imgui.ImVec2(w * W, h * H), imgui.Cond_.first_use_ever)
-            draw = {"Viewport": lambda ui, st: ui._viewport(), "Library": library.draw,
-                    "Key poses": keyposes.draw, "Timeline": timeline.draw, "Query": results.draw,
-                    "Evaluation": evaluation.draw}[name]
+        dock_id = imgui.get_id("MocapSphereDock")
+        if imgui.internal.dock_builder_get_node(dock_id) is None:  # first start (no ini): default layout
+            self._build_dock(dock_id, vp)
+        imgui.dock_space_over_viewport(dock_id, vp, imgui.DockNodeFlags_.passthru_central_node)
+        self._dock_id = dock_id
+        panels = {"Viewport": lambda ui, st: ui._viewport(), "Library": library.draw, "Key poses": keyposes.draw,
+                  "Timeline": timeline.draw, "Query": results.draw, "Evaluation": evaluation.draw}
+        for name, draw in panels.items():
             try:
                 draw(self, s)
             except Exception as exc:  # a panel bug becomes a message; ImGui recovers the stack
@@ -192,9 +224,16 @@ class BrowserUI:
     def _viewport(self) -> None:
         s = self.state
         imgui.push_style_var(imgui.StyleVar_.window_padding, imgui.ImVec2(2, 2))
-        # no_background: the 3D scene drawn underneath shows through, and llvmpipe blends no extra quad
+        # An undecorated overlay over the dock space's empty central node: the 3D scene drawn underneath
+        # shows through (no background), and it follows the node when the user re-docks the panels.
+        central = imgui.internal.dock_builder_get_central_node(self._dock_id) if self._dock_id else None
+        if central is not None:
+            imgui.set_next_window_pos(central.pos)
+            imgui.set_next_window_size(central.size)
         flags = (imgui.WindowFlags_.no_scrollbar | imgui.WindowFlags_.no_scroll_with_mouse
-                 | imgui.WindowFlags_.no_background)
+                 | imgui.WindowFlags_.no_background | imgui.WindowFlags_.no_title_bar | imgui.WindowFlags_.no_move
+                 | imgui.WindowFlags_.no_resize | imgui.WindowFlags_.no_docking | imgui.WindowFlags_.no_saved_settings
+                 | imgui.WindowFlags_.no_bring_to_front_on_focus | imgui.WindowFlags_.no_collapse)
         opened = imgui.begin("Viewport", None, flags)[0]
         imgui.pop_style_var()
         self.scene_rect = None

@@ -13,7 +13,7 @@ TABLE_FLAGS = (imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v | im
 
 
 def draw(ui, state) -> None:
-    if not imgui.begin("Library")[0]:
+    if not ui.begin("Library"):
         imgui.end()
         return
     if imgui.button("Open folder..."):

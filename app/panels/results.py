@@ -13,7 +13,7 @@ DELTA_RANGE = (0.02, 2.0)
 
 
 def draw(ui, state) -> None:
-    if not imgui.begin("Query")[0]:
+    if not ui.begin("Query"):
         imgui.end()
         return
     imgui.text("delta")

@@ -13,7 +13,7 @@ SPEEDS = (0.25, 0.5, 1.0, 2.0)
 
 
 def draw(ui, state) -> None:
-    if not imgui.begin("Timeline")[0]:
+    if not ui.begin("Timeline"):
         imgui.end()
         return
     c = state.clock
