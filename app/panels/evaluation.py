@@ -29,6 +29,11 @@ def draw(ui, state) -> None:
 
 def _evaluation(state) -> None:
     lab = state.query_label()
+    if lab is None and state.query_entry is None and state.selected is not None:
+        lab = state.entry_label(state.selected)
+        if lab is not None:
+            imgui.text_wrapped(f"label '{lab}': mark key poses and run the query to see its precision and recall.")
+            return
     if lab is None:
         imgui.text_wrapped("Precision and recall appear when the query clip has a label (labels.csv).")
         return

@@ -32,6 +32,15 @@ pgup/pgdn  previous / next page of results
 ctrl+S     save the query    ctrl+O  open a folder"""
 
 
+GETTING_STARTED = (
+    "1. Open a folder of BVH files (File > Open folder).",
+    "2. Pick a motion in the Library (filter: walk); space plays it.",
+    "3. Shift+drag on the timeline to select one cycle; scrub to a pose, press K.",
+    "   Repeat for each key pose, or press Suggest in Key poses.",
+    "4. Enter runs the query: matches play side by side. Drag delta to tune live.",
+)
+
+
 class BrowserUI:
     """Draws :class:`app.state.BrowserState`; owns only view choices (mode, prompts, caches)."""
 
@@ -285,10 +294,13 @@ class BrowserUI:
                 if imgui.is_item_hovered() and io.mouse_wheel:
                     self.scene.camera.zoom(0.9 ** io.mouse_wheel)
                 self._views = self.scene.clip_view(s, rect_gl)
-                if s.motion is None:
+                if s.result is None:  # a new user's first steps, until a query has run
                     dl = imgui.get_window_draw_list()
-                    dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35),
-                                "Select a motion in the Library to see it here.")
+                    for i, line in enumerate(GETTING_STARTED):
+                        done = (i == 0 and s.index is not None) or (i == 1 and s.motion is not None) or \
+                               (i == 2 and len(s.key_poses) >= 2)
+                        dl.add_text(imgui.ImVec2(p.x + 12, p.y + 10 + 17 * i),
+                                    u32(0.45, 0.47, 0.5) if done else u32(0.12, 0.14, 0.2), line)
             else:
                 self._views, tiles = self.scene.grid(s, rect_gl, int(fb_h))
                 dl = imgui.get_window_draw_list()

@@ -115,9 +115,12 @@ def timeline_bar(state, height: float) -> None:
         dl.add_line(imgui.ImVec2(x, p.y + height - 6), imgui.ImVec2(x, p.y + height), u32(0.6, 0.6, 0.6), 1.0)
         dl.add_text(imgui.ImVec2(x + 2, p.y + height - 15), u32(0.6, 0.6, 0.6), f"{s}s")
     if state.query_entry == state.selected:
+        labelled = set()
         for f, k in state.key_frames():
             x = fx(f)
-            dl.add_rect_filled(imgui.ImVec2(x - 2, p.y), imgui.ImVec2(x + 2, p.y + height * 0.6), pose_u32(k))
-            dl.add_text(imgui.ImVec2(x + 3, p.y), pose_u32(k), str(k))
+            dl.add_rect_filled(imgui.ImVec2(x - 1.5, p.y), imgui.ImVec2(x + 1.5, p.y + height * 0.6), pose_u32(k))
+            if k not in labelled:  # one number per pose, on its first example
+                labelled.add(k)
+                dl.add_text(imgui.ImVec2(x + 3, p.y), pose_u32(k), str(k))
     x = fx(c.frame)
     dl.add_line(imgui.ImVec2(x, p.y - 2), imgui.ImVec2(x, p.y + height + 2), u32(1, 1, 1), 2.0)
