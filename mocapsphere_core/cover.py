@@ -27,6 +27,7 @@ SINGLE_THREAD_PRODUCT = 262144
 # GIL in the products and ufuncs); smaller libraries stay on the calling thread.
 THREAD_ROWS = 262144
 _MIN_BLOCK = 256
+_LARGE_BLOCK = 16384
 
 def _as_centre_stack(centres, width: int) -> tuple[np.ndarray, np.ndarray]:
     """Stack every pose's centres into one ``(M, width)`` float32 array plus ``(p,)`` start offsets."""
@@ -71,8 +72,10 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
     stack, offsets = _as_centre_stack(centres, d)
     p, m = len(offsets), stack.shape[0]
     if block_rows is None:
-        block_rows = SINGLE_THREAD_PRODUCT // max(1, d * m) // _MIN_BLOCK * _MIN_BLOCK
-        block_rows = int(min(BLOCK_ROWS, max(_MIN_BLOCK, block_rows)))
+        block_rows = SINGLE_THREAD_PRODUCT // max(1, d * m)
+        if block_rows < _MIN_BLOCK // 2:  # hundreds of centres: BLAS threads pay off, big blocks then
+            block_rows = _LARGE_BLOCK
+        block_rows = int(min(BLOCK_ROWS, max(_MIN_BLOCK, block_rows // _MIN_BLOCK * _MIN_BLOCK)))
     block_rows = max(1, int(block_rows))
     stack_sq = np.einsum("ij,ij->i", stack, stack)
     out = np.empty((n, p), dtype=np.float32)
