@@ -335,6 +335,8 @@ class BrowserState:
         self.labels: dict[str, str] = {}
         self.filter_text = ""
         self._index_thread: threading.Thread | None = None
+        self._entry_labels = None  # (index, labels per entry)
+        self._filtered = None  # ((index, filter), entries)
         self._index_done: queue.Queue = queue.Queue()
         self.motions = MotionCache(self._load_motion_abs)
         # clip view
@@ -389,6 +391,7 @@ class BrowserState:
             return
         self.data_dir = d.resolve()
         self.labels = {}
+        self._entry_labels = None
         for cand in (d / "labels.csv", d.parent / "labels.csv"):
             if cand.is_file():
                 try:
@@ -448,9 +451,15 @@ class BrowserState:
             self.restore_autosave()
 
     def entry_label(self, i: int) -> str | None:
-        e = self.index.entries[i]
-        lab = getattr(e, "label", None)
-        return lab or self.labels.get(e.path) or self.labels.get(Path(e.path).name)
+        """The label of entry ``i`` (index entry's own, else the labels CSV by path or base name)."""
+        cache = self._entry_labels
+        if cache is None or cache[0] is not self.index:
+            labs = []
+            for e in self.index.entries:
+                lab = getattr(e, "label", None)
+                labs.append(lab or self.labels.get(e.path) or self.labels.get(Path(e.path).name))
+            cache = self._entry_labels = (self.index, labs)
+        return cache[1][i]
 
     def entry_abs(self, i: int) -> str:
         return str(Path(self.data_dir) / self.index.entries[i].path)
@@ -472,10 +481,14 @@ class BrowserState:
         if self.index is None:
             return []
         f = self.filter_text.strip().lower()
+        key = (self.index, f)
+        if self._filtered is not None and self._filtered[0] == key:
+            return self._filtered[1]
         out = []
         for i, e in enumerate(self.index.entries):
             if not f or f in e.path.lower() or f in (self.entry_label(i) or "").lower():
                 out.append(i)
+        self._filtered = (key, out)
         return out
 
     def library_errors(self) -> list[tuple[str, str]]:

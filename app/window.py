@@ -261,6 +261,14 @@ class HeadlessBrowser(_Host):
 # the real window (GLFW)
 
 
+def _idle(host) -> bool:
+    """True when a frame would look like the last one: no playback, no background work."""
+    s, ui = host.state, host.ui
+    grid_playing = ui.view_mode == "grid" and s.grid_clock.playing and bool(s.rows)
+    return not (s.clock.playing or grid_playing or s.indexing or s.motions.busy()
+                or imgui.get_io().want_text_input)
+
+
 def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None = None,
                screenshot: str | None = None, frames: int | None = None, vsync: bool = True,
                stats: dict | None = None) -> int:
@@ -302,7 +310,10 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
     times, phases = [], []
     try:
         while not glfw.window_should_close(window) and not host.ui.quit:
-            glfw.poll_events()
+            if script is None and frames is None and _idle(host):
+                glfw.wait_events_timeout(0.25)  # nothing moves: sleep until input (or a quarter second)
+            else:
+                glfw.poll_events()
             now = time.perf_counter()
             dt, last = now - last, now
             state.update(dt)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from imgui_bundle import imgui
 
@@ -16,6 +18,7 @@ def u32(r: float, g: float, b: float, a: float = 1.0) -> int:
     return imgui.color_convert_float4_to_u32(imgui.ImVec4(r, g, b, a))
 
 
+@lru_cache(maxsize=256)
 def pose_u32(k: int, a: float = 1.0) -> int:
     return u32(*pose_color(k), a)
 
