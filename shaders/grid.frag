@@ -1,6 +1,6 @@
 #version 330 core
 // Procedural grid lines, antialiased with screen-space derivatives, fading to the background.
-// Kept cheap: llvmpipe shades every sample under MSAA and the ground covers much of a view.
+// Kept lean: llvmpipe runs both sides of every branch, and the ground covers much of a view.
 in vec2 v_xz;
 
 uniform vec2 u_center;
@@ -14,30 +14,23 @@ uniform vec3 u_marker_color;
 
 out vec4 f_color;
 
-float grid_line(vec2 q, vec2 d, float width) {
-    vec2 g = abs(fract(q - 0.5) - 0.5) / max(d, 1e-6);
-    float line = 1.0 - min(min(g.x, g.y) / width, 1.0);
-    // Cells under a few pixels would alias: fade those lines out.
-    return line * (1.0 - smoothstep(0.15, 0.5, max(d.x, d.y)));
-}
-
 void main() {
-    vec2 rel = v_xz - u_center;
-    float dist2 = dot(rel, rel) / (u_extent * u_extent);
-    if (dist2 >= 1.0) {
-        f_color = vec4(u_background, 1.0);
-        return;
-    }
-    vec2 q = v_xz / u_cell;
-    vec2 d = fwidth(q);
-    float minor = grid_line(q, d, 1.0);
-    float major = grid_line(q * 0.25, d * 0.25, 1.6);
+    vec2 q = v_xz * (1.0 / u_cell);
+    vec2 d = max(fwidth(q), vec2(1e-6));
+    vec2 qm = q * 0.25;
+    // Distance to the nearest line in pixels, per axis, for minor and major lines.
+    vec2 gm = abs(fract(q - 0.5) - 0.5) / d;
+    vec2 gM = abs(fract(qm - 0.5) - 0.5) / (d * 0.25);
+    float minor = 1.0 - min(min(gm.x, gm.y), 1.0);
+    float major = 1.0 - min(min(gM.x, gM.y) * 0.625, 1.0);
+    // Cells under a few pixels would alias: fade the minor lines out there.
+    minor *= clamp(2.5 - 5.0 * max(d.x, d.y), 0.0, 1.0);
     vec3 color = mix(u_ground_color, u_line_color, max(minor * 0.45, major * 0.85));
-    if (u_marker.z > 0.0) {
-        // Ring marking the current key pose (under the figure's root).
-        float r = abs(length(v_xz - u_marker.xy) - u_marker.z);
-        color = mix(color, u_marker_color, 1.0 - smoothstep(0.012, 0.012 + 1.5 * fwidth(r), r));
-    }
-    color = mix(color, u_background, smoothstep(0.2, 1.0, dist2));
+    // Ring marking the current key pose (under the figure's root); radius 0 draws nothing.
+    float r = abs(length(v_xz - u_marker.xy) - u_marker.z);
+    float ring = clamp(1.0 - (r - 0.012) / (1.5 * max(fwidth(r), 1e-6)), 0.0, 1.0) * step(1e-6, u_marker.z);
+    color = mix(color, u_marker_color, ring);
+    vec2 rel = (v_xz - u_center) / u_extent;
+    color = mix(color, u_background, clamp(dot(rel, rel) * 1.25 - 0.25, 0.0, 1.0));
     f_color = vec4(color, 1.0);
 }

@@ -109,6 +109,7 @@ def cmd_sheet(a) -> None:
         keys = sorted({f for frames in query.key_poses for f in frames})
         s, e = query.frame_range or (min(keys), max(keys))
         tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}  key poses {keys}", key_frames=keys))
+        tr.label = f"QUERY {clip.name}"
     for i, m in enumerate(matches):
         seg = tuple(m.segments[0]) if m.segments else (0, 0)
         try:
@@ -118,6 +119,7 @@ def cmd_sheet(a) -> None:
             continue
         label = m.match.replace("_", " ")
         more = f" (+{len(m.segments) - 1})" if len(m.segments) > 1 else ""
+        tr.label = f"{i + 1}. {Path(m.file).name}"
         tiles.append(SheetTile(tr, seg, f"{i + 1}. {Path(m.file).name}   {label}   score {m.score:.3f}"
                                f"   frames {seg[0]}-{seg[1]}{more}",
                                key_frames=match_key_frames(result, m, seg, delta)))
@@ -131,9 +133,7 @@ def cmd_sheet(a) -> None:
     if a.gif:
         from .headless import render_playback, save_animation
 
-        tracks = [t.track for t in tiles[:9]]
-        for t, tile in zip(tracks, tiles[:9]):
-            t.label = tile.caption.split("   ")[0]
+        tracks = [t.track for t in tiles[:9]]   # each loops its matched segment
         save_animation(render_playback(tracks, a.seconds, a.fps, a.gif_size, samples=a.samples), a.gif, a.fps)
         print(f"wrote {a.gif}")
 

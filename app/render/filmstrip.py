@@ -19,7 +19,7 @@ from .skeleton import heading_rotation
 from .viewports import HIGHLIGHT, KEY_WEIGHT, Track
 
 SPACING = 0.52      # skeleton heights between poses in 'spread' mode
-GHOST_FADE = 0.55
+GHOST_FADE = 0.6
 
 
 def sample_frames(start: int, end: int, count: int) -> list[int]:
@@ -53,7 +53,9 @@ def filmstrip(track: Track, frames: Sequence[int], rect, *, key_frames: Sequence
         is_key = f in keys
         in_seg = highlight and seg is not None and seg[0] <= f <= seg[1]
         fade = 0.0 if (is_key or not keys) else ghost_fade
-        figures.append(Figure(p, track.skeleton, track.color, weight=KEY_WEIGHT if is_key else 1.0,
+        # Ghosts in place overlap: thinner, so the key poses stand out among them.
+        weight = KEY_WEIGHT if is_key else (0.75 if mode == "ghost" and keys else 1.0)
+        figures.append(Figure(p, track.skeleton, track.color, weight=weight,
                               fade=fade, tint=HIGHLIGHT if in_seg else None, tint_amount=0.3,
                               shadow=is_key or not keys or mode == "spread"))
         top = p[np.argmax(p[:, 1])]

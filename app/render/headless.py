@@ -64,7 +64,9 @@ def render_strip(track: Track, frames: Sequence[int], size=(1280, 400), *, key_f
     view, anchors = filmstrip(track, frames, rect, key_frames=key_frames, mode=mode)
     img = render_views([view], size, samples)
     layer, d = labels.overlay(img)
-    show = anchors if len(anchors) <= 40 else [a for a in anchors if a[2]]
+    # Ghosts in place overlap, so only key poses are numbered there (and in very long strips).
+    crowded = (mode == "ghost" and any(a[2] for a in anchors)) or len(anchors) > 40
+    show = [a for a in anchors if a[2]] if crowded else anchors
     draw_strip_labels(d, show, view.camera, rect, size[1])
     if caption:
         labels.text(d, (10, 8), caption, size=16, box=True)
