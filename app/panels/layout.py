@@ -160,7 +160,11 @@ class BrowserUI:
         dock_id = imgui.get_id("MocapSphereDock")
         if imgui.internal.dock_builder_get_node(dock_id) is None:  # first start (no ini): default layout
             self._build_dock(dock_id, vp)
+        # The dock space's host would fill everything but the central node with WindowBg; the window is
+        # cleared to that colour already, and a transparent colour makes ImGui skip the fill entirely.
+        imgui.push_style_color(imgui.Col_.window_bg, imgui.ImVec4(0, 0, 0, 0))
         imgui.dock_space_over_viewport(dock_id, vp, imgui.DockNodeFlags_.passthru_central_node)
+        imgui.pop_style_color()
         self._dock_id = dock_id
         panels = {"Viewport": lambda ui, st: ui._viewport(), "Library": library.draw, "Key poses": keyposes.draw,
                   "Timeline": timeline.draw, "Query": results.draw, "Evaluation": evaluation.draw}

@@ -8,7 +8,7 @@ from imgui_bundle import imgui
 
 from app.panels.common import ERROR_COLOR, duration
 
-TABLE_FLAGS = (imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.scroll_y
+TABLE_FLAGS = (imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.scroll_y
                | imgui.TableFlags_.resizable | imgui.TableFlags_.sizing_stretch_prop)
 
 

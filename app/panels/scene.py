@@ -153,7 +153,8 @@ class BrowserScene:
         cam.frame_bounds(lo, hi, rect[2] / max(rect[3], 1), margin=0.95)
 
     def draw(self, views: list[View], framebuffer=None) -> None:
-        self.renderer.draw(views, framebuffer)
+        """Draw into the window's framebuffer: only the views' rects, the panels around them untouched."""
+        self.renderer.draw(views, framebuffer, clear=False)
 
     # -- small images ------------------------------------------------------------------------
 
