@@ -194,7 +194,11 @@ class SkeletonRenderer:
                 self.background_vao.render(moderngl.TRIANGLES)
             ctx.depth_func = "<="
             if v.grid:
+                # The ground lies under everything: no depth test or write, which saves a
+                # per-sample depth pass over most of the view under MSAA.
+                ctx.disable(moderngl.DEPTH_TEST)
                 self._draw_ground(v, vp)
+                ctx.enable(moderngl.DEPTH_TEST)
             if sn:
                 # Shadow: bones flattened on the ground, no depth test, MIN blend so that
                 # overlapping pieces stay one shade.
@@ -225,6 +229,7 @@ class SkeletonRenderer:
                 self.figure_vao.render(moderngl.TRIANGLE_STRIP, instances=jn)
         if msaa:
             ctx.disable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)
+        fbo.viewport = (0, 0, *fbo.size)
         ctx.depth_func = "<"
 
     def _draw_ground(self, v: View, vp: np.ndarray) -> None:
@@ -232,7 +237,7 @@ class SkeletonRenderer:
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
         g["u_view_proj"].write(_mat(vp))
         g["u_center"].value = (float(center[0]), float(center[1]))
-        g["u_extent"].value = float(max(3.0, v.camera.distance * 2.0))
+        g["u_extent"].value = float(max(2.5, v.camera.distance * 1.5))
         g["u_ground"].value = 0.0
         g["u_cell"].value = 0.25
         g["u_ground_color"].value = GROUND

@@ -15,7 +15,7 @@ import numpy as np
 
 from .camera import OrbitCamera
 from .scene import Figure, View
-from .skeleton import Skeleton, normalise, skeleton_color
+from .skeleton import Skeleton, normalise, skeleton_color, skeleton_height
 
 HIGHLIGHT = np.array([1.0, 0.78, 0.10])   # matched-segment tint
 KEY_WEIGHT = 1.3                            # key-pose figures are drawn heavier
@@ -51,7 +51,6 @@ class Track:
         """From a ``mocapsphere_core.motion.Motion`` (units normalised by its own height)."""
         first = int(getattr(motion, "first_frame", 0))
         pos = np.asarray(motion.positions, float)
-        from .skeleton import skeleton_height
         height = skeleton_height(pos[first:] if len(pos) > first else pos)
         kw.setdefault("label", str(getattr(motion, "path", "")))
         return cls.from_positions(pos, motion.bvh.hierarchy.parents, motion.roles.side,
@@ -82,10 +81,6 @@ class Track:
         visible during playback instead of flashing for one frame)."""
         w = window_s / self.frame_time
         return any(abs(frame - k) <= w for k in self.key_frames)
-
-    def bounds(self, frames: slice | None = None) -> tuple[np.ndarray, np.ndarray]:
-        p = self.positions[frames or slice(None)].reshape(-1, 3)
-        return p.min(0), p.max(0)
 
 
 def grid_shape(n: int, aspect: float = 1.6) -> tuple[int, int]:
