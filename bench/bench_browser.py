@@ -62,6 +62,9 @@ def main(argv=None) -> int:
         ph = stats["phases"][warm:]
         phase_ms = {k: round(statistics.median(p[i] for p in ph) * 1000, 2)
                     for i, k in enumerate(("ui_build", "scene_gl", "imgui_gl"))}
+        # the fastest tenth: what the frame costs when other processes leave the CPUs alone
+        phase_p10 = {k: round(percentile([p[i] * 1000 for p in ph], 10), 2)
+                     for i, k in enumerate(("ui_build", "scene_gl", "imgui_gl"))}
         tiles = len(state.grid_rows())
         # delta latency: a slider move -> thresholded, ranked result rows (what the panel shows)
         deltas = [0.3 + 0.6 * i / 99 for i in range(100)]
@@ -75,13 +78,15 @@ def main(argv=None) -> int:
         summary = {
             "index_s": round(index_s, 2), "results": len(state.rows), "grid_tiles_playing": tiles,
             "frame_ms_median": round(statistics.median(ft), 2), "frame_ms_p95": round(percentile(ft, 95), 2),
-            "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms,
+            "frame_ms_p10": round(percentile(ft, 10), 2), "frame_ms_min": round(min(ft), 2),
+            "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms, "phase_ms_p10": phase_p10,
             "load_average": os.getloadavg()[0], "cpus": os.cpu_count(),
             "delta_ms_median": round(statistics.median(lat), 3), "delta_ms_p95": round(percentile(lat, 95), 3),
         }
         print(f"library indexed/loaded in {index_s:.2f} s; {len(state.rows)} results, {tiles} tiles playing")
         print(f"frame time 1280x800, panels + 3x3 grid: median {summary['frame_ms_median']} ms, "
-              f"p95 {summary['frame_ms_p95']} ms (target < 16 ms); phases {phase_ms}; "
+              f"p95 {summary['frame_ms_p95']} ms, fastest tenth {summary['frame_ms_p10']} ms (target < 16 ms); "
+              f"phases median {phase_ms}, fastest tenth {phase_p10}; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
         print(f"delta change -> updated results: median {summary['delta_ms_median']} ms, "
               f"p95 {summary['delta_ms_p95']} ms (target < 5 ms)")
