@@ -99,6 +99,25 @@ def cmd_eval(args) -> int:
     return 0
 
 
+def cmd_loo(args) -> int:
+    from .evaluate import leave_one_out, loo_table, read_labels
+
+    index, _ = _load(args)
+    labels = read_labels(args.labels, args.label_column)
+    methods = ("paper", "robust") if args.method is None else (args.method,)
+    start = time.perf_counter()
+    records = leave_one_out(index, labels, methods=methods,
+                            progress=None if args.quiet else _progress_printer())
+    columns = [(f"{m}_best", f"{m} @ best delta") for m in methods if m == "paper"]
+    columns += [(f"{m}_auto", f"{m} @ auto delta") for m in methods]
+    print(loo_table(records, columns=columns))
+    print(f"\n{len(records)} leave-one-out queries in {time.perf_counter() - start:.1f} s "
+          f"(classes with >= 3 files; F1 over files; key poses from the suggestion rule)")
+    if args.json:
+        Path(args.json).write_text(json.dumps(records, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -131,6 +150,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--delta", type=float, default=None, help="evaluate at this delta instead of each query's")
     p.add_argument("--out", help="folder for the per-query delta-sweep CSV files")
     p.set_defaults(func=cmd_eval)
+
+    p = sub.add_parser("loo", help="leave-one-out evaluation: every file of a class with >= 3 files is "
+                                   "the query once, key poses suggested automatically")
+    p.add_argument("index")
+    p.add_argument("--labels", required=True, help="labels CSV (a 'file' column plus the label column)")
+    p.add_argument("--label-column", default="label", help="column holding the class (CMU: label, Bandai: content)")
+    p.add_argument("--method", choices=("robust", "paper"), default=None,
+                   help="only this method (default: both, the paper's also at its best delta)")
+    p.add_argument("--json", help="write the per-query records here")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    p.set_defaults(func=cmd_loo)
 
     return parser
 

@@ -179,3 +179,93 @@ def evaluate_query_file(index, query_path, labels: dict[str, str], *, delta=None
     stats.update(query=str(query_path), label=label, delta=used, sweep=rows, best=best_delta(rows),
                  report=evaluation_report(f"{name} [{label}] at delta {used:.4g}", stats, rows))
     return stats
+
+
+# ---------------------------------------------------------------------------------------------------
+# Leave-one-out: every clip of every class with >= LOO_MIN_MEMBERS files is the query once.
+
+LOO_MIN_MEMBERS = 3
+
+
+def loo_queries(index, labels: dict[str, str], min_members: int = LOO_MIN_MEMBERS) -> list[tuple[int, str]]:
+    """``[(entry number, label)]`` of every indexed file whose class has at least ``min_members`` files."""
+    labs = [label_of(e.path, labels) for e in index.entries]
+    counts: dict[str, int] = {}
+    for lab in labs:
+        if lab is not None:
+            counts[lab] = counts.get(lab, 0) + 1
+    return [(i, lab) for i, lab in enumerate(labs) if lab is not None and counts[lab] >= min_members]
+
+
+def loo_query(index, entry: int, method: str, poses: int | None = None):
+    """The leave-one-out query of one indexed file, from the suggestion rule alone (no hand marking):
+    the whole file (from its ``first_frame``) is the clip, :func:`suggest.suggest_key_poses` picks the
+    window and the key poses, and the query has no delta (the method's automatic one is used)."""
+    from .query import Query
+    from .suggest import DEFAULT_POSES, suggest_key_poses
+
+    e = index.entries[entry]
+    feats = np.asarray(index.features[index.starts[entry]:index.starts[entry + 1]])
+    s = suggest_key_poses(feats, e.frame_time, poses=poses or DEFAULT_POSES, first_frame=e.first_frame)
+    return Query(clip=str(e.path), key_poses=s.key_poses, method=method, frame_range=s.window), feats
+
+
+def leave_one_out(index, labels: dict[str, str], *, methods=("paper", "robust"), progress=None) -> list[dict]:
+    """Run the leave-one-out protocol; one record per query file.
+
+    Each record: ``file``, ``label``, and per method ``m``: ``f"{m}_auto"`` (F1 at the method's automatic
+    delta) and ``f"{m}_best"`` / ``f"{m}_best_delta"`` (F1 at the best delta of :func:`default_deltas`,
+    the paper's hand-tuning, shown for reference: it looks at the labels).
+    """
+    from .query import run_query
+
+    out = []
+    queries = loo_queries(index, labels)
+    for n, (i, lab) in enumerate(queries):
+        rec = {"file": str(index.entries[i].path), "label": lab}
+        for m in methods:
+            q, feats = loo_query(index, i, m)
+            result = run_query(index, q, clip_features=feats)
+            rows = sweep_delta(result, labels, lab, np.r_[[result.delta], default_deltas(result)])
+            best = best_delta(rows)
+            rec[f"{m}_auto"] = float(rows["f1"][0])
+            rec[f"{m}_auto_precision"] = float(rows["precision"][0])
+            rec[f"{m}_auto_recall"] = float(rows["recall"][0])
+            rec[f"{m}_best"] = float(best["f1"])
+            rec[f"{m}_best_delta"] = float(best["delta"])
+        out.append(rec)
+        if progress is not None:
+            progress(n + 1, len(queries), rec["file"])
+    return out
+
+
+LOO_COLUMNS = (("paper_best", "paper @ best delta"), ("paper_auto", "paper @ auto delta"),
+               ("robust_auto", "robust @ auto delta"))
+
+
+def loo_table(records: list[dict], columns=LOO_COLUMNS, exclude_from_mean=("other",)) -> str:
+    """A Markdown table: per class the mean / median F1 of each column, then the mean over classes
+    (and, when a catch-all class such as ``other`` is present, the mean over classes without it)."""
+    columns = [(k, t) for k, t in columns if records and k in records[0]]
+    classes = sorted({r["label"] for r in records})
+    head = "| class | n | " + " | ".join(f"{t} mean / median" for _, t in columns) + " |"
+    lines = [head, "|" + " --- |" * (2 + len(columns))]
+    means = {k: [] for k, _ in columns}
+    means_wo = {k: [] for k, _ in columns}
+    for c in classes:
+        rs = [r for r in records if r["label"] == c]
+        cells = []
+        for k, _ in columns:
+            v = np.array([r[k] for r in rs])
+            cells.append(f"{v.mean():.3f} / {np.median(v):.3f}")
+            means[k].append(v.mean())
+            if c not in exclude_from_mean:
+                means_wo[k].append(v.mean())
+        lines.append(f"| {c} | {len(rs)} | " + " | ".join(cells) + " |")
+    lines.append("| **mean over classes** | " + str(len(records)) + " | "
+                 + " | ".join(f"**{np.mean(means[k]):.3f}**" for k, _ in columns) + " |")
+    if any(c in exclude_from_mean for c in classes):
+        lines.append(f"| mean without {', '.join(x for x in exclude_from_mean if x in classes)} | "
+                     f"{sum(r['label'] not in exclude_from_mean for r in records)} | "
+                     + " | ".join(f"{np.mean(means_wo[k]):.3f}" for k, _ in columns) + " |")
+    return "\n".join(lines)

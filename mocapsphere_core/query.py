@@ -5,7 +5,7 @@ Query file (JSON), shared by the app, the CLI and the tests::
     {"clip": "bvh/09_01.bvh",            # path relative to the index's data dir, or absolute
      "key_poses": [[12, 40], [75], [130]],  # key_poses[k]: 0-based MOTION frames of the clip marked as pose k+1
      "delta": 0.6,                        # optional; absent -> default_delta(centres)
-     "method": "paper",                   # optional, default "paper"
+     "method": "robust",                  # optional, default "robust"; "paper" = the paper's method
      "name": "run", "frame_range": [0, 200]}  # optional
 
 A clip path that is not absolute is looked up relative to the index's data dir, then relative to the
@@ -33,7 +33,7 @@ from .sequence import find_occurrences, part_sequences, remark_sequence, simplif
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "name", "frame_range")
 REQUIRED_FIELDS = ("clip", "key_poses")
-DEFAULT_METHOD = "paper"
+DEFAULT_METHOD = "robust"  # "paper" is the paper's method, exactly
 
 # default_delta: this fraction of the median distance between centres of different poses, so that
 # typical balls of two different poses do not overlap. With one pose (no pair) or coincident poses the
@@ -416,9 +416,16 @@ def _run_paper(index, query: Query, centres: list[np.ndarray]) -> QueryResult:
     return QueryResult(index, query, distances, delta)
 
 
+def _run_robust(index, query: Query, centres: list[np.ndarray]):
+    """The default matcher: per-pose radii, minimum durations, cyclic Remark Sequences, motion
+    channels, ranking by match quality (see :mod:`mocapsphere_core.robust`)."""
+    from .robust import run_robust  # lazy: robust imports this module's Match
+    return run_robust(index, query, centres)
+
+
 # Method name -> matcher(index, query, centres) -> result with at_delta / to_json / labels_for.
 # New methods are added here; "paper" stays exactly the paper's method.
-MATCHERS: dict[str, Callable] = {"paper": _run_paper}
+MATCHERS: dict[str, Callable] = {"paper": _run_paper, "robust": _run_robust}
 
 
 def run_query(index, query: Query, *, clip_features=None) -> QueryResult:

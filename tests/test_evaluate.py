@@ -58,7 +58,7 @@ def result():
     starts = np.concatenate([[0], np.cumsum([len(x) for x in f])]).astype(np.int64)
     index = FakeIndex(Path("/nonexistent"), [FakeEntry(p, len(x)) for p, x in zip(LIBRARY, f)],
                       np.concatenate(f), starts)
-    query = Query.from_dict({"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5})
+    query = Query.from_dict({"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5, "method": "paper"})
     return run_query(index, query, clip_features=CLIP)
 
 
@@ -153,7 +153,7 @@ def test_real_cmu_walk_query(tmp_path):
     index = FakeIndex(data, [FakeEntry(f"bvh/{f}", len(m.features), m.first_frame) for f, m in zip(files, motions)],
                       np.concatenate([m.features for m in motions]).astype(np.float32), starts)
     qpath = tmp_path / "walk.json"
-    qpath.write_text('{"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]]}')
+    qpath.write_text('{"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]], "method": "paper"}')
     from mocapsphere_core.query import load_query
 
     res = run_query(index, load_query(qpath))  # loads the clip through motion.load_motion
@@ -182,7 +182,7 @@ def test_evaluate_query_file(tmp_path, monkeypatch):
     fake.load_motion = lambda path: types.SimpleNamespace(features=CLIP, first_frame=0)
     monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
     qpath = tmp_path / "walk.json"
-    qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5}')
+    qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5, "method": "paper"}')
     out = evaluate_query_file(index, qpath, LABELS, sweep_csv=tmp_path / "walk.csv")
     assert out["label"] == "walk" and (out["tp"], out["fp"], out["fn"]) == (2, 2, 1)
     assert (tmp_path / "walk.csv").is_file() and "best delta" in out["report"]

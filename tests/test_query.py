@@ -171,7 +171,7 @@ def test_save_load_roundtrip(tmp_path):
     query = Query.from_dict({"clip": "x.bvh", "key_poses": [[1, 5], [9]], "name": "walk", "frame_range": [0, 20]})
     save_query(query, tmp_path / "q.json")
     back = load_query(tmp_path / "q.json")
-    assert back == query and back.method == "paper" and back.delta is None
+    assert back == query and back.method == "robust" and back.delta is None  # the default method
     assert back.source == str(tmp_path / "q.json")
 
 

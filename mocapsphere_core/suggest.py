@@ -1,0 +1,228 @@
+"""Key-pose suggestion and the automatic cover radius, from the query clip alone (never from labels).
+
+A careful user marks poses that are distinct, in temporal order, and cover the motion's phases, and for a
+repeated motion (a walk) marks each pose in every cycle. :func:`suggest_key_poses` does the same:
+
+1. **Cycle.** The clip's self-distance ``D(L) = mean_t ||f[t] - f[t+L]||`` over lags ``L`` from
+   ``MIN_PERIOD_S`` to ``MAX_PERIOD_S`` seconds, relative to the mean distance between frames far apart,
+   tells whether the clip repeats (``D(L)/D_ref <= CYCLIC_RATIO``) and its period (the first lag near the
+   best). Lags in seconds make this frame-rate independent.
+2. **Window.** Cyclic: the one-period window ``[s, s+L)`` whose frames best repeat one period later (the
+   steadiest cycle, away from starts and stops). Otherwise the whole range.
+3. **Poses.** The window is cut into ``p`` parts of equal pose change (arc length of the feature
+   curve, so a still start or end counts little) and each part gives its medoid, the frame nearest the
+   part's mean pose: representative poses, in temporal order, covering the motion's phases. Poses closer
+   than ``MIN_POSE_DISTANCE`` to the previous pick are not taken.
+4. **Centres.** Each pose is also marked at the same phase of every other steady cycle (refined to the
+   nearest frame within a sixth of a period), and at its neighbours ``+-NEIGHBOUR_S`` seconds. The centres'
+   spread then measures how much the pose varies in the clip itself.
+
+:func:`auto_radii` turns the centres into one radius per pose (the "suggest delta" of the app).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import MocapError
+
+MIN_PERIOD_S = 0.4
+MAX_PERIOD_S = 2.0
+CYCLIC_RATIO = 0.5
+DEFAULT_POSES = 3
+ARC_STEP_S = 0.05
+MIN_POSE_DISTANCE = 0.15
+NEIGHBOUR_S = 0.04
+
+
+@dataclass
+class Suggestion:
+    """Suggested key poses of one clip.
+
+    ``key_poses[k]``: the clip frames marked as pose k+1 (its first frame is the pose's frame in the
+    window; the others are the same pose in other cycles and its neighbours); ``window``: ``(start, end)``
+    inclusive frames the poses were picked from; ``period``: frames per cycle, or None when not cyclic.
+    """
+
+    key_poses: list[list[int]]
+    window: tuple[int, int]
+    period: int | None
+
+    @property
+    def cyclic(self) -> bool:
+        return self.period is not None
+
+
+def _self_distance(f: np.ndarray, lags: np.ndarray) -> np.ndarray:
+    """``(len(lags),)`` mean ``||f[t] - f[t+L]||`` for each lag (a loop over lags, vectorised over t)."""
+    return np.array([np.linalg.norm(f[lag:] - f[:-lag], axis=1).mean() for lag in lags])
+
+
+def detect_period(features: np.ndarray, frame_time: float) -> int | None:
+    """Frames per cycle of ``(frames, d)`` features, or None when the clip does not repeat."""
+    n = len(features)
+    lo = max(1, int(round(MIN_PERIOD_S / frame_time)))
+    hi = min(int(round(MAX_PERIOD_S / frame_time)), n - max(lo, n // 4))
+    if hi < lo:
+        return None
+    f = np.asarray(features, np.float64)
+    step = max(1, int(round(0.008 / frame_time)))  # 120 Hz -> every frame, finer data subsampled
+    lags = np.arange(lo, hi + 1, step)
+    d = _self_distance(f, lags)
+    # Reference: distance between frames half the clip apart (unrelated phases), at least 1e-6.
+    ref = float(np.linalg.norm(f[: n - n // 2] - f[n // 2: n // 2 + n - n // 2], axis=1).mean())
+    ref = max(ref, float(np.linalg.norm(f - f.mean(0), axis=1).mean()) * np.sqrt(2), 1e-6)
+    ratio = d / ref
+    # A cycle is a DIP: the self-distance falls back, after rising, to a fraction of its peak so far
+    # (a still clip with one gesture rises and never falls back, so it is not called cyclic).
+    peak = np.maximum.accumulate(d)
+    dip = d / np.maximum(peak, 1e-9)
+    interior = np.r_[False, d[1:] <= d[:-1]] & np.r_[d[:-1] <= d[1:], True]
+    ok = interior & (dip <= CYCLIC_RATIO) & (ratio <= CYCLIC_RATIO)
+    if not ok.any():
+        return None
+    best = float(d[ok].min())
+    # The first dip close to the best: the period, not a multiple of it.
+    good = np.flatnonzero(ok & (d <= best * 1.25 + 1e-9))
+    return int(lags[good[0]])
+
+
+def _steady_start(f: np.ndarray, period: int) -> tuple[int, np.ndarray]:
+    """The start of the steadiest cycle and the per-frame repeat error ``||f[t] - f[t+period]||``."""
+    err = np.linalg.norm(f[period:] - f[:-period], axis=1)  # (n - period,)
+    if err.size < period:
+        return 0, err
+    csum = np.concatenate([[0.0], np.cumsum(err)])
+    window_err = csum[period:] - csum[:-period]  # mean error of each one-period window
+    return int(np.argmin(window_err)), err
+
+
+def _phase_medoids(f: np.ndarray, p: int, frame_time: float) -> list[int]:
+    """``p`` row indices of ``f``: split it into ``p`` parts of equal pose change (arc length in feature
+    space, measured over ``ARC_STEP_S`` steps so sensor noise in still parts adds little) and take each
+    part's medoid (the frame nearest the part's mean pose). Consecutive picks closer than
+    ``MIN_POSE_DISTANCE`` are merged (the later one is dropped)."""
+    n = len(f)
+    if n <= p:
+        return list(range(n))
+    step = max(1, int(round(ARC_STEP_S / frame_time)))
+    move = np.linalg.norm(f[np.minimum(np.arange(n) + step, n - 1)] - f, axis=1) / step
+    arc = np.r_[0.0, np.cumsum(move[:-1])]
+    if arc[-1] <= 0:
+        return [n // 2]
+    edges = np.searchsorted(arc, arc[-1] * np.arange(1, p) / p)
+    bounds = np.r_[0, edges, n]
+    picks = []
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if b <= a:
+            continue
+        part = f[a:b]
+        c = a + int(np.argmin(np.linalg.norm(part - part.mean(0), axis=1)))
+        if not picks or np.linalg.norm(f[c] - f[picks[-1]]) >= MIN_POSE_DISTANCE:
+            picks.append(c)
+    return picks
+
+
+def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES, frame_range=None,
+                      first_frame: int = 0) -> Suggestion:
+    """Suggest ``poses`` key poses of a clip (see the module docstring for the rule).
+
+    Args:
+        features: ``(frames, 24)`` limb features of the clip.
+        frame_time: seconds per frame.
+        poses: how many key poses (fewer come back when the range holds fewer distinct poses).
+        frame_range: ``(start, end)`` inclusive frames to pick from (default: the whole clip).
+        first_frame: frames before it are never used (a synthetic T-pose).
+    """
+    features = np.asarray(features, np.float64)
+    if features.ndim != 2 or len(features) == 0:
+        raise MocapError(f"features must be (frames, dims) with frames >= 1, got {features.shape}")
+    if poses < 1:
+        raise MocapError(f"poses must be >= 1, got {poses}")
+    lo, hi = (first_frame, len(features) - 1) if frame_range is None else frame_range
+    lo = max(int(lo), int(first_frame))
+    hi = min(int(hi), len(features) - 1)
+    if hi < lo:
+        raise MocapError(f"empty frame range {frame_range} (clip has {len(features)} frames)")
+    f = features[lo:hi + 1]
+    period = detect_period(f, frame_time)
+    if period is not None:
+        start, err = _steady_start(f, period)
+        window = (start, min(start + period - 1, len(f) - 1))
+    else:
+        err = None
+        window = (0, len(f) - 1)
+    w = f[window[0]:window[1] + 1]
+    picks = [window[0] + i for i in _phase_medoids(w, poses, frame_time)]
+    picked = f[picks]
+    # The distance to the nearest OTHER pose bounds how far a same-phase frame of another cycle may lie.
+    others = np.linalg.norm(picked[:, None] - picked[None, :], axis=-1)
+    np.fill_diagonal(others, np.inf)
+    bound = 0.5 * others.min(1) if len(picks) > 1 else np.full(1, np.inf)
+    nb = max(1, int(round(NEIGHBOUR_S / frame_time)))
+    key_poses = []
+    for k, t0 in enumerate(picks):
+        frames = [t0]
+        if period is not None:
+            steady = np.flatnonzero(err <= np.median(err) * 2.0) if err.size else np.zeros(0, int)
+            reach = max(1, period // 6)
+            for c in range(-len(f) // period - 1, len(f) // period + 2):
+                if c == 0:
+                    continue
+                centre = t0 + c * period
+                a, b = max(0, centre - reach), min(len(f) - 1, centre + reach)
+                if b < a:
+                    continue
+                cand = a + int(np.argmin(np.linalg.norm(f[a:b + 1] - f[t0], axis=1)))
+                near_steady = steady.size and np.min(np.abs(steady - cand)) <= period
+                if near_steady and np.linalg.norm(f[cand] - f[t0]) <= bound[k]:
+                    frames.append(cand)
+        for t in list(frames):
+            frames.extend(x for x in (t - nb, t + nb) if 0 <= x < len(f))
+        key_poses.append([lo + t0] + sorted({lo + int(x) for x in frames} - {lo + t0}))
+    # A frame may not belong to two poses (the query schema forbids it): keep it for the earlier pose.
+    seen: set[int] = set()
+    for k in range(len(key_poses)):
+        key_poses[k] = [x for x in key_poses[k] if x not in seen] or [lo + picks[k]]
+        seen.update(key_poses[k])
+    return Suggestion(key_poses, (lo + window[0], lo + window[1]), period)
+
+
+# auto_radii: a pose's radius is RADIUS_SEPARATION x the distance to the nearest other pose's centre,
+# at least RADIUS_SPREAD x the pose's own spread (the largest distance between its centres), within
+# [RADIUS_MIN, RADIUS_MAX] (units of the matcher's space: 24-D unit bone vectors plus weighted channels).
+# The balls of neighbouring poses overlap on purpose: the robust matcher labels a frame by the pose
+# with the smallest RELATIVE distance d/r, so overlap no longer makes labels flicker (failure 1), and
+# the other styles of a motion lie 1-3x farther from the query's centres than its own neighbouring
+# poses do, so a radius of a few separations is what finds them. Fitted on both shared datasets together.
+RADIUS_SEPARATION = 3.0
+RADIUS_SPREAD = 1.0
+RADIUS_MIN = 1.4
+RADIUS_MAX = 3.0
+
+
+def auto_radii(centres, *, separation: float | None = None, spread: float | None = None,
+               lo: float | None = None, hi: float | None = None) -> np.ndarray:
+    """``(p,)`` float64 cover radius per pose from the centres alone.
+
+    Args:
+        centres: list of ``(m_k, d)`` arrays, one per pose.
+    """
+    separation = RADIUS_SEPARATION if separation is None else separation
+    spread = RADIUS_SPREAD if spread is None else spread
+    lo = RADIUS_MIN if lo is None else lo
+    hi = RADIUS_MAX if hi is None else hi
+    cs = [np.atleast_2d(np.asarray(c, np.float64)) for c in centres]
+    p = len(cs)
+    out = np.empty(p)
+    for k in range(p):
+        sep = np.inf
+        for j in range(p):
+            if j != k:
+                sep = min(sep, float(np.sqrt(((cs[k][:, None] - cs[j][None]) ** 2).sum(-1)).min()))
+        own = float(np.sqrt(((cs[k][:, None] - cs[k][None]) ** 2).sum(-1)).max()) if len(cs[k]) > 1 else 0.0
+        r = separation * sep if np.isfinite(sep) else hi
+        out[k] = min(max(r, spread * own, lo), hi)
+    return out
