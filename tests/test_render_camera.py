@@ -8,7 +8,7 @@ from app.render import synthetic as syn
 from app.render.camera import OrbitCamera
 from app.render.filmstrip import sample_frames
 from app.render.skeleton import Skeleton, heading_rotation, normalise, shade, skeleton_height
-from app.render.viewports import Track, grid_rects
+from app.render.viewports import Track, frame_motion, grid_rects
 
 
 def test_target_projects_to_viewport_centre():
@@ -87,3 +87,11 @@ def test_sample_frames():
     assert sample_frames(0, 3, 7) == [0, 1, 2, 3]
     s = sample_frames(10, 100, 5)
     assert s[0] == 10 and s[-1] == 100 and len(s) == 5
+
+
+def test_frame_motion_fits_the_whole_trajectory():
+    tr = Track.from_positions(syn.walk_clip(120), syn.PARENTS, syn.SIDE)
+    rect = (0, 0, 320, 200)
+    cam = frame_motion(tr, rect)
+    px = cam.project(tr.positions.reshape(-1, 3), rect, 200)
+    assert px.min() >= 0 and px[:, 0].max() <= 320 and px[:, 1].max() <= 200

@@ -131,6 +131,16 @@ def track_view(track: Track, frame: int, rect, camera: OrbitCamera, *, follow_ro
     return View(rect, camera, [track.figure(frame, highlight=highlight)], marker=marker)
 
 
+def frame_motion(track: Track, rect, camera: OrbitCamera | None = None, frames: slice | None = None) -> OrbitCamera:
+    """'Reset view' for a whole clip (or ``frames``): fit every pose of it, keeping yaw/pitch."""
+    cam = camera or OrbitCamera()
+    p = track.positions[frames or slice(track.first_frame, None)].reshape(-1, 3)
+    lo, hi = p.min(0), p.max(0)
+    lo[1] = 0.0
+    cam.frame_bounds(lo - 0.05, hi + 0.05, rect[2] / max(rect[3], 1))
+    return cam
+
+
 def playback_views(tracks: Sequence[Track], time_s: float, rects, cameras: Sequence[OrbitCamera],
                    *, follow_root: bool = True, highlight: bool = True) -> list[View]:
     """One View per track at shared clock time ``time_s`` (each loops its segment)."""
