@@ -176,3 +176,42 @@ def test_keyboard_play_step_and_errors_never_crash(browser, tmp_path):
     state.open_library(tmp_path / "nope")
     host.frame()
     assert "not a readable folder" in state.messages[-1].text
+
+
+def test_contact_sheet_screenshot_and_exports_from_the_ui(browser, tmp_path):
+    host, state = browser, browser.state
+    assert state.rows
+    host.ui.request_contact_sheet = str(tmp_path / "sheet.png")
+    host.ui.request_screenshot = str(tmp_path / "shot.png")
+    host.frame()
+    from PIL import Image
+
+    sheet = np.asarray(Image.open(tmp_path / "sheet.png").convert("RGB")).astype(int)
+    assert sheet.shape[1] == 4 * 300 and sheet.std() > 10
+    shot = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB"))
+    assert shot.shape == (800, 1280, 3) and shot.std() > 10
+    assert state.export_results(tmp_path / "r.json") and state.export_results(tmp_path / "r.csv")
+    assert json.loads((tmp_path / "r.json").read_text())["results"][0]["file"] == state.rows[0].file
+    assert (tmp_path / "r.csv").read_text().splitlines()[0].startswith("rank,file,match")
+
+
+def test_a_bad_file_is_listed_with_its_error_and_the_rest_loads(browser, tmp_path):
+    import synthetic
+
+    host, state = browser, browser.state
+    root = synthetic.humanoid("cmu_cgspeed_mb")
+    synthetic.write_file(tmp_path / "good.bvh", synthetic.write_bvh(root, synthetic.tpose_motion(root, 40)))
+    synthetic.write_file(tmp_path / "broken.bvh", "HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0\n")
+    state.open_library(tmp_path)
+    for _ in range(600):
+        host.frame()
+        if not state.indexing:
+            break
+    assert [e.path for e in state.index.entries] == ["good.bvh"]
+    errors = state.library_errors()
+    assert len(errors) == 1 and errors[0][0] == "broken.bvh" and "broken.bvh" in errors[0][1]
+    assert state.select(0)
+    host.frame()
+    assert host.image().std() > 10
+    state.open_library(CMU, wait=True)  # leave the module's browser as it was
+    host.frame()
