@@ -3,6 +3,7 @@ pytest process would abort it): start on the CMU sample, run a scripted session,
 
 from __future__ import annotations
 
+import json
 import shutil
 from pathlib import Path
 
@@ -36,3 +37,13 @@ def test_browser_window_opens_on_cmu_and_shows_viewport_and_panels(tmp_path, tmp
     strips = img[90:480, 930:1270]
     orange = (np.abs(strips - [227, 102, 25]).sum(-1) < 60).sum()
     assert orange > 100
+
+
+@pytest.mark.skipif(not shutil.which("xdotool"), reason="xdotool not installed")
+def test_keyboard_input_through_x_reaches_the_window(tmp_path, tmp_cache):
+    out = tmp_path / "window.png"
+    code, err = window_smoke.run_with_xdotool(str(CMU), str(out), cache=str(tmp_cache))
+    assert out.exists(), err[-3000:]
+    assert code == 0, err[-3000:]  # only Ctrl+Q pressed through X ends the scripted session
+    saved = json.loads((tmp_cache / "autosave-query.json").read_text())
+    assert saved["clip"] == "bvh/07_01.bvh" and len(saved["key_poses"]) == 4  # autosaved on close

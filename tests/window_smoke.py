@@ -64,6 +64,47 @@ def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 
             xvfb.wait(10)
 
 
+def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> tuple[int, str]:
+    """Run the scripted session, then leave the window open until xdotool presses Ctrl+Q in it.
+
+    Returns (exit status, stderr). The script takes the screenshot and then waits "forever", so only
+    the real key press through X can end the process: proof that input reaches the window.
+    """
+    env = dict(os.environ)
+    xvfb = None
+    if not env.get("DISPLAY"):
+        display = f":{80 + os.getpid() % 9}"
+        xvfb = start_xvfb(display)
+        env["DISPLAY"] = display
+    env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
+        json.dump(SCRIPT + [{"screenshot": out_png}, {"frames": 10 ** 7}], fh)
+    proc = subprocess.Popen([sys.executable, "-m", "app", data_dir, "--script", fh.name, "--no-restore"],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        t0 = time.time()
+        while not Path(out_png).exists() and proc.poll() is None and time.time() - t0 < timeout:
+            time.sleep(0.2)
+        time.sleep(0.5)
+        xdo = ["xdotool"]
+        subprocess.run(xdo + ["mousemove", "640", "300"], env=env, timeout=20)
+        subprocess.run(xdo + ["key", "ctrl+q"], env=env, timeout=20)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+            return -9, err
+        return proc.returncode, err
+    finally:
+        os.unlink(fh.name)
+        if proc.poll() is None:
+            proc.kill()
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait(10)
+
+
 if __name__ == "__main__":
     r = run(sys.argv[1], sys.argv[2])
     print(r.stdout, r.stderr, sep="\n")
