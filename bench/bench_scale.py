@@ -448,14 +448,19 @@ def main(argv=None) -> int:
             print(f"| {row['frames']:,} | {row['radius']} | {row['tree_build_s']:.1f} | {row['ball_ms']:.1f} | "
                   f"{row['hits_per_centre']:.0f} | {row['brute_ms']:.1f} |"
                   + (f" {row['faiss_range_ms']:.1f} |" if has_faiss else ""))
-        crossing = [row for row in c["rows"] if row["kd_centres_ms"] < row["brute_ms"]]
-        if crossing:
-            first = min(crossing, key=lambda r: (r["centres"], r["frames"]))
-            print(f"\ncrossover: cKDTree over the centres beats brute force from {first['centres']} centres "
-                  f"at {first['frames']:,} frames")
-        else:
-            print(f"\ncrossover: brute force wins at every measured size (up to {max(r['centres'] for r in c['rows'])} "
-                  "centres)")
+        print("\ncrossover (fastest exact cover pass per size):")
+        for row in c["rows"]:
+            times = {"brute force": row["brute_ms"], "cKDTree over centres": row["kd_centres_ms"]}
+            if has_faiss:
+                times["faiss flat"] = row["faiss_flat_knn_ms"]
+            best = min(times, key=times.get)
+            print(f"- {row['frames']:,} frames, {row['centres']} centres: {best} "
+                  f"({times[best]:.1f} ms; brute force {row['brute_ms']:.1f} ms)")
+        for row in c["tree_rows"]:
+            if row["ball_ms"] < row["brute_ms"]:
+                print(f"- ball query over a library cKDTree beats brute force at {row['frames']:,} frames, "
+                      f"radius {row['radius']} ({row['ball_ms']:.1f} vs {row['brute_ms']:.1f} ms; "
+                      f"tree build {row['tree_build_s']:.1f} s, inexact beyond the radius)")
     print(f"\nload average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 

@@ -287,6 +287,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         starts = np.concatenate([[0], np.cumsum([e.frames for e in entries], dtype=np.int64)]).astype(np.int64)
         index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
         write_index(index, out)
+        # Free the in-memory matrix and its blocks before the reload maps the file: at 4M frames each
+        # copy is 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB (bench_scale.py).
+        del index, features, blocks, results, reuse, previous
     return load_index(out)
 
 
