@@ -53,13 +53,9 @@ void main() {
     // Closest approach of the ray to the segment: gives edge coverage and a fringe point.
     float bard = dot(ba, rd);
     float denom = baba - bard * bard;
-    float s = denom > 1e-10 ? clamp((dot(ba, -v_a) * 1.0 + bard * dot(rd, v_a)) / denom, 0.0, 1.0) : 0.0;
-    // iterate once: closest point on segment to the ray
+    float s = denom > 1e-10 ? clamp((bard * dot(rd, v_a) - dot(ba, v_a)) / denom, 0.0, 1.0) : 0.0;
     vec3 c = v_a + ba * s;
     vec3 on_ray = rd * max(dot(c, rd), 0.0);
-    s = clamp(dot(on_ray - v_a, ba) / baba, 0.0, 1.0);
-    c = v_a + ba * s;
-    on_ray = rd * max(dot(c, rd), 0.0);
     float dist = length(on_ray - c);
     float px = max(dot(c, rd), 1e-4) * u_pixel;
     float coverage = clamp((v_r - dist) / px + 0.5, 0.0, 1.0);
@@ -82,9 +78,10 @@ void main() {
     float diffuse = max(dot(n, u_light_view), 0.0);
     float hemi = 0.5 + 0.5 * n.y;
     vec3 hv = normalize(u_light_view + v);
-    float spec = pow(max(dot(n, hv), 0.0), 32.0);
+    float spec = max(dot(n, hv), 0.0);
+    spec *= spec; spec *= spec; spec *= spec; spec *= spec; spec *= spec;   // ^32
     float head = max(dot(n, v), 0.0);   // fill light from the viewer, so faces turned to us read
-    float rim = pow(1.0 - head, 3.0);
+    float rim = (1.0 - head) * (1.0 - head) * (1.0 - head);
     vec3 color = v_color * (0.22 + 0.15 * hemi + 0.5 * diffuse + 0.3 * head) + vec3(0.2 * spec) + v_color * 0.12 * rim;
     f_color = vec4(color, coverage);
 }

@@ -12,6 +12,7 @@ uniform mat4 u_view;
 uniform mat4 u_proj;
 uniform float u_aspect;
 uniform float u_near;
+uniform float u_pixel_q;   // one pixel in q units (2 / viewport height)
 
 flat out vec3 v_a;        // view-space endpoints, radius, colour
 flat out vec3 v_b;
@@ -42,7 +43,7 @@ void main() {
     // Projected radius, widened for the off-axis stretch of a sphere's silhouette, plus a pixel.
     float ra = f * r / (-a.z - r);
     float rb = f * r / (-b.z - r);
-    float rho = max(ra, rb) * 1.15 + 2.0 * f * 0.002;
+    float rho = max(ra, rb) * 1.15 + 1.5 * u_pixel_q;
     vec2 d = qb - qa;
     d = dot(d, d) > 1e-12 ? normalize(d) : vec2(1.0, 0.0);
     vec2 n = vec2(-d.y, d.x);

@@ -1,6 +1,6 @@
 #version 330 core
 // Procedural grid lines, antialiased with screen-space derivatives, fading to the background.
-// Kept lean: llvmpipe runs both sides of every branch, and the ground covers much of a view.
+// Kept lean: the ground covers much of a view and llvmpipe shades it on the CPU.
 in vec2 v_xz;
 
 uniform vec2 u_center;
@@ -26,10 +26,12 @@ void main() {
     // Cells under a few pixels would alias: fade the minor lines out there.
     minor *= clamp(2.5 - 5.0 * max(d.x, d.y), 0.0, 1.0);
     vec3 color = mix(u_ground_color, u_line_color, max(minor * 0.45, major * 0.85));
-    // Ring marking the current key pose (under the figure's root); radius 0 draws nothing.
-    float r = abs(length(v_xz - u_marker.xy) - u_marker.z);
-    float ring = clamp(1.0 - (r - 0.012) / (1.5 * max(fwidth(r), 1e-6)), 0.0, 1.0) * step(1e-6, u_marker.z);
-    color = mix(color, u_marker_color, ring);
+    if (u_marker.z > 0.0) {
+        // Ring marking the current key pose (under the figure's root). A uniform condition:
+        // llvmpipe skips the block when no view has a marker.
+        float r = abs(length(v_xz - u_marker.xy) - u_marker.z);
+        color = mix(color, u_marker_color, clamp(1.0 - (r - 0.012) / (1.5 * max(fwidth(r), 1e-6)), 0.0, 1.0));
+    }
     vec2 rel = (v_xz - u_center) / u_extent;
     color = mix(color, u_background, clamp(dot(rel, rel) * 1.25 - 0.25, 0.0, 1.0));
     f_color = vec4(color, 1.0);

@@ -219,6 +219,7 @@ class SkeletonRenderer:
                 prog["u_near"].value = cam.near
                 prog["u_light_view"].value = tuple(view[:3, :3] @ LIGHT_DIR)
                 prog["u_pixel"].value = 2 * math.tan(cam.fov_y / 2) / max(h, 1)
+                prog["u_pixel_q"].value = 2.0 / max(h, 1)
             if bn:
                 prog["u_base"].value = b0
                 self._bones.tex.use(0)
