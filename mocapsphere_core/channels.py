@@ -10,7 +10,7 @@ channel     meaning                                                             
 ``speed``   horizontal root speed / leg length                                       legs/s
 ``ahead``   travel direction along the facing: ``v_forward / max(|v|, SPEED_FLOOR)`` 1
 ``aside``   travel direction to the body's left: ``v_left / max(|v|, SPEED_FLOOR)``  1
-``turn``    yaw rate of the facing direction (counter-clockwise seen from above)     rad/s
+``turn``    yaw rate of the facing direction, positive when turning to the left      rad/s
 =========== ======================================================================== =========
 
 The direction channels are the unit travel direction in the body's own floor frame (forward = (1, 0),

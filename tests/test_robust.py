@@ -1,0 +1,221 @@
+"""robust (the default method): each rule on a synthetic motion built to show it; the paper method pinned."""
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapsphere_core import robust
+from mocapsphere_core.index import index_from_features
+from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, query_centres, run_query
+from mocapsphere_core.robust import RobustResult, is_cyclic, patterns, run_robust
+
+GOLDEN = Path(__file__).parent / "golden" / "paper_results.json"
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+NO_CHANNELS = {"speed": 0.0, "ahead": 0.0, "aside": 0.0, "turn": 0.0}
+
+POSES = np.zeros((5, 24), np.float32)
+for _k in range(1, 5):
+    POSES[_k, _k] = 3.0
+FAR = np.zeros(24, np.float32)
+FAR[20] = -3.0
+
+
+@dataclass
+class Entry:
+    path: str
+    frames: int
+    frame_time: float
+    first_frame: int = 0
+
+
+@dataclass
+class Index:
+    data_dir: Path
+    entries: list
+    features: np.ndarray
+    starts: np.ndarray
+    channels: np.ndarray
+
+
+def runs(*pairs):
+    """(frames,) labels from (pose, frames) pairs; pose 0 = far from every pose."""
+    return np.concatenate([np.full(n, p, np.intp) for p, n in pairs])
+
+
+def make(motions, fps=30, channels=None):
+    """Index from {path: labels}; optional {path: (frames, 4) channels} (default 0)."""
+    names = list(motions)
+    feats = [np.where(np.asarray(motions[n])[:, None] > 0, POSES[motions[n]], FAR).astype(np.float32)
+             for n in names]
+    ch = [np.zeros((len(f), 4), np.float32) if channels is None or n not in channels else channels[n]
+          for n, f in zip(names, feats)]
+    starts = np.concatenate([[0], np.cumsum([len(f) for f in feats])]).astype(np.int64)
+    return Index(Path("."), [Entry(n, len(f), 1 / fps) for n, f in zip(names, feats)],
+                 np.concatenate(feats), starts, np.concatenate(ch).astype(np.float32))
+
+
+def query(clip, key_poses, delta=None, method="robust"):
+    d = {"clip": clip, "key_poses": key_poses, "method": method}
+    if delta is not None:
+        d["delta"] = delta
+    return Query.from_dict(d)
+
+
+def retrieved(res, delta=None):
+    return {m.file: m.match for m in res.at_delta(delta)}
+
+
+def robust_run(index, q, weights=NO_CHANNELS):
+    clip = index.features[index.starts[0]:index.starts[1]]
+    return run_robust(index, q, query_centres(q, clip), weights=weights)
+
+
+def test_default_method_is_robust_and_paper_stays_available():
+    assert DEFAULT_METHOD == "robust"
+    idx = make({"q.bvh": runs((1, 5), (2, 5), (3, 5))})
+    q = Query.from_dict({"clip": "q.bvh", "key_poses": [[2], [7], [12]]})
+    assert q.method == "robust" and isinstance(run_query(idx, q, clip_features=idx.features), RobustResult)
+    paper = run_query(idx, query("q.bvh", [[2], [7], [12]], 0.5, "paper"), clip_features=idx.features)
+    assert isinstance(paper, QueryResult)
+
+
+def test_short_runs_are_noise_in_seconds_not_frames():
+    # Between poses 1 and 2, a 2-frame blip of pose 3 (17 ms at 120 Hz): the paper's simplified sequence
+    # becomes [1, 3, 2, 3], so the Remark Sequence [1, 2, 3] is not in it; robust drops the blip.
+    idx = make({"q.bvh": runs((1, 24), (2, 24), (3, 24)),
+                "blip.bvh": runs((1, 24), (3, 2), (2, 24), (3, 24)),
+                "slow.bvh": runs((1, 24), (3, 12), (2, 24), (3, 24))}, fps=120)
+    q = query("q.bvh", [[5], [30], [60]], delta=0.5)
+    paper = run_query(idx, query("q.bvh", [[5], [30], [60]], 0.5, "paper"), clip_features=idx.features)
+    assert "blip.bvh" not in {f for f, m in retrieved(paper).items() if m == "similar"}
+    got = retrieved(robust_run(idx, q))
+    assert got["blip.bvh"] == "similar"
+    # 12 frames at 120 Hz = 0.1 s = MIN_RUN_S: a real visit to pose 3, kept, so no full match there.
+    assert got["slow.bvh"] != "similar"
+    assert robust.MIN_RUN_S == pytest.approx(0.1)
+
+
+def test_a_radius_per_pose_labels_by_relative_distance(monkeypatch):
+    from mocapsphere_core import suggest
+    # The rule's shape, not the fitted constants: radius = half the distance to the nearest other pose.
+    monkeypatch.setattr(suggest, "RADIUS_SEPARATION", 0.5)
+    monkeypatch.setattr(suggest, "RADIUS_MIN", 0.1)
+    monkeypatch.setattr(suggest, "RADIUS_MAX", 10.0)
+    # Poses 1 and 2 are close to each other (distance 1), pose 3 is far. The query's own frames are
+    # wobbly versions of the poses; a frame 0.45 from pose 1 and 0.6 from pose 2 goes to pose 1 under
+    # both rules, but a frame between pose 3 and anything goes to 3 only if pose 3's ball is large.
+    a, b, c = np.zeros(24, np.float32), np.zeros(24, np.float32), np.zeros(24, np.float32)
+    b[0] = 1.0
+    c[1] = 6.0
+    off3 = c.copy()
+    off3[2] = 2.0  # 2 from pose 3, more than 0.5 (the uniform delta) but inside a radius of 3
+    clip = np.stack([a, b, c])
+    target = np.stack([a, b, off3])
+    idx = Index(Path("."), [Entry("q.bvh", 3, 1.0), Entry("t.bvh", 3, 1.0)], np.concatenate([clip, target]),
+                np.array([0, 3, 6]), np.zeros((6, 4), np.float32))
+    q = Query.from_dict({"clip": "q.bvh", "key_poses": [[0], [1], [2]]})
+    res = robust_run(idx, q)
+    assert res.radii[0] < res.radii[2]  # the isolated pose gets the larger ball
+    assert retrieved(res)["t.bvh"] == "similar"
+    paper = run_query(idx, query("q.bvh", [[0], [1], [2]], 0.5, "paper"), clip_features=clip)
+    assert retrieved(paper).get("t.bvh") != "similar"
+    # One delta in the query sets every radius (the paper's rule); at_delta scales the radii.
+    fixed = robust_run(idx, query("q.bvh", [[0], [1], [2]], 0.5))
+    assert fixed.radii.tolist() == [0.5] * 3 and fixed.radii_at(1.0).tolist() == [1.0] * 3
+
+
+def test_cyclic_queries_match_any_rotation():
+    q_frames = [[2, 32], [12, 42], [22, 52], [27]]  # pose 1 marked again after pose 4: cyclic
+    assert is_cyclic(q_frames) and not is_cyclic([[2], [12], [22], [27]])
+    full, _ = patterns(4, True)
+    assert (3, 4, 1, 2) in full and len(full) == 4
+    idx = make({"q.bvh": runs((1, 10), (2, 10), (3, 5), (4, 5), (1, 10), (2, 10), (3, 10)),
+                "mid.bvh": runs((3, 10), (4, 10), (1, 10), (2, 10))})  # starts mid-cycle
+    cyc = robust_run(idx, query("q.bvh", q_frames, 0.5))
+    flat = robust_run(idx, query("q.bvh", [[2], [12], [22], [27]], 0.5))
+    assert retrieved(cyc)["mid.bvh"] == "similar"
+    assert "mid.bvh" not in retrieved(flat)  # no rotation, and no part sequence of [1..4] in [3,4,1,2]
+
+
+def test_channels_tell_forwards_from_backwards():
+    # Same limb poses, opposite travel directions: the paper's body frame cannot tell them apart.
+    n = 30
+    fwd = np.tile([1.4, 1.0, 0.0, 0.0], (n, 1)).astype(np.float32)
+    back = np.tile([1.4, -1.0, 0.0, 0.0], (n, 1)).astype(np.float32)
+    labels = runs((1, 10), (2, 10), (3, 10))
+    idx = make({"q.bvh": labels, "walk.bvh": labels, "back.bvh": labels},
+               channels={"q.bvh": fwd, "walk.bvh": fwd, "back.bvh": back})
+    q = query("q.bvh", [[5], [15], [25]])
+    got = retrieved(robust_run(idx, q, weights=None))  # the default weights
+    assert "walk.bvh" in got and "back.bvh" not in got
+    paper = run_query(idx, query("q.bvh", [[5], [15], [25]], 0.5, "paper"), clip_features=idx.features[:n])
+    assert {"walk.bvh", "back.bvh"} <= set(retrieved(paper))
+
+
+def test_ranking_by_completeness_then_closeness():
+    rng = np.random.default_rng(0)
+    idx = make({"q.bvh": runs((1, 10), (2, 10), (3, 10)), "exact.bvh": runs((1, 10), (2, 10), (3, 10)),
+                "noisy.bvh": runs((1, 10), (2, 10), (3, 10)), "part.bvh": runs((1, 10), (3, 10))})
+    lo, hi = idx.starts[2], idx.starts[3]
+    idx.features[lo:hi] += 0.02 * rng.standard_normal((hi - lo, 24)).astype(np.float32)
+    res = robust_run(idx, query("q.bvh", [[5], [15], [25]], 1.0))
+    order = [m.file for m in res.at_delta()]
+    assert order.index("exact.bvh") < order.index("noisy.bvh") < order.index("part.bvh")
+    assert retrieved(res)["part.bvh"] == "main_similar"
+    scores = {m.file: m.score for m in res.at_delta()}
+    assert scores["exact.bvh"] == pytest.approx(1.0) and scores["part.bvh"] < 2 / 3 + 1e-9
+    js = res.to_json()
+    assert len(js["radii"]) == 3 and js["results"][0]["file"] in ("exact.bvh", "q.bvh")
+
+
+def test_first_frame_is_never_covered():
+    idx = make({"q.bvh": runs((1, 10), (2, 10), (3, 10)), "t.bvh": runs((1, 10), (2, 10), (3, 10))})
+    idx.entries[1].first_frame = 12  # pose 1's run lies before first_frame
+    res = robust_run(idx, query("q.bvh", [[5], [15], [25]], 0.5))
+    assert res.labels_for(1)[:12].sum() == 0 and retrieved(res)["t.bvh"] == "main_similar"
+
+
+# -- the paper method, exactly as before this method was added (tests/golden/paper_results.json was
+# written by the code of commit 600cf89 and is identical to what the current code writes) -----------
+
+def _synthetic_library():
+    rng = np.random.default_rng(7)
+    poses = rng.standard_normal((4, 24)).astype(np.float32)
+    blocks = []
+    for i in range(12):
+        order = rng.integers(0, 5, size=40)
+        f = np.where(order[:, None] > 0, poses[np.maximum(order - 1, 0)], 3.0)
+        f = f + 0.3 * rng.standard_normal(f.shape)
+        blocks.append((f"m{i:02d}.bvh", f.astype(np.float32), 1 / 30, 0))
+    return index_from_features(blocks), poses
+
+
+def test_paper_results_pinned_on_a_synthetic_index():
+    golden = json.loads(GOLDEN.read_text())
+    idx, poses = _synthetic_library()
+    q = Query.from_dict({"clip": "clip.bvh", "key_poses": [[0, 4], [1], [2, 6], [3]], "method": "paper"})
+    res = run_query(idx, q, clip_features=np.concatenate([poses, poses]))
+    assert res.delta == golden["synthetic_delta"]
+    for d, want in golden["synthetic"].items():
+        assert res.to_json(None if d == "None" else float(d)) == want
+
+
+@pytest.mark.skipif(not (SHARED / "cmu" / "bvh" / "02_01.bvh").is_file(), reason="shared data not present")
+def test_paper_results_pinned_on_a_real_cmu_query():
+    from mocapsphere_core.motion import load_motion
+
+    golden = json.loads(GOLDEN.read_text())
+    data = SHARED / "cmu" / "bvh"
+    files = ["02_01.bvh", "07_01.bvh", "07_02.bvh", "01_02.bvh", "02_03.bvh", "09_01.bvh", "05_01.bvh",
+             "06_02.bvh"]
+    ms = [load_motion(data / f) for f in files]
+    idx = index_from_features([(f"bvh/{f}", m.features, m.frame_time, m.first_frame) for f, m in zip(files, ms)],
+                              data_dir=data.parent)
+    q = Query.from_dict({"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]], "method": "paper"})
+    res = run_query(idx, q)
+    assert res.delta == golden["cmu_delta"]
+    for d, want in golden["cmu"].items():
+        assert res.to_json(None if d == "None" else float(d)) == want
