@@ -359,6 +359,7 @@ class BrowserState:
         self.result_selected: int | None = None
         self._labels_cache: dict[tuple[int, float], np.ndarray] = {}
         # grid
+        self.view_mode = "clip"  # what the 3D viewport shows: "clip" or "grid" (side by side)
         self.grid_clock = SharedClock()
         self.grid_page = 0
         self.tiles = GRID_TILES
@@ -749,9 +750,12 @@ class BrowserState:
         self.last_query_ms = (time.perf_counter() - t0) * 1000
         self._labels_cache.clear()
         self.grid_page = 0
+        self.result_selected = None
         self.grid_clock.restart()
         self._refresh_rows()
         self._compute_pr_curve()
+        if self.rows:
+            self.view_mode = "grid"  # show what was found, side by side
         self.info(f"query ran in {self.last_query_ms:.0f} ms: {len(self.rows)} results at delta {self.delta:.3f}")
         return True
 
@@ -812,8 +816,8 @@ class BrowserState:
             return
         row = self.rows[r]
         self.result_selected = r
-        if row.entry >= 0:
-            self.select(row.entry, segment=row.segment)
+        if row.entry >= 0 and self.select(row.entry, segment=row.segment):
+            self.view_mode = "clip"
 
     # -- evaluation --------------------------------------------------------------------------
 
@@ -1042,6 +1046,7 @@ class BrowserState:
             "open_result": lambda a: self.open_result(int(a)),
             "play": lambda a: setattr(self.clock, "playing", bool(True if a is None else a)),
             "page": lambda a: self.page(int(a)),
+            "view": lambda a: setattr(self, "view_mode", "grid" if a == "grid" else "clip"),
             "filter": lambda a: setattr(self, "filter_text", str(a)),
         }.get(name)
         if fn is None:

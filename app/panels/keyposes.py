@@ -34,7 +34,8 @@ def draw(ui, state) -> None:
         imgui.text_wrapped("Scrub to a characteristic pose and press K (or 'Mark new pose'). "
                            "Mark the poses in the order they happen.")
     imgui.begin_child("poses")
-    motion = state.motion if state.selected == state.query_entry else None
+    motion = state.motion if state.selected == state.query_entry else (
+        state.motions.get(state.entry_abs(state.query_entry)) if state.query_entry is not None else None)
     for k, kp in enumerate(state.key_poses):
         imgui.push_id(k)
         if ui.scene is not None and motion is not None:

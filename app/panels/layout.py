@@ -42,12 +42,20 @@ GETTING_STARTED = (
 
 
 class BrowserUI:
-    """Draws :class:`app.state.BrowserState`; owns only view choices (mode, prompts, caches)."""
+    """Draws :class:`app.state.BrowserState`; owns only view choices (prompts, caches)."""
+
+    @property
+    def view_mode(self) -> str:
+        """"clip" or "grid": kept in the state (a query run shows the grid, opening a result the clip)."""
+        return self.state.view_mode
+
+    @view_mode.setter
+    def view_mode(self, mode: str) -> None:
+        self.state.view_mode = mode
 
     def __init__(self, state, scene=None):
         self.state = state
         self.scene = scene  # a BrowserScene (None: panels without 3D, e.g. layout tests)
-        self.view_mode = "clip"  # "clip" | "grid"
         self.suggest_p = 4
         self.library_seen = None  # last selection the library list scrolled to
         self.run_cache: dict = {}
@@ -149,12 +157,9 @@ class BrowserUI:
         """Build this frame's UI (between new_frame and render)."""
         s = self.state
         self.hits = {}
-        rows_id = id(s.result)
-        if rows_id != self._last_rows_id:  # a new query result: show the results side by side
-            self._last_rows_id = rows_id
+        if id(s.result) != self._last_rows_id:  # a new query result: fresh strip caches
+            self._last_rows_id = id(s.result)
             self.run_cache.clear()
-            if s.result is not None and s.rows:
-                self.view_mode = "grid"
         self._menu()
         vp = imgui.get_main_viewport()
         dock_id = imgui.get_id("MocapSphereDock")

@@ -57,7 +57,8 @@ def draw(ui, state) -> None:
                                               imgui.SelectableFlags_.span_all_columns)
                 ui.mark(f"library_row_{i}")
                 if clicked:
-                    state.select(i)
+                    if state.select(i):
+                        state.view_mode = "clip"
                     ui.library_seen = i
                 if scroll_to is not None and i == shown[scroll_to]:
                     imgui.set_scroll_here_y(0.5)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from imgui_bundle import imgui
 
-from app.panels.common import help_marker, pose_u32, u32
+from app.panels.common import cover_strip, help_marker, pose_u32, u32
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0)
 
@@ -56,8 +56,12 @@ def draw(ui, state) -> None:
     if imgui.small_button("clear range"):
         state.set_selection(None)
     imgui.same_line()
-    imgui.text(f"query clip: {sel[0]}-{sel[1]} ({(sel[1] - sel[0] + 1) * c.frame_time:.2f} s)" if sel
-               else "query clip: whole motion")
+    if sel:
+        imgui.text(f"query clip: {sel[0]}-{sel[1]} ({(sel[1] - sel[0] + 1) * c.frame_time:.2f} s)")
+    elif (c.range_start, c.range_end) != (0, c.frames - 1):
+        imgui.text(f"looping matched segment {c.range_start}-{c.range_end}")
+    else:
+        imgui.text("query clip: whole motion")
     help_marker("Drag on the bar to scrub. Shift+drag selects the query clip range.\n"
                 "Ticks mark key poses (colour = pose number).")
 
@@ -113,7 +117,7 @@ def timeline_bar(state, height: float) -> None:
     for s in range(0, secs + 1, step):
         x = fx(s / c.frame_time)
         dl.add_line(imgui.ImVec2(x, p.y + height - 6), imgui.ImVec2(x, p.y + height), u32(0.6, 0.6, 0.6), 1.0)
-        dl.add_text(imgui.ImVec2(x + 2, p.y + height - 15), u32(0.6, 0.6, 0.6), f"{s}s")
+        dl.add_text(imgui.ImVec2(x + 2, p.y + height - 24), u32(0.6, 0.6, 0.6), f"{s}s")
     if state.query_entry == state.selected:
         labelled = set()
         for f, k in state.key_frames():
@@ -122,5 +126,13 @@ def timeline_bar(state, height: float) -> None:
             if k not in labelled:  # one number per pose, on its first example
                 labelled.add(k)
                 dl.add_text(imgui.ImVec2(x + 3, p.y), pose_u32(k), str(k))
+    if state.result is not None and state.selected is not None:
+        # this motion's cover sequence under the bar: why it matched (or did not)
+        labels = state.cover_labels(state.selected)
+        segs = []
+        if state.result_selected is not None and state.result_selected < len(state.rows):
+            row = state.rows[state.result_selected]
+            segs = row.segments if row.entry == state.selected else []
+        cover_strip(dl, p.x, p.y + height - 8, w, 7, labels, segs)
     x = fx(c.frame)
     dl.add_line(imgui.ImVec2(x, p.y - 2), imgui.ImVec2(x, p.y + height + 2), u32(1, 1, 1), 2.0)
