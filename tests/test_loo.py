@@ -1,0 +1,102 @@
+"""Leave-one-out evaluation: the protocol on a synthetic library, the table, and `mocapsphere loo` on real CMU files."""
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapsphere_core.evaluate import leave_one_out, loo_queries, loo_query, loo_table
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@dataclass
+class Entry:
+    path: str
+    frames: int
+    frame_time: float = 1 / 30
+    first_frame: int = 0
+
+
+@dataclass
+class Index:
+    data_dir: Path
+    entries: list
+    features: np.ndarray
+    starts: np.ndarray
+    channels: np.ndarray
+
+
+def loop(kind, seconds, seed):
+    """(frames, 24): a cyclic motion of one of three kinds (different loops in feature space), noisy."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(seconds * 30)) / 30
+    ph = 2 * np.pi * t / (0.9 + 0.1 * rng.random())
+    f = np.zeros((len(t), 24))
+    f[:, 3 * kind], f[:, 3 * kind + 1] = 3.0 * np.cos(ph), 3.0 * np.sin(ph)  # real poses differ by 2-4
+    return (f + 0.05 * rng.standard_normal(f.shape)).astype(np.float32)
+
+
+def library():
+    files, labels = {}, {}
+    for kind, name in enumerate(("walk", "run", "wave")):
+        for j in range(3):
+            files[f"{name}{j}.bvh"] = loop(kind, 4, 10 * kind + j)
+            labels[f"{name}{j}.bvh"] = name
+    files["odd0.bvh"], files["odd1.bvh"] = loop(5, 4, 90), loop(6, 4, 91)
+    labels.update({"odd0.bvh": "odd", "odd1.bvh": "odd"})  # a class of 2: never a query
+    names = list(files)
+    starts = np.concatenate([[0], np.cumsum([len(files[n]) for n in names])]).astype(np.int64)
+    feats = np.concatenate([files[n] for n in names])
+    return Index(Path("."), [Entry(n, len(files[n])) for n in names], feats, starts,
+                 np.zeros((len(feats), 4), np.float32)), labels
+
+
+def test_loo_queries_every_member_of_classes_with_three_files():
+    index, labels = library()
+    got = loo_queries(index, labels)
+    assert len(got) == 9 and {lab for _, lab in got} == {"walk", "run", "wave"}
+    q, feats = loo_query(index, 0, "robust")
+    assert q.clip == "walk0.bvh" and q.delta is None and q.frame_range is not None
+    assert len(q.key_poses) == 3 and len(feats) == index.entries[0].frames
+
+
+def test_leave_one_out_records_and_table():
+    index, labels = library()
+    recs = leave_one_out(index, labels)
+    assert len(recs) == 9
+    for r in recs:
+        for k in ("paper_auto", "paper_best", "robust_auto", "robust_best"):
+            assert 0.0 <= r[k] <= 1.0
+        assert r["paper_best"] >= r["paper_auto"]  # the sweep includes the automatic delta
+    # Three cleanly different loops: the default method finds each class exactly.
+    assert all(r["robust_auto"] == 1.0 for r in recs)
+    table = loo_table(recs)
+    assert "| walk | 3 |" in table and "**mean over classes**" in table and "odd" not in table
+    recs[0]["label"] = "other"
+    assert "mean without other" in loo_table(recs)
+
+
+@pytest.mark.skipif(not (SHARED / "cmu" / "labels.csv").is_file(), reason="shared data not present")
+def test_cli_loo_on_real_cmu_files(tmp_path, capsys, monkeypatch):
+    from mocapsphere_core.cli import main
+
+    files = ["02_01.bvh", "07_01.bvh", "07_02.bvh", "09_01.bvh", "09_02.bvh", "02_03.bvh", "01_02.bvh"]
+    (tmp_path / "lib" / "bvh").mkdir(parents=True)
+    for f in files:  # links, not copies, of the shared data
+        (tmp_path / "lib" / "bvh" / f).symlink_to(SHARED / "cmu" / "bvh" / f)
+    rows = [line for line in (SHARED / "cmu" / "labels.csv").read_text().splitlines()
+            if line.split(",")[0] in files or line.startswith("file,")]
+    (tmp_path / "labels.csv").write_text("\n".join(rows) + "\n")
+    monkeypatch.setenv("MOCAPSPHERE_CACHE", str(tmp_path / "cache"))
+    assert main(["index", str(tmp_path / "lib"), "--quiet", "--workers", "1"]) == 0
+    capsys.readouterr()
+    assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
+                 "--json", str(tmp_path / "loo.json")]) == 0
+    out = capsys.readouterr().out
+    assert "| walk | 3 |" in out and "| run | 3 |" in out and "robust @ auto delta" in out
+    assert "paper @ best delta" in out and (tmp_path / "loo.json").is_file()
+    assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
+                 "--method", "paper"]) == 0
+    assert "robust" not in capsys.readouterr().out
