@@ -295,8 +295,10 @@ class BrowserUI:
         self.scene_rect = (p.x, p.y, w, h)
         io = imgui.get_io()
         if self.scene is not None:
-            fb_h = io.display_size.y
-            rect_gl = (int(p.x), int(fb_h - p.y - h), int(w), int(h))
+            # GL viewports are in framebuffer pixels (y up); ImGui works in window points (HiDPI: x2)
+            sx, sy = io.display_framebuffer_scale.x or 1.0, io.display_framebuffer_scale.y or 1.0
+            fb_h = io.display_size.y * sy
+            rect_gl = (int(p.x * sx), int(fb_h - (p.y + h) * sy), int(w * sx), int(h * sy))
             if self.view_mode == "clip":
                 if imgui.is_item_active() and imgui.is_mouse_dragging(0, 1.0):
                     self.scene.camera.orbit(-io.mouse_delta.x * 0.01, io.mouse_delta.y * 0.01)
@@ -311,7 +313,7 @@ class BrowserUI:
                         dl.add_text(imgui.ImVec2(p.x + 12, p.y + 10 + 17 * i),
                                     u32(0.45, 0.47, 0.5) if done else u32(0.12, 0.14, 0.2), line)
             else:
-                self._views, tiles = self.scene.grid(s, rect_gl, int(fb_h))
+                self._views, tiles = self.scene.grid(s, rect_gl, int(fb_h), (sx, sy))
                 dl = imgui.get_window_draw_list()
                 for t in tiles:
                     row = s.rows[t.row]

@@ -108,7 +108,8 @@ class BrowserScene:
 
     # -- grid --------------------------------------------------------------------------------
 
-    def grid(self, state, rect_gl: tuple[int, int, int, int], fb_height: int) -> tuple[list[View], list[Tile]]:
+    def grid(self, state, rect_gl: tuple[int, int, int, int], fb_height: int,
+             scale: tuple[float, float] = (1.0, 1.0)) -> tuple[list[View], list[Tile]]:
         """Tiles of the current grid page: each loops its first matched segment on the shared clock."""
         rows = state.grid_rows()
         n = state.tiles
@@ -119,7 +120,8 @@ class BrowserScene:
         for slot, r in enumerate(rows):
             rect = rects[slot]
             row = state.rows[r]
-            screen = (rect[0], fb_height - rect[1] - rect[3], rect[2], rect[3])
+            sx, sy = scale  # tile rects back in window points, where ImGui draws the labels
+            screen = (rect[0] / sx, (fb_height - rect[1] - rect[3]) / sy, rect[2] / sx, rect[3] / sy)
             m = state.motions.get(state.entry_abs(row.entry)) if row.entry >= 0 else None
             if m is None:
                 views.append(View(rect, self.grid_cameras[slot], []))
