@@ -11,7 +11,6 @@ Core functions are injected (:class:`Core`) so the state can be unit-tested with
 from __future__ import annotations
 
 import csv
-import hashlib
 import json
 import os
 import queue
