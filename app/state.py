@@ -103,6 +103,7 @@ class ResultRow:
     score: float
     segments: list[tuple[int, int]]  # inclusive frame ranges of the matched runs
     label: str | None = None
+    name: str = ""  # short display name
 
     @property
     def segment(self) -> tuple[int, int]:
@@ -335,6 +336,7 @@ class BrowserState:
         self.filter_text = ""
         self._index_thread: threading.Thread | None = None
         self._entry_labels = None  # (index, labels per entry)
+        self._entry_names = None  # (index, display names per entry)
         self._filtered = None  # ((index, filter), entries)
         self._index_done: queue.Queue = queue.Queue()
         self.motions = MotionCache(self._load_motion_abs)
@@ -459,6 +461,17 @@ class BrowserState:
                 lab = getattr(e, "label", None)
                 labs.append(lab or self.labels.get(e.path) or self.labels.get(Path(e.path).name))
             cache = self._entry_labels = (self.index, labs)
+        return cache[1][i]
+
+    def entry_name(self, i: int) -> str:
+        """A short display name: the file stem without the prefix every file shares ("dataset-1_")."""
+        cache = self._entry_names
+        if cache is None or cache[0] is not self.index:
+            stems = [Path(e.path).stem for e in self.index.entries]
+            prefix = os.path.commonprefix(stems) if len(stems) > 1 else ""
+            cut = max(prefix.rfind("_"), prefix.rfind("-"))
+            prefix = prefix[:cut + 1] if cut >= 3 else ""
+            cache = self._entry_names = (self.index, [st[len(prefix):] or st for st in stems])
         return cache[1][i]
 
     def entry_abs(self, i: int) -> str:
@@ -786,6 +799,7 @@ class BrowserState:
                     score=float(getattr(m, "score", 0.0)),
                     segments=segs,
                     label=self.entry_label(entry) if entry is not None else None,
+                    name=self.entry_name(entry) if entry is not None else Path(str(m.file)).stem,
                 )
             )
         order = {"similar": 0, "main_similar": 1}

@@ -64,3 +64,19 @@ def help_marker(text: str) -> None:
     imgui.text_disabled("(?)")
     if imgui.is_item_hovered():
         imgui.set_tooltip(text)
+
+
+def fit_text(text: str, width: float) -> str:
+    """``text`` cut (with an ellipsis) to fit ``width`` pixels in the current font."""
+    if width <= 0:
+        return ""
+    if imgui.calc_text_size(text).x <= width:
+        return text
+    lo, hi = 0, len(text)
+    while lo < hi:  # longest prefix that fits with the ellipsis
+        mid = (lo + hi + 1) // 2
+        if imgui.calc_text_size(text[:mid] + "...").x <= width:
+            lo = mid
+        else:
+            hi = mid - 1
+    return text[:lo] + "..."

@@ -70,9 +70,13 @@ def draw(ui, state) -> None:
             imgui.end_group()
             imgui.pop_id()
             break
+        right = imgui.get_cursor_screen_pos().x + imgui.get_content_region_avail().x
         for j, f in enumerate(kp.frames):
-            if j:
-                imgui.same_line()
+            if j:  # chips wrap onto the next line when the panel is narrow
+                chip = imgui.calc_text_size(str(f)).x + 2 * imgui.get_style().frame_padding.x
+                last = imgui.get_item_rect_max().x
+                if last + imgui.get_style().item_spacing.x + chip < right:
+                    imgui.same_line()
             if imgui.small_button(f"{f}##f{j}"):
                 state.jump_to_pose(k, j)
             if imgui.is_item_hovered():

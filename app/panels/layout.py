@@ -14,7 +14,7 @@ from typing import Callable
 from imgui_bundle import imgui
 
 from app.panels import evaluation, keyposes, library, results, timeline
-from app.panels.common import ERROR_COLOR, MATCH_COLORS, WARN_COLOR, u32
+from app.panels.common import ERROR_COLOR, MATCH_COLORS, WARN_COLOR, fit_text, u32
 
 # First-start dock layout (fractions of the node being split); the ini file remembers changes.
 DOCK = {"left": 0.235, "right": 0.28 / 0.765, "library": 0.52, "query": 0.62, "timeline": 0.30}
@@ -285,7 +285,7 @@ class BrowserUI:
             if imgui.small_button("Pause" if s.grid_clock.playing else "Play"):
                 s.grid_clock.playing = not s.grid_clock.playing
         elif s.selected is not None:
-            imgui.text(Path(s.index.entries[s.selected].path).name + (f"  [{s.entry_label(s.selected)}]"
+            imgui.text(s.index.entries[s.selected].path + (f"  [{s.entry_label(s.selected)}]"
                                                                        if s.entry_label(s.selected) else ""))
         p = imgui.get_cursor_screen_pos()
         avail = imgui.get_content_region_avail()
@@ -321,10 +321,11 @@ class BrowserUI:
                     col = u32(*MATCH_COLORS.get(row.match, (0.3, 0.3, 0.3, 1)))
                     dl.add_rect(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + th), u32(0.55, 0.57, 0.62), 0.0, 1.0)
                     dl.add_rect_filled(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + 18), u32(1, 1, 1, 0.75))
+                    kind = "similar" if row.match == "similar" else "main similar"
+                    kind_w = imgui.calc_text_size(kind).x
                     dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12),
-                                f"{t.row + 1}. {Path(row.file).stem}")
-                    dl.add_text(imgui.ImVec2(x + tw - 100, y + 2), col,
-                                "similar" if row.match == "similar" else "main similar")
+                                fit_text(f"{t.row + 1}. {row.name}", tw - kind_w - 16))
+                    dl.add_text(imgui.ImVec2(x + tw - kind_w - 6, y + 2), col, kind)
                     if t.frame is None:
                         dl.add_text(imgui.ImVec2(x + 8, y + 26), u32(0.3, 0.3, 0.3), "loading...")
                     else:

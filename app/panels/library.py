@@ -34,7 +34,7 @@ def draw(ui, state) -> None:
     table_h = avail.y - (imgui.get_frame_height_with_spacing() * (1 + min(len(errors), 4)) if errors else 0)
     if idx is not None and imgui.begin_table("motions", 5, TABLE_FLAGS, imgui.ImVec2(0, max(table_h, 80))):
         imgui.table_setup_scroll_freeze(0, 1)
-        for name, w in (("name", 1.6), ("duration", 1.0), ("frames", 0.9), ("fps", 0.6), ("label", 1.0)):
+        for name, w in (("name", 2.4), ("duration", 1.0), ("frames", 0.9), ("fps", 0.55), ("label", 1.0)):
             imgui.table_setup_column(name, 0, w)
         imgui.table_headers_row()
         shown = state.filtered_entries()
@@ -53,7 +53,7 @@ def draw(ui, state) -> None:
                 imgui.table_next_row()
                 imgui.table_next_column()
                 sel = state.selected == i
-                clicked, _ = imgui.selectable(f"{Path(e.path).stem}##m{i}", sel,
+                clicked, _ = imgui.selectable(f"{state.entry_name(i)}##m{i}", sel,
                                               imgui.SelectableFlags_.span_all_columns)
                 ui.mark(f"library_row_{i}")
                 if clicked:

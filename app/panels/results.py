@@ -7,7 +7,7 @@ from pathlib import Path
 
 from imgui_bundle import imgui
 
-from app.panels.common import MATCH_COLORS, cover_strip, help_marker, runs
+from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
 
 DELTA_RANGE = (0.02, 2.0)
 
@@ -64,16 +64,23 @@ def draw(ui, state) -> None:
                 ui.view_mode = "clip"
             if imgui.is_item_hovered():
                 segs = ", ".join(f"{a}-{b}" for a, b in row.segments[:6])
-                imgui.set_tooltip(f"{row.file}\nsegments: {segs}\nclick to open at its segment")
+                imgui.set_tooltip(f"{row.file}  ({row.label or 'no label'})\n{row.match}, score {row.score:.3f}\n"
+                                  f"segments: {segs}\nclick to open at its segment")
             dl = imgui.get_window_draw_list()
             col = imgui.color_convert_float4_to_u32(imgui.ImVec4(*MATCH_COLORS.get(row.match, (1, 1, 1, 1))))
             white = imgui.color_convert_float4_to_u32(imgui.ImVec4(0.92, 0.92, 0.92, 1))
             grey = imgui.color_convert_float4_to_u32(imgui.ImVec4(0.6, 0.6, 0.6, 1))
-            dl.add_text(imgui.ImVec2(p.x + 2, p.y + 1), white, f"{r + 1:>2}. {Path(row.file).stem}")
-            dl.add_text(imgui.ImVec2(p.x + 100, p.y + 1), col, "similar" if row.match == "similar" else "main similar")
             seg = row.segment
-            dl.add_text(imgui.ImVec2(p.x + 200, p.y + 1), grey,
-                        f"{row.score:.2f}  {len(row.segments)} seg {seg[0]}-{seg[1]}  {row.label or ''}")
+            kind = "similar" if row.match == "similar" else "main sim."
+            info = f"{row.score:.2f}  {seg[0]}-{seg[1]}" + (f" +{len(row.segments) - 1}" if len(row.segments) > 1 else "")
+            info_w = imgui.calc_text_size(info).x
+            kind_w = imgui.calc_text_size("main sim.").x
+            x_info = p.x + w - info_w - 4
+            x_kind = x_info - kind_w - 10
+            name = fit_text(f"{r + 1:>2}. {row.name}", x_kind - p.x - 8)
+            dl.add_text(imgui.ImVec2(p.x + 2, p.y + 1), white, name)
+            dl.add_text(imgui.ImVec2(x_kind, p.y + 1), col, kind)
+            dl.add_text(imgui.ImVec2(x_info, p.y + 1), grey, info)
             labels = state.cover_labels(row.entry)
             key = (row.entry, state.delta)
             cr = ui.run_cache.get(key)

@@ -16,6 +16,7 @@ import numpy as np
 from app.render.camera import OrbitCamera
 from app.render.filmstrip import filmstrip, sample_frames
 from app.render.scene import SkeletonRenderer, View
+from app.render.skeleton import skeleton_height
 from app.render.viewports import Track, grid_rects
 
 # Pose k's colour (1-based; 0 = uncovered is left blank): the same in timeline ticks, strips, thumbnails.
@@ -29,6 +30,31 @@ POSE_COLORS = np.array([
 def pose_color(k: int) -> tuple[float, float, float]:
     """RGB of pose ``k`` (1-based)."""
     return tuple(float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
+
+
+def motion_track(motion, color_index: int = 0) -> Track:
+    """A renderer ``Track`` of a core ``Motion`` whose joint 0 moves with the pelvis.
+
+    Some skeletons (Bandai Namco) hang the pelvis under a reference joint that stays at the origin;
+    drawn as is, that gives a bone from the floor's origin to the hips, and cameras that follow
+    joint 0 would watch the origin. The pelvis's ancestors are moved onto the pelvis, so their bone
+    has zero length (the renderer drops it) and framing follows the body.
+    """
+    pos = np.asarray(motion.positions, float)
+    parents = np.asarray(motion.bvh.hierarchy.parents)
+    root = int(getattr(motion.roles, "root", 0) or 0)
+    ancestors, j = [], int(parents[root]) if root < len(parents) else -1
+    while j >= 0:
+        ancestors.append(j)
+        j = int(parents[j])
+    if ancestors:
+        pos = pos.copy()
+        pos[:, ancestors] = pos[:, root:root + 1]
+    first = int(getattr(motion, "first_frame", 0))
+    height = skeleton_height(pos[first:] if len(pos) > first else pos)
+    return Track.from_positions(pos, parents, motion.roles.side, color_index=color_index, height=height,
+                                frame_time=float(motion.frame_time), first_frame=first,
+                                label=str(getattr(motion, "path", "")))
 
 
 class ImageTarget:
@@ -83,7 +109,7 @@ class BrowserScene:
         if hit is None or hit[0] is not motion:
             if len(self._tracks) > 48:
                 self._tracks.clear()
-            hit = (motion, Track.from_motion(motion, color_index=color_index))
+            hit = (motion, motion_track(motion, color_index))
             self._tracks[key] = hit
         return hit[1]
 
@@ -189,8 +215,14 @@ class BrowserScene:
             return None
         tr = self.track(m)
         a, b = state.selection or (int(getattr(m, "first_frame", 0)), tr.frames - 1)
-        keys = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else []
-        frames = sorted(set(sample_frames(a, b, 12)) | {f for f in keys if a <= f <= b})
+        # one heavy figure per pose (its first example in the range), ghosts in between
+        keys = []
+        if state.query_entry == state.selected:
+            for kp in state.key_poses:
+                inside = [f for f in kp.frames if a <= f <= b]
+                if inside:
+                    keys.append(inside[0])
+        frames = sorted(set(sample_frames(a, b, 12)) | set(keys))
         key = (id(m), a, b, tuple(keys), size)
         if self._strip is not None and self._strip[0] == key:
             return self._strip[1].glo
