@@ -75,8 +75,9 @@ def draw(ui, state) -> None:
             info = f"{row.score:.2f}  {seg[0]}-{seg[1]}" + (f" +{len(row.segments) - 1}" if len(row.segments) > 1 else "")
             info_w = imgui.calc_text_size(info).x
             kind_w = imgui.calc_text_size("main sim.").x
+            slot_w = max(info_w, imgui.calc_text_size("0.00  000-000 +0").x)  # a steady column
             x_info = p.x + w - info_w - 4
-            x_kind = x_info - kind_w - 10
+            x_kind = p.x + w - slot_w - kind_w - 14
             name = fit_text(f"{r + 1:>2}. {row.name}", x_kind - p.x - 8)
             dl.add_text(imgui.ImVec2(p.x + 2, p.y + 1), white, name)
             dl.add_text(imgui.ImVec2(x_kind, p.y + 1), col, kind)
