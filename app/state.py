@@ -346,6 +346,7 @@ class BrowserState:
         self.clock = PlaybackClock()
         self.selection: tuple[int, int] | None = None
         self._pending_select: tuple[int, int | None] | None = None
+        self._pending_path: str | None = None
         # query
         self.key_poses: list[KeyPose] = []
         self.delta = 0.6
@@ -448,6 +449,9 @@ class BrowserState:
             e, f = self._pending_select
             self._pending_select = None
             self.select(e, frame=f)
+        if self._pending_path is not None:
+            path, self._pending_path = self._pending_path, None
+            self.select_path(path)
         if not self._restored:
             self._restored = True
             self.restore_autosave()
@@ -558,10 +562,12 @@ class BrowserState:
         return True
 
     def select_path(self, path: str) -> bool:
+        """Open the motion at ``path`` (relative, absolute or a unique base name)."""
+        if self.index is None and self.indexing:
+            self._pending_path = path  # opened as soon as the index is ready
+            return False
         i = self.find_entry(path)
         if i is None:
-            if self.indexing:
-                self._pending_path = path
             self.error(f"{path}: not in the library")
             return False
         return self.select(i)

@@ -330,3 +330,23 @@ def test_scripted_actions_and_bad_action(state):
     state.dispatch({"nonsense": 1})
     assert state.selected == 1 and state.key_poses[0].frames == [3]
     assert "unknown scripted action" in state.messages[-1].text
+
+
+def test_selecting_while_indexing_opens_the_motion_when_ready(tmp_path):
+    import time as _time
+
+    core, _ = make_fake_core(tmp_path)
+    slow = core.build_index
+
+    def build(*a, **k):
+        _time.sleep(0.2)
+        return slow(*a, **k)
+
+    core.build_index = build
+    s = BrowserState(core, autosave_path=tmp_path / "a.json")
+    s.open_library(tmp_path)
+    assert s.indexing and s.index is None
+    assert not s.select_path("m1.bvh")  # not yet: remembered
+    s.wait_index()
+    assert s.selected == 1 and s.motion is not None
+    assert not any(m.level == "error" for m in s.messages)
