@@ -199,8 +199,8 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
 # poses do, so a radius of a few separations is what finds them. Fitted on both shared datasets together.
 RADIUS_SEPARATION = 3.0
 RADIUS_SPREAD = 1.0
-RADIUS_MIN = 1.4
-RADIUS_MAX = 3.0
+RADIUS_MIN = 1.2
+RADIUS_MAX = 2.5
 
 
 def auto_radii(centres, *, separation: float | None = None, spread: float | None = None,
