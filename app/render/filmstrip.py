@@ -39,12 +39,13 @@ def filmstrip(track: Track, frames: Sequence[int], rect, *, key_frames: Sequence
     """
     frames = [int(f) for f in frames]
     keys = set(int(k) for k in key_frames)
-    pos = heading_rotation(track.positions)
+    root, body = track.root, track.skeleton.body
+    pos = heading_rotation(track.positions, root)
     poses = pos[frames].copy()                                    # (n, joints, 3)
     if mode == "spread":
         slots = np.arange(len(frames)) * spacing
-        poses[:, :, 0] += (slots - poses[:, 0, 0])[:, None]
-        poses[:, :, 2] -= poses[:, :1, 2]
+        poses[:, :, 0] += (slots - poses[:, root, 0])[:, None]
+        poses[:, :, 2] -= poses[:, root:root + 1, 2]
     elif mode != "ghost":
         raise ValueError(f"filmstrip mode must be 'spread' or 'ghost', not {mode!r}")
     seg = track.segment
@@ -58,13 +59,14 @@ def filmstrip(track: Track, frames: Sequence[int], rect, *, key_frames: Sequence
         figures.append(Figure(p, track.skeleton, track.color, weight=weight,
                               fade=fade, tint=HIGHLIGHT if in_seg else None, tint_amount=0.3,
                               shadow=is_key or not keys or mode == "spread"))
-        top = p[np.argmax(p[:, 1])]
-        anchors.append((f, np.array([top[0], p[:, 1].max() + 0.08, top[2]]), is_key))
+        top = p[body[np.argmax(p[body, 1])]]
+        anchors.append((f, np.array([top[0], top[1] + 0.08, top[2]]), is_key))
     # Key poses drawn last so ghosts never hide them at equal depth.
     figures.sort(key=lambda fg: fg.weight)
     cam = OrbitCamera(yaw=0.0, pitch=math.radians(10))
-    lo = poses.reshape(-1, 3).min(0) - [0.15, 0.0, 0.15]
-    hi = poses.reshape(-1, 3).max(0) + [0.15, 0.2, 0.15]
+    drawn = poses[:, body].reshape(-1, 3)
+    lo = drawn.min(0) - [0.15, 0.0, 0.15]
+    hi = drawn.max(0) + [0.15, 0.2, 0.15]
     lo[1] = 0.0
     cam.frame_bounds(lo, hi, rect[2] / max(rect[3], 1), margin=1.04)
     return View(rect, cam, figures, ground_center=cam.target[[0, 2]]), anchors

@@ -54,23 +54,36 @@ class Skeleton:
     """What the renderer needs to know about a skeleton.
 
     parents: ``(joints,)`` int, -1 for a root. side: ``(joints,)`` int8, -1 right, 0 centre,
-    +1 left. bones: ``(bones, 2)`` (child, parent) pairs with non-zero length.
+    +1 left. bones: ``(bones, 2)`` (child, parent) pairs with non-zero length, inside the body.
     joints: ``(n,)`` indices of joints drawn as spheres (one per distinct position).
+    root: the body's root joint (the skeleton roles' pelvis). Only it and its descendants are
+    drawn: a BVH ROOT above it (Bandai's ``joint_Root``, a reference point on the floor) is not
+    part of the body.
     """
 
     parents: np.ndarray
     side: np.ndarray
     bones: np.ndarray
     joints: np.ndarray
+    root: int = 0
+
+    @property
+    def body(self) -> np.ndarray:
+        """``(n,)`` indices of the root and its descendants (the joints that make the figure)."""
+        return np.nonzero(body_mask(self.parents, self.root))[0]
 
     @classmethod
-    def build(cls, parents, side=None, rest: np.ndarray | None = None) -> "Skeleton":
+    def build(cls, parents, side=None, rest: np.ndarray | None = None, root: int = 0) -> "Skeleton":
         """From parents, sides and a rest pose ``(joints, 3)`` used to drop zero-length bones
-        (CMU's LHipJoint/RHipJoint/LowerBack-style zero OFFSETs)."""
+        (CMU's LHipJoint/RHipJoint/LowerBack-style zero OFFSETs). ``root``: the body's root
+        joint; its strict ancestors and the bones to them are left out."""
         parents = np.asarray(parents, np.int64)
         n = len(parents)
+        root = int(root)
         side = np.zeros(n, np.int8) if side is None else np.asarray(side, np.int8)
-        child = np.nonzero(parents >= 0)[0]
+        body = body_mask(parents, root)
+        child = np.nonzero((parents >= 0) & body)[0]
+        child = child[child != root]          # the root's own bone goes to an ancestor
         keep = np.ones(len(child), bool)
         if rest is not None:
             rest = np.asarray(rest, float)
@@ -81,29 +94,44 @@ class Skeleton:
         # A joint whose bone has zero length coincides with its parent: one sphere is enough.
         coincident = np.zeros(n, bool)
         coincident[child[~keep]] = True
-        return cls(parents, side, bones, np.nonzero(~coincident)[0])
+        return cls(parents, side, bones, np.nonzero(body & ~coincident)[0], root)
 
     @classmethod
     def from_motion(cls, motion) -> "Skeleton":
-        """From a ``mocapsphere_core.motion.Motion``."""
+        """From a ``mocapsphere_core.motion.Motion`` (body rooted at ``motion.roles.root``)."""
         rest = motion.positions[0]
-        return cls.build(motion.bvh.hierarchy.parents, motion.roles.side, rest)
+        return cls.build(motion.bvh.hierarchy.parents, motion.roles.side, rest, root=motion.roles.root)
 
 
-def normalise(positions: np.ndarray, height: float | None = None) -> np.ndarray:
-    """File-unit ``(frames, joints, 3)`` -> drawing units (heights), ground at y = 0,
-    first frame's root (joint 0) at x = z = 0. Returns float32 of the same shape."""
+def body_mask(parents, root: int = 0) -> np.ndarray:
+    """``(joints,)`` bool: True for ``root`` and its descendants. BVH lists a parent before
+    its children, so one pass in file order suffices (a few dozen joints, not per frame)."""
+    parents = np.asarray(parents, np.int64)
+    mask = np.zeros(len(parents), bool)
+    if len(parents):
+        mask[int(root)] = True
+        for j in range(int(root) + 1, len(parents)):
+            mask[j] = parents[j] >= 0 and mask[parents[j]]
+    return mask
+
+
+def normalise(positions: np.ndarray, height: float | None = None, *, root: int = 0,
+              joints: np.ndarray | None = None) -> np.ndarray:
+    """File-unit ``(frames, joints, 3)`` -> drawing units (heights), ground at y = 0 (the lowest
+    of ``joints``, default all), first frame's ``root`` joint at x = z = 0. Returns float32 of
+    the same shape."""
     pos = np.asarray(positions, float)
-    h = skeleton_height(pos) if height is None else float(height)
+    body = pos if joints is None else pos[:, joints]
+    h = skeleton_height(body) if height is None else float(height)
     out = pos / h
-    shift = np.array([out[0, 0, 0], out[..., 1].min(), out[0, 0, 2]])
+    shift = np.array([out[0, root, 0], body[..., 1].min() / h, out[0, root, 2]])
     return (out - shift).astype(np.float32)
 
 
-def heading_rotation(positions: np.ndarray) -> np.ndarray:
-    """Rotate normalised ``(frames, joints, 3)`` about Y so the root travels along +X
+def heading_rotation(positions: np.ndarray, root: int = 0) -> np.ndarray:
+    """Rotate normalised ``(frames, joints, 3)`` about Y so the ``root`` joint travels along +X
     (filmstrips spread along X). A clip that barely moves is returned unchanged."""
-    root = positions[:, 0]
+    root = positions[:, root]
     d = root[-1] - root[0]
     if np.hypot(d[0], d[2]) < 0.2:
         return positions

@@ -40,26 +40,45 @@ class Track:
     label: str = ""
 
     @classmethod
-    def from_positions(cls, positions, parents, side=None, *, color_index=0, height=None, **kw) -> "Track":
-        """From file-unit positions ``(frames, joints, 3)``; the rest pose is frame 0."""
+    def from_positions(cls, positions, parents, side=None, *, color_index=0, height=None, root: int = 0,
+                       **kw) -> "Track":
+        """From file-unit positions ``(frames, joints, 3)``; the rest pose is frame 0.
+        ``root``: the body's root joint (see ``Skeleton``); only it and its descendants are drawn,
+        set the ground and scale, and the camera follows it."""
         positions = np.asarray(positions, float)
-        sk = Skeleton.build(parents, side, positions[0])
-        return cls(normalise(positions, height), sk, skeleton_color(color_index), **kw)
+        sk = Skeleton.build(parents, side, positions[0], root=root)
+        return cls(normalise(positions, height, root=sk.root, joints=sk.body), sk, skeleton_color(color_index), **kw)
 
     @classmethod
     def from_motion(cls, motion, *, color_index=0, **kw) -> "Track":
-        """From a ``mocapsphere_core.motion.Motion`` (units normalised by its own height)."""
+        """From a ``mocapsphere_core.motion.Motion`` (units normalised by its own height), rooted at
+        ``motion.roles.root`` (the pelvis, also where a BVH ROOT sits above it)."""
         first = int(getattr(motion, "first_frame", 0))
         pos = np.asarray(motion.positions, float)
-        height = skeleton_height(pos[first:] if len(pos) > first else pos)
+        root = int(motion.roles.root)
+        body = Skeleton.build(motion.bvh.hierarchy.parents, root=root).body
+        height = skeleton_height((pos[first:] if len(pos) > first else pos)[:, body])
         kw.setdefault("label", str(getattr(motion, "path", "")))
         return cls.from_positions(pos, motion.bvh.hierarchy.parents, motion.roles.side,
-                                  color_index=color_index, height=height,
+                                  color_index=color_index, height=height, root=root,
                                   frame_time=float(motion.frame_time), first_frame=first, **kw)
 
     @property
     def frames(self) -> int:
         return len(self.positions)
+
+    @property
+    def root(self) -> int:
+        """The body's root joint index (``skeleton.root``)."""
+        return int(self.skeleton.root)
+
+    def root_at(self, frame: int) -> np.ndarray:
+        """``(3,)`` position of the body's root at ``frame`` (what cameras follow and frame)."""
+        return self.positions[int(frame), self.root]
+
+    def body_positions(self, frames=slice(None)) -> np.ndarray:
+        """``(frames, body joints, 3)``: only the drawn joints (no reference joint on the floor)."""
+        return self.positions[frames][:, self.skeleton.body]
 
     def frame_at(self, time_s: float) -> int:
         """Frame shown at ``time_s`` on the shared clock: loops the segment (or the clip)."""
@@ -116,7 +135,7 @@ def grid_rects(n: int, size: tuple[int, int], cols: int | None = None, gap: int 
 def reset_camera(track: Track, frame: int, rect, camera: OrbitCamera | None = None) -> OrbitCamera:
     """'Reset view': frame the figure at ``frame`` by its height (same fill for every motion)."""
     cam = camera or OrbitCamera()
-    cam.frame_figure(track.positions[frame, 0], rect[2] / max(rect[3], 1))
+    cam.frame_figure(track.root_at(frame), rect[2] / max(rect[3], 1))
     return cam
 
 
@@ -124,7 +143,7 @@ def track_view(track: Track, frame: int, rect, camera: OrbitCamera, *, follow_ro
                highlight: bool = True) -> View:
     """The View of ``track`` at ``frame``: tinted inside its matched segment (if ``highlight``),
     a ground ring under the root near a key-pose frame; the camera follows the root if asked."""
-    root = track.positions[frame, 0]
+    root = track.root_at(frame)
     if follow_root:
         camera.follow(root)
     marker = (float(root[0]), float(root[2])) if track.near_key(frame) else None
@@ -134,7 +153,7 @@ def track_view(track: Track, frame: int, rect, camera: OrbitCamera, *, follow_ro
 def frame_motion(track: Track, rect, camera: OrbitCamera | None = None, frames: slice | None = None) -> OrbitCamera:
     """'Reset view' for a whole clip (or ``frames``): fit every pose of it, keeping yaw/pitch."""
     cam = camera or OrbitCamera()
-    p = track.positions[frames or slice(track.first_frame, None)].reshape(-1, 3)
+    p = track.body_positions(frames or slice(track.first_frame, None)).reshape(-1, 3)
     lo, hi = p.min(0), p.max(0)
     lo[1] = 0.0
     cam.frame_bounds(lo - 0.05, hi + 0.05, rect[2] / max(rect[3], 1))
