@@ -175,3 +175,23 @@ def test_contact_sheet_one_tile_per_result_not_blank():
             assert hue_pixels(tile, skeleton_color(i)) > 50, f"tile {i} lacks its skeleton colour"
         else:
             assert (tile == 255).all(), "the cell after the last result stays empty"
+
+
+def test_key_poses_labelled_with_their_pose_number(monkeypatch):
+    """Key-pose frames read "P<k>" (frame number small beside it); other poses their frame number."""
+    from app.render import headless, labels
+    from app.render.filmstrip import filmstrip
+
+    tr = Track.from_positions(syn.walk_clip(60), syn.PARENTS, syn.SIDE)
+    rect = (0, 0, 400, 150)
+    view, anchors = filmstrip(tr, [0, 10, 20, 30, 40], rect, key_frames=[10, 30])
+    written = []
+    monkeypatch.setattr(labels, "text", lambda d, xy, s, **kw: written.append((s, kw.get("bold", False))))
+    layer, d = labels.overlay(__import__("PIL.Image", fromlist=["Image"]).new("RGB", rect[2:]))
+    headless.draw_strip_labels(d, anchors, view.camera, rect, rect[3])
+    assert ("P1", True) in written and ("P2", True) in written
+    assert {"0", "10", "20", "30", "40"} <= {s for s, _ in written}
+    written.clear()
+    headless.draw_strip_labels(d, anchors, view.camera, rect, rect[3], poses={30: 1, 10: 3})
+    assert [s for s, b in written if b] == ["P3", "P1"]
+    assert headless.key_pose_numbers([30, 10, 10]) == {10: 1, 30: 2}

@@ -93,7 +93,7 @@ def cmd_sheet(a) -> None:
     from mocapsphere_core.index import load_index
     from mocapsphere_core.query import run_query, load_query
 
-    from .sheet import SheetTile, match_key_frames, render_sheet
+    from .sheet import SheetTile, match_key_poses, render_sheet
 
     index = load_index(a.index)
     query = load_query(a.query)
@@ -106,9 +106,11 @@ def cmd_sheet(a) -> None:
         clip = query.resolve_clip(data_dir)
         tr = _track(clip)
         tr.color = QUERY_COLOR
-        keys = sorted({f for frames in query.key_poses for f in frames})
+        poses = {int(f): k for k, frames in enumerate(query.key_poses, 1) for f in frames}
+        keys = sorted(poses)
         s, e = query.frame_range or (min(keys), max(keys))
-        tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}  key poses {keys}", key_frames=keys))
+        marked = ", ".join(f"P{k} {f}" for f, k in sorted(poses.items(), key=lambda fk: (fk[1], fk[0])))
+        tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}   key poses {marked}", key_poses=poses))
         tr.label = f"QUERY {clip.name}"
     for i, m in enumerate(matches):
         seg = tuple(m.segments[0]) if m.segments else (0, 0)
@@ -122,7 +124,7 @@ def cmd_sheet(a) -> None:
         tr.label = f"{i + 1}. {Path(m.file).name}"
         tiles.append(SheetTile(tr, seg, f"{i + 1}. {Path(m.file).name}   {label}   score {m.score:.3f}"
                                f"   frames {seg[0]}-{seg[1]}{more}",
-                               key_frames=match_key_frames(result, m, seg, delta)))
+                               key_poses=match_key_poses(result, m, seg, delta)))
     title = (f"{query.name or Path(query.clip).name}: {len(matches)} of {len(result.at_delta(delta))} "
              f"results at delta {delta:.3g}  ({Path(a.index).name})")
     if not matches:

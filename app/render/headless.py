@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 from PIL import Image
@@ -37,14 +37,35 @@ def render_views(views: Sequence[View], size: tuple[int, int], samples: int = 4)
         target.release()
 
 
-def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: int, size=13) -> None:
-    """Frame numbers above each pose; key poses bold and boxed."""
+def key_pose_numbers(key_frames) -> dict[int, int]:
+    """Key-pose numbers when each key frame is its own pose: frame -> 1, 2, ... in frame order."""
+    return {f: k for k, f in enumerate(sorted({int(f) for f in key_frames}), 1)}
+
+
+def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: int, size=13,
+                      poses: Mapping[int, int] | None = None) -> None:
+    """Labels above each pose: a key pose gets its key-pose number ("P1", bold and boxed) with its
+    frame number small beside it; other poses their frame number, small and grey.
+
+    ``poses``: frame -> key-pose number (1-based); None numbers the key anchors 1, 2, ... in frame
+    order. A key anchor missing from ``poses`` is labelled with its frame number in bold.
+    """
+    if not anchors:
+        return
+    if poses is None:
+        poses = key_pose_numbers(a[0] for a in anchors if a[2])
     pts = camera.project(np.array([a[1] for a in anchors]), rect, height)
+    grey = (110, 110, 120)
     for (frame, _, is_key), (x, y) in zip(anchors, pts):
-        if is_key:
-            labels.text(layer_draw, (x, y), str(frame), size=size + 2, anchor="mb", box=True, bold=True)
+        if not is_key:
+            labels.text(layer_draw, (x, y), str(frame), size=size - 2, anchor="mb", fill=grey)
+        elif frame in poses:
+            s = f"P{poses[frame]}"
+            labels.text(layer_draw, (x, y), s, size=size + 2, anchor="mb", box=True, bold=True)
+            right = layer_draw.textbbox((x, y), s, font=labels.font(size + 2), anchor="mb")[2]
+            labels.text(layer_draw, (right + 4, y), str(frame), size=size - 3, anchor="lb", fill=grey)
         else:
-            labels.text(layer_draw, (x, y), str(frame), size=size - 2, anchor="mb", fill=(110, 110, 120))
+            labels.text(layer_draw, (x, y), str(frame), size=size + 2, anchor="mb", box=True, bold=True)
 
 
 def render_frame(track: Track, frame: int, size=(800, 600), *, samples=4, caption: str | None = None) -> Image.Image:
@@ -59,7 +80,9 @@ def render_frame(track: Track, frame: int, size=(800, 600), *, samples=4, captio
 
 
 def render_strip(track: Track, frames: Sequence[int], size=(1280, 400), *, key_frames=(), mode="spread",
-                 samples=4, caption: str | None = None) -> Image.Image:
+                 samples=4, caption: str | None = None, key_poses: Mapping[int, int] | None = None) -> Image.Image:
+    """A filmstrip image; key frames drawn heavier and labelled with their key-pose number
+    (``key_poses``: frame -> number; default 1, 2, ... in frame order)."""
     rect = (0, 0, *size)
     view, anchors = filmstrip(track, frames, rect, key_frames=key_frames, mode=mode)
     img = render_views([view], size, samples)
@@ -67,7 +90,8 @@ def render_strip(track: Track, frames: Sequence[int], size=(1280, 400), *, key_f
     # Ghosts in place overlap, so only key poses are numbered there (and in very long strips).
     crowded = (mode == "ghost" and any(a[2] for a in anchors)) or len(anchors) > 40
     show = [a for a in anchors if a[2]] if crowded else anchors
-    draw_strip_labels(d, show, view.camera, rect, size[1])
+    draw_strip_labels(d, show, view.camera, rect, size[1],
+                      poses=key_poses if key_poses is not None else key_pose_numbers(key_frames))
     if caption:
         labels.text(d, (10, 8), caption, size=16, box=True)
     return labels.flatten(img, layer)

@@ -1,7 +1,9 @@
 """Contact sheet of retrieval results (the paper's Fig. 5): one tile per retrieved motion.
 
-Each tile is a filmstrip of the motion's matched segment (poses spread along a line, the
-segment's first and last frames drawn heavier) with a caption: file name, match type, score.
+Each tile is a filmstrip of the motion's matched segment (poses spread along a line) with a
+caption: file name, match type, score. Key-pose frames are drawn heavier and labelled with their
+pose number: in the query's tile the marked key poses, in a result's tile the frames its cover
+sequence assigns to each pose (default without key poses: the segment's ends, by frame number).
 Built from plain :class:`SheetTile` values, so it is testable without an index.
 """
 
@@ -9,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Mapping, Sequence
 
 from PIL import Image
 
@@ -25,12 +27,14 @@ CAPTION_H = 24
 @dataclass
 class SheetTile:
     """track: the motion; segment: inclusive matched frames; caption: the tile's label line;
-    key_frames: frames drawn heavier (default: the segment's ends)."""
+    key_frames: frames drawn heavier (default: the keys of ``key_poses``, else the segment's ends);
+    key_poses: frame -> key-pose number (1-based) for the labels ("P1" ...)."""
 
     track: Track
     segment: tuple[int, int]
     caption: str
     key_frames: Sequence[int] | None = None
+    key_poses: Mapping[int, int] | None = None
 
 
 def strip_frames(start: int, end: int, keys: Sequence[int], poses: int) -> list[int]:
@@ -57,38 +61,49 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
     for tile, rect in zip(tiles, rects):
         s, e = (int(v) for v in tile.segment)
         tile.track.segment = (s, e)
-        keys = tile.key_frames if tile.key_frames is not None else (s, e)
+        if tile.key_frames is not None:
+            keys = tile.key_frames
+        elif tile.key_poses:
+            keys = sorted(tile.key_poses)
+        else:
+            keys = (s, e)
         # Leave room for the caption: the 3D view is the rect minus the caption band.
         x, y, w, h = rect
         view, anchors = filmstrip(tile.track, strip_frames(s, e, keys, poses), (x, y, w, h - CAPTION_H),
                                   key_frames=keys, mode="spread", highlight=False)
         views.append(view)
-        strips.append((view, anchors))
+        strips.append((view, anchors, tile.key_poses if tile.key_poses is not None else {}))
     img = render_views(views, size, samples) if views else Image.new("RGB", size, (255, 255, 255))
     layer, d = labels.overlay(img)
     if title:
         d.rectangle((0, 0, size[0], top - 1), fill=(40, 44, 52, 255))
         labels.text(d, (10, top // 2), title, size=17, fill=(255, 255, 255), anchor="lm")
-    for tile, rect, (view, anchors) in zip(tiles, rects, strips):
+    for tile, rect, (view, anchors, poses) in zip(tiles, rects, strips):
         l, t, r, b = labels.gl_rect_to_box(rect, size[1])
         d.rectangle((l, t, r - 1, t + CAPTION_H - 1), fill=(250, 250, 252, 255))
         labels.text(d, (l + 6, t + CAPTION_H // 2), tile.caption, size=14, anchor="lm")
-        draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12)
+        draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12, poses=poses)
     return labels.flatten(img, layer)
 
 
 def match_key_frames(result, match, segment, delta=None) -> list[int]:
     """Per key pose k, the frame inside ``segment`` covered by k that lies nearest its centre
     (``result`` is a ``mocapsphere_core.query.QueryResult``). Poses not covered there are skipped."""
+    return sorted(match_key_poses(result, match, segment, delta))
+
+
+def match_key_poses(result, match, segment, delta=None) -> dict[int, int]:
+    """frame -> key-pose number k: per pose k, the frame inside ``segment`` that the cover
+    sequence assigns to k and that lies nearest its centre (as :func:`match_key_frames`)."""
     import numpy as np
 
     s, e = segment
     labels = np.asarray(result.labels_for(match.entry, delta))[s:e + 1]
     base = int(result.starts[match.entry])
-    frames = []
+    frames: dict[int, int] = {}
     for k in range(1, result.poses + 1):
         hit = np.flatnonzero(labels == k)
         if hit.size:
             d = np.asarray(result.distances[base + s + hit, k - 1])
-            frames.append(int(s + hit[np.argmin(d)]))
-    return sorted(set(frames))
+            frames.setdefault(int(s + hit[np.argmin(d)]), k)
+    return frames
