@@ -71,38 +71,55 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
     n, d = features.shape
     stack, offsets = _as_centre_stack(centres, d)
     p, m = len(offsets), stack.shape[0]
+    counts = np.diff(np.append(offsets, m))
+    widest = int(counts.max())
+    # Centre-major layout: column j*p + k of the product is pose k's centre j, a pose with fewer
+    # centres repeating its first one (a repeated centre never changes a min). Each pose's min is
+    # then widest - 1 elementwise minimums of contiguous (b, p) column groups, and the product lands
+    # with frames on rows, like the output. Used unless the padding would double the product.
+    padded = widest * p <= 2 * m
+    if padded:
+        m = widest * p
     if block_rows is None:
         block_rows = SINGLE_THREAD_PRODUCT // max(1, d * m)
         if block_rows < _MIN_BLOCK // 2:  # hundreds of centres: BLAS threads pay off, big blocks then
             block_rows = _LARGE_BLOCK
         block_rows = int(min(BLOCK_ROWS, max(_MIN_BLOCK, block_rows // _MIN_BLOCK * _MIN_BLOCK)))
     block_rows = max(1, int(block_rows))
-    stack_sq = np.einsum("ij,ij->i", stack, stack)
     out = np.empty((n, p), dtype=np.float32)
-    if m == p:  # one centre per pose: no min, so frames on rows and the product writes into out
-        neg2_t = np.ascontiguousarray(-2.0 * stack.T)  # (d, p)
+    if padded:
+        slots = offsets[None, :] + np.minimum(np.arange(widest)[:, None], counts[None, :] - 1)  # (widest, p)
+        grid = stack[slots.ravel()]  # (widest * p, d)
+        neg2_t = np.ascontiguousarray(-2.0 * grid.T)  # (d, widest * p)
+        grid_sq = np.einsum("ij,ij->i", grid, grid)
 
         def work(lo: int, hi: int) -> None:
             for a in range(lo, hi, block_rows):  # loop over blocks, not frames
                 block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
                 best = out[a:a + block.shape[0]]
-                np.matmul(block, neg2_t, out=best)  # (b, p) = -2 a.c
-                best += stack_sq
+                if widest == 1:  # one centre per pose: the product is written straight into out
+                    np.matmul(block, neg2_t, out=best)  # (b, p) = -2 a.c
+                    best += grid_sq
+                else:
+                    part = block @ neg2_t  # (b, widest * p) = -2 a.c
+                    part += grid_sq
+                    np.minimum(part[:, :p], part[:, p:2 * p], out=best)
+                    for j in range(2, widest):  # loop over centres per pose
+                        np.minimum(best, part[:, j * p:(j + 1) * p], out=best)
+                # ||a||^2 is the same for all centres, so it is added after the min.
                 best += np.einsum("ij,ij->i", block, block)[:, None]
                 np.maximum(best, 0.0, out=best)
                 np.sqrt(best, out=best)
-    else:
+    else:  # very uneven centre counts: centres on rows, each pose's min a reduction over its rows
         neg2 = -2.0 * stack  # (M, d): the product's left operand, scaled once
-        stack_sq_col = stack_sq[:, None]
-        bounds = list(offsets) + [m]
+        stack_sq_col = np.einsum("ij,ij->i", stack, stack)[:, None]
+        bounds = list(offsets) + [stack.shape[0]]
 
         def work(lo: int, hi: int) -> None:
             scratch = np.empty((p, block_rows), dtype=np.float32)
             for a in range(lo, hi, block_rows):  # loop over blocks, not frames
                 block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
                 best = scratch[:, :block.shape[0]]
-                # Centres on rows, frames on columns: each pose's min is then a fast reduction over
-                # contiguous rows. ||a||^2 is the same for all centres, so it is added after the min.
                 part = neg2 @ block.T  # (M, b) = -2 c.a
                 part += stack_sq_col
                 for k in range(p):  # loop over poses
