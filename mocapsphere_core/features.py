@@ -18,19 +18,24 @@ DEGENERATE_FRACTION = 1e-6
 FEATURE_DIM = 3 * len(LIMB_ORDER)
 
 
-def _scale(positions: np.ndarray) -> float:
-    """A length for relative tolerances: the extent of the joints over the whole clip."""
-    extent = float(np.ptp(positions.reshape(-1, 3), axis=0).max()) if positions.size else 0.0
-    return extent if extent > 0 else 1.0
+def body_size(positions: np.ndarray) -> float:
+    """A length for relative tolerances: the skeleton's largest extent over up to 64 sampled frames
+    (the body's own size, not the distance it travels; sampling keeps it off the hot path)."""
+    if not positions.size:
+        return 1.0
+    sample = positions[::max(1, len(positions) // 64)]
+    extent = float(np.ptp(sample, axis=1).max())
+    return extent if np.isfinite(extent) and extent > 0 else 1.0
 
 
-def body_frames(positions: np.ndarray, roles: SkeletonRoles, path: str | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+def body_frames(positions: np.ndarray, roles: SkeletonRoles, path: str | None = None,
+                size: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The paper's body frame for every frame.
 
     Args:
         positions: ``(frames, joints, 3)`` world positions, indexed like the hierarchy.
         roles: which joints are root, spine top and hips.
+        size: the skeleton's size for the zero-length tolerance (default :func:`body_size`).
     Returns:
         origins ``(frames, 3)`` and axes ``(frames, 3, 3)`` whose rows are OX, OY, OZ (unit,
         orthogonal, right-handed), so ``axes @ v`` expresses a world vector ``v`` in the frame.
@@ -45,7 +50,7 @@ def body_frames(positions: np.ndarray, roles: SkeletonRoles, path: str | None = 
     origin = positions[:, roles.root]
     up = positions[:, roles.spine_top] - origin
     across = positions[:, roles.hip_left] - positions[:, roles.hip_right]
-    tolerance = DEGENERATE_FRACTION * _scale(positions)
+    tolerance = DEGENERATE_FRACTION * (body_size(positions) if size is None else size)
     up_len = np.linalg.norm(up, axis=-1)
     forward = np.cross(across, up)
     forward_len = np.linalg.norm(forward, axis=-1)
@@ -71,10 +76,11 @@ def limb_features(positions: np.ndarray, roles: SkeletonRoles, path: str | None 
     Returns:
         ``(frames, 24)`` float32: limb ``i`` occupies columns ``3i:3i+3`` as (x, y, z) in OX, OY, OZ.
     """
-    _, axes = body_frames(positions, roles, path)
+    size = body_size(positions)
+    _, axes = body_frames(positions, roles, path, size)
     bones = positions[:, roles.limbs[:, 1]] - positions[:, roles.limbs[:, 0]]  # (frames, 8, 3)
     lengths = np.linalg.norm(bones, axis=-1)
-    zero = lengths <= DEGENERATE_FRACTION * _scale(positions)
+    zero = lengths <= DEGENERATE_FRACTION * size
     if zero.any():
         frame, limb = np.argwhere(zero)[0]
         raise MocapError(f"zero-length limb {LIMB_ORDER[limb]} in frame {int(frame)}", path)
