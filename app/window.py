@@ -108,6 +108,8 @@ class _Host:
         if ui.request_contact_sheet:
             path, ui.request_contact_sheet = ui.request_contact_sheet, None
             try:
+                if self.ui.scene is None:
+                    raise RuntimeError("no 3D view")
                 img = contact_sheet(self.ctx, self.ui.scene, s)
                 self._save(img, path, "contact sheet")
             except Exception as exc:
@@ -124,6 +126,15 @@ class _Host:
             self.state.info(f"{what} saved to {path}")
         except Exception as exc:
             self.state.error(f"{path}: {what} not saved: {exc}")
+
+
+def make_scene(ctx, state) -> BrowserScene | None:
+    """The 3D scene, or None (panels only, with the reason shown) when the renderer cannot start."""
+    try:
+        return BrowserScene(ctx)
+    except Exception as exc:
+        state.error(f"3D view unavailable: {exc.__class__.__name__}: {exc}")
+        return None
 
 
 def contact_sheet(ctx, scene: BrowserScene, state, cols: int = 4, tile=(300, 240), limit: int = 24) -> Image.Image:
@@ -183,7 +194,7 @@ class HeadlessBrowser(_Host):
         self.state = state
         _setup_imgui(None)
         imgui.backends.opengl3_init("#version 330")
-        self.scene = BrowserScene(self.ctx)
+        self.scene = make_scene(self.ctx, state)
         self.ui = BrowserUI(state, self.scene)
         self._color = self.ctx.texture(size, 4)
         self._depth = self.ctx.depth_renderbuffer(size)
@@ -297,7 +308,7 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
 
     host = _Host()
     host.ctx, host.state = ctx, state
-    host.ui = BrowserUI(state, BrowserScene(ctx))
+    host.ui = BrowserUI(state, make_scene(ctx, state))
     host.pending_screenshot = None
 
     def read_screen():

@@ -43,8 +43,7 @@ def main(argv=None) -> int:
     if not os.environ.get("DISPLAY"):
         import window_smoke
 
-        os.environ["DISPLAY"] = ":97"
-        xvfb = window_smoke.start_xvfb(":97")
+        xvfb, os.environ["DISPLAY"] = window_smoke.start_xvfb()
     try:
         from app.state import BrowserState
         from app.window import Script, run_window

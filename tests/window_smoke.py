@@ -27,29 +27,30 @@ SCRIPT = [
 ]
 
 
-def start_xvfb(display: str = ":99") -> subprocess.Popen | None:
-    """An Xvfb on ``display`` (1280x800x24), or None when one already answers there."""
+def start_xvfb(display: str | None = None) -> tuple[subprocess.Popen, str]:
+    """A private Xvfb (1280x800x24) on a free display that Xvfb picks itself (``-displayfd``), so
+    parallel sessions never share one. Returns (process, ":N")."""
     if not shutil.which("Xvfb"):
         raise RuntimeError("Xvfb not installed (apt-get install xvfb xauth)")
-    proc = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x800x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    sock = Path(f"/tmp/.X11-unix/X{display.lstrip(':')}")
-    for _ in range(100):
-        if sock.exists():
-            return proc
-        if proc.poll() is not None:
-            return None  # the display was taken: assume a server is there
-        time.sleep(0.05)
-    return proc
+    read, write = os.pipe()
+    args = ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-nolisten", "tcp"]
+    if display:
+        args.insert(1, display)
+    proc = subprocess.Popen(args, pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    os.close(write)
+    with os.fdopen(read) as fh:
+        number = fh.readline().strip()
+    if not number:
+        proc.kill()
+        raise RuntimeError("Xvfb did not start")
+    return proc, f":{number}"
 
 
 def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     xvfb = None
     if not env.get("DISPLAY"):
-        display = f":{90 + os.getpid() % 9}"
-        xvfb = start_xvfb(display)
-        env["DISPLAY"] = display
+        xvfb, env["DISPLAY"] = start_xvfb()
     env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
         json.dump(SCRIPT, fh)
@@ -73,9 +74,7 @@ def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, time
     env = dict(os.environ)
     xvfb = None
     if not env.get("DISPLAY"):
-        display = f":{80 + os.getpid() % 9}"
-        xvfb = start_xvfb(display)
-        env["DISPLAY"] = display
+        xvfb, env["DISPLAY"] = start_xvfb()
     env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
         json.dump(SCRIPT + [{"screenshot": out_png}, {"frames": 10 ** 7}], fh)
@@ -86,9 +85,12 @@ def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, time
         while not Path(out_png).exists() and proc.poll() is None and time.time() - t0 < timeout:
             time.sleep(0.2)
         time.sleep(0.5)
-        xdo = ["xdotool"]
-        subprocess.run(xdo + ["mousemove", "640", "300"], env=env, timeout=20)
-        subprocess.run(xdo + ["key", "ctrl+q"], env=env, timeout=20)
+        found = subprocess.run(["xdotool", "search", "--name", "MocapSphere browser"], env=env,
+                               capture_output=True, text=True, timeout=20).stdout.split()
+        if found:  # no window manager: give the window the keyboard focus ourselves
+            subprocess.run(["xdotool", "windowfocus", "--sync", found[0]], env=env, timeout=20)
+        subprocess.run(["xdotool", "mousemove", "640", "300"], env=env, timeout=20)
+        subprocess.run(["xdotool", "key", "ctrl+q"], env=env, timeout=20)
         try:
             _, err = proc.communicate(timeout=60)
         except subprocess.TimeoutExpired:

@@ -347,7 +347,13 @@ class BrowserUI:
     def draw_scene(self, framebuffer=None) -> None:
         """Draw the 3D views reserved this frame (after imgui.render, before its draw data)."""
         if self.scene is not None and self._views:
-            self.scene.draw(self._views, framebuffer)
+            try:
+                self.scene.draw(self._views, framebuffer)
+            except Exception as exc:  # a GL/shader problem: report it once, keep the panels working
+                if "scene" not in self._failed:
+                    self._failed.add("scene")
+                    traceback.print_exc()
+                    self.state.error(f"3D view: {exc.__class__.__name__}: {exc}")
 
     # -- keyboard ----------------------------------------------------------------------------
 
