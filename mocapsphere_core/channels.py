@@ -52,9 +52,9 @@ SMOOTH_SECONDS = 0.3
 #: Weights per channel (24-D distance units per legs/s, per unit of direction, per rad/s), chosen on
 #: the leave-one-out runs of BOTH shared datasets together (docs/quality.md). A walk (~1.4 legs/s) and
 #: a run (~2.5-4) then differ by 1.5-4 units, as much as a wholly different limb pose; walking forwards
-#: and backwards differ by 6 (direction (1,0) vs (-1,0)), a 25-degree side step by ~1.3. Turning is
+#: and backwards differ by 12 (direction (1,0) vs (-1,0)), a 25-degree side step by ~2.6. Turning is
 #: weighted little: style (a proud or a chimpira walk) sways the hips more than it turns the body.
-DEFAULT_WEIGHTS = {"speed": 1.5, "ahead": 3.0, "aside": 3.0, "turn": 0.1}
+DEFAULT_WEIGHTS = {"speed": 1.5, "ahead": 6.0, "aside": 6.0, "turn": 0.1}
 
 
 def weight_vector(weights=None) -> np.ndarray:
