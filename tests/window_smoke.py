@@ -85,15 +85,20 @@ def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, time
         while not Path(out_png).exists() and proc.poll() is None and time.time() - t0 < timeout:
             time.sleep(0.2)
         time.sleep(0.5)
-        found = subprocess.run(["xdotool", "search", "--name", "MocapSphere browser"], env=env,
-                               capture_output=True, text=True, timeout=20).stdout.split()
-        if found:  # no window manager: give the window the keyboard focus ourselves
-            subprocess.run(["xdotool", "windowfocus", "--sync", found[0]], env=env, timeout=20)
-        subprocess.run(["xdotool", "mousemove", "640", "300"], env=env, timeout=20)
-        subprocess.run(["xdotool", "key", "ctrl+q"], env=env, timeout=20)
-        try:
-            _, err = proc.communicate(timeout=60)
-        except subprocess.TimeoutExpired:
+        for _attempt in range(3):  # a busy machine may drop the first press before the window maps
+            found = subprocess.run(["xdotool", "search", "--name", "MocapSphere browser"], env=env,
+                                   capture_output=True, text=True, timeout=20).stdout.split()
+            if found:  # no window manager: give the window the keyboard focus ourselves
+                subprocess.run(["xdotool", "windowfocus", "--sync", found[0]], env=env, timeout=20)
+            subprocess.run(["xdotool", "mousemove", "640", "300"], env=env, timeout=20)
+            time.sleep(1.0)  # let the window take the focus-in before the keys arrive
+            subprocess.run(["xdotool", "key", "--delay", "80", "ctrl+q"], env=env, timeout=20)
+            try:
+                _, err = proc.communicate(timeout=20)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        else:
             proc.kill()
             _, err = proc.communicate()
             return -9, err
