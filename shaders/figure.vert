@@ -1,7 +1,7 @@
 #version 330 core
 // Bones and joints as ray-cast capsule impostors: one screen-space quad per instance.
 // (A capsule with p0 == p1 is a sphere, so joints use the same path.) Instance data lives in
-// an RGBA32F texture, 3 texels per row: (p0, radius), (p1, -), (rgb, -); all viewports share
+// an RGBA32F texture, 3 texels per row: (p0, radius), (p1, ends covered), (rgb, -); all viewports share
 // one upload and each draws its range from row u_base. llvmpipe shades vertices on the
 // calling thread and rasterises MSAA per sample, so 2 triangles per bone beats a mesh.
 in vec2 in_corner;   // x: 0 = p0 end, 1 = p1 end; y: -1 / +1 side
@@ -47,7 +47,10 @@ void main() {
     vec2 d = qb - qa;
     d = dot(d, d) > 1e-12 ? normalize(d) : vec2(1.0, 0.0);
     vec2 n = vec2(-d.y, d.x);
-    vec2 q = (in_corner.x < 0.5 ? qa - d * rho : qb + d * rho) + n * rho * in_corner.y;
+    // A bone whose ends lie inside (wider) joint spheres (t1.w = 1) needs no end caps: its quad
+    // stops a pixel past the ends, which saves a third of a bone's shaded pixels.
+    float ext = t1.w > 0.5 ? 1.5 * u_pixel_q : rho;
+    vec2 q = (in_corner.x < 0.5 ? qa - d * ext : qb + d * ext) + n * rho * in_corner.y;
     vec2 ndc = vec2(q.x / u_aspect, q.y);
     v_dir = vec3(ndc.x / u_proj[0][0], ndc.y / u_proj[1][1], -1.0);
     gl_Position = vec4(ndc, 0.0, 1.0);

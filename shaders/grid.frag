@@ -9,8 +9,6 @@ uniform float u_cell;          // minor line spacing (skeleton heights); major l
 uniform vec3 u_ground_color;
 uniform vec3 u_line_color;
 uniform vec3 u_background;
-uniform vec3 u_marker;         // (x, z, radius) of a ring on the ground; radius <= 0: none
-uniform vec3 u_marker_color;
 
 out vec4 f_color;
 
@@ -26,12 +24,6 @@ void main() {
     // Cells under a few pixels would alias: fade the minor lines out there.
     minor *= clamp(2.5 - 5.0 * max(d.x, d.y), 0.0, 1.0);
     vec3 color = mix(u_ground_color, u_line_color, max(minor * 0.45, major * 0.85));
-    if (u_marker.z > 0.0) {
-        // Ring marking the current key pose (under the figure's root). A uniform condition:
-        // llvmpipe skips the block when no view has a marker.
-        float r = abs(length(v_xz - u_marker.xy) - u_marker.z);
-        color = mix(color, u_marker_color, clamp(1.0 - (r - 0.012) / (1.5 * max(fwidth(r), 1e-6)), 0.0, 1.0));
-    }
     vec2 rel = (v_xz - u_center) / u_extent;
     color = mix(color, u_background, clamp(dot(rel, rel) * 1.25 - 0.25, 0.0, 1.0));
     f_color = vec4(color, 1.0);

@@ -1,9 +1,11 @@
-"""SkeletonRenderer: instanced capsule bones, sphere joints, ground grid and shadows.
+"""SkeletonRenderer: instanced capsule bones, sphere joints, ground grid, shadows, contact dots.
 
 Works on any moderngl context (the browser's window or a standalone EGL one). Per call
-of :meth:`SkeletonRenderer.draw`, all bones of all views go into one instance texture and all
-joints into another (one upload per kind), then each view draws its range with one call per
-kind (plus one per kind for the shadow).
+of :meth:`SkeletonRenderer.draw`, all bones of all views go into one instance texture, all
+joints into another and all ground marks (contact dots, key-pose rings) into a third (one upload
+per kind), then each view draws its range with one call per kind (plus one for the shadow).
+llvmpipe pays about 10 ns for every shaded pixel whatever the shader, so the ground is drawn as
+grid-line geometry over the cleared background rather than as a plane covering half the view.
 """
 
 from __future__ import annotations
@@ -26,6 +28,12 @@ LIGHT_DIR = np.array([0.35, 0.85, 0.40]) / np.linalg.norm([0.35, 0.85, 0.40])
 BONE_RADIUS = 0.018     # in skeleton heights
 JOINT_RADIUS = 0.026
 MARKER_RADIUS = 0.22
+MARKER_WIDTH = 0.024
+CONTACT_RADIUS = 0.04   # the dot on the ground under each figure's root (reads its height)
+CONTACT_COLOR = (0.25, 0.26, 0.30)
+CONTACT_ALPHA = 0.6
+GROUND_SIDES = 8
+GRID_CELL = 0.25        # minor grid spacing (skeleton heights); major lines every 4 cells
 GL_SAMPLE_ALPHA_TO_COVERAGE = 0x809E
 
 
@@ -52,6 +60,7 @@ class Figure:
     tint: np.ndarray | None = None
     tint_amount: float = 0.5
     shadow: bool = True
+    contact: bool | None = None   # a dot on the ground under the root; None: when it casts a shadow
 
 
 @dataclass
@@ -66,6 +75,7 @@ class View:
     ground_center: np.ndarray | None = None  # (x, z) of the grid centre; camera target if None
     marker: tuple[float, float] | None = None  # (x, z): a ring on the ground (current key pose)
     marker_color: tuple[float, float, float] = (0.95, 0.55, 0.05)
+    ground_extent: float | None = None  # radius of the ground disc; None: from the camera distance
 
 
 class _InstanceTexture:
@@ -101,10 +111,24 @@ class SkeletonRenderer:
         self.shadow_vao = ctx.vertex_array(self.shadow_prog, [(self._strip_vbo, "2f", "in_corner")])
         quad = np.array([[-1, -1], [1, -1], [1, 1], [-1, -1], [1, 1], [-1, 1]], np.float32)
         self._quad_vbo = ctx.buffer(quad.tobytes())
-        self.grid_vao = ctx.vertex_array(self.grid_prog, [(self._quad_vbo, "2f", "in_corner")])
         self.background_vao = ctx.vertex_array(self.background_prog, [(self._quad_vbo, "2f", "in_corner")])
+        # The ground: a polygon around the disc where the grid shows (it has faded to the background
+        # at the rim; a square would shade its corners' pure background too), as a zigzag strip:
+        # llvmpipe pays for a triangle's bounding box, so fat triangles, not a fan of slivers.
+        a = 2 * np.pi * (np.arange(GROUND_SIDES) + 0.5) / GROUND_SIDES
+        rim = np.c_[np.cos(a), np.sin(a)] / np.cos(np.pi / GROUND_SIDES)   # circumscribes the disc
+        order = [0]
+        for i in range(1, GROUND_SIDES // 2 + 1):
+            order += [i, GROUND_SIDES - i] if i != GROUND_SIDES - i else [i]
+        zig = rim[order]
+        tris = np.concatenate([zig[i:i + 3] for i in range(len(zig) - 2)]).astype(np.float32)
+        self._ground_vbo = ctx.buffer(tris.tobytes())
+        self.grid_vao = ctx.vertex_array(self.grid_prog, [(self._ground_vbo, "2f", "in_corner")])
+        self.decal_prog = load_program(ctx, "decal.vert", "decal.frag", shader_dir)
+        self.decal_vao = ctx.vertex_array(self.decal_prog, [(self._strip_vbo, "2f", "in_corner")])
         self._bones = _InstanceTexture(ctx)
         self._joints = _InstanceTexture(ctx)
+        self._decals = _InstanceTexture(ctx)
 
     # --- instance data -----------------------------------------------------------------
     @staticmethod
@@ -127,6 +151,7 @@ class SkeletonRenderer:
             rows = np.zeros((nb, 12), np.float32)
             rows[:, 0:3], rows[:, 3] = pos[b[:, 0]], BONE_RADIUS * f.weight
             rows[:, 4:7], rows[:, 8:11] = pos[b[:, 1]], bc
+            rows[:, 7] = 1.0        # both ends lie inside joint spheres: no end caps to draw
             bones.append(rows)
             rows = np.zeros((nj, 12), np.float32)
             rows[:, 0:3] = rows[:, 4:7] = pos[j]
@@ -134,6 +159,22 @@ class SkeletonRenderer:
             joints.append(rows)
         empty = np.zeros((0, 12), np.float32)
         return (np.concatenate(bones) if bones else empty, np.concatenate(joints) if joints else empty)
+
+    @staticmethod
+    def decals(view: View) -> np.ndarray:
+        """Ground-mark rows ``(n, 12)`` of one view: (x, 0, z, outer r), (inner r, 0, 0, 0),
+        (rgb, alpha): a contact dot under each figure's root, then the key-pose ring if any."""
+        rows = []
+        for f in view.figures:
+            if f.shadow if f.contact is None else f.contact:
+                x, _, z = np.asarray(f.positions[f.skeleton.root], float)
+                r = CONTACT_RADIUS * f.weight
+                rows.append((x, 0, z, r, 0, 0, 0, 0, *CONTACT_COLOR, CONTACT_ALPHA * (1 - f.fade)))
+        if view.marker is not None:
+            mx, mz = (float(c) for c in view.marker)
+            rows.append((mx, 0, mz, MARKER_RADIUS + MARKER_WIDTH / 2, MARKER_RADIUS - MARKER_WIDTH / 2, 0, 0, 0,
+                         *view.marker_color, 1.0))
+        return np.asarray(rows, np.float32).reshape(-1, 12)
 
     # --- drawing -----------------------------------------------------------------------
     def draw(self, views: Sequence[View], framebuffer: moderngl.Framebuffer | None = None, *,
@@ -152,21 +193,25 @@ class SkeletonRenderer:
         if clear:
             fbo.viewport = (0, 0, *fbo.size)
             fbo.clear(*(views[0].background if views else BACKGROUND), 1.0, depth=1.0)
-        per_view, bone_rows, joint_rows = [], [], []
-        nb = nj = 0
+        per_view, bone_rows, joint_rows, decal_rows = [], [], [], []
+        nb = nj = nd = 0
         for v in views:
             # Shadow-casting figures first: their bones are then the prefix the shadow pass draws.
             figs = sorted(v.figures, key=lambda f: not f.shadow)
             b, j = self.instances(figs, v.background)
             n_shadow = sum(len(f.skeleton.bones) for f in figs if f.shadow)
-            per_view.append((nb, len(b), n_shadow, nj, len(j)))
+            d = self.decals(v) if v.grid else np.zeros((0, 12), np.float32)
+            per_view.append((nb, len(b), n_shadow, nj, len(j), nd, len(d)))
             bone_rows.append(b)
             joint_rows.append(j)
+            decal_rows.append(d)
             nb += len(b)
             nj += len(j)
+            nd += len(d)
         # One upload per kind for all views of this frame.
         self._bones.upload(np.concatenate(bone_rows) if bone_rows else np.zeros((0, 12)))
         self._joints.upload(np.concatenate(joint_rows) if joint_rows else np.zeros((0, 12)))
+        self._decals.upload(np.concatenate(decal_rows) if decal_rows else np.zeros((0, 12)))
 
         if msaa is None:
             att = fbo.color_attachments
@@ -181,7 +226,7 @@ class SkeletonRenderer:
         ctx.enable(moderngl.DEPTH_TEST)
         if msaa:
             ctx.enable_direct(GL_SAMPLE_ALPHA_TO_COVERAGE)   # impostor edges -> sample coverage
-        for v, (b0, bn, sn, j0, jn) in zip(views, per_view):
+        for v, (b0, bn, sn, j0, jn, d0, dn) in zip(views, per_view):
             x, y, w, h = (int(t) for t in v.rect)
             fbo.viewport = (x, y, w, h)
             aspect = w / max(h, 1)
@@ -194,10 +239,12 @@ class SkeletonRenderer:
                 self.background_vao.render(moderngl.TRIANGLES)
             ctx.depth_func = "<="
             if v.grid:
-                # The ground lies under everything: no depth test or write, which saves a
-                # per-sample depth pass over most of the view under MSAA.
+                # The ground lies under everything: no depth test or write.
                 ctx.disable(moderngl.DEPTH_TEST)
-                self._draw_ground(v, vp)
+                ctx.enable(moderngl.BLEND)
+                ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+                self._draw_ground(v, vp, (w, h))
+                ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
             if sn:
                 # Shadow: bones flattened on the ground, no depth test, MIN blend so that
@@ -210,6 +257,17 @@ class SkeletonRenderer:
                 self._bones.tex.use(0)
                 self.shadow_vao.render(moderngl.TRIANGLE_STRIP, instances=sn)
                 ctx.blend_equation = moderngl.FUNC_ADD
+                ctx.disable(moderngl.BLEND)
+                ctx.enable(moderngl.DEPTH_TEST)
+            if dn:
+                # Contact dots and the key-pose ring, over the shadow, under the figures.
+                ctx.disable(moderngl.DEPTH_TEST)
+                ctx.enable(moderngl.BLEND)
+                ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
+                self.decal_prog["u_view_proj"].write(_mat(vp))
+                self.decal_prog["u_base"].value = d0
+                self._decals.tex.use(0)
+                self.decal_vao.render(moderngl.TRIANGLE_STRIP, instances=dn)
                 ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
             if bn or jn:
@@ -233,20 +291,15 @@ class SkeletonRenderer:
         fbo.viewport = (0, 0, *fbo.size)
         ctx.depth_func = "<"
 
-    def _draw_ground(self, v: View, vp: np.ndarray) -> None:
+    def _draw_ground(self, v: View, vp: np.ndarray, size=None) -> None:
         g = self.grid_prog
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
         g["u_view_proj"].write(_mat(vp))
         g["u_center"].value = (float(center[0]), float(center[1]))
-        g["u_extent"].value = float(max(2.5, v.camera.distance * 1.5))
+        g["u_extent"].value = float(v.ground_extent if v.ground_extent else max(2.5, v.camera.distance * 1.5))
         g["u_ground"].value = 0.0
-        g["u_cell"].value = 0.25
+        g["u_cell"].value = GRID_CELL
         g["u_ground_color"].value = GROUND
         g["u_line_color"].value = GRID_LINE
         g["u_background"].value = tuple(v.background)
-        if v.marker is not None:
-            g["u_marker"].value = (float(v.marker[0]), float(v.marker[1]), MARKER_RADIUS)
-            g["u_marker_color"].value = tuple(v.marker_color)
-        else:
-            g["u_marker"].value = (0.0, 0.0, 0.0)
         self.grid_vao.render(moderngl.TRIANGLES)
