@@ -215,3 +215,37 @@ def test_a_bad_file_is_listed_with_its_error_and_the_rest_loads(browser, tmp_pat
     assert host.image().std() > 10
     state.open_library(CMU, wait=True)  # leave the module's browser as it was
     host.frame()
+
+
+def _until_text_box(host, frames: int = 10) -> None:
+    """Frames until the prompt's path box has the keyboard (the modal opens, then takes focus)."""
+    from imgui_bundle import imgui
+
+    for _ in range(frames):
+        host.frame()
+        if imgui.get_io().want_text_input:
+            return
+    raise AssertionError("the path prompt never took the keyboard")
+
+
+def test_path_prompt_saves_and_loads_a_query(browser, tmp_path):
+    from imgui_bundle import imgui
+
+    host, state = browser, browser.state
+    if not state.key_poses:
+        state.dispatch({"select": "bvh/07_01.bvh"})
+        state.mark_new_pose(30)
+    path = tmp_path / "from-prompt.json"
+    host.ui.prompt("Save query", str(path), state.save_query)
+    _until_text_box(host)
+    host.key(imgui.Key.enter)  # the path box has the focus: Enter confirms
+    host.frame()
+    assert path.exists(), ([m.text for m in state.messages[-3:]], host.ui._prompt)
+    assert json.loads(path.read_text())["clip"] == state.query_clip
+    bad = tmp_path / "broken.json"
+    bad.write_text("{")
+    host.ui.prompt("Load query", str(bad), state.load_query)
+    _until_text_box(host)
+    host.key(imgui.Key.enter)
+    host.frame()
+    assert state.messages[-1].level == "error" and "malformed JSON" in state.messages[-1].text
