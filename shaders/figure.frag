@@ -1,10 +1,11 @@
 #version 330 core
-// Ray-cast capsule (iq's capsule intersection) with analytic edge coverage fed to
+// Ray-cast capsule (iq's capsule intersection; a sphere when both ends coincide) with analytic edge coverage fed to
 // alpha-to-coverage, so silhouettes stay antialiased under MSAA; lit in view space.
 flat in vec3 v_a;
 flat in vec3 v_b;
 flat in float v_r;
 flat in vec3 v_color;
+flat in float v_covered;      // 1: the bone's ends lie inside joint spheres (no caps to test)
 noperspective in vec3 v_dir;
 
 uniform mat4 u_proj;
@@ -14,36 +15,35 @@ uniform bool u_msaa;
 
 out vec4 f_color;
 
-float capsule_hit(vec3 rd, vec3 pa, vec3 pb, float ra) {
+float sphere_hit(vec3 rd, vec3 c, float ra) {
+    float b = dot(rd, c);
+    float h = b * b - dot(c, c) + ra * ra;
+    return h >= 0.0 ? b - sqrt(h) : -1.0;
+}
+
+// Ray from the eye (origin) along rd against the capsule pa-pb of radius ra; -1 if missed.
+// ``caps``: test the end spheres too (not needed where joint spheres cover the bone's ends).
+// Written without loops or arrays: llvmpipe spills those to memory.
+float capsule_hit(vec3 rd, vec3 pa, vec3 pb, float ra, bool caps) {
     vec3 ba = pb - pa;
-    vec3 oa = -pa;
     float baba = dot(ba, ba);
+    if (baba <= 1e-10) return sphere_hit(rd, pa, ra);
     float bard = dot(ba, rd);
-    float baoa = dot(ba, oa);
-    float rdoa = dot(rd, oa);
-    float oaoa = dot(oa, oa);
+    float baoa = -dot(ba, pa);
+    float rdoa = -dot(rd, pa);
     float a = baba - bard * bard;
     float b = baba * rdoa - baoa * bard;
-    float c = baba * oaoa - baoa * baoa - ra * ra * baba;
+    float c = baba * dot(pa, pa) - baoa * baoa - ra * ra * baba;
     float h = b * b - a * c;
-    if (baba > 1e-10 && h >= 0.0 && a > 1e-10) {
+    if (h >= 0.0 && a > 1e-10) {
         float t = (-b - sqrt(h)) / a;
         float y = baoa + t * bard;
         if (y > 0.0 && y < baba) return t;
     }
-    vec3 ends[2] = vec3[2](pa, pb);
-    float best = -1.0;
-    for (int i = 0; i < 2; i++) {        // the end caps (or the sphere when pa == pb)
-        vec3 oc = -ends[i];
-        float bb = dot(rd, oc);
-        float cc = dot(oc, oc) - ra * ra;
-        float hh = bb * bb - cc;
-        if (hh >= 0.0) {
-            float t = -bb - sqrt(hh);
-            if (t > 0.0 && (best < 0.0 || t < best)) best = t;
-        }
-    }
-    return best;
+    if (!caps) return -1.0;
+    float t0 = sphere_hit(rd, pa, ra), t1 = sphere_hit(rd, pb, ra);
+    if (t0 > 0.0 && t1 > 0.0) return min(t0, t1);
+    return max(t0, t1);
 }
 
 void main() {
@@ -61,7 +61,7 @@ void main() {
     float coverage = clamp((v_r - dist) / px + 0.5, 0.0, 1.0);
     if (coverage <= 0.0 || (!u_msaa && coverage < 0.5)) discard;
 
-    float t = capsule_hit(rd, v_a, v_b, v_r);
+    float t = capsule_hit(rd, v_a, v_b, v_r, v_covered < 0.5);
     vec3 hit, n;
     if (t > 0.0) {
         hit = rd * t;

@@ -18,6 +18,7 @@ flat out vec3 v_a;        // view-space endpoints, radius, colour
 flat out vec3 v_b;
 flat out float v_r;
 flat out vec3 v_color;
+flat out float v_covered;
 noperspective out vec3 v_dir;   // view-space ray direction through this pixel
 
 void main() {
@@ -28,7 +29,7 @@ void main() {
     float r = t0.w;
     vec3 a = (u_view * vec4(t0.xyz, 1.0)).xyz;
     vec3 b = (u_view * vec4(t1.xyz, 1.0)).xyz;
-    v_a = a; v_b = b; v_r = r; v_color = t2.rgb;
+    v_a = a; v_b = b; v_r = r; v_color = t2.rgb; v_covered = t1.w;
 
     // Keep the quad in front of the near plane: clip the segment there, cull if all behind.
     float zlim = -(u_near + r);
