@@ -241,10 +241,7 @@ class SkeletonRenderer:
             if v.grid:
                 # The ground lies under everything: no depth test or write.
                 ctx.disable(moderngl.DEPTH_TEST)
-                ctx.enable(moderngl.BLEND)
-                ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-                self._draw_ground(v, vp, (w, h))
-                ctx.disable(moderngl.BLEND)
+                self._draw_ground(v, vp)
                 ctx.enable(moderngl.DEPTH_TEST)
             if sn:
                 # Shadow: bones flattened on the ground, no depth test, MIN blend so that
@@ -291,7 +288,7 @@ class SkeletonRenderer:
         fbo.viewport = (0, 0, *fbo.size)
         ctx.depth_func = "<"
 
-    def _draw_ground(self, v: View, vp: np.ndarray, size=None) -> None:
+    def _draw_ground(self, v: View, vp: np.ndarray) -> None:
         g = self.grid_prog
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
         g["u_view_proj"].write(_mat(vp))
