@@ -186,7 +186,7 @@ def suggest_delta_from_poses(centres: list[np.ndarray]) -> float | None:
     try:  # the core's own default (half the median distance between different poses' centres)
         from mocapsphere_core.query import default_delta
 
-        return round(float(default_delta(centres)), 3)
+        return float(default_delta(centres))
     except ImportError:  # pragma: no cover - core not importable
         pass
     best = np.inf
@@ -924,7 +924,8 @@ class BrowserState:
         try:
             q = self.core.load_query(path)
             clip, poses = q.clip, [list(map(int, k)) for k in q.key_poses]
-            delta, method = float(q.delta), str(getattr(q, "method", "paper"))
+            delta = None if q.delta is None else float(q.delta)  # None: the core's default, from the poses
+            method = str(getattr(q, "method", "paper"))
         except Exception as exc:
             self.error(f"{path}: {_describe(exc)}")
             return False
@@ -947,7 +948,10 @@ class BrowserState:
             return False
         self.query_entry, self.query_clip = e, self.index.entries[e].path
         self.key_poses = [KeyPose(p) for p in poses if p]
-        self.delta, self.method = delta, method
+        self.method = method
+        if delta is None:  # the schema's default: from the query's own poses (the core's default_delta)
+            delta = suggest_delta_from_poses(self.pose_centres()) or self.delta
+        self.delta = delta
         allf = [f for p in poses for f in p]
         if allf:
             pad = 10

@@ -249,3 +249,18 @@ def test_path_prompt_saves_and_loads_a_query(browser, tmp_path):
     host.key(imgui.Key.enter)
     host.frame()
     assert state.messages[-1].level == "error" and "malformed JSON" in state.messages[-1].text
+
+
+def test_example_query_without_delta_matches_the_cli(browser):
+    host, state = browser, browser.state
+    q = Path(__file__).resolve().parents[1] / "examples" / "cmu" / "run.json"
+    if not q.is_file():
+        pytest.skip("examples/cmu/run.json not present")
+    assert state.load_query(q)
+    host.frame()
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(state.index.path), str(q),
+                          "--json"], capture_output=True, text=True, env=dict(os.environ), timeout=300)
+    assert out.returncode == 0, out.stderr
+    cli = json.loads(out.stdout)
+    assert state.delta == pytest.approx(cli["delta"])  # the schema's default delta, from the poses
+    assert [(r.file, r.match) for r in state.rows] == [(r["file"], r["match"]) for r in cli["results"]]

@@ -287,6 +287,8 @@ class BrowserUI:
         elif s.selected is not None:
             imgui.text(s.index.entries[s.selected].path + (f"  [{s.entry_label(s.selected)}]"
                                                                        if s.entry_label(s.selected) else ""))
+        else:
+            imgui.text_disabled("no motion selected")  # ends the toolbar line either way
         p = imgui.get_cursor_screen_pos()
         avail = imgui.get_content_region_avail()
         w, h = max(avail.x, 1), max(avail.y, 1)
