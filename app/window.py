@@ -319,6 +319,8 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
     last = time.perf_counter()
     n = 0
     times, phases = [], []
+    # phase timings need a GL sync after each phase; that stall costs a little, so it is optional
+    sync = stats is not None and stats.get("sync_phases", True)
     try:
         while not glfw.window_should_close(window) and not host.ui.quit:
             if script is None and frames is None and _idle(host):
@@ -339,13 +341,13 @@ def run_window(state: BrowserState, *, size=(1280, 800), script: Script | None =
             ctx.screen.viewport = (0, 0, w, h)
             ctx.clear(*host.ui.clear_color())
             host.ui.draw_scene(ctx.screen)
-            if stats is not None:
+            if sync:
                 ctx.finish()
             t_scene = time.perf_counter()
             ctx.screen.use()
             ctx.screen.viewport = (0, 0, w, h)
             imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
-            if stats is not None:
+            if sync:
                 ctx.finish()
                 phases.append((t_ui - now, t_scene - t_ui, time.perf_counter() - t_scene))
             n += 1

@@ -57,6 +57,13 @@ def main(argv=None) -> int:
         stats: dict = {}
         warm = 80  # script frames plus grid warm-up (motions load in the background)
         run_window(state, script=script, frames=warm + args.frames, vsync=False, stats=stats)
+        # the same session again without the per-phase GL syncs: the frame time a user gets
+        state.view_mode = "grid"
+        free: dict = {"sync_phases": False}
+        rc = run_window(state, script=Script([{"view": "grid"}, {"frames": 30}]), frames=30 + args.frames,
+                   vsync=False, stats=free)
+        assert rc == 0, f"second window run failed ({rc})"
+        ft_free = [t * 1000 for t in free["frame_times"][30:]]
         ft = [t * 1000 for t in stats["frame_times"][warm:]]
         ph = stats["phases"][warm:]
         phase_ms = {k: round(statistics.median(p[i] for p in ph) * 1000, 2)
@@ -77,7 +84,9 @@ def main(argv=None) -> int:
         summary = {
             "index_s": round(index_s, 2), "results": len(state.rows), "grid_tiles_playing": tiles,
             "frame_ms_median": round(statistics.median(ft), 2), "frame_ms_p95": round(percentile(ft, 95), 2),
-            "frame_ms_p10": round(percentile(ft, 10), 2), "frame_ms_min": round(min(ft), 2),
+            "frame_ms_p10": round(percentile(ft, 10), 2),
+            "unsynced_frame_ms_median": round(statistics.median(ft_free), 2),
+            "unsynced_frame_ms_p10": round(percentile(ft_free, 10), 2), "frame_ms_min": round(min(ft), 2),
             "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms, "phase_ms_p10": phase_p10,
             "load_average": os.getloadavg()[0], "cpus": os.cpu_count(),
             "delta_ms_median": round(statistics.median(lat), 3), "delta_ms_p95": round(percentile(lat, 95), 3),
@@ -87,6 +96,8 @@ def main(argv=None) -> int:
               f"p95 {summary['frame_ms_p95']} ms, fastest tenth {summary['frame_ms_p10']} ms (target < 16 ms); "
               f"phases median {phase_ms}, fastest tenth {phase_p10}; "
               f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} CPUs")
+        print(f"frame time without per-phase GL syncs: median {summary['unsynced_frame_ms_median']} ms, "
+              f"fastest tenth {summary['unsynced_frame_ms_p10']} ms")
         print(f"delta change -> updated results: median {summary['delta_ms_median']} ms, "
               f"p95 {summary['delta_ms_p95']} ms (target < 5 ms)")
         print(json.dumps(summary))
