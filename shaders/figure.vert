@@ -21,6 +21,15 @@ flat out vec3 v_color;
 flat out float v_covered;
 noperspective out vec3 v_dir;   // view-space ray direction through this pixel
 
+// Largest distance in q units from a sphere's projected centre to its silhouette.
+float silhouette(vec3 p, float r, float f) {
+    float len = length(p);
+    float alpha = asin(min(r / len, 0.99));
+    float theta = acos(clamp(-p.z / len, -1.0, 1.0));
+    float hi = min(theta + alpha, 1.5);               // < 90 degrees: near-plane clipping keeps it so
+    return f * (tan(hi) - tan(theta)) * 1.02;
+}
+
 void main() {
     int row = u_base + gl_InstanceID;
     vec4 t0 = texelFetch(u_instances, ivec2(0, row), 0);
@@ -41,10 +50,9 @@ void main() {
     float f = u_proj[1][1];
     vec2 qa = f * a.xy / -a.z;
     vec2 qb = f * b.xy / -b.z;
-    // Projected radius, widened for the off-axis stretch of a sphere's silhouette, plus a pixel.
-    float ra = f * r / (-a.z - r);
-    float rb = f * r / (-b.z - r);
-    float rho = max(ra, rb) * 1.15 + 1.5 * u_pixel_q;
+    // Projected radius: the far-side extent of a sphere's silhouette off the view axis (exact,
+    // so quads near the centre of the view stay tight), plus a pixel for edge coverage.
+    float rho = max(silhouette(a, r, f), silhouette(b, r, f)) + 1.0 * u_pixel_q;
     vec2 d = qb - qa;
     d = dot(d, d) > 1e-12 ? normalize(d) : vec2(1.0, 0.0);
     vec2 n = vec2(-d.y, d.x);
