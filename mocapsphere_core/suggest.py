@@ -226,3 +226,18 @@ def auto_radii(centres, *, separation: float | None = None, spread: float | None
         r = separation * sep if np.isfinite(sep) else hi
         out[k] = min(max(r, spread * own, lo), hi)
     return out
+
+
+def suggest_delta(centres, method: str = "robust") -> tuple[float, np.ndarray]:
+    """The app's "suggest delta": ``(delta, radii (p,))`` from the centres alone.
+
+    ``"robust"``: the per-pose :func:`auto_radii` and their mean (the robust result's ``delta``, which its
+    ``at_delta`` scales). ``"paper"``: the paper method's ``query.default_delta`` for every pose.
+    """
+    if method == "paper":
+        from .query import default_delta
+
+        d = default_delta(centres)
+        return d, np.full(len(centres), d)
+    radii = auto_radii(centres)
+    return float(radii.mean()), radii

@@ -82,3 +82,14 @@ def test_auto_radii_from_separation_and_spread():
     r = auto_radii([spread, far[None]], separation=0.01, spread=1.0, lo=0.1, hi=5)
     assert r[0] == pytest.approx(0.8) and r[1] == pytest.approx(0.1)
     assert auto_radii([a[None]], hi=2.0).tolist() == [2.0]  # one pose: no scale, the upper bound
+
+
+def test_suggest_delta_for_both_methods():
+    from mocapsphere_core.query import default_delta
+    from mocapsphere_core.suggest import suggest_delta
+
+    cs = [np.eye(24)[[0]] * 2, np.eye(24)[[1]] * 2, np.eye(24)[[2]] * 2]
+    d, radii = suggest_delta(cs)
+    assert radii.shape == (3,) and d == pytest.approx(radii.mean())
+    d, radii = suggest_delta(cs, "paper")
+    assert d == default_delta(cs) and radii.tolist() == [d] * 3
