@@ -219,3 +219,25 @@ def test_paper_results_pinned_on_a_real_cmu_query():
     assert res.delta == golden["cmu_delta"]
     for d, want in golden["cmu"].items():
         assert res.to_json(None if d == "None" else float(d)) == want
+
+
+@pytest.mark.skipif(not (SHARED / "cmu" / "bvh" / "07_02.bvh").is_file(), reason="shared data not present")
+def test_real_clip_outside_the_index_with_suggested_poses():
+    # Channels of the library come from its files, the clip's from the clip file (not in the index).
+    from mocapsphere_core.motion import load_motion
+    from mocapsphere_core.suggest import suggest_key_poses
+
+    data = SHARED / "cmu" / "bvh"
+    files = ["07_01.bvh", "02_01.bvh", "09_01.bvh", "01_02.bvh"]
+    ms = [load_motion(data / f) for f in files]
+    idx = index_from_features([(f"bvh/{f}", m.features, m.frame_time, m.first_frame) for f, m in zip(files, ms)],
+                              data_dir=data.parent)
+    clip = load_motion(data / "07_02.bvh")
+    s = suggest_key_poses(clip.features, clip.frame_time, first_frame=clip.first_frame)
+    assert s.cyclic and 0.9 < s.period * clip.frame_time < 1.4  # a walk cycle, in seconds
+    q = Query.from_dict({"clip": str(data / "07_02.bvh"), "key_poses": s.key_poses})
+    res = run_query(idx, q)
+    assert isinstance(res, RobustResult) and res.cyclic
+    got = res.at_delta()
+    assert "bvh/07_01.bvh" in {m.file for m in got} and "bvh/09_01.bvh" not in {m.file for m in got}
+    assert [m.score for m in got] == sorted((m.score for m in got), reverse=True)
