@@ -56,9 +56,12 @@ def filmstrip(track: Track, frames: Sequence[int], rect, *, key_frames: Sequence
         fade = 0.0 if (is_key or not keys) else ghost_fade
         # Ghosts in place overlap: thinner, so the key poses stand out among them.
         weight = KEY_WEIGHT if is_key else (0.75 if mode == "ghost" and keys else 1.0)
+        # Ghosts in place are plain capsules (no joint balls): they read as motion trails, and
+        # their ~40% fewer impostors keep a 60-pose onion skin cheap on llvmpipe.
         figures.append(Figure(p, track.skeleton, track.color, weight=weight,
                               fade=fade, tint=HIGHLIGHT if in_seg else None, tint_amount=0.3,
-                              shadow=is_key or not keys or mode == "spread"))
+                              shadow=is_key or not keys or mode == "spread",
+                              joints=is_key or not keys or mode == "spread"))
         top = p[body[np.argmax(p[body, 1])]]
         anchors.append((f, np.array([top[0], top[1] + 0.08, top[2]]), is_key))
     # Key poses drawn last so ghosts never hide them at equal depth.

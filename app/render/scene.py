@@ -61,6 +61,7 @@ class Figure:
     tint_amount: float = 0.5
     shadow: bool = True
     contact: bool | None = None   # a dot on the ground under the root; None: when it casts a shadow
+    joints: bool = True           # joint spheres; without them bones get round end caps (ghosts)
 
 
 @dataclass
@@ -141,7 +142,7 @@ class SkeletonRenderer:
             color = np.asarray(f.color, float)
             if f.tint is not None:
                 color = color * (1 - f.tint_amount) + np.asarray(f.tint, float) * f.tint_amount
-            b, j = sk.bones, sk.joints
+            b, j = sk.bones, (sk.joints if f.joints else sk.joints[:0])
             bc = shade(color, sk.side[b[:, 0]])
             jc = shade(color * 0.85, sk.side[j])
             if f.fade:
@@ -151,7 +152,7 @@ class SkeletonRenderer:
             rows = np.zeros((nb, 12), np.float32)
             rows[:, 0:3], rows[:, 3] = pos[b[:, 0]], BONE_RADIUS * f.weight
             rows[:, 4:7], rows[:, 8:11] = pos[b[:, 1]], bc
-            rows[:, 7] = 1.0        # both ends lie inside joint spheres: no end caps to draw
+            rows[:, 7] = 1.0 if f.joints else 0.0   # 1: ends inside joint spheres, no caps to draw
             bones.append(rows)
             rows = np.zeros((nj, 12), np.float32)
             rows[:, 0:3] = rows[:, 4:7] = pos[j]
