@@ -67,6 +67,7 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=60)
     a = p.parse_args()
     size = tuple(int(v) for v in a.size.split("x"))
+    load0 = Path("/proc/loadavg").read_text().split()[0] if Path("/proc/loadavg").exists() else "?"
     ctx = standalone_context()
     renderer = SkeletonRenderer(ctx)
     target = OffscreenTarget(ctx, size, a.samples)
@@ -96,7 +97,8 @@ def main() -> None:
     print(f"{ctx.info['GL_RENDERER']} | {size[0]}x{size[1]} | {a.samples}x MSAA | {kind} skeletons | "
           f"{a.frames} frames per case")
     load = Path("/proc/loadavg").read_text().split()[0] if Path("/proc/loadavg").exists() else "?"
-    print(f"load average at the end: {load} (on {__import__('os').cpu_count()} cores)")
+    print(f"load average at the start: {load0}, at the end: {load} (on {__import__('os').cpu_count()} cores; "
+          "over 1.5 means other jobs share the CPUs: rerun when quieter)")
     print("| case | instances | draw ms/frame | draw CPU ms/frame | draw+read ms/frame |")
     print("| --- | ---: | ---: | ---: | ---: |")
     for name, inst, (d, dc), (r, _) in rows:

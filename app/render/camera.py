@@ -21,15 +21,20 @@ def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndar
     return m
 
 
+def _cross(a, b) -> tuple[float, float, float]:
+    # np.cross costs ~10 us a call; this is called per view per frame.
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
 def look_at(eye: np.ndarray, target: np.ndarray, up=(0.0, 1.0, 0.0)) -> np.ndarray:
-    f = target - eye
-    f = f / np.linalg.norm(f)
-    s = np.cross(f, up)
-    s = s / np.linalg.norm(s)
-    u = np.cross(s, f)
+    f = np.asarray(target, float) - np.asarray(eye, float)
+    f = f / math.sqrt(f @ f)
+    s = np.array(_cross(f, up))
+    s = s / math.sqrt(s @ s)
+    u = _cross(s, f)
     m = np.eye(4, dtype=np.float32)
     m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
+    m[:3, 3] = -m[:3, :3] @ np.asarray(eye, np.float32)
     return m
 
 
