@@ -251,11 +251,26 @@ class Match:
 
 def valid_rows(index) -> np.ndarray:
     """``(total_frames,)`` bool: False for rows before each entry's ``first_frame`` (never covered)."""
+    return _row_tables(index)[0]
+
+
+def _row_tables(index) -> tuple[np.ndarray, np.ndarray]:
+    """``(valid (total_frames,) bool, motion of each row (total_frames,) int32)``, cached on the index
+    object: they depend only on the index, and rebuilding them cost ~30 ms per query at 4M frames."""
+    cached = getattr(index, "_row_tables_cache", None)
     starts = np.asarray(index.starts, dtype=np.int64)
+    if cached is not None and cached[0] is index.starts:
+        return cached[1]
     counts = np.diff(starts)
     first = np.array([getattr(e, "first_frame", 0) or 0 for e in index.entries], dtype=np.int64)
     local = np.arange(starts[-1], dtype=np.int64) - np.repeat(starts[:-1], counts)
-    return local >= np.repeat(first, counts)
+    tables = (local >= np.repeat(first, counts),
+              np.repeat(np.arange(len(index.entries), dtype=np.int32), counts))
+    try:
+        index._row_tables_cache = (index.starts, tables)
+    except AttributeError:  # an index type without attributes: recompute next time
+        pass
+    return tables
 
 
 class QueryResult:
@@ -275,12 +290,12 @@ class QueryResult:
         self.starts = np.asarray(index.starts, dtype=np.int64)
         self.files = [str(e.path) for e in self.entries]
         self.distances = distances
-        self.nearest, self.min_distance = nearest_pose(distances, valid_rows(index))
+        valid, row_motion = _row_tables(index)
+        self.nearest, self.min_distance = nearest_pose(distances, valid)
         self.poses = distances.shape[1]
         self.delta = check_delta(delta)
-        counts = np.diff(self.starts)
         # (total_frames,) motion of each row, so per-delta passes gather instead of searching.
-        self._row_motion = np.repeat(np.arange(len(self.entries), dtype=np.int32), counts)
+        self._row_motion = row_motion
         self._pass = (None, None)  # (delta, _Pass) of the last threshold pass
 
     def _delta(self, delta) -> float:
@@ -375,15 +390,17 @@ class QueryResult:
         delta = self._delta(delta)
         kinds, (seg_m, seg_s, seg_e) = self._search(delta, with_segments=True)
         score = self.scores(delta, seg_m, seg_s, seg_e)
-        # Segments per motion: seg_m is sorted, so each motion's segments are one slice.
-        lo = np.searchsorted(seg_m, np.arange(len(self.entries)), side="left")
-        hi = np.searchsorted(seg_m, np.arange(len(self.entries)), side="right")
-        matches = []
-        for i in np.flatnonzero(kinds):  # loop over matched motions only
-            base = self.starts[i]
-            segs = np.stack([seg_s[lo[i]:hi[i]] - base, seg_e[lo[i]:hi[i]] - base], axis=1).tolist()
-            matches.append(Match(file=self.files[i], entry=int(i), match=_KIND_NAMES[int(kinds[i])],
-                                 score=float(score[i]), segments=segs))
+        # Segments per motion: seg_m is sorted, so each motion's segments are one slice. Frame numbers
+        # are made local and turned into Python lists in one pass (thousands of matches at 4M frames).
+        matched = np.flatnonzero(kinds)
+        lo = np.searchsorted(seg_m, matched, side="left").tolist()
+        hi = np.searchsorted(seg_m, matched, side="right").tolist()
+        base = self.starts[seg_m] if seg_m.size else np.zeros(0, np.int64)
+        local = np.stack([seg_s - base, seg_e - base], axis=1).tolist()
+        kind_names = [_KIND_NAMES[int(k)] for k in kinds[matched]]
+        scores = score[matched].tolist()
+        matches = [Match(file=self.files[i], entry=i, match=kind_names[j], score=scores[j],
+                         segments=local[lo[j]:hi[j]]) for j, i in enumerate(matched.tolist())]
         matches.sort(key=lambda mt: (mt.match != SIMILAR, -mt.score, mt.file))
         return matches
 
