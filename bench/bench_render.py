@@ -39,7 +39,13 @@ def load_tracks(n: int) -> tuple[list[Track], str]:
         "synthetic"
 
 
-def time_case(renderer, target, make_views, frames: int, read: bool, batches: int = 5) -> tuple[float, float]:
+def instance_count(make_views) -> int:
+    """Impostors drawn (bones + joint spheres) in the case's first frame."""
+    return sum(sum(len(rows) for rows in SkeletonRenderer.instances(v.figures, v.background))
+               for v in make_views(0))
+
+
+def time_case(renderer, target, make_views, frames: int, read: bool, batches: int = 10) -> tuple[float, float]:
     """(wall, cpu) ms per frame, each the best of ``batches`` batches: other processes on a
     2-core machine inflate single runs. cpu is process CPU time, all llvmpipe threads."""
     ctx = renderer.ctx
@@ -80,7 +86,7 @@ def main() -> None:
         def views(i, n=n, rects=rects, cams=cams):
             return playback_views(tracks[:n], i / 30, rects, cams)
 
-        inst = n * (len(tracks[0].skeleton.bones) + len(tracks[0].skeleton.joints))
+        inst = instance_count(views)
         rows.append((f"{n} skeleton{'s' if n > 1 else ''} ({n} viewport{'s' if n > 1 else ''})", inst,
                      time_case(renderer, target, views, a.frames, False),
                      time_case(renderer, target, views, a.frames, True)))
@@ -91,7 +97,7 @@ def main() -> None:
     def strip(i):
         return [filmstrip(tr, frames, rect, key_frames=frames[::10], mode="ghost")[0]]
 
-    inst = len(frames) * (len(tr.skeleton.bones) + len(tr.skeleton.joints))
+    inst = instance_count(strip)
     rows.append((f"filmstrip, {len(frames)} poses", inst, time_case(renderer, target, strip, a.frames, False),
                  time_case(renderer, target, strip, a.frames, True)))
     print(f"{ctx.info['GL_RENDERER']} | {size[0]}x{size[1]} | {a.samples}x MSAA | {kind} skeletons | "
