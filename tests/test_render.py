@@ -195,3 +195,21 @@ def test_key_poses_labelled_with_their_pose_number(monkeypatch):
     headless.draw_strip_labels(d, anchors, view.camera, rect, rect[3], poses={30: 1, 10: 3})
     assert [s for s, b in written if b] == ["P3", "P1"]
     assert headless.key_pose_numbers([30, 10, 10]) == {10: 1, 30: 2}
+
+
+def test_contact_dot_under_the_root(pose):
+    """A dark dot on the ground straight below the root, beside the shadow, so height reads."""
+    pos, sk = pose
+    lifted = pos + [0.0, 0.3, 0.0]                      # jumping: the dot stays on the ground
+    rect = (0, 0, *SIZE)
+    cam = OrbitCamera(yaw=0.5, pitch=math.radians(25))
+    cam.frame_figure(pos[0], SIZE[0] / SIZE[1])
+    fig = dict(positions=lifted, skeleton=sk, color=skeleton_color(0), shadow=False)
+    rows = SkeletonRenderer.decals(View(rect, cam, [Figure(**fig, contact=True)]))
+    assert rows.shape == (1, 12) and np.allclose(rows[0, [0, 1, 2]], [lifted[sk.root, 0], 0, lifted[sk.root, 2]])
+    dot = np.asarray(render_views([View(rect, cam, [Figure(**fig, contact=True)])], SIZE)).astype(int)
+    none = np.asarray(render_views([View(rect, cam, [Figure(**fig, contact=False)])], SIZE)).astype(int)
+    ys, xs = np.nonzero((none.sum(-1) - dot.sum(-1)) > 60)
+    assert len(xs) > 10
+    (px, py), = cam.project(np.array([[lifted[sk.root, 0], 0.0, lifted[sk.root, 2]]]), rect, SIZE[1])
+    assert abs(xs.mean() - px) < 3 and abs(ys.mean() - py) < 3
