@@ -416,6 +416,19 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
     Raises:
         MocapError: missing, from another version, truncated or corrupt (never half-used).
     """
+    try:
+        return _load_index(path, mmap=mmap, verify=verify)
+    except _Superseded:
+        # A writer replaced the manifest and removed the matrix we were about to open between our
+        # two reads: the new manifest names a complete new matrix, so read again (once).
+        return _load_index(path, mmap=mmap, verify=verify)
+
+
+class _Superseded(Exception):
+    """The manifest read no longer names an existing matrix: a newer one has replaced it."""
+
+
+def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
     folder = Path(path)
     if not (folder / MANIFEST).exists() and folder.is_dir() and find_bvh_files(folder)[:1]:
         folder = default_index_dir(folder)
@@ -442,6 +455,8 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
         shape = tuple(manifest["features_shape"])
     except (ValueError, KeyError, TypeError) as exc:
         raise MocapError(f"corrupt manifest ({type(exc).__name__}): rebuild the index", manifest_path) from None
+    if not features_path.exists() and (folder / MANIFEST).read_bytes() != raw:
+        raise _Superseded()
     try:
         features = np.load(features_path, mmap_mode="r" if mmap else None, allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
