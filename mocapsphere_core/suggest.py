@@ -197,8 +197,11 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
 # with the smallest RELATIVE distance d/r, so overlap no longer makes labels flicker (failure 1), and
 # the other styles of a motion lie 1-3x farther from the query's centres than its own neighbouring
 # poses do, so a radius of a few separations is what finds them. Fitted on both shared datasets together.
+# RADIUS_SPREAD 1.5: a pose's centres are the same phase in the clip's other cycles, so their spread is
+# the clip's own within-motion variation; another take of the motion varies more than one take does.
+# 1.0 -> 1.5 lifts the leave-one-out mean on both datasets (CMU 0.667 -> 0.677, Bandai 0.518 -> 0.529).
 RADIUS_SEPARATION = 3.0
-RADIUS_SPREAD = 1.0
+RADIUS_SPREAD = 1.5
 RADIUS_MIN = 1.2
 RADIUS_MAX = 2.5
 
