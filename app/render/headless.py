@@ -56,6 +56,7 @@ def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: in
         poses = key_pose_numbers(a[0] for a in anchors if a[2])
     pts = camera.project(np.array([a[1] for a in anchors]), rect, height)
     grey = (110, 110, 120)
+    xs = np.sort(pts[:, 0])
     for (frame, _, is_key), (x, y) in zip(anchors, pts):
         if not is_key:
             labels.text(layer_draw, (x, y), str(frame), size=size - 2, anchor="mb", fill=grey)
@@ -63,7 +64,10 @@ def draw_strip_labels(layer_draw, anchors, camera: OrbitCamera, rect, height: in
             s = f"P{poses[frame]}"
             labels.text(layer_draw, (x, y), s, size=size + 2, anchor="mb", box=True, bold=True)
             right = layer_draw.textbbox((x, y), s, font=labels.font(size + 2), anchor="mb")[2]
-            labels.text(layer_draw, (right + 4, y), str(frame), size=size - 3, anchor="lb", fill=grey)
+            end = layer_draw.textbbox((right + 4, y), str(frame), font=labels.font(size - 3), anchor="lb")[2]
+            nxt = xs[xs > x + 0.5]
+            if not nxt.size or end < nxt[0] - 14:     # only where it does not run into the next label
+                labels.text(layer_draw, (right + 4, y), str(frame), size=size - 3, anchor="lb", fill=grey)
         else:
             labels.text(layer_draw, (x, y), str(frame), size=size + 2, anchor="mb", box=True, bold=True)
 
