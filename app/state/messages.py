@@ -1,0 +1,34 @@
+"""User-facing messages: the :class:`Message` log entry and the actions that append one.
+
+Errors from the core become messages and never escape an action; :func:`describe` words an exception.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+
+@dataclass
+class Message:
+    level: str  # "info" | "warning" | "error"
+    text: str
+    time: float = field(default_factory=time.time)
+
+
+
+def describe(exc: BaseException) -> str:
+    return str(exc) or exc.__class__.__name__
+
+
+class MessageLog:
+    """Mixin of :class:`~app.state.browser.BrowserState`: ``messages`` (list of :class:`Message`)."""
+
+    def info(self, text: str) -> None:
+        self.messages.append(Message("info", text))
+
+    def error(self, text: str) -> None:
+        self.messages.append(Message("error", text))
+
+    def warn(self, text: str) -> None:
+        self.messages.append(Message("warning", text))
