@@ -1,0 +1,70 @@
+"""Keyboard shortcuts: the help text and the handler run once per frame (skipped while a text box has focus)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from imgui_bundle import imgui
+
+SHORTCUTS = """space      play / pause
+left/right step one frame (shift: ten)
+home/end   start / end of the query range
+[ / ]      set query range start / end
+K          mark the current frame as a new key pose
+E          mark it as another example of the last pose
+enter      run the query
+- / =      delta down / up
+G          clip view / side by side
+pgup/pgdn  previous / next page of results
+ctrl+S     save the query    ctrl+O  open a folder"""
+
+
+def handle(ui, state) -> None:
+    """Apply this frame's shortcut keys to ``state`` and ``ui`` (a :class:`~app.panels.layout.BrowserUI`)."""
+    io = imgui.get_io()
+    if io.want_text_input:
+        return
+    s = state
+    K = imgui.Key
+    pressed = imgui.is_key_pressed
+    ctrl, shift = io.key_ctrl, io.key_shift
+    if pressed(K.space, False):
+        s.play_toggle()
+    if pressed(K.left_arrow):
+        s.step(-10 if shift else -1)
+    if pressed(K.right_arrow):
+        s.step(10 if shift else 1)
+    if pressed(K.home, False):
+        s.seek(s.selection[0] if s.selection else 0)
+    if pressed(K.end, False):
+        s.seek(s.selection[1] if s.selection else s.clock.frames - 1)
+    if pressed(K.left_bracket, False) and s.motion is not None:
+        s.set_selection(s.clock.frame, s.selection[1] if s.selection else s.clock.frames - 1)
+    if pressed(K.right_bracket, False) and s.motion is not None:
+        s.set_selection(s.selection[0] if s.selection else 0, s.clock.frame)
+    if pressed(K.k, False) and not ctrl:
+        s.mark_new_pose()
+    if pressed(K.e, False) and not ctrl and s.key_poses:
+        s.mark_example(len(s.key_poses) - 1)
+    if pressed(K.enter, False) or pressed(K.keypad_enter, False):
+        s.run_query()
+    if pressed(K.minus):
+        s.set_delta(s.delta * 0.97)
+    if pressed(K.equal):
+        s.set_delta(s.delta / 0.97)
+    if pressed(K.g, False) and not ctrl:
+        ui.view_mode = "grid" if ui.view_mode == "clip" else "clip"
+    if pressed(K.page_down):
+        s.page(1)
+    if pressed(K.page_up):
+        s.page(-1)
+    if pressed(K.f1, False):
+        ui.show_help = True
+    if pressed(K.f12, False):
+        ui.request_screenshot = str(Path.cwd() / "screenshot.png")
+    if ctrl and pressed(K.s, False) and s.key_poses:
+        ui.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+    if ctrl and pressed(K.o, False):
+        ui.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+    if ctrl and pressed(K.q, False):
+        ui.quit = True

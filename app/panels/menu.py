@@ -1,0 +1,59 @@
+"""The main menu bar: File (folders, queries, exports, pictures), View, Help, and the latest message."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from imgui_bundle import imgui
+
+from app.panels.common import ERROR_COLOR, WARN_COLOR
+
+
+def draw(ui, state) -> None:
+    """The menu bar of ``ui`` (a :class:`~app.panels.layout.BrowserUI`) over ``state``."""
+    s = state
+    if not imgui.begin_main_menu_bar():
+        return
+    if imgui.begin_menu("File"):
+        if imgui.menu_item_simple("Open folder...", "Ctrl+O"):
+            ui.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+        imgui.separator()
+        if imgui.menu_item_simple("Load query...", ""):
+            ui.prompt("Load query", str(Path.cwd() / "query.json"), s.load_query)
+        if imgui.menu_item_simple("Save query...", "Ctrl+S", False, bool(s.key_poses)):
+            ui.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+        imgui.separator()
+        has = s.result is not None
+        if imgui.menu_item_simple("Export results (JSON)...", "", False, has):
+            ui.prompt("Export results", str(Path.cwd() / "results.json"), s.export_results)
+        if imgui.menu_item_simple("Export results (CSV)...", "", False, has):
+            ui.prompt("Export results", str(Path.cwd() / "results.csv"), s.export_results)
+        imgui.separator()
+        if imgui.menu_item_simple("Save screenshot...", "F12"):
+            ui.prompt("Save screenshot", str(Path.cwd() / "screenshot.png"),
+                        lambda p: setattr(ui, "request_screenshot", p))
+        if imgui.menu_item_simple("Save contact sheet...", "", False, has):
+            ui.prompt("Save contact sheet", str(Path.cwd() / "contact-sheet.png"),
+                        lambda p: setattr(ui, "request_contact_sheet", p))
+        imgui.separator()
+        if imgui.menu_item_simple("Quit", "Ctrl+Q"):
+            ui.quit = True
+        imgui.end_menu()
+    if imgui.begin_menu("View"):
+        if imgui.menu_item_simple("Clip view", "G", ui.view_mode == "clip"):
+            ui.view_mode = "clip"
+        if imgui.menu_item_simple("Side by side", "G", ui.view_mode == "grid"):
+            ui.view_mode = "grid"
+        if ui.scene is not None:
+            _, ui.scene.follow_root = imgui.menu_item("Follow root", "", ui.scene.follow_root)
+        imgui.end_menu()
+    if imgui.begin_menu("Help"):
+        if imgui.menu_item_simple("Keyboard shortcuts", "F1"):
+            ui.show_help = True
+        imgui.end_menu()
+    if s.messages:  # the latest message, always in sight
+        m = s.messages[-1]
+        col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.7, 0.8, 0.7, 1)
+        imgui.same_line(0, 30)
+        imgui.text_colored(imgui.ImVec4(*col), m.text[:140])
+    imgui.end_main_menu_bar()
