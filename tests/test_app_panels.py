@@ -264,3 +264,14 @@ def test_example_query_without_delta_matches_the_cli(browser):
     cli = json.loads(out.stdout)
     assert state.delta == pytest.approx(cli["delta"])  # the schema's default delta, from the poses
     assert [(r.file, r.match) for r in state.rows] == [(r["file"], r["match"]) for r in cli["results"]]
+
+
+def test_keyboard_help_window_opens_without_errors(browser):
+    """F1's shortcut list is drawn centred in the window; drawing it raises nothing."""
+    host = browser
+    host.ui.show_help = True
+    host.frame()
+    host.frame()
+    assert host.ui.show_help
+    host.ui.show_help = False
+    host.frame()

@@ -161,7 +161,8 @@ class BrowserUI:
                     s.error(f"{name} panel: {exc.__class__.__name__}: {exc}")
         self._draw_prompt()
         if self.show_help:
-            imgui.set_next_window_pos(imgui.ImVec2(W / 2 - 200, H / 2 - 150), imgui.Cond_.appearing)
+            size = imgui.get_io().display_size
+            imgui.set_next_window_pos(imgui.ImVec2(size.x / 2 - 200, size.y / 2 - 150), imgui.Cond_.appearing)
             _, self.show_help = imgui.begin("Keyboard", True, imgui.WindowFlags_.always_auto_resize)
             imgui.text(keyboard.SHORTCUTS)
             imgui.end()
