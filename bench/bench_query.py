@@ -19,8 +19,6 @@ Loading the clip (BVH parse + FK + features) is timed separately: the app has it
 from __future__ import annotations
 
 import argparse
-import json
-import statistics
 import sys
 import tempfile
 import time

@@ -3,7 +3,6 @@ results with a cover-sequence strip each; click a result to open it at its match
 
 from __future__ import annotations
 
-from pathlib import Path
 
 from imgui_bundle import imgui
 

@@ -8,7 +8,7 @@ A :class:`Track` is a motion ready to draw (positions normalised to skeleton hei
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
