@@ -19,6 +19,11 @@ changes, each rule aimed at a measured failure of the paper's method:
    facing and turning rate, weighted, so a walk, a walk backwards, a side step and a run differ.
 5. **Ranking by match quality**: completeness (1 for a full Remark Sequence, ``(p-1)/p`` for a part
    sequence) times mean closeness ``1 - d/r`` of the covered frames in the matched segments.
+6. **Relative coverage**: a motion is retrieved only when the fraction of its frames that the cover
+   domains cover is at least ``MIN_RELATIVE_COVERAGE`` x that fraction in the query clip itself (the
+   whole clip from its first frame, labelled by the same rules). A long take that only passes
+   through the motion (a few steps between climbing frames) is not "a walk"; a clip that is itself
+   half standing still sets a low bar for gestures with the same stillness. Uses the query alone.
 """
 
 from __future__ import annotations
@@ -34,6 +39,9 @@ from .suggest import auto_radii
 METHOD = "robust"
 MIN_RUN_S = 0.1
 USE_PARTS = True
+#: Rule 6: a motion covered less than this fraction of the query clip's own coverage is dropped
+#: (0 turns the rule off). Chosen on the leave-one-out runs of both shared datasets together.
+MIN_RELATIVE_COVERAGE = 0.4
 
 
 def is_cyclic(key_poses) -> bool:
@@ -78,12 +86,35 @@ def _library(index, weights) -> np.ndarray:
     return out
 
 
-def _clip_channels(index, query) -> np.ndarray:
-    """``(frames, channels)`` of the query clip: its index rows when it is an indexed file, else read."""
+def _clip_entry(index, query) -> int | None:
+    """The index entry of the query clip when the clip is an indexed file, else None."""
     for i, e in enumerate(index.entries):
         if str(e.path) == query.clip:
-            return library_channels(index)[index.starts[i]:index.starts[i + 1]]
+            return i
+    return None
+
+
+def _clip_channels(index, query) -> np.ndarray:
+    """``(frames, channels)`` of the query clip: its index rows when it is an indexed file, else read."""
+    i = _clip_entry(index, query)
+    if i is not None:
+        return library_channels(index)[index.starts[i]:index.starts[i + 1]]
     return motion_channels(query.resolve_clip(getattr(index, "data_dir", None)))
+
+
+def _clip_frames(index, query, clip_features) -> tuple[np.ndarray, float, int]:
+    """``(features (frames, 24), frame_time, first_frame)`` of the whole query clip."""
+    i = _clip_entry(index, query)
+    if i is not None:
+        e = index.entries[i]
+        feats = clip_features if clip_features is not None else index.features[index.starts[i]:index.starts[i + 1]]
+        return (np.asarray(feats, np.float32), float(getattr(e, "frame_time", 1 / 30) or 1 / 30),
+                int(getattr(e, "first_frame", 0) or 0))
+    from .motion import load_motion
+
+    m = load_motion(query.resolve_clip(getattr(index, "data_dir", None)))
+    feats = m.features if clip_features is None else clip_features
+    return np.asarray(feats, np.float32), float(m.frame_time), int(m.first_frame)
 
 
 def _row_frames(index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -134,7 +165,9 @@ class RobustResult:
         delta: the scale the radii are quoted at: the query's delta, else the mean automatic radius.
     """
 
-    def __init__(self, index, query, distances: np.ndarray, radii: np.ndarray, cyclic: bool):
+    def __init__(self, index, query, distances: np.ndarray, radii: np.ndarray, cyclic: bool,
+                 clip_distances: np.ndarray | None = None, clip_frame_time: float = 1 / 30,
+                 clip_first_frame: int = 0):
         from .query import MAIN_SIMILAR, SIMILAR
 
         self._names = {1: SIMILAR, 2: MAIN_SIMILAR}
@@ -149,7 +182,16 @@ class RobustResult:
         self.delta = check_delta(float(self.radii.mean()))
         self.cyclic = cyclic
         self._row_motion, self._min_run, self._valid = _row_frames(index)
+        self._valid_count = np.bincount(self._row_motion, weights=self._valid, minlength=len(self.entries))
+        # Rule 6: the clip's own (frames, p) distances, labelled like the library at every delta.
+        self.clip_distances = clip_distances
+        if clip_distances is not None:
+            n = len(clip_distances)
+            self._clip_rows = (np.zeros(n, np.int32),
+                               np.full(n, max(1, int(np.ceil(MIN_RUN_S / clip_frame_time - 1e-9))), np.int64),
+                               np.arange(n) >= clip_first_frame)
         self._cache = (None, None)
+        self._found = (None, None)
 
     def _delta(self, delta) -> float:
         return self.delta if delta is None else check_delta(delta)
@@ -179,8 +221,38 @@ class RobustResult:
     def sequence_for(self, entry_index: int, delta=None):
         return simplify(self.labels_for(entry_index, delta))
 
+    def coverage(self, delta=None) -> np.ndarray:
+        """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
+        labels = self._pass(self._delta(delta))[0]
+        inside = np.bincount(self._row_motion, weights=labels > 0, minlength=len(self.entries))
+        return inside / np.maximum(self._valid_count, 1)
+
+    def clip_coverage(self, delta=None) -> float:
+        """The query clip's own covered fraction (rule 6), or 0 when the clip's frames are unknown."""
+        if self.clip_distances is None or not len(self.clip_distances):
+            return 0.0
+        r = self.radii_at(self._delta(delta)).astype(np.float32)
+        labels = robust_labels(self.clip_distances / r[None, :], *self._clip_rows)
+        valid = self._clip_rows[2]
+        return float(np.count_nonzero(labels[valid])) / max(1, int(valid.sum()))
+
     def _search(self, delta: float):
-        """``kinds (motions,) int8`` and the matched segments ``(motion, start_row, end_row)``."""
+        """``kinds (motions,) int8`` and the matched segments ``(motion, start_row, end_row)`` after
+        the relative-coverage rule (cached for the last delta)."""
+        if self._found[0] != delta:
+            kinds, segs = self._search_sequences(delta)
+            bar = MIN_RELATIVE_COVERAGE * self.clip_coverage(delta)
+            if bar > 0 and kinds.any():
+                drop = (kinds > 0) & (self.coverage(delta) < bar)
+                if drop.any():
+                    kinds = np.where(drop, 0, kinds).astype(np.int8)
+                    keep = ~drop[segs[0]]
+                    segs = tuple(x[keep] for x in segs)
+            self._found = (delta, (kinds, segs))
+        return self._found[1]
+
+    def _search_sequences(self, delta: float):
+        """Rules 1-5: ``kinds (motions,) int8`` and the matched segments ``(motion, start, end)``."""
         values, rs, re_, motion = self._pass(delta)[2]
         kinds = np.zeros(len(self.entries), dtype=np.int8)
         full, parts = patterns(self.poses, self.cyclic)
@@ -253,17 +325,24 @@ class RobustResult:
                              "segments": m.segments} for m in self.at_delta(delta)]}
 
 
-def run_robust(index, query, centres, *, weights=None) -> RobustResult:
-    """The robust matcher (``MATCHERS["robust"]``): see the module docstring for the rules."""
+def run_robust(index, query, centres, *, weights=None, clip_features=None) -> RobustResult:
+    """The robust matcher (``MATCHERS["robust"]``): see the module docstring for the rules.
+
+    ``clip_features``: the ``(frames, 24)`` features of the whole query clip when the caller has them
+    (else they are read from the index rows, or the clip file, for rule 6)."""
     w = weight_vector(weights)
     feats = np.asarray(index.features)
     if feats.ndim != 2 or feats.shape[1] != centres[0].shape[1]:
         raise MocapError(f"index features have shape {feats.shape}, clip features have "
                          f"{centres[0].shape[1]} columns", path=query.source)
+    clip, clip_ft, clip_first = _clip_frames(index, query, clip_features)
     if w.any():
         ch = _clip_channels(index, query)
         centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                    for c, f in zip(centres, query.key_poses)]
+        clip = np.concatenate([clip, ch * w[None, :]], axis=1)
     distances = nearest_pose_distances(_library(index, w), centres)
+    clip_distances = nearest_pose_distances(clip, centres) if MIN_RELATIVE_COVERAGE > 0 else None
     radii = (np.full(len(centres), float(query.delta)) if query.delta is not None else auto_radii(centres))
-    return RobustResult(index, query, distances, radii, is_cyclic(query.key_poses))
+    return RobustResult(index, query, distances, radii, is_cyclic(query.key_poses), clip_distances,
+                        clip_ft, clip_first)

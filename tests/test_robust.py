@@ -241,3 +241,30 @@ def test_real_clip_outside_the_index_with_suggested_poses():
     got = res.at_delta()
     assert "bvh/07_01.bvh" in {m.file for m in got} and "bvh/09_01.bvh" not in {m.file for m in got}
     assert [m.score for m in got] == sorted((m.score for m in got), reverse=True)
+
+
+def test_relative_coverage_drops_takes_that_only_pass_through_the_motion(monkeypatch):
+    # The query clip is its motion throughout (coverage 1). "passing" shows the whole Remark Sequence
+    # once inside a long take of something else (coverage 0.2 < 0.4 x 1): not retrieved.
+    # "mostly" is the motion 80% of the time: retrieved. Rule off: both are.
+    cycle = [(1, 10), (2, 10), (3, 10)]
+    idx = make({"q.bvh": runs(*cycle * 3), "passing.bvh": runs(*cycle, (0, 120)),
+                "mostly.bvh": runs(*cycle * 2, (0, 15))})
+    q = query("q.bvh", [[5], [15], [25]], 0.5)
+    res = robust_run(idx, q)
+    assert res.clip_coverage() == pytest.approx(1.0)
+    np.testing.assert_allclose(res.coverage()[1:], [0.2, 0.8])
+    got = retrieved(res)
+    assert "mostly.bvh" in got and "passing.bvh" not in got
+    assert res.match_kinds()[1] == 0  # the evaluation sees the same rule
+    monkeypatch.setattr(robust, "MIN_RELATIVE_COVERAGE", 0.0)
+    assert {"mostly.bvh", "passing.bvh"} <= set(retrieved(robust_run(idx, q)))
+
+
+def test_relative_coverage_bar_follows_the_clip_own_stillness():
+    # A gesture clip half standing still (coverage 0.5) sets the bar at 0.2: a take covered 0.25 passes.
+    gesture = [(1, 10), (2, 10), (3, 10)]
+    idx = make({"q.bvh": runs(*gesture, (0, 30)), "take.bvh": runs(*gesture, (0, 90))})
+    res = robust_run(idx, query("q.bvh", [[5], [15], [25]], 0.5))
+    assert res.clip_coverage() == pytest.approx(0.5)
+    assert "take.bvh" in retrieved(res)
