@@ -117,6 +117,22 @@ def _clip_frames(index, query, clip_features) -> tuple[np.ndarray, float, int]:
     return np.asarray(feats, np.float32), float(m.frame_time), int(m.first_frame)
 
 
+_ROWS: dict = {}
+
+
+def _row_frames_cached(index) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_row_frames` plus ``(motions,)`` valid frames per motion, kept for the last index object."""
+    key = (id(index), id(index.starts), id(index.entries), len(index.entries))
+    hit = _ROWS.get(key)
+    if hit is not None and hit[0] is index:  # a re-indexed library has new starts / entries objects
+        return hit[1]
+    motion, min_run, valid = _row_frames(index)
+    out = (motion, min_run, valid, np.bincount(motion, weights=valid, minlength=len(index.entries)))
+    _ROWS.clear()  # one library at a time: bounded memory
+    _ROWS[key] = (index, out)
+    return out
+
+
 def _row_frames(index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per row: motion number, minimum run length in frames, validity (not before first_frame)."""
     starts = np.asarray(index.starts, np.int64)
@@ -181,8 +197,7 @@ class RobustResult:
         self.radii = np.asarray(radii, np.float64)
         self.delta = check_delta(float(self.radii.mean()))
         self.cyclic = cyclic
-        self._row_motion, self._min_run, self._valid = _row_frames(index)
-        self._valid_count = np.bincount(self._row_motion, weights=self._valid, minlength=len(self.entries))
+        self._row_motion, self._min_run, self._valid, self._valid_count = _row_frames_cached(index)
         # Rule 6: the clip's own (frames, p) distances, labelled like the library at every delta.
         self.clip_distances = clip_distances
         if clip_distances is not None:
@@ -224,7 +239,8 @@ class RobustResult:
     def coverage(self, delta=None) -> np.ndarray:
         """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
         labels = self._pass(self._delta(delta))[0]
-        inside = np.bincount(self._row_motion, weights=labels > 0, minlength=len(self.entries))
+        covered = np.concatenate([[0], np.cumsum(labels > 0, dtype=np.int64)])
+        inside = np.diff(covered[self.starts])  # labels are 0 before first_frame
         return inside / np.maximum(self._valid_count, 1)
 
     def clip_coverage(self, delta=None) -> float:
