@@ -200,9 +200,14 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
 # RADIUS_SPREAD 1.5: a pose's centres are the same phase in the clip's other cycles, so their spread is
 # the clip's own within-motion variation; another take of the motion varies more than one take does.
 # 1.0 -> 1.5 lifts the leave-one-out mean on both datasets (CMU 0.667 -> 0.677, Bandai 0.518 -> 0.529).
+# RADIUS_MIN 2.2: the robust matcher's relative-coverage rule (robust.MIN_RELATIVE_COVERAGE) removes the
+# takes that only pass through a motion, so the floor no longer has to guard precision; gestures whose
+# poses lie close together (a wave: separations 0.3-0.6) need balls about as large as a walk's to reach
+# other performers' versions. Two unrelated poses lie ~3-5 apart. 1.2 -> 2.2 with rule 6: CMU
+# 0.681 -> 0.684, Bandai 0.551 -> 0.593 (2.0 and 2.5 within 0.008 of that on both).
 RADIUS_SEPARATION = 3.0
 RADIUS_SPREAD = 1.5
-RADIUS_MIN = 1.2
+RADIUS_MIN = 2.2
 RADIUS_MAX = 2.5
 
 
