@@ -112,7 +112,7 @@ def _clip_frames(index, query, clip_features) -> tuple[np.ndarray, float, int]:
                 int(getattr(e, "first_frame", 0) or 0))
     from .motion import load_motion
 
-    m = load_motion(query.resolve_clip(getattr(index, "data_dir", None)))
+    m = load_motion(query.resolve_clip(getattr(index, "data_dir", None)), positions=False)
     feats = m.features if clip_features is None else clip_features
     return np.asarray(feats, np.float32), float(m.frame_time), int(m.first_frame)
 
