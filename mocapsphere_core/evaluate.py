@@ -120,9 +120,15 @@ def sweep_delta(result, labels: dict[str, str], query_label: str, deltas) -> np.
     return rows
 
 
+#: Absolute deltas every sweep includes: unit-vector features put useful radii between about 0.05 and 3
+#: (two 24-D features are at most 2 * sqrt(8) = 5.7 apart), wherever the query's own delta lies.
+SWEEP_GRID = np.round(np.arange(0.05, 3.0001, 0.05), 2)
+
+
 def default_deltas(result) -> np.ndarray:
-    """``(30,)`` deltas for a sweep: 0.1x, 0.2x, ... 3.0x the result's delta (1.0x included)."""
-    return np.arange(1, 31) / 10.0 * result.delta
+    """Sorted unique deltas for a sweep: 0.1x, 0.2x, ... 3.0x the result's delta (1.0x included),
+    plus the absolute grid :data:`SWEEP_GRID`, so a best delta far from the query's is still found."""
+    return np.unique(np.r_[np.arange(1, 31) / 10.0 * result.delta, SWEEP_GRID])
 
 
 def best_delta(rows: np.ndarray) -> np.void:

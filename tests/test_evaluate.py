@@ -136,8 +136,12 @@ def test_real_label_files_read():
 def test_default_deltas_include_the_query_delta(result):
     from mocapsphere_core.evaluate import default_deltas
 
+    from mocapsphere_core.evaluate import SWEEP_GRID
+
     d = default_deltas(result)
-    assert d.size == 30 and np.any(np.isclose(d, result.delta)) and d.min() > 0
+    assert np.any(np.isclose(d, result.delta)) and d.min() > 0
+    assert np.all(np.diff(d) > 0)  # sorted, no repeats
+    assert np.all(np.isin(SWEEP_GRID, d)) and d.max() >= 3.0  # the absolute grid is always swept
 
 
 CMU_FILES = ["02_01.bvh", "07_01.bvh", "07_02.bvh", "08_01.bvh", "01_02.bvh", "02_03.bvh", "09_01.bvh"]
