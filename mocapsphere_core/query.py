@@ -422,8 +422,8 @@ def query_centres(query: Query, clip_features) -> list[np.ndarray]:
     return [clip_features[np.asarray(f, dtype=np.intp)] for f in query.key_poses]
 
 
-def _run_paper(index, query: Query, centres: list[np.ndarray]) -> QueryResult:
-    """The paper's hyper-sphere cover matcher."""
+def _run_paper(index, query: Query, centres: list[np.ndarray], clip_features=None) -> QueryResult:
+    """The paper's hyper-sphere cover matcher (it needs only the centres, not the whole clip)."""
     features = index.features
     if features.ndim != 2 or features.shape[1] != centres[0].shape[1]:
         raise MocapError(f"index features have shape {features.shape}, clip features have "
@@ -433,14 +433,15 @@ def _run_paper(index, query: Query, centres: list[np.ndarray]) -> QueryResult:
     return QueryResult(index, query, distances, delta)
 
 
-def _run_robust(index, query: Query, centres: list[np.ndarray]):
+def _run_robust(index, query: Query, centres: list[np.ndarray], clip_features=None):
     """The default matcher: per-pose radii, minimum durations, cyclic Remark Sequences, motion
     channels, ranking by match quality (see :mod:`mocapsphere_core.robust`)."""
     from .robust import run_robust  # lazy: robust imports this module's Match
-    return run_robust(index, query, centres)
+    return run_robust(index, query, centres, clip_features=clip_features)
 
 
-# Method name -> matcher(index, query, centres) -> result with at_delta / to_json / labels_for.
+# Method name -> matcher(index, query, centres, clip_features=None) -> result with at_delta / to_json /
+# labels_for; clip_features is the whole clip's (frames, 24) features, for rules that look at the clip.
 # New methods are added here; "paper" stays exactly the paper's method.
 MATCHERS: dict[str, Callable] = {"paper": _run_paper, "robust": _run_robust}
 
@@ -461,7 +462,8 @@ def run_query(index, query: Query, *, clip_features=None) -> QueryResult:
     if clip_features is None:
         from .motion import load_motion  # lazy: motion.py sits on the heavier parsing floor
         clip_features = load_motion(query.resolve_clip(getattr(index, "data_dir", None))).features
-    return MATCHERS[query.method](index, query, query_centres(query, clip_features))
+    return MATCHERS[query.method](index, query, query_centres(query, clip_features),
+                                  clip_features=clip_features)
 
 
 def format_results_table(result: QueryResult, delta=None, limit: int | None = None) -> str:
