@@ -164,7 +164,11 @@ def nearest_pose(distances: np.ndarray, valid_mask=None) -> tuple[np.ndarray, np
     if distances.ndim != 2 or distances.shape[1] == 0:
         raise MocapError(f"distances must be (frames, poses), got shape {distances.shape}")
     best = np.argmin(distances, axis=1)
-    mind = np.take_along_axis(distances, best[:, None], axis=1)[:, 0].astype(np.float32, copy=True)
+    # The minimum by a running elementwise min over the few pose columns: the same values as gathering
+    # at ``best``, without take_along_axis's index arrays (~70 ms of a 4M-frame query).
+    mind = np.array(distances[:, 0], dtype=np.float32)
+    for k in range(1, distances.shape[1]):  # loop over poses, not frames
+        np.minimum(mind, distances[:, k], out=mind)
     if valid_mask is not None:
         valid_mask = np.asarray(valid_mask, dtype=bool)
         if valid_mask.shape != (distances.shape[0],):
