@@ -33,7 +33,9 @@ def start_xvfb(display: str | None = None) -> tuple[subprocess.Popen, str]:
     if not shutil.which("Xvfb"):
         raise RuntimeError("Xvfb not installed (apt-get install xvfb xauth)")
     read, write = os.pipe()
-    args = ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-nolisten", "tcp"]
+    # -noreset: without it the server resets when its last client closes, and a second window opened
+    # right after (the browser benchmark runs two sessions) can find no display during the reset.
+    args = ["Xvfb", "-displayfd", str(write), "-screen", "0", "1280x800x24", "-nolisten", "tcp", "-noreset"]
     if display:
         args.insert(1, display)
     proc = subprocess.Popen(args, pass_fds=(write,), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
