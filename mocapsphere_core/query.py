@@ -6,6 +6,7 @@ Query file (JSON), shared by the app, the CLI and the tests::
      "key_poses": [[12, 40], [75], [130]],  # key_poses[k]: 0-based MOTION frames of the clip marked as pose k+1
      "delta": 0.6,                        # optional; absent -> default_delta(centres)
      "method": "robust",                  # optional, default "robust"; "paper" = the paper's method
+     "radius_scale": 1.3,                 # optional, robust only, not with "delta": radii = 1.3 x automatic
      "name": "run", "frame_range": [0, 200]}  # optional
 
 A clip path that is not absolute is looked up relative to the index's data dir, then relative to the
@@ -31,7 +32,7 @@ from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_
 from .errors import MocapError
 from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
-QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "name", "frame_range")
+QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "radius_scale", "name", "frame_range")
 REQUIRED_FIELDS = ("clip", "key_poses")
 DEFAULT_METHOD = "robust"  # "paper" is the paper's method, exactly
 
@@ -58,12 +59,18 @@ def _is_int(value) -> bool:
 
 @dataclass
 class Query:
-    """A parsed, schema-checked query. ``source`` is the query file (for messages and clip lookup)."""
+    """A parsed, schema-checked query. ``source`` is the query file (for messages and clip lookup).
+
+    ``radius_scale`` (robust only, never with ``delta``): every automatic per-pose radius times this
+    positive factor, so ``radius_scale=s`` matches ``run_query(q without it).at_delta(s * result.delta)``
+    (the app's delta slider under robust). ``delta`` under robust instead sets every radius to delta.
+    """
 
     clip: str
     key_poses: list[list[int]]
     delta: float | None = None
     method: str = DEFAULT_METHOD
+    radius_scale: float | None = None
     name: str | None = None
     frame_range: tuple[int, int] | None = None
     source: str | None = field(default=None, compare=False)
@@ -128,6 +135,8 @@ class Query:
         if not isinstance(method, str) or method not in MATCHERS:
             raise fail(f"unknown method {_short(method)}; known: {', '.join(sorted(MATCHERS))}")
 
+        radius_scale = check_radius_scale(d.get("radius_scale"), method, delta, fail)
+
         name = d.get("name")
         if name is not None and not isinstance(name, str):
             raise fail(f"'name' must be a string, got {_short(name)}")
@@ -141,7 +150,7 @@ class Query:
                 raise fail(f"'frame_range' {frame_range} must satisfy 0 <= start <= end")
             frame_range = (int(frame_range[0]), int(frame_range[1]))
 
-        return cls(clip=clip, key_poses=key_poses, delta=delta, method=method, name=name,
+        return cls(clip=clip, key_poses=key_poses, delta=delta, method=method, radius_scale=radius_scale, name=name,
                    frame_range=frame_range, source=None if source is None else str(source))
 
     def to_dict(self) -> dict:
@@ -149,6 +158,8 @@ class Query:
         d = {"clip": self.clip, "key_poses": [list(f) for f in self.key_poses], "method": self.method}
         if self.delta is not None:
             d["delta"] = self.delta
+        if self.radius_scale is not None:
+            d["radius_scale"] = self.radius_scale
         if self.name is not None:
             d["name"] = self.name
         if self.frame_range is not None:
@@ -181,6 +192,22 @@ class Query:
         if self.frame_range is not None and self.frame_range[1] >= frames:
             raise self._error(
                 f"'frame_range' {list(self.frame_range)} is out of range for clip '{self.clip}' ({frames} frames)")
+
+
+def check_radius_scale(scale, method, delta, fail=MocapError):
+    """``scale`` as a float (None when absent); ``fail(reason)`` builds the one-line error when it is not
+    a finite positive number, or is given with method "paper" or together with ``delta``."""
+    if scale is None:
+        return None
+    if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
+        raise fail(f"'radius_scale' must be a number, got {_short(scale)}")
+    if not math.isfinite(scale) or scale <= 0:
+        raise fail(f"'radius_scale' must be a finite positive number, got {_short(scale)}")
+    if method != "robust":
+        raise fail(f"'radius_scale' is only for method \"robust\", not {_short(method)}")
+    if delta is not None:
+        raise fail("give 'delta' (every radius) or 'radius_scale' (x the automatic radii), not both")
+    return float(scale)
 
 
 def load_query(path) -> Query:
@@ -459,6 +486,8 @@ def run_query(index, query: Query, *, clip_features=None) -> QueryResult:
     if query.method not in MATCHERS:
         raise MocapError(f"unknown method {_short(query.method)}; known: {', '.join(sorted(MATCHERS))}",
                          path=query.source)
+    check_radius_scale(getattr(query, "radius_scale", None), query.method, query.delta,
+                       lambda reason: MocapError(reason, path=query.source))
     if clip_features is None:
         from .motion import load_motion  # lazy: motion.py sits on the heavier parsing floor
         clip_features = load_motion(query.resolve_clip(getattr(index, "data_dir", None))).features

@@ -9,7 +9,8 @@ changes, each rule aimed at a measured failure of the paper's method:
    others gets a large ball, two near-mirror poses (a walk's passing poses) get balls that do not
    overlap. A frame's label is the pose with the smallest *relative* distance ``d_k / r_k``, covered
    when that is ``<= 1``. The query's ``delta``, when given, sets every radius to it (the paper's
-   rule); the result's ``at_delta(d)`` scales all radii by ``d / delta``.
+   rule); its ``radius_scale`` multiplies the automatic radii; the result's ``at_delta(d)`` scales all
+   radii by ``d / delta``.
 2. **Minimum duration** in seconds, not frames: covered runs shorter than ``MIN_RUN_S`` are noise and
    dropped before simplification (at 30 Hz and at 120 Hz alike).
 3. **Cyclic Remark Sequences**: when the query marks a pose again after its last pose (the suggestion
@@ -178,7 +179,8 @@ class RobustResult:
         distances: ``(total_frames, p)`` float32 distance of each row to each pose's nearest centre
             (limb features plus weighted channels).
         radii: ``(p,)`` per-pose radius at the result's own ``delta``.
-        delta: the scale the radii are quoted at: the query's delta, else the mean automatic radius.
+        delta: the scale the radii are quoted at: the query's delta, else the mean radius (automatic radii
+            times the query's ``radius_scale``).
     """
 
     def __init__(self, index, query, distances: np.ndarray, radii: np.ndarray, cyclic: bool,
@@ -359,6 +361,9 @@ def run_robust(index, query, centres, *, weights=None, clip_features=None) -> Ro
         clip = np.concatenate([clip, ch * w[None, :]], axis=1)
     distances = nearest_pose_distances(_library(index, w), centres)
     clip_distances = nearest_pose_distances(clip, centres) if MIN_RELATIVE_COVERAGE > 0 else None
-    radii = (np.full(len(centres), float(query.delta)) if query.delta is not None else auto_radii(centres))
+    if query.delta is not None:
+        radii = np.full(len(centres), float(query.delta))
+    else:  # automatic, times the query's radius_scale (the app's slider as a file field)
+        radii = auto_radii(centres) * float(getattr(query, "radius_scale", None) or 1.0)
     return RobustResult(index, query, distances, radii, is_cyclic(query.key_poses), clip_distances,
                         clip_ft, clip_first)

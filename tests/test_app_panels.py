@@ -95,16 +95,20 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     x, y, w, h = host.ui.hits["delta"]
     host.drag(x + w * 0.5, y + h / 2, x + w * 0.62, y + h / 2)
     d1 = state.delta
-    assert 0.02 < d1 < 2.0
+    from app.panels.results import DELTA_RANGE
+
+    assert DELTA_RANGE[0] < d1 < DELTA_RANGE[1]
+    assert state.method == "robust"  # the default, as in the CLI
     host.click(*host.ui.hit_center("run_query"))
     assert state.result is not None and state.rows
     host.frame()
     assert host.ui.view_mode == "grid"  # a new result shows the retrieved motions side by side
 
     # live delta: the slider thresholds the kept distances, no new query runs
-    result = state.result
-    host.drag(x + w * 0.62, y + h / 2, x + w * 0.45, y + h / 2)
-    assert state.result is result and state.delta < d1
+    # (robust: the run put the slider on the automatic mean radius; drag it a little lower)
+    result, auto = state.result, state.delta
+    host.drag(*_delta_xy(host, auto), *_delta_xy(host, auto * 0.85))
+    assert state.result is result and 0.7 * auto < state.delta < auto
     assert state.last_delta_ms < 50
 
     # the panel's results agree with `mocapsphere query` for the same query JSON
@@ -116,10 +120,9 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
                          capture_output=True, text=True, env=dict(os.environ), timeout=300)
     assert out.returncode == 0, out.stderr
     cli = json.loads(out.stdout)
-    assert cli["delta"] == pytest.approx(state.delta)
-    shown = [(r.file, r.match, [list(s) for s in r.segments]) for r in state.rows]
-    assert shown == [(r["file"], r["match"], r["segments"]) for r in cli["results"]]
-    assert len(shown) > 0
+    assert saved["method"] == "robust" and "delta" not in saved
+    assert saved["radius_scale"] == pytest.approx(state.radius_scale) and state.radius_scale < 1
+    _assert_matches_cli(state, q, cli)
 
     # open a result: the clip view shows it looping its matched segment
     host.ui.view_mode = "clip"
@@ -130,6 +133,53 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     row = state.rows[r]
     assert state.selected == row.entry and state.clock.range_start == row.segment[0]
     assert state.clock.playing
+
+
+def _delta_xy(host, d):
+    """Screen point of delta ``d`` on the logarithmic slider."""
+    from app.panels.results import DELTA_RANGE
+
+    x, y, w, h = host.ui.hits["delta"]
+    lo, hi = DELTA_RANGE
+    return x + w * float(np.log(d / lo) / np.log(hi / lo)), y + h / 2
+
+
+def _assert_matches_cli(state, q, cli=None):
+    if cli is None:
+        out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(state.index.path), str(q),
+                              "--json"], capture_output=True, text=True, env=dict(os.environ), timeout=300)
+        assert out.returncode == 0, out.stderr
+        cli = json.loads(out.stdout)
+    assert cli["delta"] == pytest.approx(state.delta)
+    shown = [(r.file, r.match, [list(s) for s in r.segments]) for r in state.rows]
+    assert shown == [(r["file"], r["match"], r["segments"]) for r in cli["results"]]
+    assert len(shown) > 0
+
+
+def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
+    host, state = browser, browser.state
+    assert state.method == "robust" and state.result is not None
+    scale = state.radius_scale
+    host.frame()
+    assert "method" in host.ui.hits
+    assert state.set_method("paper")  # what the combo calls; a query ran, so it runs again
+    host.frame()
+    assert state.method == "paper" and type(state.result).__name__ == "QueryResult" and state.rows
+    d0 = state.delta
+    host.drag(*_delta_xy(host, d0), *_delta_xy(host, d0 * 1.1))  # the slider is paper's delta now
+    assert d0 < state.delta < 1.3 * d0
+    assert state.result is not None
+    q = tmp_path / "paper.json"
+    assert state.save_query(q)
+    saved = json.loads(q.read_text())
+    assert saved["method"] == "paper" and saved["delta"] == state.delta and "radius_scale" not in saved
+    _assert_matches_cli(state, q)
+    # back to robust: runs again with the scale the slider had
+    assert state.set_method("robust")
+    host.frame()
+    assert state.radius_scale == scale and type(state.result).__name__ == "RobustResult" and state.rows
+    assert state.save_query(q)
+    _assert_matches_cli(state, q)
 
 
 def test_grid_plays_results_on_one_clock(browser):

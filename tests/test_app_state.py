@@ -113,7 +113,9 @@ class FakeMatch:
 class FakeResult:
     """Distances from each motion's frames to each pose, thresholded per delta."""
 
-    def __init__(self, index, centres):
+    def __init__(self, index, centres, delta=None):
+        if delta is not None:  # robust: the result's mean radius, as RobustResult.delta
+            self.delta = delta
         self.index = index
         self.dist = np.stack(
             [np.linalg.norm(index.features[:, None] - c[None], axis=2).min(axis=1) for c in centres], axis=1
@@ -140,6 +142,9 @@ class FakeResult:
 
     def to_json(self, delta):
         return {"delta": delta, "results": [m.file for m in self.at_delta(delta)]}
+
+
+FAKE_AUTO_RADIUS = 0.4
 
 
 def make_fake_core(tmp_path: Path):
@@ -178,13 +183,18 @@ def make_fake_core(tmp_path: Path):
     class Q:
         clip: str
         key_poses: list
-        delta: float = 0.6
-        method: str = "paper"
+        delta: float | None = None
+        method: str = "robust"
         frame_range: tuple | None = None
+        radius_scale: float | None = None
 
     def run_query(idx, q, clip_features=None):
         calls["query"] += 1
-        return FakeResult(idx, [np.asarray(clip_features)[k] for k in q.key_poses])
+        calls["last"] = q
+        mean = None
+        if q.method == "robust":  # fake automatic radii: mean 0.4, times radius_scale
+            mean = q.delta if q.delta is not None else FAKE_AUTO_RADIUS * (q.radius_scale or 1.0)
+        return FakeResult(idx, [np.asarray(clip_features)[k] for k in q.key_poses], mean)
 
     def save_query(q, path):
         Path(path).write_text(json.dumps(dict(q.__dict__, frame_range=None)))
@@ -225,6 +235,7 @@ def test_unreadable_folder_is_a_message(state, tmp_path):
 
 
 def test_mark_poses_run_query_and_live_delta(state):
+    state.set_method("paper")  # paper: similar before main similar whatever the core's order
     assert state.select(0)
     state.set_selection(0, 39)
     for f in (5, 18, 31):
@@ -267,6 +278,7 @@ def test_pose_edit_actions(state):
 
 
 def test_suggest_poses_and_delta(state):
+    assert state.set_method("paper")  # paper's rule; robust's is in test_robust_slider_scales_...
     state.select(1)
     state.set_selection(0, 39)
     frames = state.suggest_poses(3)
@@ -350,3 +362,77 @@ def test_selecting_while_indexing_opens_the_motion_when_ready(tmp_path):
     s.wait_index()
     assert s.selected == 1 and s.motion is not None
     assert not any(m.level == "error" for m in s.messages)
+
+
+def _three_poses(state):
+    state.select(0)
+    for f in (5, 18, 31):
+        state.mark_new_pose(f)
+
+
+def test_robust_is_the_default_and_the_slider_scales_the_automatic_radii(state, tmp_path):
+    assert state.method == "robust" and BrowserState(Core()).method == "robust"
+    _three_poses(state)
+    state.set_delta(0.3)  # before a run: nothing to scale yet
+    q = state.build_query()
+    assert q.method == "robust" and q.delta is None and q.radius_scale is None
+    assert state.run_query()
+    assert state.delta == pytest.approx(FAKE_AUTO_RADIUS)  # the slider starts where the engine put it
+    assert state.calls["last"].delta is None and len(state.rows) == 3
+    state.set_delta(0.8)
+    assert state.radius_scale == pytest.approx(2.0) and state.build_query().radius_scale == pytest.approx(2.0)
+    d = state.query_dict()
+    assert d["method"] == "robust" and d["radius_scale"] == pytest.approx(2.0) and "delta" not in d
+    assert state.save_query(tmp_path / "q.json")
+    saved = json.loads((tmp_path / "q.json").read_text())
+    assert saved["method"] == "robust" and saved["radius_scale"] == pytest.approx(2.0) and saved["delta"] is None
+    assert state.run_query() and state.delta == pytest.approx(0.8)  # re-run keeps the scale
+    assert state.suggest_delta() == pytest.approx(FAKE_AUTO_RADIUS)  # robust: back to the automatic radii
+    assert state.radius_scale == 1.0 and "radius_scale" not in state.query_dict()
+
+
+def test_changing_the_method_reruns_the_query(state):
+    _three_poses(state)
+    assert state.set_method("paper") and state.calls["query"] == 0  # no query ran yet: nothing to re-run
+    assert state.set_method("robust")
+    state.run_query()
+    state.set_delta(0.6)
+    n = state.calls["query"]
+    assert state.set_method("paper")
+    assert state.calls["query"] == n + 1 and state.calls["last"].method == "paper"
+    assert state.delta == pytest.approx(0.5 * np.sqrt(2), abs=1e-3)  # paper's default from the poses
+    assert state.calls["last"].delta == pytest.approx(state.delta) and state.rows
+    assert state.query_dict()["delta"] == pytest.approx(state.delta) and "radius_scale" not in state.query_dict()
+    state.set_delta(0.3)
+    assert state.set_method("robust") and state.calls["query"] == n + 2
+    assert state.calls["last"].radius_scale == pytest.approx(1.5) and state.delta == pytest.approx(0.6)
+    assert state.set_method("paper") and state.delta == pytest.approx(0.3)  # paper's own delta back
+    assert not state.set_method("dtw") and state.method == "paper"
+    state.dispatch({"method": "robust"})
+    assert state.method == "robust"
+
+
+def test_query_files_and_autosave_without_method_are_robust(state, tmp_path):
+    _three_poses(state)
+    state.set_method("paper")
+    (tmp_path / "plain.json").write_text(json.dumps({"clip": "m0.bvh", "key_poses": [[5], [18], [31]]}))
+    assert state.load_query(tmp_path / "plain.json")
+    assert state.method == "robust" and state.calls["last"].delta is None
+    (tmp_path / "scaled.json").write_text(json.dumps(
+        {"clip": "m0.bvh", "key_poses": [[5], [18], [31]], "method": "robust", "radius_scale": 0.5}))
+    assert state.load_query(tmp_path / "scaled.json")
+    assert state.radius_scale == 0.5 and state.delta == pytest.approx(0.5 * FAKE_AUTO_RADIUS)
+    (tmp_path / "fixed.json").write_text(json.dumps(
+        {"clip": "m0.bvh", "key_poses": [[5], [18], [31]], "method": "robust", "delta": 0.7}))
+    assert state.load_query(tmp_path / "fixed.json")  # robust with delta: every radius = delta
+    assert state.calls["last"].delta == 0.7 and state.radius_scale == 1.0
+    state.set_delta(0.9)
+    assert state.query_dict()["delta"] == 0.9 and "radius_scale" not in state.query_dict()
+    state.autosave_path.parent.mkdir(parents=True, exist_ok=True)
+    state.autosave_path.write_text(json.dumps({"clip": "m2.bvh", "key_poses": [[7], [20]],
+                                               "data_dir": str(tmp_path)}))
+    core, _ = make_fake_core(tmp_path)
+    s2 = BrowserState(core, autosave_path=state.autosave_path)
+    s2.method = "paper"
+    s2.open_library(tmp_path, wait=True)
+    assert s2.selected == 2 and s2.method == "robust" and s2.build_query().delta is None

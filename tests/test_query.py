@@ -221,6 +221,14 @@ BAD_QUERIES = {
     "unknown_method": dict(QUERY4, method="dtw"),
     "frame_range": dict(QUERY4, frame_range=[5, 2]),
     "name_type": dict(QUERY4, name=7),
+    "scale_with_paper": dict(QUERY4, radius_scale=1.5, delta=None),
+    "scale_with_delta": dict(QUERY4, radius_scale=1.5, method="robust"),
+    "scale_zero": {"clip": "a.bvh", "key_poses": [[1]], "radius_scale": 0},
+    "scale_negative": {"clip": "a.bvh", "key_poses": [[1]], "radius_scale": -1},
+    "scale_string": {"clip": "a.bvh", "key_poses": [[1]], "radius_scale": "2"},
+    "scale_bool": {"clip": "a.bvh", "key_poses": [[1]], "radius_scale": True},
+    "scale_nan": '{"clip": "a.bvh", "key_poses": [[1]], "radius_scale": NaN}',
+    "scale_inf": '{"clip": "a.bvh", "key_poses": [[1]], "radius_scale": Infinity}',
 }
 
 
@@ -233,6 +241,17 @@ def test_bad_query_files(tmp_path, case):
         load_query(path)
     msg = str(err.value)
     assert "\n" not in msg and str(path) in msg and err.value.path == str(path)
+    if case.startswith("scale_"):
+        assert "radius_scale" in msg
+
+
+def test_radius_scale_checked_when_a_query_is_built_in_code():
+    index = types.SimpleNamespace(entries=[], features=np.zeros((0, 24), np.float32), starts=np.zeros(1, np.int64))
+    for kw in ({"method": "paper"}, {"method": "robust", "delta": 0.5}, {"method": "robust"}):
+        scale = -1.0 if kw == {"method": "robust"} else 2.0
+        q = Query(clip="a.bvh", key_poses=[[0]], radius_scale=scale, **kw)
+        with pytest.raises(MocapError, match="radius_scale"):
+            run_query(index, q, clip_features=np.zeros((2, 24), np.float32))
 
 
 def test_malformed_json_names_the_line(tmp_path):

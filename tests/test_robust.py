@@ -268,3 +268,27 @@ def test_relative_coverage_bar_follows_the_clip_own_stillness():
     res = robust_run(idx, query("q.bvh", [[5], [15], [25]], 0.5))
     assert res.clip_coverage() == pytest.approx(0.5)
     assert "take.bvh" in retrieved(res)
+
+
+def test_radius_scale_multiplies_the_automatic_radii():
+    # radius_scale s in the query gives exactly the slider's matches: at_delta(s x the automatic delta).
+    idx = make({"q.bvh": runs((1, 8), (2, 8), (3, 8), (0, 4)),
+                "near.bvh": runs((0, 3), (1, 6), (2, 6), (3, 6)),
+                "part.bvh": runs((1, 8), (0, 8), (3, 8)),
+                "other.bvh": runs((0, 20))})
+    poses = [[2], [10], [18]]
+    auto = robust_run(idx, query("q.bvh", poses))
+    for s in (0.3, 0.7, 1.0, 1.6, 4.0):
+        q = Query.from_dict({"clip": "q.bvh", "key_poses": poses, "radius_scale": s})
+        assert q.radius_scale == s and Query.from_dict(q.to_dict()) == q
+        scaled = robust_run(idx, q)
+        assert scaled.radii == pytest.approx(auto.radii * s)
+        assert scaled.delta == pytest.approx(s * auto.delta)
+        want = auto.at_delta(s * auto.delta)
+        got = scaled.at_delta()
+        assert [(m.file, m.match, m.segments) for m in got] == [(m.file, m.match, m.segments) for m in want]
+        assert [m.score for m in got] == pytest.approx([m.score for m in want])
+    # through run_query (the CLI's path) too
+    q = Query.from_dict({"clip": "q.bvh", "key_poses": poses, "radius_scale": 0.7})
+    res = run_query(idx, q, clip_features=idx.features[:28])
+    assert isinstance(res, RobustResult) and res.delta == pytest.approx(0.7 * auto.delta)

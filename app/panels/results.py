@@ -1,5 +1,5 @@
-"""Query panel: delta slider (live: thresholds kept distances), suggest delta, run, and the ranked
-results with a cover-sequence strip each; click a result to open it at its matched segment."""
+"""Query panel: method combo, delta slider (live: thresholds kept distances), suggest delta, run, and the
+ranked results with a cover-sequence strip each; click a result to open it at its matched segment."""
 
 from __future__ import annotations
 
@@ -8,13 +8,28 @@ from imgui_bundle import imgui
 
 from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
 
-DELTA_RANGE = (0.02, 2.0)
+from app.state.query import METHODS
+
+# Logarithmic: paper's deltas (~0.1..1) and robust's mean radii (~0.5..5) both fit.
+DELTA_RANGE = (0.02, 8.0)
+METHOD_NAMES = list(METHODS)
 
 
 def draw(ui, state) -> None:
     if not ui.begin("Query"):
         imgui.end()
         return
+    imgui.text("Method")
+    imgui.same_line()
+    imgui.set_next_item_width(-30)  # room for the help marker
+    current = METHOD_NAMES.index(state.method) if state.method in METHOD_NAMES else 0
+    changed, m = imgui.combo("##method", current, [METHODS[k] for k in METHOD_NAMES])
+    ui.mark("method")
+    if changed and m != current:
+        state.set_method(METHOD_NAMES[m])
+    help_marker("robust (default): a radius per pose chosen automatically, minimum durations, cyclic\n"
+                "poses, ranking by match quality; delta is the mean radius and scales them all.\n"
+                "paper (exact): the paper's method, one ball radius delta for every pose.")
     imgui.text("delta")
     imgui.same_line()
     imgui.set_next_item_width(-110)
@@ -26,6 +41,8 @@ def draw(ui, state) -> None:
     imgui.same_line()
     if imgui.button("Suggest delta"):
         state.suggest_delta()
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("robust: back to the automatic radii\npaper: best F1 on the labels, else from the poses")
     ui.mark("suggest_delta")
     ready = bool(state.key_poses) and state.index is not None
     if not ready:

@@ -35,8 +35,8 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
     (done, total), ``labels`` (base file name -> label), ``filter_text``.
     Clip view: ``selected`` (entry index), ``motion`` (a ``Motion``), ``clock`` (:class:`PlaybackClock`),
     ``selection`` (inclusive frame range of the query clip or ``None``).
-    Query: ``key_poses`` (list of :class:`KeyPose` in Remark-Sequence order), ``delta``, ``method``,
-    ``result`` (the core ``QueryResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
+    Query: ``key_poses`` (list of :class:`KeyPose` in Remark-Sequence order), ``delta``, ``method``
+    ("robust" or "paper"), ``radius_scale`` (robust), ``result`` (the core ``QueryResult`` or ``RobustResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
     Grid: ``grid_clock`` (:class:`SharedClock`), ``grid_page``.
     """
 
@@ -67,8 +67,12 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self._pending_path: str | None = None
         # query
         self.key_poses: list[KeyPose] = []
-        self.delta = 0.6
-        self.method = "paper"
+        self.delta = 0.6  # the slider: paper's ball radius; robust's mean radius
+        self.method = "robust"  # the core's default (METHODS in app.state.query)
+        self.radius_scale = 1.0  # robust: x the automatic radii (the slider since the last run)
+        self.robust_delta: float | None = None  # robust: every radius, from a query file's "delta"
+        self._auto_delta: float | None = None  # robust: the last run's automatic mean radius
+        self._paper_delta: float | None = None  # paper's delta while robust is on
         self.query_clip: str | None = None  # path (as in the query JSON) the key poses belong to
         self.query_entry: int | None = None
         self.result = None

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from app.state.keyposes import KeyPose
 from app.state.messages import describe
+from app.state.query import METHODS
 from app.state.suggestions import suggest_delta_from_poses
 
 
@@ -15,12 +16,14 @@ class PersistenceActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``autosave_path`` and the dirty flag."""
 
     def query_dict(self) -> dict:
-        d = {
-            "clip": self.query_clip,
-            "key_poses": [list(kp.frames) for kp in self.key_poses],
-            "delta": self.delta,
-            "method": self.method,
-        }
+        d = {"clip": self.query_clip, "key_poses": [list(kp.frames) for kp in self.key_poses],
+             "method": self.method}
+        if self.method != "robust":
+            d["delta"] = self.delta
+        elif self.robust_delta is not None:
+            d["delta"] = self.robust_delta
+        elif self.radius_scale != 1.0:
+            d["radius_scale"] = self.radius_scale
         if self.selection:
             d["frame_range"] = list(self.selection)
         return d
@@ -44,13 +47,14 @@ class PersistenceActions:
             q = self.core.load_query(path)
             clip, poses = q.clip, [list(map(int, k)) for k in q.key_poses]
             delta = None if q.delta is None else float(q.delta)  # None: the core's default, from the poses
-            method = str(getattr(q, "method", "paper"))
+            method = str(getattr(q, "method", None) or "robust")  # absent: robust, as in the CLI
+            scale = getattr(q, "radius_scale", None)
         except Exception as exc:
             self.error(f"{path}: {describe(exc)}")
             return False
-        return self._apply_query(clip, poses, delta, method, run=run, source=str(path))
+        return self._apply_query(clip, poses, delta, method, run=run, source=str(path), radius_scale=scale)
 
-    def _apply_query(self, clip, poses, delta, method, *, run: bool, source: str) -> bool:
+    def _apply_query(self, clip, poses, delta, method, *, run: bool, source: str, radius_scale=None) -> bool:
         if self.index is None:
             self.error(f"{source}: open a library first")
             return False
@@ -67,10 +71,17 @@ class PersistenceActions:
             return False
         self.query_entry, self.query_clip = e, self.index.entries[e].path
         self.key_poses = [KeyPose(p) for p in poses if p]
-        self.method = method
-        if delta is None:  # the schema's default: from the query's own poses (the core's default_delta)
-            delta = suggest_delta_from_poses(self.pose_centres()) or self.delta
-        self.delta = delta
+        self.method = method if method in METHODS else "robust"
+        self._auto_delta = self._paper_delta = None
+        if self.method == "robust":  # no delta: automatic radii x radius_scale, the slider set by the run
+            self.robust_delta, self.radius_scale = delta, float(radius_scale or 1.0)
+            if delta is not None:
+                self.delta = delta
+        else:
+            self.robust_delta, self.radius_scale = None, 1.0
+            if delta is None:  # the schema's default: from the query's own poses (the core's default_delta)
+                delta = suggest_delta_from_poses(self.pose_centres()) or self.delta
+            self.delta = delta
         allf = [f for p in poses for f in p]
         if allf:
             pad = 10
@@ -113,8 +124,9 @@ class PersistenceActions:
             d = json.loads(p.read_text())
             if d.get("data_dir") != str(self.data_dir) or not d.get("clip") or not d.get("key_poses"):
                 return False
-            ok = self._apply_query(d["clip"], d["key_poses"], float(d.get("delta", 0.6)),
-                                   d.get("method", "paper"), run=False, source=str(p))
+            delta = None if d.get("delta") is None else float(d["delta"])
+            ok = self._apply_query(d["clip"], d["key_poses"], delta, d.get("method") or "robust", run=False,
+                                   source=str(p), radius_scale=d.get("radius_scale"))
             if ok and d.get("selection"):
                 self.set_selection(*d["selection"])
             if ok:

@@ -8,17 +8,55 @@ from app.state.messages import describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 
 
+METHODS = {"robust": "robust (default)", "paper": "paper (exact)"}  # the core's names -> the combo's
+
+
 class QueryActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``delta``, ``method``, ``result``, ``last_query_ms``."""
+    """Mixin of :class:`~app.state.browser.BrowserState`: ``delta``, ``method``, ``radius_scale``,
+    ``result``, ``last_query_ms``.
+
+    Under "paper" the slider is the query's delta. Under "robust" it is the mean per-pose radius: a run
+    uses the automatic radii times ``radius_scale`` and puts the slider on the result's mean radius;
+    moving it sets ``radius_scale = slider / automatic mean radius`` (what a saved query holds). A robust
+    query file with "delta" (every radius = delta) keeps that rule: the slider is then that delta.
+    """
 
     def set_delta(self, delta: float) -> None:
         """Threshold the kept distances again: cheap, called on every slider move."""
         self.delta = float(max(1e-4, delta))
+        if self.method == "robust":
+            if self.robust_delta is not None:
+                self.robust_delta = self.delta
+            elif self._auto_delta:
+                self.radius_scale = self.delta / self._auto_delta
         self._refresh_rows()
         self._dirty = True
 
+    def set_method(self, method: str) -> bool:
+        """Switch matcher ("robust" or "paper"); re-runs the query when one was run."""
+        if method not in METHODS:
+            self.warn(f"unknown method {method!r}; known: {', '.join(METHODS)}")
+            return False
+        if method == self.method:
+            return True
+        ran = self.result is not None
+        if method == "paper":  # the robust slider is a mean radius: paper gets its own delta back
+            self.delta = self._paper_delta or suggest_delta_from_poses(self.pose_centres()) or self.delta
+        else:
+            self._paper_delta = self.delta
+        self.method = method
+        self.result, self.rows, self.pr_curve, self._auto_delta = None, [], None, None
+        self._dirty = True
+        self.info(f"method: {METHODS[method]}")
+        if ran:
+            self.run_query()
+        return True
+
     def suggest_delta(self) -> float | None:
-        """Best-F1 delta when labels are known and a query ran, else from the poses' own spacing."""
+        """robust: back to the automatic radii (scale 1). paper: best-F1 delta when labels are known and a
+        query ran, else from the poses' own spacing."""
+        if self.method == "robust":
+            return self._reset_radii()
         d = None
         if self.pr_curve is not None:
             d = best_f1_delta(self.pr_curve)
@@ -33,17 +71,38 @@ class QueryActions:
         self.set_delta(d)
         return d
 
+    def _reset_radii(self) -> float | None:
+        fixed, self.robust_delta, self.radius_scale = self.robust_delta, None, 1.0
+        self._dirty = True
+        if fixed is not None and self.result is not None:  # the result has uniform radii: run again
+            self.run_query()
+        elif self._auto_delta:
+            self.set_delta(self._auto_delta)
+        else:
+            self.info("automatic radii: run the query to see them")
+            return None
+        self.info(f"automatic radii (mean radius {self.delta:.3f})")
+        return self.delta
+
     # -- running the query -------------------------------------------------------------------
 
     def build_query(self):
         if not self.key_poses or self.query_clip is None:
             raise ValueError("mark at least one key pose")
+        extra = {}
+        if self.method == "robust":  # automatic radii (x radius_scale), or a file's fixed delta
+            delta = self.robust_delta
+            if delta is None and self.radius_scale != 1.0:
+                extra["radius_scale"] = self.radius_scale
+        else:
+            delta = self.delta
         return self.core.make_query(
             clip=self.query_clip,
             key_poses=[list(kp.frames) for kp in self.key_poses],
-            delta=self.delta,
+            delta=delta,
             method=self.method,
             frame_range=tuple(self.selection) if self.selection and self.selected == self.query_entry else None,
+            **extra,
         )
 
     def run_query(self) -> bool:
@@ -64,6 +123,12 @@ class QueryActions:
             self.error(f"query failed: {describe(exc)}")
             return False
         self.last_query_ms = (time.perf_counter() - t0) * 1000
+        self._auto_delta = None
+        mean = getattr(self.result, "delta", None)
+        if self.method == "robust" and mean is not None:  # the slider starts where the engine put it
+            self.delta = float(mean)
+            if q.delta is None:
+                self._auto_delta = self.delta / float(getattr(q, "radius_scale", None) or 1.0)
         self._labels_cache.clear()
         self.grid_page = 0
         self.result_selected = None
@@ -72,5 +137,7 @@ class QueryActions:
         self._compute_pr_curve()
         if self.rows:
             self.view_mode = "grid"  # show what was found, side by side
-        self.info(f"query ran in {self.last_query_ms:.0f} ms: {len(self.rows)} results at delta {self.delta:.3f}")
+        at = "mean radius" if self.method == "robust" else "delta"
+        self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results "
+                  f"at {at} {self.delta:.3f}")
         return True

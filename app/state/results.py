@@ -45,7 +45,7 @@ class ResultActions:
         self.grid_page = min(self.grid_page, max(0, self.grid_pages() - 1))
 
     def rows_at(self, delta: float) -> list[ResultRow]:
-        """Ranked results at ``delta``: similar first, then main similar (the core's order)."""
+        """Ranked results at ``delta`` in the core's order (paper: similar first, then main similar)."""
         matches = self.result.at_delta(delta)
         rows = []
         for m in matches:
@@ -64,8 +64,9 @@ class ResultActions:
                     name=self.entry_name(entry) if entry is not None else Path(str(m.file)).stem,
                 )
             )
-        order = {"similar": 0, "main_similar": 1}
-        rows.sort(key=lambda r: order.get(r.match, 2))  # stable: keeps the core's ranking inside a kind
+        if self.method == "paper":  # paper: similar first; robust ranks by match quality alone
+            order = {"similar": 0, "main_similar": 1}
+            rows.sort(key=lambda r: order.get(r.match, 2))  # stable: keeps the core's ranking inside a kind
         return rows
 
     def cover_labels(self, entry: int) -> np.ndarray | None:

@@ -22,6 +22,7 @@ class ScriptActions:
             "suggest_poses": lambda a: self.suggest_poses(int(a or 4)),
             "delta": lambda a: self.set_delta(float(a)),
             "suggest_delta": lambda a: self.suggest_delta(),
+            "method": lambda a: self.set_method(str(a)),
             "run_query": lambda a: self.run_query(),
             "load_query": lambda a: self.load_query(a),
             "save_query": lambda a: self.save_query(a),
