@@ -387,28 +387,6 @@ def _parse_motion(block: bytes, motion_line: int, num_channels: int, path: str,
     return frame_time, np.ascontiguousarray(motion)
 
 
-def _rows_have_length(data: bytes, rows: int, num_channels: int) -> bool:
-    """Whether every line of ``data`` holds exactly ``num_channels`` tokens (vectorised over bytes).
-
-    The total count alone would accept one short row beside one long row. With ``rows * C``
-    tokens in all, every row has ``C`` exactly when each newline falls between token ``C*r - 1``
-    and token ``C*r``, which needs only the token-start and newline positions.
-    """
-    if rows == 0:
-        return True
-    raw = np.frombuffer(data, dtype=np.uint8)
-    solid = raw > 32  # not space, tab, newline or another control character
-    starts = np.flatnonzero(solid[1:] & ~solid[:-1]) + 1
-    if solid[0]:
-        starts = np.concatenate([[0], starts])
-    newlines = np.flatnonzero(raw == 10)
-    if starts.size != rows * num_channels or newlines.size != rows - 1:
-        return False
-    last_of_row = starts[num_channels - 1::num_channels][:-1]
-    first_of_next = starts[num_channels::num_channels]
-    return bool(((last_of_row < newlines) & (newlines < first_of_next)).all())
-
-
 def _find_bad_row(data: str, num_channels: int) -> tuple[int, str]:
     """Locate the first malformed frame line (error path only: runs per line, but only once)."""
     for index, text in enumerate(data.split("\n")):
