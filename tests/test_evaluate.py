@@ -1,7 +1,6 @@
 """evaluate: labels CSVs, precision/recall/F1 over files on a hand-made library, delta sweeps."""
 
 import csv
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ from mocapsphere_core.errors import MocapError
 from mocapsphere_core.evaluate import (best_delta, clip_label, evaluate_query, evaluation_report, read_labels,
                                        sweep_delta, write_sweep_csv)
 from mocapsphere_core.query import Query, run_query
+from fakes import FakeEntry, FakeIndex
 
 POSES = np.zeros((5, 24), dtype=np.float32)
 for _k in range(1, 5):
@@ -18,22 +18,6 @@ for _k in range(1, 5):
 FAR = np.zeros(24, dtype=np.float32)
 FAR[20] = -3.0
 CLIP = np.stack([FAR, POSES[1], POSES[2], POSES[3], FAR])  # frames 1..3 = poses 1..3
-
-
-@dataclass
-class FakeEntry:
-    path: str
-    frames: int
-    first_frame: int = 0
-    label: str | None = None
-
-
-@dataclass
-class FakeIndex:
-    data_dir: Path
-    entries: list
-    features: np.ndarray
-    starts: np.ndarray
 
 
 def feats(labels):

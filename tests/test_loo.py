@@ -1,31 +1,14 @@
 """Leave-one-out evaluation: the protocol on a synthetic library, the table, and `mocapsphere loo` on real CMU files."""
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mocapsphere_core.evaluate import leave_one_out, loo_queries, loo_query, loo_table
+from fakes import FakeEntry as Entry, FakeIndex as Index
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-
-
-@dataclass
-class Entry:
-    path: str
-    frames: int
-    frame_time: float = 1 / 30
-    first_frame: int = 0
-
-
-@dataclass
-class Index:
-    data_dir: Path
-    entries: list
-    features: np.ndarray
-    starts: np.ndarray
-    channels: np.ndarray
 
 
 def loop(kind, seconds, seed):

@@ -3,7 +3,6 @@
 import json
 import sys
 import types
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,7 @@ import pytest
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.query import (FALLBACK_DELTA, Query, default_delta, format_results_table,
                                     load_query, run_query, save_query)
+from fakes import FakeEntry, FakeIndex
 
 # Four well-separated poses and a frame far from all of them (pairwise distances 3*sqrt(2)).
 POSES = np.zeros((5, 24), dtype=np.float32)
@@ -21,23 +21,6 @@ FAR = np.zeros(24, dtype=np.float32)
 FAR[20] = -3.0
 CLIP = np.stack([FAR, POSES[1], POSES[2], POSES[3], POSES[4], FAR])  # clip frame k = pose k (1..4)
 QUERY4 = {"clip": "clip.bvh", "key_poses": [[1], [2], [3], [4]], "delta": 0.5, "method": "paper"}
-
-
-@dataclass
-class FakeEntry:
-    path: str
-    frames: int
-    frame_time: float = 1 / 30
-    first_frame: int = 0
-    label: str | None = None
-
-
-@dataclass
-class FakeIndex:
-    data_dir: Path
-    entries: list
-    features: np.ndarray
-    starts: np.ndarray
 
 
 def motion_from_labels(labels, noise=0.0, seed=0):

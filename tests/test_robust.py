@@ -1,7 +1,6 @@
 """robust (the default method): each rule on a synthetic motion built to show it; the paper method pinned."""
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ from mocapsphere_core import robust
 from mocapsphere_core.index import index_from_features
 from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, query_centres, run_query
 from mocapsphere_core.robust import RobustResult, is_cyclic, patterns, run_robust
+from fakes import FakeEntry as Entry, FakeIndex as Index
 
 GOLDEN = Path(__file__).parent / "golden" / "paper_results.json"
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -21,23 +21,6 @@ for _k in range(1, 5):
     POSES[_k, _k] = 3.0
 FAR = np.zeros(24, np.float32)
 FAR[20] = -3.0
-
-
-@dataclass
-class Entry:
-    path: str
-    frames: int
-    frame_time: float
-    first_frame: int = 0
-
-
-@dataclass
-class Index:
-    data_dir: Path
-    entries: list
-    features: np.ndarray
-    starts: np.ndarray
-    channels: np.ndarray
 
 
 def runs(*pairs):
