@@ -119,8 +119,6 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
 
 def motion_channels(path, frame_time: float | None = None) -> np.ndarray:
     """``(frames, 4)`` channels of one BVH file (only the body-frame joints are computed)."""
-    from dataclasses import replace
-
     from .bvh import read_bvh
     from .kinematics import world_positions
     from .skeletons import detect_roles
@@ -128,10 +126,7 @@ def motion_channels(path, frame_time: float | None = None) -> np.ndarray:
     bvh = read_bvh(path, frame_time=frame_time)
     roles = detect_roles(bvh.hierarchy.names, bvh.hierarchy.parents, path=str(path))
     joints = roles.feature_joints()
-    remap = {jj: i for i, jj in enumerate(joints)}
-    local = replace(roles, joints={r: remap[jj] for r, jj in roles.joints.items()},
-                    limbs=np.vectorize(remap.get)(roles.limbs))
-    return channels_from_positions(world_positions(bvh, joints), local, bvh.frame_time)
+    return channels_from_positions(world_positions(bvh, joints), roles.subset(joints), bvh.frame_time)
 
 
 def _cache_key(index) -> str:

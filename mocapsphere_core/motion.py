@@ -82,10 +82,6 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
     else:
         joints = roles.feature_joints()
         world = world_positions(bvh, joints)
-        remap = {j: i for i, j in enumerate(joints)}
-        local = SkeletonRoles(roles.kind, {r: remap[j] for r, j in roles.joints.items()},
-                              np.vectorize(remap.get)(roles.limbs), roles.side[joints],
-                              roles.synthetic_first_frame)
-        features = limb_features(world, local, path)
+        features = limb_features(world, roles.subset(joints), path)
     first = 1 if roles.synthetic_first_frame and not include_tpose and bvh.num_frames > 1 else 0
     return Motion(path, bvh, roles, world, features, bvh.frame_time, first)

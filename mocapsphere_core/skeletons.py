@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -118,7 +118,6 @@ class SkeletonRoles:
     limbs: np.ndarray
     side: np.ndarray
     synthetic_first_frame: bool = False
-    extra: dict = field(default_factory=dict)
 
     @property
     def root(self) -> int:
@@ -139,6 +138,14 @@ class SkeletonRoles:
     def feature_joints(self) -> list[int]:
         """Joints whose positions the body frame and the limb vectors need (sorted, unique)."""
         return sorted(set(self.joints.values()))
+
+    def subset(self, joints: list[int]) -> "SkeletonRoles":
+        """The same roles indexed into an array holding only ``joints`` (in that order), for
+        positions computed for a joint subset such as :meth:`feature_joints`."""
+        slot = {j: i for i, j in enumerate(joints)}
+        return SkeletonRoles(self.kind, {r: slot[j] for r, j in self.joints.items()},
+                             np.vectorize(slot.__getitem__)(self.limbs), self.side[joints],
+                             self.synthetic_first_frame)
 
 
 def normalise_name(name: str) -> str:
