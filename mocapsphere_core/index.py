@@ -135,6 +135,11 @@ class LibraryIndex:
         return mask
 
 
+def _row_starts(entries) -> np.ndarray:
+    """``(motions + 1,)`` int64 first row of each motion in the feature matrix, plus the total."""
+    return np.concatenate([[0], np.cumsum([e.frames for e in entries], dtype=np.int64)]).astype(np.int64)
+
+
 def cache_root() -> Path:
     """Where indexes go by default: ``$MOCAPSPHERE_CACHE``, else ``$XDG_CACHE_HOME/mocapsphere``,
     else ``~/.cache/mocapsphere``. Never inside a data folder, which may be read-only."""
@@ -284,7 +289,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             entries.append(entry)
             blocks.append(np.asarray(feats, dtype=np.float32))
         features = np.concatenate(blocks) if blocks else np.empty((0, FEATURE_DIM), np.float32)
-        starts = np.concatenate([[0], np.cumsum([e.frames for e in entries], dtype=np.int64)]).astype(np.int64)
+        starts = _row_starts(entries)
         index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
         write_index(index, out)
         # Free the in-memory matrix and its blocks before the reload maps the file: at 4M frames each
@@ -466,7 +471,7 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
                          features_path)
     if verify and _sha256_array(features) != manifest["features_sha256"]:
         raise MocapError("feature checksum mismatch (corrupt index): rebuild it", features_path)
-    starts = np.concatenate([[0], np.cumsum([e.frames for e in entries], dtype=np.int64)]).astype(np.int64)
+    starts = _row_starts(entries)
     if int(starts[-1]) != shape[0]:
         raise MocapError("manifest frame counts do not add up to the feature matrix", manifest_path)
     return LibraryIndex(Path(manifest["data_dir"]), folder, entries, features, starts, errors,
@@ -497,5 +502,5 @@ def index_from_features(blocks: Iterable[tuple[str, np.ndarray, float, int]], da
         entries.append(IndexEntry(path, len(feats), float(frame_time), skeleton, int(first), 0, 0, ""))
         mats.append(feats)
     features = np.concatenate(mats) if mats else np.empty((0, FEATURE_DIM), np.float32)
-    starts = np.concatenate([[0], np.cumsum([e.frames for e in entries], dtype=np.int64)]).astype(np.int64)
+    starts = _row_starts(entries)
     return LibraryIndex(Path(data_dir).resolve(), None, entries, features, starts)
