@@ -278,10 +278,10 @@ class Match:
 
 def valid_rows(index) -> np.ndarray:
     """``(total_frames,)`` bool: False for rows before each entry's ``first_frame`` (never covered)."""
-    return _row_tables(index)[0]
+    return row_tables(index)[0]
 
 
-def _row_tables(index) -> tuple[np.ndarray, np.ndarray]:
+def row_tables(index) -> tuple[np.ndarray, np.ndarray]:
     """``(valid (total_frames,) bool, motion of each row (total_frames,) int32)``, cached on the index
     object: they depend only on the index, and rebuilding them cost ~30 ms per query at 4M frames."""
     cached = getattr(index, "_row_tables_cache", None)
@@ -317,7 +317,7 @@ class QueryResult:
         self.starts = np.asarray(index.starts, dtype=np.int64)
         self.files = [str(e.path) for e in self.entries]
         self.distances = distances
-        valid, row_motion = _row_tables(index)
+        valid, row_motion = row_tables(index)
         self.nearest, self.min_distance = nearest_pose(distances, valid)
         self.poses = distances.shape[1]
         self.delta = check_delta(delta)

@@ -135,15 +135,15 @@ def _row_frames_cached(index) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
 
 
 def _row_frames(index) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per row: motion number, minimum run length in frames, validity (not before first_frame)."""
-    starts = np.asarray(index.starts, np.int64)
-    counts = np.diff(starts)
-    motion = np.repeat(np.arange(len(index.entries), dtype=np.int32), counts)
+    """Per row: motion number, minimum run length in frames, validity (not before first_frame).
+    Motion and validity are the paper matcher's per-index tables (:func:`query.row_tables`)."""
+    from .query import row_tables  # lazy: query imports this module lazily too
+
+    valid, motion = row_tables(index)
+    counts = np.diff(np.asarray(index.starts, np.int64))
     ft = np.array([float(getattr(e, "frame_time", 1 / 30) or 1 / 30) for e in index.entries])
     min_run = np.maximum(1, np.ceil(MIN_RUN_S / ft - 1e-9)).astype(np.int64)
-    first = np.array([getattr(e, "first_frame", 0) or 0 for e in index.entries], dtype=np.int64)
-    local = np.arange(starts[-1], dtype=np.int64) - np.repeat(starts[:-1], counts)
-    return motion, np.repeat(min_run, counts), local >= np.repeat(first, counts)
+    return motion, np.repeat(min_run, counts), valid
 
 
 def robust_labels(relative: np.ndarray, motion: np.ndarray, min_run: np.ndarray, valid: np.ndarray
