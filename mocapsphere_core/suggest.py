@@ -249,3 +249,36 @@ def suggest_delta(centres, method: str = "robust") -> tuple[float, np.ndarray]:
         return d, np.full(len(centres), d)
     radii = auto_radii(centres)
     return float(radii.mean()), radii
+
+
+def cluster_key_poses(features: np.ndarray, start: int, end: int, p: int = 4) -> list[int]:
+    """``p`` key-pose frames in ``[start, end]`` of ``(frames, 24)`` features, for clips without a
+    known frame time or period: k-means on the range's feature trajectory.
+
+    Farthest-point seeding (deterministic) puts the seeds at the trajectory's extremes; each cluster is
+    represented by its frame nearest the centre, returned in time order (the Remark Sequence's order).
+    """
+    start, end = sorted((int(start), int(end)))
+    x = np.asarray(features[start : end + 1], dtype=np.float64)
+    n = len(x)
+    if n == 0:
+        return []
+    p = max(1, min(int(p), n))
+    # farthest-point seeds from the range's first frame: spread over the trajectory's extremes
+    seeds = [0]
+    d = np.linalg.norm(x - x[0], axis=1)
+    for _ in range(1, p):
+        i = int(np.argmax(d))
+        seeds.append(i)
+        d = np.minimum(d, np.linalg.norm(x - x[i], axis=1))
+    centres = x[seeds].copy()
+    for _ in range(20):  # Lloyd iterations, vectorised over frames
+        dist = np.linalg.norm(x[:, None, :] - centres[None, :, :], axis=2)
+        lab = np.argmin(dist, axis=1)
+        new = np.array([x[lab == k].mean(axis=0) if np.any(lab == k) else centres[k] for k in range(p)])
+        if np.allclose(new, centres):
+            break
+        centres = new
+    dist = np.linalg.norm(x[:, None, :] - centres[None, :, :], axis=2)
+    reps = sorted({int(np.argmin(dist[:, k])) for k in range(p)})
+    return [start + r for r in reps]
