@@ -47,17 +47,18 @@ def bandai_dir(shared_data) -> Path:
     return _need(shared_data / "bandai1")
 
 
+def _bvh_files(dataset: Path) -> list[Path]:
+    files = sorted((dataset / "bvh").glob("*.bvh"))
+    if not files:
+        pytest.skip(f"no BVH files in {dataset / 'bvh'}")
+    return files
+
+
 @pytest.fixture(scope="session")
 def cmu_files(cmu_dir) -> list[Path]:
-    files = sorted((cmu_dir / "bvh").glob("*.bvh"))
-    if not files:
-        pytest.skip(f"no BVH files in {cmu_dir / 'bvh'}")
-    return files
+    return _bvh_files(cmu_dir)
 
 
 @pytest.fixture(scope="session")
 def bandai_files(bandai_dir) -> list[Path]:
-    files = sorted((bandai_dir / "bvh").glob("*.bvh"))
-    if not files:
-        pytest.skip(f"no BVH files in {bandai_dir / 'bvh'}")
-    return files
+    return _bvh_files(bandai_dir)

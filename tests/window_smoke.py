@@ -48,20 +48,27 @@ def start_xvfb(display: str | None = None) -> tuple[subprocess.Popen, str]:
     return proc, f":{number}"
 
 
-def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
+def _session(script: list, cache: str | None) -> tuple[subprocess.Popen | None, dict, str]:
+    """What a browser subprocess needs: a display (a private Xvfb when DISPLAY is unset), a cache
+    folder, and the script written to a temporary JSON file. Returns (xvfb or None, env, script path)."""
     env = dict(os.environ)
     xvfb = None
     if not env.get("DISPLAY"):
         xvfb, env["DISPLAY"] = start_xvfb()
     env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
-        json.dump(SCRIPT, fh)
+        json.dump(script, fh)
+    return xvfb, env, fh.name
+
+
+def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
+    xvfb, env, script = _session(SCRIPT, cache)
     try:
-        return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", fh.name, "--screenshot", out_png,
+        return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", script, "--screenshot", out_png,
                                "--frames", "10", "--no-restore"], env=env, capture_output=True, text=True,
                               timeout=timeout)
     finally:
-        os.unlink(fh.name)
+        os.unlink(script)
         if xvfb is not None:
             xvfb.terminate()
             xvfb.wait(10)
@@ -73,14 +80,8 @@ def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, time
     Returns (exit status, stderr). The script takes the screenshot and then waits "forever", so only
     the real key press through X can end the process: proof that input reaches the window.
     """
-    env = dict(os.environ)
-    xvfb = None
-    if not env.get("DISPLAY"):
-        xvfb, env["DISPLAY"] = start_xvfb()
-    env["MOCAPSPHERE_CACHE"] = cache or tempfile.mkdtemp(prefix="mocapsphere-cache-")
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as fh:
-        json.dump(SCRIPT + [{"screenshot": out_png}, {"frames": 10 ** 7}], fh)
-    proc = subprocess.Popen([sys.executable, "-m", "app", data_dir, "--script", fh.name, "--no-restore"],
+    xvfb, env, script = _session(SCRIPT + [{"screenshot": out_png}, {"frames": 10 ** 7}], cache)
+    proc = subprocess.Popen([sys.executable, "-m", "app", data_dir, "--script", script, "--no-restore"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         t0 = time.time()
@@ -106,7 +107,7 @@ def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, time
             return -9, err
         return proc.returncode, err
     finally:
-        os.unlink(fh.name)
+        os.unlink(script)
         if proc.poll() is None:
             proc.kill()
         if xvfb is not None:
