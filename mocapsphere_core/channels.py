@@ -22,21 +22,13 @@ Facing = the body frame's OZ (``unit(hip_right->hip_left x up)``) projected on t
 = median over frames of upper + lower leg, both legs averaged. Velocities are central differences over
 ``SMOOTH_SECONDS`` (a time, not a frame count, so 30 Hz and 120 Hz data see the same smoothing).
 
-The index (``index.py``) holds only the 24-D features, and its format is not ours to change, so the
-channels of a library are computed lazily from its files (the few joints the body frame needs, ~2 s
-per 100 k frames) and cached beside the index as ``channels-<key>.npy``, keyed by the index's
-feature checksum and this module's version, so a rebuilt index never reuses stale channels.
+The channels are one of the index's frame arrays (``frame_arrays.py``): computed at index time
+from the joint positions the indexer already has, stored beside the features, memory-mapped on load.
 A matcher appends ``weights * channels`` to the features (:func:`weighted`), so a pose's centre
 carries its root motion and the Euclidean distance adds ``sum_c (w_c * dc)^2`` under the root.
 """
 
 from __future__ import annotations
-
-import hashlib
-import json
-import os
-import uuid
-from pathlib import Path
 
 import numpy as np
 
@@ -115,79 +107,6 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
     yaw = np.unwrap(np.arctan2(fwd[:, 0], fwd[:, 2]))
     turn = _central_difference(yaw, span, frame_time)
     return np.stack([speed, forward / floor, lateral / floor, turn], axis=1).astype(np.float32)
-
-
-def motion_channels(path, frame_time: float | None = None) -> np.ndarray:
-    """``(frames, 4)`` channels of one BVH file (only the body-frame joints are computed)."""
-    from .bvh import read_bvh
-    from .kinematics import world_positions
-    from .skeletons import detect_roles
-
-    bvh = read_bvh(path, frame_time=frame_time)
-    roles = detect_roles(bvh.hierarchy.names, bvh.hierarchy.parents, path=str(path))
-    joints = roles.feature_joints()
-    return channels_from_positions(world_positions(bvh, joints), roles.subset(joints), bvh.frame_time)
-
-
-def _cache_key(index) -> str:
-    try:
-        manifest = json.loads((Path(index.path) / "manifest.json").read_text())
-        base = manifest["features_sha256"]
-    except (OSError, ValueError, KeyError, TypeError):
-        return ""
-    return hashlib.sha1(f"{base}:{CHANNELS_VERSION}:{SMOOTH_SECONDS}:{SPEED_FLOOR}".encode()).hexdigest()[:16]
-
-
-_MEMO: dict = {}
-
-
-def library_channels(index) -> np.ndarray:
-    """``(total_frames, 4)`` float32 channels of every indexed motion, rows as ``index.features``.
-
-    Read from the cache file beside the index when its key matches, else computed from the files and
-    written there (atomically; an unwritable folder only costs the recomputation next time). Indexes
-    without a folder or data files (tests, in-memory) must carry a ``channels`` attribute instead.
-    """
-    own = getattr(index, "channels", None)
-    if own is not None:
-        own = np.asarray(own, dtype=np.float32)
-        if own.shape != (int(index.starts[-1]), len(CHANNEL_NAMES)):
-            raise MocapError(f"index channels have shape {own.shape}")
-        return own
-    folder = getattr(index, "path", None)
-    key = _cache_key(index) if folder is not None else ""
-    if key and key in _MEMO:
-        return _MEMO[key]
-    cache = Path(folder) / f"channels-{key}.npy" if key else None
-    if cache is not None and cache.exists():
-        try:
-            out = np.load(cache, allow_pickle=False)
-            if out.shape == (int(index.starts[-1]), len(CHANNEL_NAMES)):
-                _MEMO[key] = out
-                return out
-        except (OSError, ValueError):
-            pass
-    blocks = []
-    for entry in index.entries:
-        path = Path(index.data_dir) / entry.path
-        try:
-            ch = motion_channels(path, frame_time=entry.frame_time)
-        except (MocapError, OSError) as exc:
-            raise MocapError(f"cannot compute motion channels: {exc}", path) from None
-        if ch.shape[0] != entry.frames:
-            raise MocapError(f"file has {ch.shape[0]} frames, the index says {entry.frames}: re-index", path)
-        blocks.append(ch)
-    out = (np.concatenate(blocks) if blocks else np.zeros((0, len(CHANNEL_NAMES)))).astype(np.float32)
-    if cache is not None:
-        tmp = cache.with_name(cache.name + f".{uuid.uuid4().hex[:8]}.tmp")
-        try:
-            np.save(tmp, out, allow_pickle=False)
-            os.replace(tmp, cache)
-        except OSError:
-            tmp.unlink(missing_ok=True)
-    if key:
-        _MEMO[key] = out
-    return out
 
 
 def weighted(features: np.ndarray, channels: np.ndarray, weights=None) -> np.ndarray:

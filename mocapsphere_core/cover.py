@@ -200,3 +200,134 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
     delta = check_delta(delta)
     best, mind = nearest_pose(distances, valid_mask)
     return labels_from_nearest(best, mind, delta)
+
+
+# -- the per-row minimum over poses, without the (n, p) matrix ------------------------------------
+
+def _find_openblas_local():
+    """OpenBLAS's ``openblas_set_num_threads_local`` from numpy's own BLAS (None when not found):
+    the matrix products below run one BLAS thread each, the parallelism is ours (see cover.py
+    SINGLE_THREAD_PRODUCT for why BLAS threads hurt on these thin products)."""
+    import ctypes
+    import glob
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), "numpy.libs")
+    for path in glob.glob(os.path.join(folder, "libscipy_openblas*.so*")) + glob.glob(
+            os.path.join(folder, "libopenblas*.so*")):
+        try:
+            fn = ctypes.CDLL(path).openblas_set_num_threads_local
+        except (OSError, AttributeError):
+            continue
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_int]
+        return fn
+    return None
+
+
+_BLAS_LOCAL = _find_openblas_local()
+#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the (centres, block)
+#: product and the block stay in the L2 cache.
+MIN_BLOCK_ROWS = 8192
+
+
+def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
+    """``(n,)`` float32 ``||f||^2`` of every row, by the same per-row sum the distance kernels use
+    (so the distances are bit-identical to computing it per block). A query-independent table: keep
+    it with the index (``index.derived``)."""
+    n = features.shape[0]
+    out = np.empty(n, dtype=np.float32)
+    for a in range(0, n, block_rows):  # loop over blocks, not frames
+        block = np.asarray(features[a:a + block_rows], dtype=np.float32)
+        out[a:a + block.shape[0]] = np.einsum("ij,ij->i", block, block)
+    return out
+
+
+def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None,
+                 block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
+
+    Args:
+        features: ``(n, d)`` float32 rows (a memmap is read block by block).
+        centres: per pose ``(m_k, d + e)`` centres (``e`` = total columns of ``extra``).
+        scales: optional ``(p,)`` positive per-pose divisors: pose ``k``'s distance counts as
+            ``d_k / scales[k]`` (the robust method's relative distance ``d / r``).
+        extra: ``(array (n, e_i), weights (e_i,))`` pairs appended to each row as ``weights * array``
+            (motion channels beside the limb features), never materialised for the whole library.
+        row_sq: optional ``(n,)`` float32 :func:`row_norms_sq` of ``features`` (saves one pass).
+        valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
+    Returns:
+        ``(best (n,) int16 1-based pose, value (n,) float32)``: ``value = min_k d_k / s_k`` and
+        ``best`` its pose, ties to the lower pose number. Without ``scales`` and ``extra`` these are
+        bit-identical to ``nearest_pose(nearest_pose_distances(features, centres), valid)``: the same
+        float32 operations per element, only laid out as ``(centres, rows)`` so that every minimum is
+        a reduction over rows (the old ``(rows, p)`` layout spent most of a 4M-frame query in
+        ``argmin`` along its short last axis).
+    """
+    n, d = features.shape
+    widths = [np.asarray(a).shape[1] for a, _ in extra]
+    dim = d + sum(widths)
+    stack, offsets = _as_centre_stack(centres, dim)
+    p, m = len(offsets), stack.shape[0]
+    bounds = list(offsets) + [m]
+    neg2 = np.ascontiguousarray(-2.0 * stack)  # (M, D)
+    csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
+    if scales is not None:
+        scales = np.asarray(scales, dtype=np.float32)
+        if scales.shape != (p,) or not np.all(scales > 0):
+            raise MocapError(f"scales must be {p} positive numbers, got {scales!r}")
+    weights = [np.asarray(w, dtype=np.float32) for _, w in extra]
+    if block_rows is None:
+        block_rows = MIN_BLOCK_ROWS if _BLAS_LOCAL is not None else max(
+            _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * m) // _MIN_BLOCK * _MIN_BLOCK)
+    best = np.empty(n, dtype=np.int16)
+    value = np.empty(n, dtype=np.float32)
+
+    def work(lo: int, hi: int) -> None:
+        if _BLAS_LOCAL is not None:
+            _BLAS_LOCAL(1)
+        part = np.empty((m, block_rows), dtype=np.float32)
+        for a in range(lo, hi, block_rows):  # loop over blocks, not frames
+            b = min(a + block_rows, hi) - a
+            block = np.asarray(features[a:a + b], dtype=np.float32)
+            if extra:
+                block = np.concatenate([block] + [np.asarray(x[a:a + b], np.float32) * w[None, :]
+                                                  for (x, _), w in zip(extra, weights)], axis=1)
+                sq = np.einsum("ij,ij->i", block, block)
+            elif row_sq is not None:
+                sq = row_sq[a:a + b]
+            else:
+                sq = np.einsum("ij,ij->i", block, block)
+            prod = part[:, :b]
+            np.matmul(neg2, block.T, out=prod)  # (M, b) = -2 c.a
+            prod += csq
+            val, pose = value[a:a + b], best[a:a + b]
+            for k in range(p):  # loop over poses: each minimum is a reduction over rows
+                if bounds[k + 1] - bounds[k] == 1:
+                    dk = prod[bounds[k]].copy()
+                else:
+                    dk = np.min(prod[bounds[k]:bounds[k + 1]], axis=0)
+                dk += sq  # ||a||^2 is the same for all centres, so it is added after the min
+                np.maximum(dk, 0.0, out=dk)
+                np.sqrt(dk, out=dk)
+                if scales is not None:
+                    dk /= scales[k]
+                if k == 0:
+                    val[:] = dk
+                    pose[:] = 1
+                else:
+                    closer = dk < val  # strict: ties keep the lower pose
+                    pose[closer] = k + 1
+                    np.minimum(val, dk, out=val)
+
+    threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
+    if threads <= 1:
+        work(0, n)
+    else:
+        chunk = max(block_rows, n // (threads * 4)) // block_rows * block_rows
+        spans = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        with ThreadPoolExecutor(threads) as pool:
+            for _ in pool.map(lambda span: work(*span), spans):  # re-raises a worker's error
+                pass
+    if valid is not None:
+        value[~np.asarray(valid, dtype=bool)] = np.inf
+    return best, value

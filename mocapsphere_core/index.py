@@ -1,15 +1,23 @@
-"""A library on disk: a JSON manifest plus one ``(total_frames, 24)`` float32 feature matrix.
+"""A library on disk: a JSON manifest plus one checksummed ``.npy`` per frame array (format v2).
 
 Layout of an index folder::
 
-    manifest.json          format, version, settings, per-motion rows, errors, checksums
-    features-<id>.npy      all motions' features stacked; motion i is rows starts[i]:starts[i+1]
+    manifest.json          format, version, settings, per-motion rows, errors, and per frame array
+                           its file, shape, columns, version and SHA-256
+    <array>-<run id>.npy   one per spec of ``frame_arrays.FRAME_ARRAYS`` (``features`` (N, 24),
+                           ``channels`` (N, 4), ...): all motions stacked, motion i is rows
+                           starts[i]:starts[i+1]
     index.lock             held while a run writes (two runs on one folder take turns)
 
-Writes are atomic: a new feature file under a fresh name is written and fsynced, then the
-manifest that names it replaces the old one by ``os.replace``. A crash at any point leaves the
-previous manifest and the feature file it names intact. Loading verifies version and checksums
-and never unpickles. Re-running reuses every motion whose size, mtime and SHA-1 are unchanged.
+Every per-frame quantity a method reads is computed here, at index time, from the joint positions
+the indexer already has, so a query never reads a library BVH file. Writes are atomic: the arrays
+go under fresh names (written to ``*.tmp``, fsynced, renamed), then the manifest that names them
+replaces the old one by ``os.replace``. A crash at any point leaves the previous manifest and the
+files it names intact; the next run removes whatever a dead one left. Loading memory-maps every
+array, verifies ``features`` at once and every other array on its first use, and never unpickles.
+An index of format v1 (features only) is recognised (:class:`OldIndexFormat`) and rebuilt by
+:func:`open_index` with a one-line notice. Re-running reuses every motion whose size, mtime and
+SHA-1 are unchanged.
 """
 
 from __future__ import annotations
@@ -18,6 +26,7 @@ import fcntl
 import hashlib
 import json
 import os
+import re
 import stat
 import time
 import uuid
@@ -32,11 +41,12 @@ import numpy as np
 from .bvh import parse_bvh
 from .errors import MocapError
 from .features import FEATURE_DIM
+from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_motion
 from .motion import motion_from_bvh
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
-INDEX_VERSION = 1
+INDEX_VERSION = 2
 FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in the body frame
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
@@ -80,27 +90,54 @@ class IndexError_:
     error: str
 
 
-@dataclass
+class _StoredArray:
+    """A memory-mapped frame array whose checksum is verified on first use (``verify``)."""
+
+    def __init__(self, name: str, path: Path, data: np.ndarray, sha256: str, verify: bool):
+        self.name, self.path, self.data, self.sha256, self.pending = name, path, data, sha256, verify
+
+    def get(self) -> np.ndarray:
+        if self.pending:
+            if _sha256_array(self.data) != self.sha256:
+                raise MocapError(f"frame array '{self.name}' checksum mismatch (corrupt index): rebuild it",
+                                 self.path)
+            self.pending = False
+        return self.data
+
+
 class LibraryIndex:
-    """A loaded index.
+    """A loaded (or in-memory) index: what every retrieval method reads (see ``protocols.IndexLike``).
 
     Attributes:
         data_dir: the library folder the entries' paths are relative to.
-        path: the index folder.
+        path: the index folder (None for an in-memory index).
         entries: indexed motions, sorted by path.
-        features: ``(total_frames, 24)`` float32 (memory-mapped when loaded from disk).
         starts: ``(motions + 1,)`` int64 row offsets; row ``starts[i] + f`` is frame ``f`` of motion ``i``.
         errors: files that failed, with their messages.
         settings: the options it was built with.
+
+    Frame arrays: :meth:`array` gives ``(total_frames, k)`` float32 by name (memory-mapped when loaded
+    from disk); :attr:`features` is ``array("features")``, the paper's ``(total_frames, 24)``.
     """
 
-    data_dir: Path
-    path: Path | None
-    entries: list[IndexEntry]
-    features: np.ndarray
-    starts: np.ndarray
-    errors: list[IndexError_] = field(default_factory=list)
-    settings: dict = field(default_factory=dict)
+    def __init__(self, data_dir: Path, path: Path | None, entries: list[IndexEntry],
+                 arrays: dict[str, np.ndarray | _StoredArray], starts: np.ndarray,
+                 errors: list[IndexError_] | None = None, settings: dict | None = None):
+        self.data_dir = Path(data_dir)
+        self.path = None if path is None else Path(path)
+        self.entries = entries
+        self._arrays = dict(arrays)
+        self.starts = np.asarray(starts, dtype=np.int64)
+        self.errors = list(errors or [])
+        self.settings = dict(settings or {})
+        self._tables: tuple[np.ndarray, np.ndarray] | None = None
+        self._derived: dict = {}
+        total = int(self.starts[-1])
+        for name, arr in self._arrays.items():
+            data = arr.data if isinstance(arr, _StoredArray) else arr
+            if data.ndim != 2 or data.shape[0] != total:
+                raise MocapError(f"frame array '{name}' has shape {data.shape}, the index has {total} frames",
+                                 self.path)
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -109,9 +146,38 @@ class LibraryIndex:
     def total_frames(self) -> int:
         return int(self.starts[-1])
 
+    @property
+    def array_names(self) -> tuple[str, ...]:
+        return tuple(self._arrays)
+
+    def has_array(self, name: str) -> bool:
+        return name in self._arrays
+
+    def array(self, name: str) -> np.ndarray:
+        """``(total_frames, k)`` float32 frame array ``name`` (checksum verified on first use).
+
+        Raises:
+            MocapError: the index has no such array (built before its spec existed: re-index), or
+                its file is corrupt.
+        """
+        arr = self._arrays.get(name)
+        if arr is None:
+            raise MocapError(f"this index has no frame array '{name}' (it has: {', '.join(self._arrays)}); "
+                             f"re-run `mocapsphere index`", self.path)
+        return arr.get() if isinstance(arr, _StoredArray) else arr
+
+    @property
+    def features(self) -> np.ndarray:
+        """``(total_frames, 24)`` float32: the paper's limb features."""
+        return self.array("features")
+
+    def motion_array(self, name: str, i: int) -> np.ndarray:
+        """``(frames, k)`` rows of frame array ``name`` for motion ``i``."""
+        return self.array(name)[self.starts[i]:self.starts[i + 1]]
+
     def motion_features(self, i: int) -> np.ndarray:
         """``(frames, 24)`` features of motion ``i``."""
-        return self.features[self.starts[i]:self.starts[i + 1]]
+        return self.motion_array("features", i)
 
     def find(self, path: str | Path) -> int | None:
         """Entry number of a file given relative to the data folder or absolutely, else None."""
@@ -127,12 +193,34 @@ class LibraryIndex:
                 return i
         return None
 
+    def frame_times(self) -> np.ndarray:
+        """``(motions,)`` float64 seconds per frame of each motion."""
+        return np.array([e.frame_time for e in self.entries], dtype=np.float64)
+
+    def row_tables(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(valid (total_frames,) bool, motion (total_frames,) int32)``: False on rows before each
+        motion's ``first_frame``, and the motion of each row. Computed once per index object (they
+        cost ~30 ms at 4M frames, more than a threshold pass)."""
+        if self._tables is None:
+            counts = np.diff(self.starts)
+            first = np.array([e.first_frame for e in self.entries], dtype=np.int64)
+            local = np.arange(self.total_frames, dtype=np.int64) - np.repeat(self.starts[:-1], counts)
+            self._tables = (local >= np.repeat(first, counts),
+                            np.repeat(np.arange(len(self.entries), dtype=np.int32), counts))
+        return self._tables
+
+    def derived(self, key, compute: Callable[[], object]):
+        """A value computed from this index once and kept with it (row norms, weighted tables...):
+        ``compute()`` on the first call with ``key``. Bounded: a few entries per index object."""
+        if key not in self._derived:
+            if len(self._derived) >= 8:
+                self._derived.pop(next(iter(self._derived)))
+            self._derived[key] = compute()
+        return self._derived[key]
+
     def retrieval_mask(self) -> np.ndarray:
         """``(total_frames,)`` bool: False on frames before each motion's ``first_frame``."""
-        mask = np.ones(self.total_frames, dtype=bool)
-        for entry, start in zip(self.entries, self.starts[:-1]):
-            mask[start:start + entry.first_frame] = False
-        return mask
+        return self.row_tables()[0]
 
 
 def _row_starts(entries) -> np.ndarray:
@@ -167,8 +255,8 @@ def find_bvh_files(data_dir: Path, skip: Path | None = None) -> list[Path]:
     return sorted(found)
 
 
-def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray | None, str | None]:
-    """Worker: read one file, return (rel path, entry fields, features, error message)."""
+def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None, str | None]:
+    """Worker: read one file, return (rel path, entry fields, {array name: (frames, k)}, error message)."""
     abs_path, rel, settings = task
     try:
         info = os.stat(abs_path)
@@ -180,11 +268,12 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray 
         skeletons = _skeletons(settings.get("skeletons"))
         motion = motion_from_bvh(bvh, skeletons=skeletons,
                                  include_tpose=bool(settings.get("include_tpose")), positions=False)
+        arrays = compute_frame_arrays(source_from_motion(motion))
         fields = dict(path=rel, frames=motion.num_frames, frame_time=motion.frame_time,
                       skeleton=motion.roles.kind, first_frame=motion.first_frame,
                       size=info.st_size, mtime_ns=info.st_mtime_ns,
                       sha1=hashlib.sha1(raw).hexdigest())
-        return rel, fields, motion.features, None
+        return rel, fields, arrays, None
     except MocapError as exc:
         return rel, None, None, str(exc)
     except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
@@ -232,7 +321,7 @@ class _Lock:
 def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers: int | None = None,
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
-                lock_timeout: float = 600.0) -> LibraryIndex:
+                lock_timeout: float = 600.0, notice: Callable[[str], None] | None = None) -> LibraryIndex:
     """Index every BVH file below ``data_dir``, re-reading only new or changed files.
 
     Args:
@@ -245,6 +334,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         include_tpose: retrieve frame 0 of dialects whose frame 0 is a synthetic T-pose.
         skeletons: a user role-table file (JSON or TOML) tried before the built-in table.
         lock_timeout: seconds to wait for another run on the same index folder.
+        notice: called with a one-line message when an old-format index there is rebuilt.
     Returns:
         The new index. Files that failed are listed in ``errors``; the good ones are indexed.
     """
@@ -254,14 +344,15 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     out = Path(out) if out is not None else default_index_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
     settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
-                "skeletons": str(Path(skeletons).resolve()) if skeletons else None}
+                "skeletons": str(Path(skeletons).resolve()) if skeletons else None,
+                "arrays": array_signature()}
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     with _Lock(out, lock_timeout):
-        previous = _load_reusable(out, data_dir, settings)
+        previous = _load_reusable(out, data_dir, settings, notice)
         files = find_bvh_files(data_dir, skip=out)
         rels = [f.relative_to(data_dir).as_posix() for f in files]
-        reuse: dict[str, tuple[IndexEntry, np.ndarray]] = {}
+        reuse: dict[str, tuple[IndexEntry, dict]] = {}
         tasks = []
         for path, rel in zip(files, rels):
             old = previous.get(rel)
@@ -276,38 +367,40 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                     continue
             tasks.append((str(path), rel, settings))
         results = _run_tasks(tasks, workers, progress, done=len(reuse), total=len(files))
-        entries, blocks, errors = [], [], []
+        entries, blocks, errors = [], {name: [] for name in FRAME_ARRAYS}, []
         for rel in rels:
             if rel in reuse:
-                entry, feats = reuse[rel]
+                entry, arrays = reuse[rel]
             elif rel in results and results[rel][0] is not None:
-                fields, feats = results[rel]
+                fields, arrays = results[rel]
                 entry = IndexEntry(**fields)
             else:
                 errors.append(IndexError_(rel, results[rel][1] if rel in results else "not read"))
                 continue
             entries.append(entry)
-            blocks.append(np.asarray(feats, dtype=np.float32))
-        features = np.concatenate(blocks) if blocks else np.empty((0, FEATURE_DIM), np.float32)
+            for name in FRAME_ARRAYS:
+                blocks[name].append(np.asarray(arrays[name], dtype=np.float32))
+        stacked = {name: (np.concatenate(b) if b else np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32))
+                   for name, b in blocks.items()}
         starts = _row_starts(entries)
-        index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
+        index = LibraryIndex(data_dir.resolve(), out, entries, stacked, starts, errors, settings)
         write_index(index, out)
-        # Free the in-memory matrix and its blocks before the reload maps the file: at 4M frames each
-        # copy is 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB (bench_scale.py).
-        del index, features, blocks, results, reuse, previous
+        # Free the in-memory arrays and their blocks before the reload maps the files: at 4M frames the
+        # features alone are 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB.
+        del index, stacked, blocks, results, reuse, previous
     return load_index(out)
 
 
 def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
-    """Extract features for ``tasks`` in worker processes; returns rel -> (fields, features) or
+    """Extract frame arrays for ``tasks`` in worker processes; returns rel -> (fields, arrays) or
     rel -> (None, error message)."""
     results: dict[str, tuple] = {}
     workers = max(1, workers or os.cpu_count() or 1)
 
     def record(item):
         nonlocal done
-        rel, fields, feats, error = item
-        results[rel] = (fields, feats) if error is None else (None, error)
+        rel, fields, arrays, error = item
+        results[rel] = (fields, arrays) if error is None else (None, error)
         done += 1
         if progress is not None:
             progress(done, total, rel)
@@ -344,15 +437,22 @@ def _size(path: str) -> int:
         return 0
 
 
-def _load_reusable(out: Path, data_dir: Path, settings: dict) -> dict[str, tuple[IndexEntry, np.ndarray]]:
-    """Entries of the existing index that may be reused (same settings and library), else {}."""
+def _load_reusable(out: Path, data_dir: Path, settings: dict, notice=None) -> dict[str, tuple[IndexEntry, dict]]:
+    """Entries of the existing index that may be reused (same settings, arrays and library), else {}.
+    Every array is verified here (a corrupt one means: read every file again)."""
     try:
         old = load_index(out, mmap=True)
+        if old.settings != settings or old.data_dir != data_dir.resolve():
+            return {}
+        arrays = {name: old.array(name) for name in FRAME_ARRAYS}
+    except OldIndexFormat as exc:
+        if notice is not None:
+            notice(f"{exc.path}: index format v{exc.version}; rebuilding it as format v{INDEX_VERSION}")
+        return {}
     except MocapError:
         return {}  # missing or corrupt: rebuild from scratch
-    if old.settings != settings or old.data_dir != data_dir.resolve():
-        return {}
-    return {e.path: (e, old.motion_features(i)) for i, e in enumerate(old.entries)}
+    return {e.path: (e, {name: a[old.starts[i]:old.starts[i + 1]] for name, a in arrays.items()})
+            for i, e in enumerate(old.entries)}
 
 
 def _fsync_write(path: Path, write: Callable) -> None:
@@ -362,40 +462,59 @@ def _fsync_write(path: Path, write: Callable) -> None:
         os.fsync(handle.fileno())
 
 
+def _stale_names(out: Path, keep: set[str]) -> list[Path]:
+    """Files of this folder that no manifest names: older arrays (any ``name-<hex>.npy``), v1
+    leftovers, and temporary files of runs killed mid-write. The caller holds the lock."""
+    pattern = re.compile(r"^[a-z][a-z0-9_]*-[0-9a-f]{8,}\.npy(\..*)?$|^" + re.escape(MANIFEST) + r"\..*\.tmp$|.*\.tmp$")
+    return [p for p in out.iterdir() if p.name not in keep and pattern.match(p.name) and p.is_file()]
+
+
 def write_index(index: LibraryIndex, out: Path) -> None:
-    """Write atomically: features under a new name, then the manifest naming it replaces the old."""
+    """Write atomically: every frame array under a new name, then the manifest naming them replaces
+    the old one. A failure at any step removes that step's temporary file before raising."""
     out.mkdir(parents=True, exist_ok=True)
-    name = f"features-{uuid.uuid4().hex[:12]}.npy"
-    tmp = out / (name + ".tmp")
-    features = np.ascontiguousarray(index.features, dtype=np.float32)
-    _fsync_write(tmp, lambda h: np.save(h, features, allow_pickle=False))
-    os.replace(tmp, out / name)
+    run = uuid.uuid4().hex[:12]
+    arrays: dict[str, dict] = {}
+    for name in index.array_names:
+        data = np.ascontiguousarray(index.array(name), dtype=np.float32)
+        file = f"{name}-{run}.npy"
+        _atomic_write(out / file, lambda h, d=data: np.save(h, d, allow_pickle=False))
+        spec = FRAME_ARRAYS.get(name)
+        arrays[name] = {"file": file, "shape": list(data.shape), "sha256": _sha256_array(data),
+                        "version": spec.version if spec else None,
+                        "columns": list(spec.columns) if spec else None}
     body = {
         "format": INDEX_FORMAT,
         "version": INDEX_VERSION,
         "data_dir": str(index.data_dir),
         "settings": index.settings,
-        "features_file": name,
-        "features_shape": list(features.shape),
-        "features_sha256": _sha256_array(features),
+        "arrays": arrays,
         "motions": [asdict(e) for e in index.entries],
         "errors": [asdict(e) for e in index.errors],
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     text = json.dumps(body, indent=1)
     manifest = {"manifest_sha256": hashlib.sha256(text.encode()).hexdigest(), **body}
-    tmp = out / (MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
-    _fsync_write(tmp, lambda h: h.write(json.dumps(manifest, indent=1).encode()))
-    os.replace(tmp, out / MANIFEST)
+    _atomic_write(out / MANIFEST, lambda h: h.write(json.dumps(manifest, indent=1).encode()),
+                  tmp_name=MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
     _fsync_dir(out)
-    # Older matrices nobody names any more, and temporary files of runs killed mid-write
-    # (the caller holds the lock, so no other run is writing them).
-    for stale in [*out.glob("features-*.npy*"), *out.glob(MANIFEST + ".*.tmp")]:
-        if stale.name != name:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
+    for stale in _stale_names(out, {MANIFEST, LOCK, *(a["file"] for a in arrays.values())}):
+        try:
+            stale.unlink()
+        except OSError:
+            pass
+
+
+def _atomic_write(final: Path, write: Callable, tmp_name: str | None = None) -> None:
+    """``write(handle)`` into a temporary file beside ``final``, fsync, rename over ``final``; the
+    temporary file never survives a failure (a kill is cleaned up by the next run)."""
+    tmp = final.with_name(tmp_name or final.name + ".tmp")
+    try:
+        _fsync_write(tmp, write)
+        os.replace(tmp, final)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -412,25 +531,56 @@ def _sha256_array(array: np.ndarray) -> str:
     return hashlib.sha256(memoryview(np.ascontiguousarray(array)).cast("B")).hexdigest()
 
 
+class OldIndexFormat(MocapError):
+    """An index of an older format: :func:`open_index` and :func:`build_index` rebuild it.
+    ``version``: the format it has; ``manifest``: its parsed manifest."""
+
+    def __init__(self, manifest_path: Path, version, manifest: dict):
+        super().__init__(f"index format v{version} (this build reads v{INDEX_VERSION}): rebuild it with "
+                         f"`mocapsphere index`", manifest_path)
+        self.version, self.manifest = version, manifest
+
+
 def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> LibraryIndex:
     """Load an index folder (or a library folder, meaning its default index).
 
     Args:
-        mmap: memory-map the feature matrix instead of reading it.
-        verify: check the feature checksum (reads the whole matrix once).
+        mmap: memory-map the frame arrays instead of reading them.
+        verify: check each array's checksum: ``features`` now, every other array on first use.
     Raises:
+        OldIndexFormat: an index of format v1 (:func:`open_index` rebuilds it).
         MocapError: missing, from another version, truncated or corrupt (never half-used).
     """
     try:
         return _load_index(path, mmap=mmap, verify=verify)
     except _Superseded:
-        # A writer replaced the manifest and removed the matrix we were about to open between our
-        # two reads: the new manifest names a complete new matrix, so read again (once).
+        # A writer replaced the manifest and removed the arrays we were about to open between our
+        # two reads: the new manifest names complete new arrays, so read again (once).
         return _load_index(path, mmap=mmap, verify=verify)
 
 
+def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None, **kwargs) -> LibraryIndex:
+    """:func:`load_index`, except that an index of an older format is rebuilt first (same library,
+    same settings), with one line to ``notice``. What the CLI and the app use."""
+    try:
+        return load_index(path, **kwargs)
+    except OldIndexFormat as exc:
+        old = exc.manifest
+        folder = Path(exc.path).parent
+        settings = old.get("settings") or {}
+        data_dir = old.get("data_dir")
+        if not isinstance(data_dir, str) or not Path(data_dir).is_dir():
+            raise MocapError(f"index format v{exc.version} of a library that is gone ({data_dir}): "
+                             f"run `mocapsphere index DATA_DIR`", exc.path) from None
+        if notice is not None:
+            notice(f"{exc.path}: index format v{exc.version}; rebuilding it as format v{INDEX_VERSION}")
+        build_index(data_dir, folder, frame_time=settings.get("frame_time"),
+                    include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"))
+        return load_index(folder, **kwargs)
+
+
 class _Superseded(Exception):
-    """The manifest read no longer names an existing matrix: a newer one has replaced it."""
+    """The manifest read no longer names an existing array file: newer ones have replaced it."""
 
 
 def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
@@ -449,33 +599,41 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
         if manifest.get("format") != INDEX_FORMAT:
             raise MocapError("not a MocapSphere index", manifest_path)
+        if hashlib.sha256(json.dumps(body, indent=1).encode()).hexdigest() != manifest["manifest_sha256"]:
+            raise MocapError("manifest checksum mismatch (corrupt index): rebuild it", manifest_path)
+        if isinstance(manifest.get("version"), int) and manifest["version"] < INDEX_VERSION:
+            raise OldIndexFormat(manifest_path, manifest["version"], manifest)
         if manifest.get("version") != INDEX_VERSION:
             raise MocapError(f"index version {manifest.get('version')} (this build reads "
                              f"{INDEX_VERSION}): rebuild it", manifest_path)
-        if hashlib.sha256(json.dumps(body, indent=1).encode()).hexdigest() != manifest["manifest_sha256"]:
-            raise MocapError("manifest checksum mismatch (corrupt index): rebuild it", manifest_path)
         entries = [IndexEntry(**m) for m in manifest["motions"]]
         errors = [IndexError_(**e) for e in manifest["errors"]]
-        features_path = folder / manifest["features_file"]
-        shape = tuple(manifest["features_shape"])
+        specs = {name: (folder / a["file"], tuple(a["shape"]), a["sha256"]) for name, a in manifest["arrays"].items()}
+        if "features" not in specs:
+            raise KeyError("features")
     except (ValueError, KeyError, TypeError) as exc:
         raise MocapError(f"corrupt manifest ({type(exc).__name__}): rebuild the index", manifest_path) from None
-    if not features_path.exists() and (folder / MANIFEST).read_bytes() != raw:
-        raise _Superseded()
-    try:
-        features = np.load(features_path, mmap_mode="r" if mmap else None, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
-        raise MocapError(f"cannot read feature matrix ({exc}): rebuild the index", features_path) from None
-    if features.shape != shape or features.dtype != np.float32 or (shape and shape[1] != FEATURE_DIM):
-        raise MocapError(f"feature matrix is {features.shape} {features.dtype}, manifest says {shape}",
-                         features_path)
-    if verify and _sha256_array(features) != manifest["features_sha256"]:
-        raise MocapError("feature checksum mismatch (corrupt index): rebuild it", features_path)
     starts = _row_starts(entries)
-    if int(starts[-1]) != shape[0]:
-        raise MocapError("manifest frame counts do not add up to the feature matrix", manifest_path)
-    return LibraryIndex(Path(manifest["data_dir"]), folder, entries, features, starts, errors,
-                        manifest["settings"])
+    arrays = {}
+    for name, (file, shape, sha) in specs.items():
+        if not file.exists() and (folder / MANIFEST).read_bytes() != raw:
+            raise _Superseded()
+        if file.parent != folder or not re.match(r"^[a-z][a-z0-9_]*-[0-9a-f]+\.npy$", file.name):
+            raise MocapError(f"manifest names an odd array file {file.name!r}: rebuild the index", manifest_path)
+        try:
+            data = np.load(file, mmap_mode="r" if mmap else None, allow_pickle=False)
+        except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
+            raise MocapError(f"cannot read frame array '{name}' ({exc}): rebuild the index", file) from None
+        if data.shape != shape or data.dtype != np.float32 or len(shape) != 2 or shape[0] != int(starts[-1]):
+            raise MocapError(f"frame array '{name}' is {data.shape} {data.dtype}, manifest says {shape} "
+                             f"({int(starts[-1])} frames)", file)
+        if name == "features" and shape[1] != FEATURE_DIM:
+            raise MocapError(f"feature matrix has {shape[1]} columns, expected {FEATURE_DIM}", file)
+        arrays[name] = _StoredArray(name, file, data, sha, verify)
+    index = LibraryIndex(Path(manifest["data_dir"]), folder, entries, arrays, starts, errors,
+                         manifest["settings"])
+    index.array("features")  # verified now: every method reads it
+    return index
 
 
 def stale_entries(index: LibraryIndex) -> list[str]:
@@ -493,14 +651,38 @@ def stale_entries(index: LibraryIndex) -> list[str]:
 
 
 def index_from_features(blocks: Iterable[tuple[str, np.ndarray, float, int]], data_dir: str | Path = ".",
-                        skeleton: str = "synthetic") -> LibraryIndex:
+                        skeleton: str = "synthetic", arrays: dict[str, Iterable[np.ndarray]] | None = None
+                        ) -> LibraryIndex:
     """An in-memory index from ``(path, (frames, 24) features, frame_time, first_frame)`` tuples
-    (tests, benchmarks and clips outside any library)."""
+    (tests, benchmarks and clips outside any library).
+
+    ``arrays``: further frame arrays, ``{name: [(frames, k) per block]}`` (e.g. ``channels``); a
+    method asking for an array the index lacks gets a MocapError naming it.
+    """
     entries, mats = [], []
     for path, feats, frame_time, first in blocks:
         feats = np.asarray(feats, dtype=np.float32)
         entries.append(IndexEntry(path, len(feats), float(frame_time), skeleton, int(first), 0, 0, ""))
         mats.append(feats)
-    features = np.concatenate(mats) if mats else np.empty((0, FEATURE_DIM), np.float32)
-    starts = _row_starts(entries)
-    return LibraryIndex(Path(data_dir).resolve(), None, entries, features, starts)
+    stacked = {"features": np.concatenate(mats) if mats else np.empty((0, FEATURE_DIM), np.float32)}
+    for name, parts in (arrays or {}).items():
+        parts = [np.asarray(p, dtype=np.float32) for p in parts]
+        if [len(p) for p in parts] != [len(m) for m in mats]:
+            raise MocapError(f"frame array '{name}' blocks have {[len(p) for p in parts]} frames, the "
+                             f"features {[len(m) for m in mats]}")
+        width = len(FRAME_ARRAYS[name].columns) if name in FRAME_ARRAYS else (parts[0].shape[1] if parts else 0)
+        stacked[name] = np.concatenate(parts) if parts else np.empty((0, width), np.float32)
+    return LibraryIndex(Path(data_dir).resolve(), None, entries, stacked, _row_starts(entries))
+
+
+def index_from_motions(motions: Iterable[tuple[str, object]], data_dir: str | Path = ".") -> LibraryIndex:
+    """An in-memory index of already loaded ``motion.Motion`` objects ``(path, motion)``, with every
+    registered frame array computed as the indexer does (tests and benchmarks on real files)."""
+    from .frame_arrays import compute_frame_arrays, source_from_motion
+
+    motions = list(motions)
+    arrays = [compute_frame_arrays(source_from_motion(m)) for _, m in motions]
+    blocks = [(p, m.features, m.frame_time, m.first_frame) for p, m in motions]
+    skeleton = motions[0][1].roles.kind if motions else "synthetic"
+    return index_from_features(blocks, data_dir, skeleton,
+                               arrays={n: [a[n] for a in arrays] for n in FRAME_ARRAYS if n != "features"})

@@ -12,9 +12,11 @@ Query file (JSON), shared by the app, the CLI and the tests::
 A clip path that is not absolute is looked up relative to the index's data dir, then relative to the
 query file's folder. Unknown fields are errors, so typos never pass silently.
 
-:func:`run_query` computes the distances from every library frame to each pose's nearest centre ONCE;
-:meth:`QueryResult.at_delta` is then one threshold pass plus a vectorised simplify/search over the whole
-index, cheap enough for the app's delta slider.
+:func:`run_query` looks the method up in the registry (``methods.METHODS``) and runs it: each method
+computes its per-row distances ONCE; the result's ``at_delta`` is then one threshold pass plus a
+vectorised simplify/search over the whole index (``methods.base.CoverResult``), cheap enough for the
+app's delta slider. ``"method"`` absent means ``methods.DEFAULT_METHOD``. ``radius_scale`` is allowed
+for methods whose slider scales their automatic thresholds (``Method.slider == "scale"``).
 """
 
 from __future__ import annotations
@@ -24,27 +26,21 @@ import math
 import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
-from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_distances
 from .errors import MocapError
-from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
+from .methods import DEFAULT_METHOD, MAIN_SIMILAR, METHODS, SIMILAR, CoverResult, Match, QueryClip, get_method
+from .methods.paper import PaperResult
+from .radii import DEFAULT_DELTA_FRACTION, FALLBACK_DELTA, default_delta
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "radius_scale", "name", "frame_range")
 REQUIRED_FIELDS = ("clip", "key_poses")
-DEFAULT_METHOD = "robust"  # "paper" is the paper's method, exactly
-
-# default_delta: this fraction of the median distance between centres of different poses, so that
-# typical balls of two different poses do not overlap. With one pose (no pair) or coincident poses the
-# query carries no scale, and FALLBACK_DELTA (a radius in the 24-D unit-bone-vector space) is used.
-DEFAULT_DELTA_FRACTION = 0.5
-FALLBACK_DELTA = 0.6
-
-SIMILAR = "similar"
-MAIN_SIMILAR = "main_similar"
-_KIND_NAMES = {1: SIMILAR, 2: MAIN_SIMILAR}
+QueryResult = PaperResult  # the paper method's result (the name older callers import)
+MATCHERS = METHODS  # method name -> methods.Method (the registry)
+__all__ = ["Query", "load_query", "save_query", "run_query", "query_centres", "format_results_table",
+           "default_delta", "Match", "CoverResult", "QueryResult", "DEFAULT_METHOD", "SIMILAR", "MAIN_SIMILAR",
+           "DEFAULT_DELTA_FRACTION", "FALLBACK_DELTA"]
 
 
 def _short(value) -> str:
@@ -61,9 +57,10 @@ def _is_int(value) -> bool:
 class Query:
     """A parsed, schema-checked query. ``source`` is the query file (for messages and clip lookup).
 
-    ``radius_scale`` (robust only, never with ``delta``): every automatic per-pose radius times this
-    positive factor, so ``radius_scale=s`` matches ``run_query(q without it).at_delta(s * result.delta)``
-    (the app's delta slider under robust). ``delta`` under robust instead sets every radius to delta.
+    ``radius_scale`` (methods with ``slider == "scale"`` only, never with ``delta``): every automatic
+    threshold times this positive factor, so ``radius_scale=s`` matches
+    ``run_query(q without it).at_delta(s * result.auto_delta)`` (the app's slider under such a method).
+    ``delta`` under such a method instead sets every threshold to delta.
     """
 
     clip: str
@@ -132,8 +129,8 @@ class Query:
             delta = float(delta)
 
         method = d.get("method", DEFAULT_METHOD)
-        if not isinstance(method, str) or method not in MATCHERS:
-            raise fail(f"unknown method {_short(method)}; known: {', '.join(sorted(MATCHERS))}")
+        if not isinstance(method, str) or method not in METHODS:
+            raise fail(f"unknown method {_short(method)}; known: {', '.join(sorted(METHODS))}")
 
         radius_scale = check_radius_scale(d.get("radius_scale"), method, delta, fail)
 
@@ -196,15 +193,17 @@ class Query:
 
 def check_radius_scale(scale, method, delta, fail=MocapError):
     """``scale`` as a float (None when absent); ``fail(reason)`` builds the one-line error when it is not
-    a finite positive number, or is given with method "paper" or together with ``delta``."""
+    a finite positive number, or is given with a method whose slider is its delta (the paper's), or
+    together with ``delta``."""
     if scale is None:
         return None
     if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
         raise fail(f"'radius_scale' must be a number, got {_short(scale)}")
     if not math.isfinite(scale) or scale <= 0:
         raise fail(f"'radius_scale' must be a finite positive number, got {_short(scale)}")
-    if method != "robust":
-        raise fail(f"'radius_scale' is only for method \"robust\", not {_short(method)}")
+    if method not in METHODS or METHODS[method].slider != "scale":
+        scaled = sorted(n for n, m in METHODS.items() if m.slider == "scale")
+        raise fail(f"'radius_scale' is only for method(s) {', '.join(scaled)}, not {_short(method)}")
     if delta is not None:
         raise fail("give 'delta' (every radius) or 'radius_scale' (x the automatic radii), not both")
     return float(scale)
@@ -228,215 +227,9 @@ def save_query(query: Query, path) -> None:
     Path(path).write_text(json.dumps(query.to_dict(), indent=2) + "\n", encoding="utf-8")
 
 
-def default_delta(centres) -> float:
-    """The delta used when a query gives none, from the query alone.
-
-    ``DEFAULT_DELTA_FRACTION`` x the median Euclidean distance over all pairs of centres belonging to
-    DIFFERENT poses; ``FALLBACK_DELTA`` when there is no such pair (one pose) or that median is 0.
-
-    Args:
-        centres: list of ``(m_k, 24)`` arrays, one per pose.
-    """
-    dists = []
-    for a in range(len(centres)):
-        for b in range(a + 1, len(centres)):
-            ca, cb = np.asarray(centres[a], np.float64), np.asarray(centres[b], np.float64)
-            dists.append(np.sqrt(((ca[:, None, :] - cb[None, :, :]) ** 2).sum(-1)).ravel())
-    if not dists:
-        return FALLBACK_DELTA
-    med = float(np.median(np.concatenate(dists)))
-    return DEFAULT_DELTA_FRACTION * med if med > 0 and math.isfinite(med) else FALLBACK_DELTA
-
-
-@dataclass
-class _Pass:
-    """One delta's threshold pass over the whole index, all arrays in global rows: ``rows (c,)`` covered
-    rows; per simplified element ``(e,)``: ``values``, ``starts``, ``ends``, ``motion``."""
-
-    rows: np.ndarray
-    values: np.ndarray
-    starts: np.ndarray
-    ends: np.ndarray
-    motion: np.ndarray
-
-
-@dataclass
-class Match:
-    """One retrieved motion.
-
-    ``file`` is the entry's path relative to the data dir; ``entry`` its index in ``index.entries``;
-    ``match`` "similar" (contains the Remark Sequence) or "main_similar" (contains a part sequence);
-    ``segments`` every occurrence's ``[start_frame, end_frame]`` (inclusive, file frame numbers).
-    """
-
-    file: str
-    entry: int
-    match: str
-    score: float
-    segments: list[list[int]]
-
-
 def valid_rows(index) -> np.ndarray:
     """``(total_frames,)`` bool: False for rows before each entry's ``first_frame`` (never covered)."""
-    return row_tables(index)[0]
-
-
-def row_tables(index) -> tuple[np.ndarray, np.ndarray]:
-    """``(valid (total_frames,) bool, motion of each row (total_frames,) int32)``, cached on the index
-    object: they depend only on the index, and rebuilding them cost ~30 ms per query at 4M frames."""
-    cached = getattr(index, "_row_tables_cache", None)
-    starts = np.asarray(index.starts, dtype=np.int64)
-    if cached is not None and cached[0] is index.starts:
-        return cached[1]
-    counts = np.diff(starts)
-    first = np.array([getattr(e, "first_frame", 0) or 0 for e in index.entries], dtype=np.int64)
-    local = np.arange(starts[-1], dtype=np.int64) - np.repeat(starts[:-1], counts)
-    tables = (local >= np.repeat(first, counts),
-              np.repeat(np.arange(len(index.entries), dtype=np.int32), counts))
-    try:
-        index._row_tables_cache = (index.starts, tables)
-    except AttributeError:  # an index type without attributes: recompute next time
-        pass
-    return tables
-
-
-class QueryResult:
-    """The paper's method over one index: distances kept, matches for any delta on demand.
-
-    Attributes:
-        distances: ``(total_frames, p)`` float32, distance of each row to each pose's nearest centre.
-        nearest: ``(total_frames,)`` int16 1-based nearest pose (ties: lower pose number).
-        min_distance: ``(total_frames,)`` float32, its distance; ``inf`` on rows before ``first_frame``.
-        delta: the query's delta, or :func:`default_delta` when it gave none.
-    """
-
-    def __init__(self, index, query: Query, distances: np.ndarray, delta: float):
-        self.index = index
-        self.query = query
-        self.entries = list(index.entries)
-        self.starts = np.asarray(index.starts, dtype=np.int64)
-        self.files = [str(e.path) for e in self.entries]
-        self.distances = distances
-        valid, row_motion = row_tables(index)
-        self.nearest, self.min_distance = nearest_pose(distances, valid)
-        self.poses = distances.shape[1]
-        self.delta = check_delta(delta)
-        # (total_frames,) motion of each row, so per-delta passes gather instead of searching.
-        self._row_motion = row_motion
-        self._pass = (None, None)  # (delta, _Pass) of the last threshold pass
-
-    def _delta(self, delta) -> float:
-        return self.delta if delta is None else check_delta(delta)
-
-    def _threshold(self, delta: float) -> "_Pass":
-        """The one threshold pass at ``delta`` (cached for the last delta): covered rows and the
-        simplified Cover Sequences of the whole index."""
-        if self._pass[0] != delta:
-            rows = np.flatnonzero(self.min_distance <= np.float32(delta))
-            values, rs, re_, motion = simplify_covered(rows, self.nearest[rows], self._row_motion[rows])
-            self._pass = (delta, _Pass(rows, values, rs, re_, motion))
-        return self._pass[1]
-
-    def labels(self, delta=None) -> np.ndarray:
-        """``(total_frames,)`` int16 cover labels of the whole index at ``delta`` (default: ``self.delta``)."""
-        return labels_from_nearest(self.nearest, self.min_distance, self._delta(delta))
-
-    def labels_for(self, entry_index: int, delta=None) -> np.ndarray:
-        """``(frames,)`` int16 cover labels of one motion (for the app's cover strip)."""
-        lo, hi = self.starts[entry_index], self.starts[entry_index + 1]
-        return labels_from_nearest(self.nearest[lo:hi], self.min_distance[lo:hi], self._delta(delta))
-
-    def sequence_for(self, entry_index: int, delta=None):
-        """One motion's simplified Cover Sequence ``(values, starts, ends)`` in its frame numbers."""
-        return simplify(self.labels_for(entry_index, delta))
-
-    def _search(self, delta: float, with_segments: bool):
-        """Vectorised over the whole index: ``kinds (motions,) int8`` (0 none, 1 similar, 2 main similar)
-        and, if asked, the matched segments as global rows ``(seg_motion, seg_start, seg_end)``, each
-        distinct occurrence once, sorted by row (so also grouped by motion)."""
-        ps = self._threshold(delta)
-        values, rs, re_, motion = ps.values, ps.starts, ps.ends, ps.motion
-        kinds = np.zeros(len(self.entries), dtype=np.int8)
-        seg = []
-        full = remark_sequence(self.poses)
-        hit = find_occurrences(values, full, motion)
-        kinds[motion[hit]] = 1
-        seg.append((rs[hit], re_[hit + len(full) - 1]))
-        for part in part_sequences(self.poses):
-            hit = find_occurrences(values, part, motion)
-            hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
-            kinds[motion[hit]] = 2
-            seg.append((rs[hit], re_[hit + len(part) - 1]))
-        if not with_segments:
-            return kinds, None
-        seg_s, seg_e = (np.concatenate(x) for x in zip(*seg))
-        order = np.lexsort((seg_e, seg_s))
-        seg_s, seg_e = seg_s[order], seg_e[order]
-        keep = np.ones(seg_s.size, dtype=bool)
-        keep[1:] = (seg_s[1:] != seg_s[:-1]) | (seg_e[1:] != seg_e[:-1])
-        seg_s, seg_e = seg_s[keep], seg_e[keep]
-        return kinds, (self._row_motion[seg_s].astype(np.int64), seg_s, seg_e)
-
-    def match_kinds(self, delta=None) -> np.ndarray:
-        """``(motions,)`` int8: 0 not retrieved, 1 similar, 2 main similar. Cheapest per-delta pass."""
-        return self._search(self._delta(delta), with_segments=False)[0]
-
-    def scores(self, delta, seg_m, seg_s, seg_e) -> np.ndarray:
-        """``(motions,)`` float64: mean of ``1 - min_distance / delta`` over the covered frames in the
-        union of a motion's matched segments (1 = every frame on a centre, 0 = on the ball's rim).
-
-        ``seg_*`` are ``(segments,)`` as returned by ``_search``: sorted by start row."""
-        n = len(self.entries)
-        if seg_s.size == 0:
-            return np.zeros(n)
-        covered = self._threshold(delta).rows
-        # Only the covered rows inside matched motions matter: restrict the prefix sum to those.
-        lo = np.searchsorted(covered, seg_s[0])
-        hi = np.searchsorted(covered, seg_e.max(), side="right")
-        covered = covered[lo:hi]
-        closeness = np.empty(covered.size + 1)
-        closeness[0] = 0.0
-        np.cumsum(1.0 - self.min_distance[covered].astype(np.float64) / delta, out=closeness[1:])
-        # Merge overlapping segments so no frame counts twice (rows of different motions never overlap).
-        reach = np.maximum.accumulate(seg_e)
-        new = np.ones(seg_s.size, dtype=bool)
-        new[1:] = seg_s[1:] > reach[:-1]
-        first = np.flatnonzero(new)
-        a = np.searchsorted(covered, seg_s[first], side="left")
-        b = np.searchsorted(covered, np.maximum.reduceat(seg_e, first), side="right")
-        total = np.bincount(seg_m[first], weights=closeness[b] - closeness[a], minlength=n)
-        count = np.bincount(seg_m[first], weights=(b - a).astype(np.float64), minlength=n)
-        return np.where(count > 0, total / np.maximum(count, 1), 0.0)
-
-    def at_delta(self, delta=None) -> list[Match]:
-        """The ranked matches at ``delta`` (default: ``self.delta``).
-
-        Ranking: every "similar" before every "main_similar"; within each, higher score first (see
-        :meth:`scores`); then file path, for determinism.
-        """
-        delta = self._delta(delta)
-        kinds, (seg_m, seg_s, seg_e) = self._search(delta, with_segments=True)
-        score = self.scores(delta, seg_m, seg_s, seg_e)
-        # Segments per motion: seg_m is sorted, so each motion's segments are one slice. Frame numbers
-        # are made local and turned into Python lists in one pass (thousands of matches at 4M frames).
-        matched = np.flatnonzero(kinds)
-        lo = np.searchsorted(seg_m, matched, side="left").tolist()
-        hi = np.searchsorted(seg_m, matched, side="right").tolist()
-        base = self.starts[seg_m] if seg_m.size else np.zeros(0, np.int64)
-        local = np.stack([seg_s - base, seg_e - base], axis=1).tolist()
-        kind_names = [_KIND_NAMES[int(k)] for k in kinds[matched]]
-        scores = score[matched].tolist()
-        matches = [Match(file=self.files[i], entry=i, match=kind_names[j], score=scores[j],
-                         segments=local[lo[j]:hi[j]]) for j, i in enumerate(matched.tolist())]
-        matches.sort(key=lambda mt: (mt.match != SIMILAR, -mt.score, mt.file))
-        return matches
-
-    def to_json(self, delta=None) -> dict:
-        """``{"delta": D, "results": [{"file", "match", "score", "segments"}, ...]}`` in rank order."""
-        delta = self._delta(delta)
-        return {"delta": delta,
-                "results": [{"file": m.file, "match": m.match, "score": round(m.score, 6),
-                             "segments": m.segments} for m in self.at_delta(delta)]}
+    return index.row_tables()[0]
 
 
 def query_centres(query: Query, clip_features) -> list[np.ndarray]:
@@ -449,53 +242,24 @@ def query_centres(query: Query, clip_features) -> list[np.ndarray]:
     return [clip_features[np.asarray(f, dtype=np.intp)] for f in query.key_poses]
 
 
-def _run_paper(index, query: Query, centres: list[np.ndarray], clip_features=None) -> QueryResult:
-    """The paper's hyper-sphere cover matcher (it needs only the centres, not the whole clip)."""
-    features = index.features
-    if features.ndim != 2 or features.shape[1] != centres[0].shape[1]:
-        raise MocapError(f"index features have shape {features.shape}, clip features have "
-                         f"{centres[0].shape[1]} columns", path=query.source)
-    distances = nearest_pose_distances(features, centres)
-    delta = query.delta if query.delta is not None else default_delta(centres)
-    return QueryResult(index, query, distances, delta)
-
-
-def _run_robust(index, query: Query, centres: list[np.ndarray], clip_features=None):
-    """The default matcher: per-pose radii, minimum durations, cyclic Remark Sequences, motion
-    channels, ranking by match quality (see :mod:`mocapsphere_core.robust`)."""
-    from .robust import run_robust  # lazy: robust imports this module's Match
-    return run_robust(index, query, centres, clip_features=clip_features)
-
-
-# Method name -> matcher(index, query, centres, clip_features=None) -> result with at_delta / to_json /
-# labels_for; clip_features is the whole clip's (frames, 24) features, for rules that look at the clip.
-# New methods are added here; "paper" stays exactly the paper's method.
-MATCHERS: dict[str, Callable] = {"paper": _run_paper, "robust": _run_robust}
-
-
-def run_query(index, query: Query, *, clip_features=None) -> QueryResult:
-    """Run ``query`` over ``index``.
+def run_query(index, query: Query, *, clip_features=None) -> CoverResult:
+    """Run ``query`` over ``index`` with its method (``query.method``, looked up in the registry).
 
     Args:
-        index: a LibraryIndex (``entries``, ``features (total_frames, 24)``, ``starts (motions+1,)``,
-            ``data_dir``).
+        index: a ``LibraryIndex`` (see ``protocols.IndexLike``).
         query: a checked :class:`Query`.
-        clip_features: optional ``(frames, 24)`` features of the query clip; when None the clip is
-            resolved (:meth:`Query.resolve_clip`) and loaded with ``motion.load_motion``.
+        clip_features: optional ``(frames, 24)`` features of the whole query clip; when None they are
+            the index's rows when the clip is an indexed file (no file read), else read from the clip.
+    Returns:
+        The method's result (a ``methods.base.CoverResult``; ``PaperResult`` for "paper").
     """
-    if query.method not in MATCHERS:
-        raise MocapError(f"unknown method {_short(query.method)}; known: {', '.join(sorted(MATCHERS))}",
-                         path=query.source)
-    check_radius_scale(getattr(query, "radius_scale", None), query.method, query.delta,
+    method = get_method(query.method, source=query.source)
+    check_radius_scale(query.radius_scale, query.method, query.delta,
                        lambda reason: MocapError(reason, path=query.source))
-    if clip_features is None:
-        from .motion import load_motion  # lazy: motion.py sits on the heavier parsing floor
-        clip_features = load_motion(query.resolve_clip(getattr(index, "data_dir", None))).features
-    return MATCHERS[query.method](index, query, query_centres(query, clip_features),
-                                  clip_features=clip_features)
+    return method.run(index, query, QueryClip(index, query, clip_features))
 
 
-def format_results_table(result: QueryResult, delta=None, limit: int | None = None) -> str:
+def format_results_table(result: CoverResult, delta=None, limit: int | None = None) -> str:
     """A plain-text ranked table of the matches at ``delta`` for the CLI."""
     delta = result._delta(delta)
     matches = result.at_delta(delta)

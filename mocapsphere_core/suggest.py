@@ -17,7 +17,7 @@ repeated motion (a walk) marks each pose in every cycle. :func:`suggest_key_pose
    nearest frame within a sixth of a period), and at its neighbours ``+-NEIGHBOUR_S`` seconds. The centres'
    spread then measures how much the pose varies in the clip itself.
 
-:func:`auto_radii` turns the centres into one radius per pose (the "suggest delta" of the app).
+:func:`suggest_delta` gives the app's "suggest delta" from the centres (``radii.py`` holds the rules).
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MocapError
+from .radii import auto_radii, default_delta  # noqa: F401  (auto_radii: re-exported, the app and tests use it here)
 
 MIN_PERIOD_S = 0.4
 MAX_PERIOD_S = 2.0
@@ -190,52 +191,6 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
     return Suggestion(key_poses, (lo + window[0], lo + window[1]), period)
 
 
-# auto_radii: a pose's radius is RADIUS_SEPARATION x the distance to the nearest other pose's centre,
-# at least RADIUS_SPREAD x the pose's own spread (the largest distance between its centres), within
-# [RADIUS_MIN, RADIUS_MAX] (units of the matcher's space: 24-D unit bone vectors plus weighted channels).
-# The balls of neighbouring poses overlap on purpose: the robust matcher labels a frame by the pose
-# with the smallest RELATIVE distance d/r, so overlap no longer makes labels flicker (failure 1), and
-# the other styles of a motion lie 1-3x farther from the query's centres than its own neighbouring
-# poses do, so a radius of a few separations is what finds them. Fitted on both shared datasets together.
-# RADIUS_SPREAD 1.5: a pose's centres are the same phase in the clip's other cycles, so their spread is
-# the clip's own within-motion variation; another take of the motion varies more than one take does.
-# 1.0 -> 1.5 lifts the leave-one-out mean on both datasets (CMU 0.667 -> 0.677, Bandai 0.518 -> 0.529).
-# RADIUS_MIN 2.2: the robust matcher's relative-coverage rule (robust.MIN_RELATIVE_COVERAGE) removes the
-# takes that only pass through a motion, so the floor no longer has to guard precision; gestures whose
-# poses lie close together (a wave: separations 0.3-0.6) need balls about as large as a walk's to reach
-# other performers' versions. Two unrelated poses lie ~3-5 apart. 1.2 -> 2.2 with rule 6: CMU
-# 0.681 -> 0.684, Bandai 0.551 -> 0.593 (2.0 and 2.5 within 0.008 of that on both).
-RADIUS_SEPARATION = 3.0
-RADIUS_SPREAD = 1.5
-RADIUS_MIN = 2.2
-RADIUS_MAX = 2.5
-
-
-def auto_radii(centres, *, separation: float | None = None, spread: float | None = None,
-               lo: float | None = None, hi: float | None = None) -> np.ndarray:
-    """``(p,)`` float64 cover radius per pose from the centres alone.
-
-    Args:
-        centres: list of ``(m_k, d)`` arrays, one per pose.
-    """
-    separation = RADIUS_SEPARATION if separation is None else separation
-    spread = RADIUS_SPREAD if spread is None else spread
-    lo = RADIUS_MIN if lo is None else lo
-    hi = RADIUS_MAX if hi is None else hi
-    cs = [np.atleast_2d(np.asarray(c, np.float64)) for c in centres]
-    p = len(cs)
-    out = np.empty(p)
-    for k in range(p):
-        sep = np.inf
-        for j in range(p):
-            if j != k:
-                sep = min(sep, float(np.sqrt(((cs[k][:, None] - cs[j][None]) ** 2).sum(-1)).min()))
-        own = float(np.sqrt(((cs[k][:, None] - cs[k][None]) ** 2).sum(-1)).max()) if len(cs[k]) > 1 else 0.0
-        r = separation * sep if np.isfinite(sep) else hi
-        out[k] = min(max(r, spread * own, lo), hi)
-    return out
-
-
 def suggest_delta(centres, method: str = "robust") -> tuple[float, np.ndarray]:
     """The app's "suggest delta": ``(delta, radii (p,))`` from the centres alone.
 
@@ -243,8 +198,6 @@ def suggest_delta(centres, method: str = "robust") -> tuple[float, np.ndarray]:
     ``at_delta`` scales). ``"paper"``: the paper method's ``query.default_delta`` for every pose.
     """
     if method == "paper":
-        from .query import default_delta
-
         d = default_delta(centres)
         return d, np.full(len(centres), d)
     radii = auto_radii(centres)

@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from mocapsphere_core.channels import (CHANNEL_NAMES, channels_from_positions, library_channels,
-                                       weight_vector, weighted)
+from mocapsphere_core.channels import CHANNEL_NAMES, channels_from_positions, weight_vector, weighted
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.skeletons import SkeletonRoles
 
@@ -67,10 +66,12 @@ def test_weights_and_index_side_matrix():
     out = weighted(np.zeros((3, 24)), np.ones((3, 4)), {"speed": 2.0, "turn": 0.5})
     assert out.shape == (3, 28) and out[0, 24:].tolist() == [2.0, 0.0, 0.0, 0.5]
 
-    class Index:  # an in-memory index carries its channels; a wrong shape is an error
-        starts = np.array([0, 3])
-        channels = np.ones((3, 4))
-    assert library_channels(Index()).shape == (3, 4)
-    Index.channels = np.ones((2, 4))
-    with pytest.raises(MocapError, match="shape"):
-        library_channels(Index())
+    # An in-memory index carries its channels as a frame array; a wrong length is an error.
+    from mocapsphere_core.index import index_from_features
+
+    idx = index_from_features([("a.bvh", np.zeros((3, 24)), 1 / 30, 0)], arrays={"channels": [np.ones((3, 4))]})
+    assert idx.array("channels").shape == (3, 4)
+    with pytest.raises(MocapError, match="frames"):
+        index_from_features([("a.bvh", np.zeros((3, 24)), 1 / 30, 0)], arrays={"channels": [np.ones((2, 4))]})
+    with pytest.raises(MocapError, match="no frame array 'channels'"):
+        index_from_features([("a.bvh", np.zeros((3, 24)), 1 / 30, 0)]).array("channels")

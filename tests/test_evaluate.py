@@ -10,7 +10,7 @@ from mocapsphere_core.errors import MocapError
 from mocapsphere_core.evaluate import (best_delta, clip_label, evaluate_query, evaluation_report, read_labels,
                                        sweep_delta, write_sweep_csv)
 from mocapsphere_core.query import Query, run_query
-from fakes import FakeEntry, FakeIndex
+from synthetic import library_index
 
 POSES = np.zeros((5, 24), dtype=np.float32)
 for _k in range(1, 5):
@@ -38,10 +38,7 @@ LABELS = {"a1.bvh": "walk", "a2.bvh": "walk", "a3.bvh": "walk", "b1.bvh": "run",
 
 @pytest.fixture
 def result():
-    f = [feats(v) for v in LIBRARY.values()]
-    starts = np.concatenate([[0], np.cumsum([len(x) for x in f])]).astype(np.int64)
-    index = FakeIndex(Path("/nonexistent"), [FakeEntry(p, len(x)) for p, x in zip(LIBRARY, f)],
-                      np.concatenate(f), starts)
+    index = library_index({p: feats(v) for p, v in LIBRARY.items()}, data_dir="/nonexistent")
     query = Query.from_dict({"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5, "method": "paper"})
     return run_query(index, query, clip_features=CLIP)
 
@@ -137,9 +134,8 @@ def test_real_cmu_walk_query(tmp_path):
     data = SHARED / "cmu"
     files = [f for f in CMU_FILES if (data / "bvh" / f).is_file()]
     motions = [load_motion(data / "bvh" / f) for f in files]
-    starts = np.concatenate([[0], np.cumsum([len(m.features) for m in motions])]).astype(np.int64)
-    index = FakeIndex(data, [FakeEntry(f"bvh/{f}", len(m.features), m.first_frame) for f, m in zip(files, motions)],
-                      np.concatenate([m.features for m in motions]).astype(np.float32), starts)
+    index = library_index({f"bvh/{f}": m.features for f, m in zip(files, motions)},
+                          first_frames={f"bvh/{f}": m.first_frame for f, m in zip(files, motions)}, data_dir=data)
     qpath = tmp_path / "walk.json"
     qpath.write_text('{"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]], "method": "paper"}')
     from mocapsphere_core.query import load_query
@@ -155,22 +151,14 @@ def test_real_cmu_walk_query(tmp_path):
     assert np.all((rows["precision"] >= 0) & (rows["precision"] <= 1)) and best_delta(rows)["f1"] > 0
 
 
-def test_evaluate_query_file(tmp_path, monkeypatch):
-    import sys
-    import types
-
+def test_evaluate_query_file(tmp_path):
     from mocapsphere_core.evaluate import evaluate_query_file
 
-    f = [feats(v) for v in LIBRARY.values()]
     (tmp_path / "bvh").mkdir()
-    (tmp_path / "bvh" / "a1.bvh").write_text("x")
-    index = FakeIndex(tmp_path, [FakeEntry(p, len(x)) for p, x in zip(LIBRARY, f)], np.concatenate(f),
-                      np.concatenate([[0], np.cumsum([len(x) for x in f])]).astype(np.int64))
-    fake = types.ModuleType("mocapsphere_core.motion")
-    fake.load_motion = lambda path: types.SimpleNamespace(features=CLIP, first_frame=0)
-    monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
+    (tmp_path / "bvh" / "a1.bvh").write_text("not read: the clip is indexed, its rows are the index's")
+    index = library_index({p: feats(v) for p, v in LIBRARY.items()}, data_dir=tmp_path)
     qpath = tmp_path / "walk.json"
-    qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5, "method": "paper"}')
+    qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[0], [1], [2]], "delta": 0.5, "method": "paper"}')
     out = evaluate_query_file(index, qpath, LABELS, sweep_csv=tmp_path / "walk.csv")
     assert out["label"] == "walk" and (out["tp"], out["fp"], out["fn"]) == (2, 2, 1)
     assert (tmp_path / "walk.csv").is_file() and "best delta" in out["report"]

@@ -201,7 +201,7 @@ def built(library, tmp_path):
     out = tmp_path / "idx"
     build_index(library, out, workers=1)
     manifest = json.loads((out / MANIFEST).read_text())
-    return out, out / manifest["features_file"], manifest
+    return out, out / manifest["arrays"]["features"]["file"], manifest
 
 
 def test_no_index_is_an_error(tmp_path):

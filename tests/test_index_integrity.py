@@ -20,6 +20,7 @@ import pytest
 
 import synthetic as syn
 from mocapsphere_core.errors import MocapError
+from mocapsphere_core.frame_arrays import FRAME_ARRAYS
 from mocapsphere_core.index import LOCK, MANIFEST, build_index, load_index, stale_entries
 
 BUILD = """
@@ -142,13 +143,16 @@ def test_sigkill_at_random_points_leaves_a_complete_index(states, tmp_path):
     assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
 
 
-# (step, n-th call, before/after) -> the index a death there must leave. The manifest rename (2nd
-# os.replace) is the commit point; the 3rd fsync is the folder's, after it.
+# (step, n-th call, before/after) -> the index a death there must leave. A run writes one file per
+# frame array (fsync + rename each), then the manifest (fsync + rename: the commit point), then fsyncs
+# the folder.
+ARRAYS = len(FRAME_ARRAYS)
 INJECTIONS = {
-    ("fsync", 1, "before"): "A", ("fsync", 1, "after"): "A", ("fsync", 2, "before"): "A",
-    ("fsync", 2, "after"): "A", ("fsync", 3, "before"): "B", ("fsync", 3, "after"): "B",
-    ("replace", 1, "before"): "A", ("replace", 1, "after"): "A", ("replace", 2, "before"): "A",
-    ("replace", 2, "after"): "B", ("half_write", 1, "-"): "A", ("half_write", 2, "-"): "A",
+    **{("fsync", n, w): "A" for n in range(1, ARRAYS + 2) for w in ("before", "after")},
+    ("fsync", ARRAYS + 2, "before"): "B", ("fsync", ARRAYS + 2, "after"): "B",
+    **{("replace", n, w): "A" for n in range(1, ARRAYS + 1) for w in ("before", "after")},
+    ("replace", ARRAYS + 1, "before"): "A", ("replace", ARRAYS + 1, "after"): "B",
+    **{("half_write", n, "-"): "A" for n in range(1, ARRAYS + 2)},
 }
 
 
@@ -167,7 +171,7 @@ def test_death_at_every_write_step(states, tmp_path):
         # The next run cleans whatever the dead one left and completes.
         assert snapshot(build_index(data, out, workers=1)) == known["B"]
         assert not [p.name for p in out.iterdir() if p.name.endswith(".tmp")]
-        assert len(list(out.glob("features-*"))) == 1
+        assert sorted(p.name.split("-")[0] for p in out.glob("*.npy*")) == sorted(FRAME_ARRAYS)
 
 
 def test_two_runs_at_once_take_turns(states):
@@ -198,7 +202,7 @@ def test_lock_held_by_another_run_is_waited_for_then_reported(tmp_path):
 def test_corrupt_index_detected_then_rebuilt(states, damage):
     data, out, known = states
     manifest = json.loads((out / MANIFEST).read_text())
-    features = out / manifest["features_file"]
+    features = out / manifest["arrays"]["features"]["file"]
     if damage == "truncate_features":
         features.write_bytes(features.read_bytes()[:-100])
     elif damage == "flip_byte":

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mocapsphere_core.evaluate import leave_one_out, loo_queries, loo_query, loo_table
-from fakes import FakeEntry as Entry, FakeIndex as Index
+from synthetic import library_index
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
 
@@ -29,11 +29,7 @@ def library():
             labels[f"{name}{j}.bvh"] = name
     files["odd0.bvh"], files["odd1.bvh"] = loop(5, 4, 90), loop(6, 4, 91)
     labels.update({"odd0.bvh": "odd", "odd1.bvh": "odd"})  # a class of 2: never a query
-    names = list(files)
-    starts = np.concatenate([[0], np.cumsum([len(files[n]) for n in names])]).astype(np.int64)
-    feats = np.concatenate([files[n] for n in names])
-    return Index(Path("."), [Entry(n, len(files[n])) for n in names], feats, starts,
-                 np.zeros((len(feats), 4), np.float32)), labels
+    return library_index(files), labels
 
 
 def test_loo_queries_every_member_of_classes_with_three_files():

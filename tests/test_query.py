@@ -11,7 +11,7 @@ import pytest
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.query import (FALLBACK_DELTA, Query, default_delta, format_results_table,
                                     load_query, run_query, save_query)
-from fakes import FakeEntry, FakeIndex
+from synthetic import library_index
 
 # Four well-separated poses and a frame far from all of them (pairwise distances 3*sqrt(2)).
 POSES = np.zeros((5, 24), dtype=np.float32)
@@ -32,13 +32,8 @@ def motion_from_labels(labels, noise=0.0, seed=0):
 
 
 def make_index(motions, data_dir=Path("."), first_frames=None):
-    """FakeIndex from ``{path: (frames, 24) features}``."""
-    names = list(motions)
-    feats = [motions[n] for n in names]
-    starts = np.concatenate([[0], np.cumsum([len(f) for f in feats])]).astype(np.int64)
-    first_frames = first_frames or {}
-    entries = [FakeEntry(n, len(f), first_frame=first_frames.get(n, 0)) for n, f in zip(names, feats)]
-    return FakeIndex(Path(data_dir), entries, np.concatenate(feats).astype(np.float32), starts)
+    """The in-memory index of ``{path: (frames, 24) features}``."""
+    return library_index(motions, first_frames=first_frames, data_dir=data_dir)
 
 
 def q(**over):
@@ -159,22 +154,29 @@ def test_save_load_roundtrip(tmp_path):
 
 
 def test_clip_resolution_and_loading(tmp_path, monkeypatch):
+    """An indexed clip's arrays are the index's rows (no file is read); any other clip is read once."""
+    from mocapsphere_core import frame_arrays
+
     data, qdir = tmp_path / "data", tmp_path / "queries"
     (data / "bvh").mkdir(parents=True)
     qdir.mkdir()
     (data / "bvh" / "in_data.bvh").write_text("x")
     (qdir / "beside.bvh").write_text("x")
     loaded = []
-    fake = types.ModuleType("mocapsphere_core.motion")
-    fake.load_motion = lambda path: loaded.append(Path(path)) or types.SimpleNamespace(features=CLIP, first_frame=0)
-    monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
-    index = make_index({"bvh/in_data.bvh": motion_from_labels([1, 2, 3, 4])}, data_dir=data)
-    for clip, where in (("bvh/in_data.bvh", data / "bvh" / "in_data.bvh"), ("beside.bvh", qdir / "beside.bvh"),
-                        (str(data / "bvh" / "in_data.bvh"), data / "bvh" / "in_data.bvh")):
+
+    def fake(path, **kwargs):
+        loaded.append(Path(path))
+        return types.SimpleNamespace(frame_time=1 / 30, first_frame=0), {"features": CLIP}
+
+    monkeypatch.setattr(frame_arrays, "file_frame_arrays", fake)
+    index = make_index({"bvh/in_data.bvh": motion_from_labels([0, 1, 2, 3, 4])}, data_dir=data)
+    for clip, where in (("bvh/in_data.bvh", None), ("beside.bvh", qdir / "beside.bvh"),
+                        (str(data / "bvh" / "in_data.bvh"), None)):
         path = qdir / "q.json"
         path.write_text(json.dumps(dict(QUERY4, clip=clip)))
+        before = len(loaded)
         assert [m.file for m in run_query(index, load_query(path)).at_delta()] == ["bvh/in_data.bvh"]
-        assert loaded[-1] == where
+        assert loaded[before:] == ([] if where is None else [where])
     path.write_text(json.dumps(dict(QUERY4, clip="missing.bvh")))
     with pytest.raises(MocapError, match="missing.bvh.*not found") as err:
         run_query(index, load_query(path))

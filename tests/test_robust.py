@@ -6,11 +6,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mocapsphere_core import robust
-from mocapsphere_core.index import index_from_features
+from mocapsphere_core.methods import QueryClip
+from mocapsphere_core.methods import robust
+from mocapsphere_core.index import index_from_features, index_from_motions
 from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, query_centres, run_query
-from mocapsphere_core.robust import RobustResult, is_cyclic, patterns, run_robust
-from fakes import FakeEntry as Entry, FakeIndex as Index
+from mocapsphere_core.methods.robust import RobustResult, is_cyclic, patterns, run_robust
+from synthetic import library_index
 
 GOLDEN = Path(__file__).parent / "golden" / "paper_results.json"
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -30,14 +31,8 @@ def runs(*pairs):
 
 def make(motions, fps=30, channels=None):
     """Index from {path: labels}; optional {path: (frames, 4) channels} (default 0)."""
-    names = list(motions)
-    feats = [np.where(np.asarray(motions[n])[:, None] > 0, POSES[motions[n]], FAR).astype(np.float32)
-             for n in names]
-    ch = [np.zeros((len(f), 4), np.float32) if channels is None or n not in channels else channels[n]
-          for n, f in zip(names, feats)]
-    starts = np.concatenate([[0], np.cumsum([len(f) for f in feats])]).astype(np.int64)
-    return Index(Path("."), [Entry(n, len(f), 1 / fps) for n, f in zip(names, feats)],
-                 np.concatenate(feats), starts, np.concatenate(ch).astype(np.float32))
+    feats = {n: np.where(np.asarray(m)[:, None] > 0, POSES[m], FAR).astype(np.float32) for n, m in motions.items()}
+    return library_index(feats, fps=fps, channels=channels)
 
 
 def query(clip, key_poses, delta=None, method="robust"):
@@ -53,7 +48,7 @@ def retrieved(res, delta=None):
 
 def robust_run(index, q, weights=NO_CHANNELS):
     clip = index.features[index.starts[0]:index.starts[1]]
-    return run_robust(index, q, query_centres(q, clip), weights=weights)
+    return run_robust(index, q, QueryClip(index, q, clip), weights=weights)
 
 
 def test_default_method_is_robust_and_paper_stays_available():
@@ -82,11 +77,11 @@ def test_short_runs_are_noise_in_seconds_not_frames():
 
 
 def test_a_radius_per_pose_labels_by_relative_distance(monkeypatch):
-    from mocapsphere_core import suggest
+    from mocapsphere_core import radii
     # The rule's shape, not the fitted constants: radius = half the distance to the nearest other pose.
-    monkeypatch.setattr(suggest, "RADIUS_SEPARATION", 0.5)
-    monkeypatch.setattr(suggest, "RADIUS_MIN", 0.1)
-    monkeypatch.setattr(suggest, "RADIUS_MAX", 10.0)
+    monkeypatch.setattr(radii, "RADIUS_SEPARATION", 0.5)
+    monkeypatch.setattr(radii, "RADIUS_MIN", 0.1)
+    monkeypatch.setattr(radii, "RADIUS_MAX", 10.0)
     # Poses 1 and 2 are close to each other (distance 1), pose 3 is far. The query's own frames are
     # wobbly versions of the poses; a frame 0.45 from pose 1 and 0.6 from pose 2 goes to pose 1 under
     # both rules, but a frame between pose 3 and anything goes to 3 only if pose 3's ball is large.
@@ -97,8 +92,7 @@ def test_a_radius_per_pose_labels_by_relative_distance(monkeypatch):
     off3[2] = 2.0  # 2 from pose 3, more than 0.5 (the uniform delta) but inside a radius of 3
     clip = np.stack([a, b, c])
     target = np.stack([a, b, off3])
-    idx = Index(Path("."), [Entry("q.bvh", 3, 1.0), Entry("t.bvh", 3, 1.0)], np.concatenate([clip, target]),
-                np.array([0, 3, 6]), np.zeros((6, 4), np.float32))
+    idx = library_index({"q.bvh": clip, "t.bvh": target}, fps=1.0)
     q = Query.from_dict({"clip": "q.bvh", "key_poses": [[0], [1], [2]]})
     res = robust_run(idx, q)
     assert res.radii[0] < res.radii[2]  # the isolated pose gets the larger ball
@@ -212,9 +206,7 @@ def test_real_clip_outside_the_index_with_suggested_poses():
 
     data = SHARED / "cmu" / "bvh"
     files = ["07_01.bvh", "02_01.bvh", "09_01.bvh", "01_02.bvh"]
-    ms = [load_motion(data / f) for f in files]
-    idx = index_from_features([(f"bvh/{f}", m.features, m.frame_time, m.first_frame) for f, m in zip(files, ms)],
-                              data_dir=data.parent)
+    idx = index_from_motions([(f"bvh/{f}", load_motion(data / f)) for f in files], data_dir=data.parent)
     clip = load_motion(data / "07_02.bvh")
     s = suggest_key_poses(clip.features, clip.frame_time, first_frame=clip.first_frame)
     assert s.cyclic and 0.9 < s.period * clip.frame_time < 1.4  # a walk cycle, in seconds

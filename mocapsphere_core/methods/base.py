@@ -1,0 +1,332 @@
+"""What every method shares: the query clip as a method sees it, and the result base class.
+
+A method labels library rows with key poses (0 = uncovered) at a threshold ``delta``; everything
+after that is common and lives in :class:`CoverResult`: simplification of the Cover Sequences of
+the whole index, the Remark / part sequence search, segment de-duplication, scores, the ranked
+matches, the full ranking of every file (threshold-free, for average precision), labels and the
+JSON the CLI prints. A subclass provides the per-delta covered rows and their closeness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+import numpy as np
+
+from ..cover import check_delta
+from ..errors import MocapError
+from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
+
+SIMILAR = "similar"
+MAIN_SIMILAR = "main_similar"
+KIND_NAMES = {1: SIMILAR, 2: MAIN_SIMILAR}
+
+
+@dataclass
+class Match:
+    """One retrieved motion.
+
+    ``file`` is the entry's path relative to the data dir; ``entry`` its index in ``index.entries``;
+    ``match`` "similar" (contains the Remark Sequence) or "main_similar" (contains a part sequence);
+    ``segments`` every occurrence's ``[start_frame, end_frame]`` (inclusive, file frame numbers).
+    """
+
+    file: str
+    entry: int
+    match: str
+    score: float
+    segments: list[list[int]]
+
+
+class QueryClip:
+    """The query's clip: its frame arrays for the whole clip, frame time and first frame.
+
+    When the clip is an indexed file its arrays are the index's rows (no file is read); otherwise
+    the clip file is read once, on first need, and its arrays computed like the indexer does.
+    ``features`` may be given by the caller (the app and evaluate already hold them).
+    """
+
+    def __init__(self, index, query, features=None):
+        self.query = query
+        self.index = index
+        self.entry = index.find(query.clip)
+        self._given = None if features is None else np.asarray(features, dtype=np.float32)
+        self._file = None  # (motion, {name: array}) of a clip outside the index
+
+    def _read(self):
+        if self._file is None:
+            from ..frame_arrays import file_frame_arrays
+
+            self._file = file_frame_arrays(self.query.resolve_clip(self.index.data_dir))
+        return self._file
+
+    @property
+    def features(self) -> np.ndarray:
+        """``(frames, 24)`` float32 paper features of the whole clip."""
+        if self._given is not None:
+            return self._given
+        return self.array("features")
+
+    def array(self, name: str) -> np.ndarray:
+        """``(frames, k)`` frame array ``name`` of the whole clip."""
+        if name == "features" and self._given is not None:
+            return self._given
+        if self.entry is not None:
+            return np.asarray(self.index.motion_array(name, self.entry), dtype=np.float32)
+        arrays = self._read()[1]
+        if name not in arrays:
+            raise MocapError(f"unknown frame array {name!r}", self.query.source)
+        return arrays[name]
+
+    @property
+    def frame_time(self) -> float:
+        if self.entry is not None:
+            return float(self.index.entries[self.entry].frame_time)
+        return float(self._read()[0].frame_time)
+
+    @property
+    def first_frame(self) -> int:
+        if self.entry is not None:
+            return int(self.index.entries[self.entry].first_frame)
+        return int(self._read()[0].first_frame)
+
+    def centres(self, name: str = "features") -> list[np.ndarray]:
+        """Per pose ``k`` the rows of frame array ``name`` at its marked frames: ``(m_k, k_cols)``.
+        Frame numbers are checked against the clip (a MocapError names the query file)."""
+        arr = self.features if name == "features" else self.array(name)
+        if arr.ndim != 2:
+            raise MocapError(f"clip features must be (frames, dims), got shape {arr.shape}", self.query.source)
+        self.query.check_frames(arr.shape[0])
+        return [arr[np.asarray(f, dtype=np.intp)] for f in self.query.key_poses]
+
+
+@dataclass
+class _Pass:
+    """One delta's threshold pass over the whole index (global rows): ``rows (c,)`` covered rows and
+    ``labels (c,)`` their poses; per simplified element ``(e,)``: ``values``, ``starts``, ``ends``,
+    ``motion``."""
+
+    rows: np.ndarray
+    labels: np.ndarray
+    values: np.ndarray
+    starts: np.ndarray
+    ends: np.ndarray
+    motion: np.ndarray
+
+
+class CoverResult:
+    """A method's result over one index: per-row labels at any ``delta`` on demand, and everything
+    derived from them. Subclasses implement :meth:`covered`, :meth:`closeness` and
+    :meth:`frame_values`; the rest are optional hooks.
+
+    Attributes:
+        method: the method's registry name.
+        delta: the threshold ``at_delta(None)`` uses (the app's slider value).
+        auto_delta: the method's automatic threshold (scale 1); ``delta / auto_delta`` is the
+            slider's scale (``radius_scale`` in a query file of a ``slider="scale"`` method).
+        poses: the number of key poses p.
+        entries, files, starts: the index's motions, their paths and row offsets.
+    """
+
+    method = ""
+
+    def __init__(self, index, query, poses: int, delta: float, auto_delta: float | None = None):
+        self.index = index
+        self.query = query
+        self.entries = list(index.entries)
+        self.starts = np.asarray(index.starts, dtype=np.int64)
+        self.files = [str(e.path) for e in self.entries]
+        self.poses = int(poses)
+        self.delta = check_delta(delta)
+        self.auto_delta = check_delta(auto_delta) if auto_delta is not None else self.delta
+        self._valid, self._row_motion = index.row_tables()
+        self._pass_cache = (None, None)
+        self._found = (None, None)
+
+    # -- what a method provides ---------------------------------------------------------------
+
+    def covered(self, delta: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``."""
+        raise NotImplementedError
+
+    def closeness(self, delta: float, rows: np.ndarray, labels: np.ndarray) -> np.ndarray:
+        """``(c,)`` float64 closeness of covered rows (1 = on a centre, 0 = on the threshold)."""
+        raise NotImplementedError
+
+    def frame_values(self) -> np.ndarray:
+        """``(total_frames,)`` float32, threshold-free: how far each row is from the query in the
+        method's own units (lower = closer; ``inf`` on rows never covered). Ranks the files that no
+        threshold retrieves (:meth:`ranking`)."""
+        raise NotImplementedError
+
+    def patterns(self) -> tuple[list, list]:
+        """``(full, parts)``: the label patterns searched; a full one makes a motion "similar",
+        a part one "main_similar". Default: the Remark Sequence and its part sequences."""
+        return [remark_sequence(self.poses)], part_sequences(self.poses)
+
+    def filter_matches(self, delta: float, kinds: np.ndarray, segs: tuple) -> tuple[np.ndarray, tuple]:
+        """A method's further rule on the matches (default: none)."""
+        return kinds, segs
+
+    def score_factor(self, kinds: np.ndarray) -> np.ndarray | float:
+        """``(motions,)`` factor on the mean closeness (default 1)."""
+        return 1.0
+
+    def sort_key(self, match: Match):
+        """Rank order of matches: every "similar" first, then higher score, then path."""
+        return (match.match != SIMILAR, -match.score, match.file)
+
+    def json_extra(self, delta: float) -> dict:
+        """Keys of :meth:`to_json` between ``delta`` and ``results`` (default none)."""
+        return {}
+
+    # -- shared --------------------------------------------------------------------------------
+
+    def _delta(self, delta) -> float:
+        return self.delta if delta is None else check_delta(delta)
+
+    def scale_of(self, delta=None) -> float:
+        """``delta / auto_delta``: the slider's scale at ``delta``."""
+        return self._delta(delta) / self.auto_delta
+
+    def _pass(self, delta: float) -> _Pass:
+        """The one threshold pass at ``delta`` (cached for the last delta)."""
+        if self._pass_cache[0] != delta:
+            rows, labels = self.covered(delta)
+            values, rs, re_, motion = simplify_covered(rows, labels, self._row_motion[rows])
+            self._pass_cache = (delta, _Pass(rows, labels, values, rs, re_, motion))
+        return self._pass_cache[1]
+
+    def labels(self, delta=None) -> np.ndarray:
+        """``(total_frames,)`` int16 cover labels of the whole index at ``delta``."""
+        ps = self._pass(self._delta(delta))
+        out = np.zeros(int(self.starts[-1]), dtype=np.int16)
+        out[ps.rows] = ps.labels
+        return out
+
+    def labels_for(self, entry_index: int, delta=None) -> np.ndarray:
+        """``(frames,)`` int16 cover labels of one motion (for the app's cover strip)."""
+        ps = self._pass(self._delta(delta))
+        lo, hi = int(self.starts[entry_index]), int(self.starts[entry_index + 1])
+        a, b = np.searchsorted(ps.rows, [lo, hi])
+        out = np.zeros(hi - lo, dtype=np.int16)
+        out[ps.rows[a:b] - lo] = ps.labels[a:b]
+        return out
+
+    def sequence_for(self, entry_index: int, delta=None):
+        """One motion's simplified Cover Sequence ``(values, starts, ends)`` in its frame numbers."""
+        return simplify(self.labels_for(entry_index, delta))
+
+    def _search(self, delta: float):
+        """``kinds (motions,) int8`` (0 none, 1 similar, 2 main similar) and the matched segments as
+        global rows ``(seg_motion, seg_start, seg_end)``, each distinct occurrence once, sorted by row
+        (so grouped by motion), after :meth:`filter_matches`. Cached for the last delta."""
+        if self._found[0] != delta:
+            ps = self._pass(delta)
+            values, rs, re_, motion = ps.values, ps.starts, ps.ends, ps.motion
+            kinds = np.zeros(len(self.entries), dtype=np.int8)
+            full, parts = self.patterns()
+            seg = [(np.zeros(0, np.int64), np.zeros(0, np.int64))]
+            for pat in full:
+                hit = find_occurrences(values, pat, motion)
+                kinds[motion[hit]] = 1
+                seg.append((rs[hit], re_[hit + len(pat) - 1]))
+            for pat in parts:
+                hit = find_occurrences(values, pat, motion)
+                hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
+                kinds[motion[hit]] = 2
+                seg.append((rs[hit], re_[hit + len(pat) - 1]))
+            seg_s, seg_e = (np.concatenate(x).astype(np.int64) for x in zip(*seg))
+            order = np.lexsort((seg_e, seg_s))
+            seg_s, seg_e = seg_s[order], seg_e[order]
+            keep = np.ones(seg_s.size, dtype=bool)
+            keep[1:] = (seg_s[1:] != seg_s[:-1]) | (seg_e[1:] != seg_e[:-1])
+            seg_s, seg_e = seg_s[keep], seg_e[keep]
+            segs = (self._row_motion[seg_s].astype(np.int64), seg_s, seg_e)
+            self._found = (delta, self.filter_matches(delta, kinds, segs))
+        return self._found[1]
+
+    def match_kinds(self, delta=None) -> np.ndarray:
+        """``(motions,)`` int8: 0 not retrieved, 1 similar, 2 main similar. Cheapest per-delta pass."""
+        return self._search(self._delta(delta))[0]
+
+    def scores(self, delta, kinds, seg_m, seg_s, seg_e) -> np.ndarray:
+        """``(motions,)`` float64: :meth:`score_factor` x the mean :meth:`closeness` over the covered
+        rows in the union of a motion's matched segments. ``seg_*`` are sorted by start row."""
+        n = len(self.entries)
+        if seg_s.size == 0:
+            return np.zeros(n)
+        ps = self._pass(delta)
+        # Only the covered rows inside matched motions matter: restrict the prefix sum to those.
+        lo = np.searchsorted(ps.rows, seg_s[0])
+        hi = np.searchsorted(ps.rows, seg_e.max(), side="right")
+        covered = ps.rows[lo:hi]
+        closeness = np.empty(covered.size + 1)
+        closeness[0] = 0.0
+        np.cumsum(self.closeness(delta, covered, ps.labels[lo:hi]), out=closeness[1:])
+        # Merge overlapping segments so no row counts twice (rows of different motions never overlap).
+        reach = np.maximum.accumulate(seg_e)
+        new = np.ones(seg_s.size, dtype=bool)
+        new[1:] = seg_s[1:] > reach[:-1]
+        first = np.flatnonzero(new)
+        a = np.searchsorted(covered, seg_s[first], side="left")
+        b = np.searchsorted(covered, np.maximum.reduceat(seg_e, first), side="right")
+        total = np.bincount(seg_m[first], weights=closeness[b] - closeness[a], minlength=n)
+        count = np.bincount(seg_m[first], weights=(b - a).astype(np.float64), minlength=n)
+        return self.score_factor(kinds) * np.where(count > 0, total / np.maximum(count, 1), 0.0)
+
+    def at_delta(self, delta=None) -> list[Match]:
+        """The ranked matches at ``delta`` (default: ``self.delta``), ordered by :meth:`sort_key`."""
+        delta = self._delta(delta)
+        kinds, (seg_m, seg_s, seg_e) = self._search(delta)
+        score = self.scores(delta, kinds, seg_m, seg_s, seg_e)
+        # Segments per motion: seg_m is sorted, so each motion's segments are one slice. Frame numbers
+        # are made local and turned into Python lists in one pass (thousands of matches at 4M frames).
+        matched = np.flatnonzero(kinds)
+        lo = np.searchsorted(seg_m, matched, side="left").tolist()
+        hi = np.searchsorted(seg_m, matched, side="right").tolist()
+        base = self.starts[seg_m] if seg_m.size else np.zeros(0, np.int64)
+        local = np.stack([seg_s - base, seg_e - base], axis=1).tolist()
+        kind_names = [KIND_NAMES[int(k)] for k in kinds[matched]]
+        scores = score[matched].tolist()
+        matches = [Match(file=self.files[i], entry=i, match=kind_names[j], score=scores[j],
+                         segments=local[lo[j]:hi[j]]) for j, i in enumerate(matched.tolist())]
+        matches.sort(key=self.sort_key)
+        return matches
+
+    def file_values(self) -> np.ndarray:
+        """``(motions,)`` float64: the smallest :meth:`frame_values` of each motion (threshold-free)."""
+        values = np.asarray(self.frame_values(), dtype=np.float64)
+        out = np.full(len(self.entries), np.inf)
+        nonempty = np.flatnonzero(np.diff(self.starts) > 0)
+        if nonempty.size:
+            out[nonempty] = np.minimum.reduceat(values, self.starts[nonempty])
+        return out
+
+    def ranking(self, delta=None) -> np.ndarray:
+        """``(motions,)`` int64: EVERY entry, best first: the matches at ``delta`` in rank order, then
+        the others by their closest frame (:meth:`file_values`), then path. Average precision over
+        this list needs no threshold for the files the threshold does not retrieve."""
+        matched = [m.entry for m in self.at_delta(delta)]
+        seen = np.zeros(len(self.entries), dtype=bool)
+        seen[matched] = True
+        rest = np.flatnonzero(~seen)
+        values = self.file_values()[rest]
+        order = sorted(range(rest.size), key=lambda j: (values[j], self.files[rest[j]]))
+        return np.array(matched + rest[order].tolist(), dtype=np.int64)
+
+    def to_json(self, delta=None) -> dict:
+        """``{"delta": D, ..., "results": [{"file", "match", "score", "segments"}, ...]}`` in rank order."""
+        delta = self._delta(delta)
+        return {"delta": delta, **self.json_extra(delta),
+                "results": [{"file": m.file, "match": m.match, "score": round(m.score, 6),
+                             "segments": m.segments} for m in self.at_delta(delta)]}
+
+    @cached_property
+    def distances(self) -> np.ndarray:
+        """``(total_frames, p)`` float32 per-pose distances (computed on first use: the query itself
+        keeps only the per-row minimum). Subclasses provide :meth:`_all_distances`."""
+        return self._all_distances()
+
+    def _all_distances(self) -> np.ndarray:
+        raise NotImplementedError
