@@ -43,7 +43,7 @@ def cmd_index(args) -> int:
 
     start = time.perf_counter()
     index = build_index(args.data_dir, args.out, workers=args.workers,
-                        progress=None if args.quiet else _progress_printer(),
+                        progress=None if args.quiet else _progress_printer(), notice=_notice,
                         frame_time=(1.0 / args.fps) if args.fps else None,
                         include_tpose=args.include_tpose, skeletons=args.skeletons)
     seconds = time.perf_counter() - start
@@ -54,11 +54,15 @@ def cmd_index(args) -> int:
     return 1 if index.errors else 0
 
 
+def _notice(message: str) -> None:
+    print(f"mocapsphere: {message}", file=sys.stderr)
+
+
 def _load(args):
-    from .index import load_index, stale_entries
+    from .index import open_index, stale_entries
     from .query import load_query
 
-    index = load_index(args.index)
+    index = open_index(args.index, notice=_notice)  # an old-format index is rebuilt, with one line
     stale = stale_entries(index)
     if stale:
         print(f"warning: {len(stale)} indexed files changed or vanished since indexing "
@@ -100,22 +104,29 @@ def cmd_eval(args) -> int:
 
 
 def cmd_loo(args) -> int:
-    from .evaluate import leave_one_out, loo_table, read_labels
+    from .evaluate import leave_one_out, loo_columns, loo_table, read_labels
+    from .methods import DEFAULT_METHOD
 
     index, _ = _load(args)
     labels = read_labels(args.labels, args.label_column)
-    methods = ("paper", "robust") if args.method is None else (args.method,)
+    methods = ("paper", DEFAULT_METHOD) if not args.method else tuple(dict.fromkeys(args.method))
     start = time.perf_counter()
     records = leave_one_out(index, labels, methods=methods,
                             progress=None if args.quiet else _progress_printer())
-    columns = [(f"{m}_best", f"{m} @ best delta") for m in methods if m == "paper"]
-    columns += [(f"{m}_auto", f"{m} @ auto delta") for m in methods]
-    print(loo_table(records, columns=columns))
+    print(loo_table(records, columns=loo_columns(methods)))
     print(f"\n{len(records)} leave-one-out queries in {time.perf_counter() - start:.1f} s "
-          f"(classes with >= 3 files; F1 over files; key poses from the suggestion rule)")
+          f"(classes with >= 3 files; F1 over files at each method's automatic threshold, and at the paper's "
+          f"best delta; AP = average precision of the ranking of every file: matches in rank order, then the "
+          f"rest by their closest frame)")
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=1) + "\n", encoding="utf-8")
     return 0
+
+
+def _method_names() -> list[str]:
+    from .methods import METHODS
+
+    return sorted(METHODS)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -156,8 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("index")
     p.add_argument("--labels", required=True, help="labels CSV (a 'file' column plus the label column)")
     p.add_argument("--label-column", default="label", help="column holding the class (CMU: label, Bandai: content)")
-    p.add_argument("--method", choices=("robust", "paper"), default=None,
-                   help="only this method (default: both, the paper's also at its best delta)")
+    p.add_argument("--method", action="append", choices=_method_names(), default=None,
+                   help="a method to evaluate (repeatable; default: the paper's and the default method)")
     p.add_argument("--json", help="write the per-query records here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_loo)

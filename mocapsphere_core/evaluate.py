@@ -216,19 +216,43 @@ def loo_query(index, entry: int, method: str, poses: int | None = None):
     return Query(clip=str(e.path), key_poses=s.key_poses, method=method, frame_range=s.window), feats
 
 
-def leave_one_out(index, labels: dict[str, str], *, methods=("paper", "robust"), progress=None) -> list[dict]:
+def average_precision(ranking, relevant) -> float:
+    """Average precision of a ranked list of EVERY file: the mean, over the relevant files, of the
+    precision at each one's rank (1 when all relevant files come first; 0 when none is relevant).
+
+    Args:
+        ranking: ``(motions,)`` entry numbers, best first (``CoverResult.ranking``: the method's
+            matches in rank order, then the files it does not retrieve by their closest frame, so
+            no threshold decides where a relevant file lands).
+        relevant: ``(motions,)`` bool per entry.
+    """
+    rel = np.asarray(relevant, dtype=bool)[np.asarray(ranking, dtype=np.int64)]
+    if not rel.any():
+        return 0.0
+    hits = np.cumsum(rel)
+    at = np.flatnonzero(rel)
+    return float(np.mean(hits[at] / (at + 1.0)))
+
+
+def leave_one_out(index, labels: dict[str, str], *, methods=None, progress=None) -> list[dict]:
     """Run the leave-one-out protocol; one record per query file.
 
-    Each record: ``file``, ``label``, and per method ``m``: ``f"{m}_auto"`` (F1 at the method's automatic
-    delta) and ``f"{m}_best"`` / ``f"{m}_best_delta"`` (F1 at the best delta of :func:`default_deltas`,
-    the paper's hand-tuning, shown for reference: it looks at the labels).
+    ``methods``: registry names (default: the paper's and ``methods.DEFAULT_METHOD``). Each record:
+    ``file``, ``label``, ``default_method``, and per method ``m``: ``f"{m}_auto"`` (F1 at the method's
+    automatic threshold), ``f"{m}_auto_precision"`` / ``_recall``, ``f"{m}_best"`` /
+    ``f"{m}_best_delta"`` (F1 at the best delta of :func:`default_deltas`, the paper's hand-tuning,
+    shown for reference: it looks at the labels), ``f"{m}_ap"`` (:func:`average_precision` of the
+    method's full ranking at its automatic threshold). The default method's values are also under
+    ``default_auto``, ``default_best``, ``default_ap`` (whatever its name).
     """
+    from .methods import DEFAULT_METHOD
     from .query import run_query
 
+    methods = tuple(methods) if methods else ("paper", DEFAULT_METHOD)
     out = []
     queries = loo_queries(index, labels)
     for n, (i, lab) in enumerate(queries):
-        rec = {"file": str(index.entries[i].path), "label": lab}
+        rec = {"file": str(index.entries[i].path), "label": lab, "default_method": DEFAULT_METHOD}
         for m in methods:
             q, feats = loo_query(index, i, m)
             result = run_query(index, q, clip_features=feats)
@@ -239,14 +263,27 @@ def leave_one_out(index, labels: dict[str, str], *, methods=("paper", "robust"),
             rec[f"{m}_auto_recall"] = float(rows["recall"][0])
             rec[f"{m}_best"] = float(best["f1"])
             rec[f"{m}_best_delta"] = float(best["delta"])
+            rec[f"{m}_ap"] = average_precision(result.ranking(), entry_labels(result, labels) == lab)
+        if DEFAULT_METHOD in methods:
+            for key in ("auto", "best", "ap"):
+                rec[f"default_{key}"] = rec[f"{DEFAULT_METHOD}_{key}"]
         out.append(rec)
         if progress is not None:
             progress(n + 1, len(queries), rec["file"])
     return out
 
 
-LOO_COLUMNS = (("paper_best", "paper @ best delta"), ("paper_auto", "paper @ auto delta"),
-               ("robust_auto", "robust @ auto delta"))
+def loo_columns(methods) -> list[tuple[str, str]]:
+    """The table columns for ``methods``: the paper's at its best delta, each at its automatic
+    threshold (F1), then each one's mean average precision."""
+    cols = [("paper_best", "paper @ best delta")] if "paper" in methods else []
+    cols += [(f"{m}_auto", f"{m} @ auto") for m in methods]
+    cols += [(f"{m}_ap", f"{m} AP") for m in methods]
+    return cols
+
+
+LOO_COLUMNS = (("paper_best", "paper @ best delta"), ("paper_auto", "paper @ auto"),
+               ("robust_auto", "robust @ auto"), ("paper_ap", "paper AP"), ("robust_ap", "robust AP"))
 
 
 def loo_table(records: list[dict], columns=LOO_COLUMNS, exclude_from_mean=("other",)) -> str:

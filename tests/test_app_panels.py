@@ -164,7 +164,7 @@ def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
     assert "method" in host.ui.hits
     assert state.set_method("paper")  # what the combo calls; a query ran, so it runs again
     host.frame()
-    assert state.method == "paper" and type(state.result).__name__ == "QueryResult" and state.rows
+    assert state.method == "paper" and state.result.method == "paper" and state.rows
     d0 = state.delta
     host.drag(*_delta_xy(host, d0), *_delta_xy(host, d0 * 1.1))  # the slider is paper's delta now
     assert d0 < state.delta < 1.3 * d0
@@ -177,7 +177,7 @@ def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
     # back to robust: runs again with the scale the slider had
     assert state.set_method("robust")
     host.frame()
-    assert state.radius_scale == scale and type(state.result).__name__ == "RobustResult" and state.rows
+    assert state.radius_scale == scale and state.result.method == "robust" and state.rows
     assert state.save_query(q)
     _assert_matches_cli(state, q)
 

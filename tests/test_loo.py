@@ -74,7 +74,7 @@ def test_cli_loo_on_real_cmu_files(tmp_path, capsys, monkeypatch):
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--json", str(tmp_path / "loo.json")]) == 0
     out = capsys.readouterr().out
-    assert "| walk | 3 |" in out and "| run | 3 |" in out and "robust @ auto delta" in out
+    assert "| walk | 3 |" in out and "| run | 3 |" in out and "robust @ auto" in out and "robust AP" in out
     assert "paper @ best delta" in out and (tmp_path / "loo.json").is_file()
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--method", "paper"]) == 0
