@@ -268,6 +268,17 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
     dim = d + sum(widths)
     stack, offsets = _as_centre_stack(centres, dim)
     p, m = len(offsets), stack.shape[0]
+    counts = np.diff(np.append(offsets, m))
+    widest = int(counts.max())
+    # Centre-major rows: row j*p + k of the product is pose k's centre j (a pose with fewer centres
+    # repeats its first one, which never changes a min), so each pose's minimum over its centres is
+    # widest - 1 elementwise minimums of contiguous (p, b) row groups. Used unless the padding would
+    # double the product; otherwise each pose's rows are reduced on their own.
+    padded = widest * p <= 2 * m
+    if padded:
+        slots = offsets[None, :] + np.minimum(np.arange(widest)[:, None], counts[None, :] - 1)  # (widest, p)
+        stack = stack[slots.ravel()]
+    rows_total = stack.shape[0]
     bounds = list(offsets) + [m]
     neg2 = np.ascontiguousarray(-2.0 * stack)  # (M, D)
     csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
@@ -275,17 +286,19 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         scales = np.asarray(scales, dtype=np.float32)
         if scales.shape != (p,) or not np.all(scales > 0):
             raise MocapError(f"scales must be {p} positive numbers, got {scales!r}")
+        scale_col = scales[:, None]
     weights = [np.asarray(w, dtype=np.float32) for _, w in extra]
     if block_rows is None:
         block_rows = MIN_BLOCK_ROWS if _BLAS_LOCAL is not None else max(
-            _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * m) // _MIN_BLOCK * _MIN_BLOCK)
+            _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * rows_total) // _MIN_BLOCK * _MIN_BLOCK)
     best = np.empty(n, dtype=np.int16)
     value = np.empty(n, dtype=np.float32)
 
     def work(lo: int, hi: int) -> None:
         if _BLAS_LOCAL is not None:
             _BLAS_LOCAL(1)
-        part = np.empty((m, block_rows), dtype=np.float32)
+        part = np.empty((rows_total, block_rows), dtype=np.float32)
+        own = np.empty((p, block_rows), dtype=np.float32)
         for a in range(lo, hi, block_rows):  # loop over blocks, not frames
             b = min(a + block_rows, hi) - a
             block = np.asarray(features[a:a + b], dtype=np.float32)
@@ -300,24 +313,28 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             prod = part[:, :b]
             np.matmul(neg2, block.T, out=prod)  # (M, b) = -2 c.a
             prod += csq
+            if padded:
+                dist = prod[:p]
+                for j in range(1, widest):  # loop over centres per pose
+                    np.minimum(dist, prod[j * p:(j + 1) * p], out=dist)
+            else:
+                dist = own[:, :b]
+                for k in range(p):  # loop over poses: a reduction over that pose's rows
+                    np.min(prod[bounds[k]:bounds[k + 1]], axis=0, out=dist[k])
+            dist += sq  # ||a||^2 is the same for all centres, so it is added after the min
+            np.maximum(dist, 0.0, out=dist)
+            np.sqrt(dist, out=dist)
+            if scales is not None:
+                dist /= scale_col
             val, pose = value[a:a + b], best[a:a + b]
-            for k in range(p):  # loop over poses: each minimum is a reduction over rows
-                if bounds[k + 1] - bounds[k] == 1:
-                    dk = prod[bounds[k]].copy()
-                else:
-                    dk = np.min(prod[bounds[k]:bounds[k + 1]], axis=0)
-                dk += sq  # ||a||^2 is the same for all centres, so it is added after the min
-                np.maximum(dk, 0.0, out=dk)
-                np.sqrt(dk, out=dk)
-                if scales is not None:
-                    dk /= scales[k]
-                if k == 0:
-                    val[:] = dk
-                    pose[:] = 1
-                else:
-                    closer = dk < val  # strict: ties keep the lower pose
-                    pose[closer] = k + 1
-                    np.minimum(val, dk, out=val)
+            # The first pose reaching the minimum (ties: the lower pose), by a running strict
+            # comparison: every step a reduction-free pass over one (b,) row.
+            val[:] = dist[0]
+            pose[:] = 1
+            for k in range(1, p):  # loop over poses
+                closer = dist[k] < val
+                np.copyto(pose, k + 1, where=closer)
+                np.minimum(val, dist[k], out=val)
 
     threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
     if threads <= 1:
