@@ -225,9 +225,9 @@ def _find_openblas_local():
 
 
 _BLAS_LOCAL = _find_openblas_local()
-#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the (centres, block)
-#: product and the block stay in the L2 cache.
-MIN_BLOCK_ROWS = 8192
+#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block and its
+#: (block, centres) product stay in the L2 cache.
+MIN_BLOCK_ROWS = 4096
 
 
 def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
@@ -253,7 +253,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             ``d_k / scales[k]`` (the robust method's relative distance ``d / r``).
         extra: ``(array (n, e_i), weights (e_i,))`` pairs appended to each row as ``weights * array``
             (motion channels beside the limb features), never materialised for the whole library.
-        row_sq: optional ``(n,)`` float32 :func:`row_norms_sq` of ``features`` (saves one pass).
+        row_sq: optional ``(n,)`` float32 squared norm of each full row (features and weighted
+            extra columns, :func:`row_norms_sq`): a per-index table that saves one pass per query.
         valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
     Returns:
         ``(best (n,) int16 1-based pose, value (n,) float32)``: ``value = min_k d_k / s_k`` and
@@ -280,14 +281,18 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         stack = stack[slots.ravel()]
     rows_total = stack.shape[0]
     bounds = list(offsets) + [m]
-    neg2 = np.ascontiguousarray(-2.0 * stack)  # (M, D)
+    neg2_t = -2.0 * stack.T  # (D, M)
+    # The extra columns' weights go into the centres' side of the product (w*x . c = x . w*c), so a
+    # block is the plain rows side by side.
+    col_weights = np.concatenate([np.ones(d, np.float32)] + [np.asarray(w, np.float32) for _, w in extra])
+    neg2_t = np.ascontiguousarray(neg2_t * col_weights[:, None], dtype=np.float32)
     csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
     if scales is not None:
         scales = np.asarray(scales, dtype=np.float32)
         if scales.shape != (p,) or not np.all(scales > 0):
             raise MocapError(f"scales must be {p} positive numbers, got {scales!r}")
         scale_col = scales[:, None]
-    weights = [np.asarray(w, dtype=np.float32) for _, w in extra]
+    sq_weights = [np.asarray(w, dtype=np.float32) ** 2 for _, w in extra]
     if block_rows is None:
         block_rows = MIN_BLOCK_ROWS if _BLAS_LOCAL is not None else max(
             _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * rows_total) // _MIN_BLOCK * _MIN_BLOCK)
@@ -298,21 +303,29 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         if _BLAS_LOCAL is not None:
             _BLAS_LOCAL(1)
         part = np.empty((rows_total, block_rows), dtype=np.float32)
+        landing = np.empty((block_rows, rows_total), dtype=np.float32)
         own = np.empty((p, block_rows), dtype=np.float32)
+        flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
+        wide = np.empty((block_rows, dim), dtype=np.float32) if extra else None
         for a in range(lo, hi, block_rows):  # loop over blocks, not frames
             b = min(a + block_rows, hi) - a
             block = np.asarray(features[a:a + b], dtype=np.float32)
             if extra:
-                block = np.concatenate([block] + [np.asarray(x[a:a + b], np.float32) * w[None, :]
-                                                  for (x, _), w in zip(extra, weights)], axis=1)
-                sq = np.einsum("ij,ij->i", block, block)
-            elif row_sq is not None:
+                parts = [np.asarray(x[a:a + b], np.float32) for x, _ in extra]
+                if row_sq is None:
+                    sq = np.einsum("ij,ij->i", block, block)
+                    for x, w2 in zip(parts, sq_weights):
+                        sq = sq + x * x @ w2
+                block = np.concatenate([block] + parts, axis=1, out=wide[:b])
+            if row_sq is not None:
                 sq = row_sq[a:a + b]
-            else:
+            elif not extra:
                 sq = np.einsum("ij,ij->i", block, block)
+            # (b, M) = -2 a.c: BLAS runs this orientation at full vector width (the (M, b) one fills
+            # only M of its lanes); one transposed copy then makes every reduction a pass over rows.
+            np.matmul(block, neg2_t, out=landing[:b])
             prod = part[:, :b]
-            np.matmul(neg2, block.T, out=prod)  # (M, b) = -2 c.a
-            prod += csq
+            np.add(landing[:b].T, csq, out=prod)  # the transposed copy and the + ||c||^2 in one pass
             if padded:
                 dist = prod[:p]
                 for j in range(1, widest):  # loop over centres per pose
@@ -326,15 +339,20 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             np.sqrt(dist, out=dist)
             if scales is not None:
                 dist /= scale_col
-            val, pose = value[a:a + b], best[a:a + b]
-            # The first pose reaching the minimum (ties: the lower pose), by a running strict
-            # comparison: every step a reduction-free pass over one (b,) row.
-            val[:] = dist[0]
-            pose[:] = 1
+            # Prefix minimums in place (row k = min over poses 1..k+1): the last row is the minimum,
+            # and the first pose reaching it (ties: the lower pose) is 1 + the number of prefixes
+            # still above it. Whole-row passes only; no argmin along the short pose axis.
             for k in range(1, p):  # loop over poses
-                closer = dist[k] < val
-                np.copyto(pose, k + 1, where=closer)
-                np.minimum(val, dist[k], out=val)
+                np.minimum(dist[k - 1], dist[k], out=dist[k])
+            value[a:a + b] = dist[p - 1]
+            pose = best[a:a + b]
+            if p == 1:
+                pose[:] = 1
+            else:
+                above = flags[:p - 1, :b]
+                np.greater(dist[:p - 1], dist[p - 1], out=above)
+                np.sum(above, axis=0, dtype=np.int16, out=pose)
+                pose += 1
 
     threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
     if threads <= 1:

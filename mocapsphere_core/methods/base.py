@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import cached_property
 import numpy as np
 
-from ..cover import check_delta
+from ..cover import check_delta, row_norms_sq
 from ..errors import MocapError
 from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
@@ -98,6 +98,12 @@ class QueryClip:
             raise MocapError(f"clip features must be (frames, dims), got shape {arr.shape}", self.query.source)
         self.query.check_frames(arr.shape[0])
         return [arr[np.asarray(f, dtype=np.intp)] for f in self.query.key_poses]
+
+
+def features_row_sq(index) -> np.ndarray:
+    """``(total_frames,)`` float32 ``||f||^2`` of the index's features, computed once per index object
+    (query-independent; the distance kernel adds it after its minimum over centres)."""
+    return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
 
 
 @dataclass

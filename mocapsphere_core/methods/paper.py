@@ -8,10 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..cover import nearest_pose_distances, pose_minimum, row_norms_sq
+from ..cover import nearest_pose_distances, pose_minimum
 from ..errors import MocapError
 from ..radii import default_delta
-from .base import CoverResult
+from .base import CoverResult, features_row_sq
 from .registry import Method, register_method
 
 NAME = "paper"
@@ -50,11 +50,6 @@ class PaperResult(CoverResult):
         return nearest_pose_distances(self.index.features, self.centres)
 
 
-def library_row_sq(index) -> np.ndarray:
-    """``(total_frames,)`` ``||f||^2`` of the index's features, computed once per index object."""
-    return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
-
-
 def run(index, query, clip) -> PaperResult:
     """The paper's hyper-sphere cover matcher (it needs only the centres, not the whole clip)."""
     centres = clip.centres("features")
@@ -63,7 +58,7 @@ def run(index, query, clip) -> PaperResult:
         raise MocapError(f"index features have shape {features.shape}, clip features have "
                          f"{centres[0].shape[1]} columns", path=query.source)
     valid, _ = index.row_tables()
-    nearest, min_distance = pose_minimum(features, centres, row_sq=library_row_sq(index), valid=valid)
+    nearest, min_distance = pose_minimum(features, centres, row_sq=features_row_sq(index), valid=valid)
     auto = default_delta(centres)
     delta = query.delta if query.delta is not None else auto
     return PaperResult(index, query, centres, nearest, min_distance, delta, auto)

@@ -27,11 +27,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import weight_vector
-from ..cover import check_delta, nearest_pose_distances, pose_minimum
+from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms_sq
 from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
-from .base import CoverResult
+from .base import CoverResult, features_row_sq
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -179,6 +179,18 @@ class RobustResult(CoverResult):
         return nearest_pose_distances(feats, self.centres)
 
 
+def library_row_sq(index, w: np.ndarray) -> np.ndarray:
+    """``(total_frames,)`` ``||f||^2 + ||w * channels||^2`` of every row, computed once per index
+    object and weight vector (query-independent)."""
+    def compute():
+        sq = features_row_sq(index)
+        if w.any():
+            ch = index.array("channels")
+            sq = sq + row_norms_sq(ch * w[None, :])
+        return sq
+    return index.derived(("robust_row_sq", tuple(w.tolist())), compute)
+
+
 def run_robust(index, query, clip, *, weights=None) -> RobustResult:
     """The robust matcher over ``index`` for ``query`` and its ``clip`` (a ``base.QueryClip``).
     ``weights``: the motion channels' weights (default ``channels.DEFAULT_WEIGHTS``)."""
@@ -202,7 +214,8 @@ def run_robust(index, query, clip, *, weights=None) -> RobustResult:
         radii = auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
     valid, _ = index.row_tables()
-    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid)
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid,
+                                     row_sq=library_row_sq(index, w))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
         clip_valid = np.arange(len(clip_rows)) >= clip.first_frame
