@@ -186,47 +186,98 @@ def real_queries():
     return [(n, c, q) for n, c, q in out if c.is_file()]
 
 
+def _indexed_query(index, q, clip):
+    """``q`` with its clip renamed to the index's first copy of that file (so a timed query reads
+    its clip's rows from the index, as the app does), and the clip's ``(frames, 24)`` features."""
+    from mocapsphere_core.motion import load_motion
+
+    suffix = "/" + clip.parent.parent.name + "/" + clip.name
+    for e in index.entries:
+        if e.path.endswith(suffix) or e.path.endswith("/" + clip.name):
+            q.clip = e.path
+            return q, np.asarray(index.motion_features(index.find(e.path)))
+    return q, load_motion(clip).features
+
+
+def methods_timed() -> list[str]:
+    """The methods every query is timed with: the paper's and the registry's default."""
+    from mocapsphere_core.methods import DEFAULT_METHOD
+
+    return list(dict.fromkeys(["paper", DEFAULT_METHOD]))
+
+
 def query_phase(index_dir: str, repeat: int) -> dict:
-    """Time real queries on the memory-mapped index (this runs in its own process)."""
+    """Time real queries on the memory-mapped index under the paper method and the default method,
+    interleaved with one plain pass over the feature matrix (this runs in its own process)."""
+    import copy
     import resource
 
-    from mocapsphere_core.cover import nearest_pose_distances
     from mocapsphere_core.index import load_index
-    from mocapsphere_core.motion import load_motion
-    from mocapsphere_core.query import query_centres, run_query
+    from mocapsphere_core.query import run_query
 
     index = load_index(index_dir, verify=False)
+    features = index.features
     rng = np.random.default_rng(0)
-    full, dist, delta, per_query = [], [], [], []
-    for name, clip, q in real_queries():
-        q.method = "paper"
-        clip_features = load_motion(clip).features
-        centres = query_centres(q, clip_features)
-        nearest_pose_distances(index.features, centres)  # page the map in once
-        qf, qd, qt = [], [], []
+    methods = methods_timed()
+    floor, per_query = [], []
+    full = {m: [] for m in methods}
+    delta = {m: [] for m in methods}
+    for name, clip, q0 in real_queries():
+        q0, clip_features = _indexed_query(index, q0, clip)
+        runs = {}
+        for m in methods:
+            q = copy.copy(q0)
+            q.method, q.delta, q.radius_scale = m, (q0.delta if m == "paper" else None), None
+            run_query(index, q, clip_features=clip_features).at_delta()  # page the maps in, build per-index tables
+            runs[m] = q
+        qf = {m: [] for m in methods}
+        qt = {m: [] for m in methods}
+        matches = {}
         for _ in range(repeat):
             t = time.perf_counter()
-            nearest_pose_distances(index.features, centres)
-            qd.append(time.perf_counter() - t)
-            t = time.perf_counter()
-            result = run_query(index, q, clip_features=clip_features)
-            matches = result.at_delta()
-            qf.append(time.perf_counter() - t)
-            for d in rng.uniform(0.5, 1.5, size=3) * result.delta:
+            features.sum()
+            floor.append(time.perf_counter() - t)
+            for m in methods:  # interleaved, so every method sees the same machine load
                 t = time.perf_counter()
-                result.at_delta(float(d))
-                qt.append(time.perf_counter() - t)
-            del result
-        per_query.append({"name": name, "centres": sum(len(k) for k in q.key_poses), "matches": len(matches),
-                          "query_ms": 1e3 * float(np.median(qf)), "dist_ms": 1e3 * float(np.median(qd)),
-                          "delta_ms": 1e3 * float(np.median(qt))})
-        full += qf
-        dist += qd
-        delta += qt
+                result = run_query(index, runs[m], clip_features=clip_features)
+                found = result.at_delta()
+                qf[m].append(time.perf_counter() - t)
+                matches[m] = len(found)
+                for d in rng.uniform(0.5, 1.5, size=3) * result.delta:
+                    t = time.perf_counter()
+                    result.at_delta(float(d))
+                    qt[m].append(time.perf_counter() - t)
+                del result, found
+        row = {"name": name, "centres": sum(len(k) for k in q0.key_poses)}
+        for m in methods:
+            row[m] = {"matches": matches[m], "query_ms": 1e3 * float(np.median(qf[m])),
+                      "delta_ms": 1e3 * float(np.median(qt[m]))}
+            full[m] += qf[m]
+            delta[m] += qt[m]
+        per_query.append(row)
     stats = lambda a: (1e3 * float(np.median(a)), 1e3 * float(np.percentile(a, 95)))  # noqa: E731
-    return {"frames": index.total_frames, "queries": len(per_query), "repeat": repeat,
-            "query": stats(full), "dist": stats(dist), "delta": stats(delta), "per_query": per_query,
+    return {"frames": index.total_frames, "queries": len(per_query), "repeat": repeat, "methods": methods,
+            "sum": stats(floor), "query": {m: stats(full[m]) for m in methods},
+            "delta": {m: stats(delta[m]) for m in methods}, "per_query": per_query,
             "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
+
+
+def memory_phase(index_dir: str, method: str) -> dict:
+    """Peak RSS of a process that loads the index and runs every real query once with ``method``
+    (memory-mapped pages it touches count, as they do for the app)."""
+    import resource
+
+    from mocapsphere_core.index import load_index
+    from mocapsphere_core.query import run_query
+
+    index = load_index(index_dir)
+    for _, clip, q in real_queries():
+        q, clip_features = _indexed_query(index, q, clip)
+        q.method, q.radius_scale = method, None
+        if method != "paper":
+            q.delta = None
+        run_query(index, q, clip_features=clip_features).at_delta()
+    return {"method": method, "rss": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -326,6 +377,8 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=None, help="mocapsphere index --workers")
     # internal: the phases that run in their own processes
     ap.add_argument("--query-phase", metavar="INDEX", help=argparse.SUPPRESS)
+    ap.add_argument("--memory-phase", metavar="INDEX", help=argparse.SUPPRESS)
+    ap.add_argument("--method", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--crossover-phase", metavar="NPY", help=argparse.SUPPRESS)
     ap.add_argument("--crossover-sizes", default="", help=argparse.SUPPRESS)
     ap.add_argument("--crossover-centres", default="", help=argparse.SUPPRESS)
@@ -336,6 +389,9 @@ def main(argv=None) -> int:
         args.repeat = 3 if args.quick else 10
     if args.query_phase:
         print(json.dumps(query_phase(args.query_phase, args.repeat)))
+        return 0
+    if args.memory_phase:
+        print(json.dumps(memory_phase(args.memory_phase, args.method)))
         return 0
     if args.crossover_phase:
         print(json.dumps(crossover_phase(args.crossover_phase, [int(x) for x in args.crossover_sizes.split(",")],
@@ -381,38 +437,59 @@ def main(argv=None) -> int:
         query = measure([sys.executable, str(Path(__file__).resolve()), "--query-phase", str(out),
                          "--repeat", str(args.repeat)], env)
         q = json.loads(query["stdout"])
+        default = methods_timed()[-1]
+        memory = measure([sys.executable, str(Path(__file__).resolve()), "--memory-phase", str(out),
+                          "--method", default], env)
         results.append({"target": target, "copies": copies, "files": nfiles, "frames": frames, "build": build,
                         "size": size, "load_verify": json.loads(load_v["stdout"])["seconds"],
                         "load_noverify": json.loads(load_n["stdout"])["seconds"], "load_rss": load_n["rss"],
-                        "query": q, "query_rss": q["rss"], "index": out})
+                        "query": q, "query_rss": q["rss"], "index": out,
+                        "default_rss": json.loads(memory["stdout"])["rss"], "default": default})
 
+    methods = results[0]["query"]["methods"]
+    default = methods[-1]
     print("\n## Scale results\n")
     print("| frames | files | build s | build CPU s | peak RSS MiB (largest process) | peak PSS MiB (tree) | "
-          "index MiB | load s (verify) | load s (mmap, no verify) | query ms median / p95 | "
-          "distances ms median / p95 | re-threshold ms median / p95 | query process RSS MiB |")
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+          "index MiB | load s (verify) | load s (mmap, no verify) | features.sum() ms | "
+          + " | ".join(f"{m} query ms median / p95 | {m} re-threshold ms" for m in methods)
+          + f" | {default} query process peak RSS MiB |")
+    print("| ---: " * (10 + 2 * len(methods) + 1) + "|")
     for r in results:
         b, q = r["build"], r["query"]
+        cells = [f"{q['query'][m][0]:.1f} / {q['query'][m][1]:.1f} | {q['delta'][m][0]:.2f}" for m in methods]
         print(f"| {r['frames']:,} | {r['files']} | {b['wall']:.1f} | {b['cpu']:.1f} | {b['rss']:.0f} | "
               f"{b['pss']:.0f} | {r['size'] / 2**20:.0f} | {r['load_verify']:.2f} | {r['load_noverify'] * 1e3:.0f} ms | "
-              f"{q['query'][0]:.1f} / {q['query'][1]:.1f} | {q['dist'][0]:.1f} / {q['dist'][1]:.1f} | "
-              f"{q['delta'][0]:.2f} / {q['delta'][1]:.2f} | {r['query_rss']:.0f} |")
-    print(f"\nqueries: {results[0]['query']['queries']} real queries x {args.repeat} runs "
-          f"(re-threshold: 3 fresh deltas per run)")
-    print("\n| frames | query | centres | matches | query ms | distances ms | re-threshold ms |")
-    print("| ---: | --- | ---: | ---: | ---: | ---: | ---: |")
+              f"{q['sum'][0]:.1f} | " + " | ".join(cells) + f" | {r['default_rss']:.0f} |")
+    print(f"\nqueries: {results[0]['query']['queries']} real queries x {args.repeat} runs, methods interleaved "
+          f"with a features.sum() pass (re-threshold: 3 fresh deltas per run); default method: {default}")
+    print("\n| frames | query | centres | " + " | ".join(f"{m} matches | {m} query ms | {m} re-threshold ms"
+                                                     for m in methods) + " |")
+    print("| ---: | --- | ---: |" + " ---: | ---: | ---: |" * len(methods))
     for r in results:
         for pq in r["query"]["per_query"]:
-            print(f"| {r['frames']:,} | {pq['name']} | {pq['centres']} | {pq['matches']} | {pq['query_ms']:.1f} | "
-                  f"{pq['dist_ms']:.1f} | {pq['delta_ms']:.2f} |")
+            print(f"| {r['frames']:,} | {pq['name']} | {pq['centres']} | " + " | ".join(
+                f"{pq[m]['matches']} | {pq[m]['query_ms']:.1f} | {pq[m]['delta_ms']:.2f}" for m in methods) + " |")
+
+    print("\n## Ratios (each measured within one process, medians)\n")
+    for r in results:
+        q = r["query"]
+        floor = q["sum"][0]
+        for m in methods:
+            ratio = q["query"][m][0] / floor
+            print(f"- {r['frames']:,} frames: {m} query / features.sum() = {q['query'][m][0]:.1f} / {floor:.1f} ms "
+                  f"= {ratio:.2f}x (target <= 3x: {'MET' if ratio <= 3 else 'MISSED'})")
+        for m in methods:
+            ratio = q["delta"][m][0] / q["query"][m][0]
+            print(f"- {r['frames']:,} frames: {m} re-threshold / query = {q['delta'][m][0]:.2f} / "
+                  f"{q['query'][m][0]:.1f} ms = {ratio:.3f} (target < 0.1: {'MET' if ratio < 0.1 else 'MISSED'})")
+    big = results[-1]
+    print(f"- {big['frames']:,} frames: peak RSS of a {default} query process {big['default_rss']:.0f} MiB "
+          f"(target < 1024 MiB: {'MET' if big['default_rss'] < 1024 else 'MISSED'})")
 
     print("\n## Targets (largest library)\n")
-    big = results[-1]
     checks = [("build (BVH -> index)", big["build"]["wall"], TARGETS["build_s"], "s"),
-              ("query p95", big["query"]["query"][1], TARGETS["query_ms"], "ms"),
-              ("re-threshold p95", big["query"]["delta"][1], TARGETS["delta_ms"], "ms"),
               ("peak memory, build tree PSS", big["build"]["pss"], TARGETS["memory_mib"], "MiB"),
-              ("peak memory, query process RSS", big["query_rss"], TARGETS["memory_mib"], "MiB")]
+              ("peak memory, query process RSS (both methods)", big["query_rss"], TARGETS["memory_mib"], "MiB")]
     for name, value, limit, unit in checks:
         verdict = "MET" if value < limit else f"MISSED by {value / limit:.2f}x"
         print(f"- {big['frames']:,} frames, {name}: {value:.1f} {unit} (target < {limit:.0f} {unit}) {verdict}")
@@ -420,7 +497,7 @@ def main(argv=None) -> int:
     if not args.no_crossover:
         index_dir = results[-1]["index"]
         manifest = json.loads((index_dir / "manifest.json").read_text())
-        npy = str(index_dir / manifest["features_file"])
+        npy = str(index_dir / manifest["arrays"]["features"]["file"])
         frames = results[-1]["frames"]
         cross_sizes = [100_000] if args.quick else sorted({min(frames, s) for s in (100_000, 1_000_000)})
         tree_sizes = sorted({min(frames, s) for s in (100_000, 1_000_000)})

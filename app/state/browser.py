@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 
 from app.clock import PlaybackClock, SharedClock
+from mocapsphere_core.methods import DEFAULT_METHOD
+
 from app.state.core import Core
 from app.state.evaluation import EvaluationActions
 from app.state.exports import ExportActions
@@ -68,7 +70,7 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         # query
         self.key_poses: list[KeyPose] = []
         self.delta = 0.6  # the slider: paper's ball radius; robust's mean radius
-        self.method = "robust"  # the core's default (METHODS in app.state.query)
+        self.method = DEFAULT_METHOD  # the core's default (mocapsphere_core.methods.registry)
         self.radius_scale = 1.0  # robust: x the automatic radii (the slider since the last run)
         self.robust_delta: float | None = None  # robust: every radius, from a query file's "delta"
         self._auto_delta: float | None = None  # robust: the last run's automatic mean radius

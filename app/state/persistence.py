@@ -8,7 +8,7 @@ from pathlib import Path
 
 from app.state.keyposes import KeyPose
 from app.state.messages import describe
-from app.state.query import METHODS
+from app.state.query import DEFAULT_METHOD, METHODS, slider_scales
 from app.state.suggestions import suggest_delta_from_poses
 
 
@@ -18,7 +18,7 @@ class PersistenceActions:
     def query_dict(self) -> dict:
         d = {"clip": self.query_clip, "key_poses": [list(kp.frames) for kp in self.key_poses],
              "method": self.method}
-        if self.method != "robust":
+        if not slider_scales(self.method):
             d["delta"] = self.delta
         elif self.robust_delta is not None:
             d["delta"] = self.robust_delta
@@ -47,7 +47,7 @@ class PersistenceActions:
             q = self.core.load_query(path)
             clip, poses = q.clip, [list(map(int, k)) for k in q.key_poses]
             delta = None if q.delta is None else float(q.delta)  # None: the core's default, from the poses
-            method = str(getattr(q, "method", None) or "robust")  # absent: robust, as in the CLI
+            method = str(getattr(q, "method", None) or DEFAULT_METHOD)  # absent: the default, as in the CLI
             scale = getattr(q, "radius_scale", None)
         except Exception as exc:
             self.error(f"{path}: {describe(exc)}")
@@ -71,9 +71,9 @@ class PersistenceActions:
             return False
         self.query_entry, self.query_clip = e, self.index.entries[e].path
         self.key_poses = [KeyPose(p) for p in poses if p]
-        self.method = method if method in METHODS else "robust"
+        self.method = method if method in METHODS else DEFAULT_METHOD
         self._auto_delta = self._paper_delta = None
-        if self.method == "robust":  # no delta: automatic radii x radius_scale, the slider set by the run
+        if slider_scales(self.method):  # no delta: automatic thresholds x radius_scale, the slider set by the run
             self.robust_delta, self.radius_scale = delta, float(radius_scale or 1.0)
             if delta is not None:
                 self.delta = delta
@@ -125,7 +125,7 @@ class PersistenceActions:
             if d.get("data_dir") != str(self.data_dir) or not d.get("clip") or not d.get("key_poses"):
                 return False
             delta = None if d.get("delta") is None else float(d["delta"])
-            ok = self._apply_query(d["clip"], d["key_poses"], delta, d.get("method") or "robust", run=False,
+            ok = self._apply_query(d["clip"], d["key_poses"], delta, d.get("method") or DEFAULT_METHOD, run=False,
                                    source=str(p), radius_scale=d.get("radius_scale"))
             if ok and d.get("selection"):
                 self.set_selection(*d["selection"])

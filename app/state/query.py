@@ -4,27 +4,39 @@ from __future__ import annotations
 
 import time
 
+from mocapsphere_core.methods import DEFAULT_METHOD, METHODS as REGISTRY
+
 from app.state.messages import describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 
+# The core's method names -> the combo's labels, the default method first (the registry is the one list).
+METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
+           for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
 
-METHODS = {"robust": "robust (default)", "paper": "paper (exact)"}  # the core's names -> the combo's
+
+def slider_scales(method: str) -> bool:
+    """True when ``method``'s slider scales its automatic thresholds (the query file's
+    ``radius_scale``); False when the slider is its delta itself (the paper's method)."""
+    m = REGISTRY.get(method)
+    return m is not None and m.slider == "scale"
 
 
 class QueryActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``delta``, ``method``, ``radius_scale``,
     ``result``, ``last_query_ms``.
 
-    Under "paper" the slider is the query's delta. Under "robust" it is the mean per-pose radius: a run
-    uses the automatic radii times ``radius_scale`` and puts the slider on the result's mean radius;
-    moving it sets ``radius_scale = slider / automatic mean radius`` (what a saved query holds). A robust
-    query file with "delta" (every radius = delta) keeps that rule: the slider is then that delta.
+    The registry says what the slider is (``Method.slider``). "delta" (the paper's method): the slider is
+    the query's delta. "scale" (the default method): it is the result's ``delta`` (robust: the mean
+    per-pose radius); a run uses the automatic thresholds times ``radius_scale`` and puts the slider on
+    the result's ``delta``; moving it sets ``radius_scale = slider / result.auto_delta`` (what a saved
+    query holds, and what the CLI reproduces). A query file with "delta" keeps that: the slider is then
+    that delta.
     """
 
     def set_delta(self, delta: float) -> None:
         """Threshold the kept distances again: cheap, called on every slider move."""
         self.delta = float(max(1e-4, delta))
-        if self.method == "robust":
+        if slider_scales(self.method):
             if self.robust_delta is not None:
                 self.robust_delta = self.delta
             elif self._auto_delta:
@@ -33,14 +45,14 @@ class QueryActions:
         self._dirty = True
 
     def set_method(self, method: str) -> bool:
-        """Switch matcher ("robust" or "paper"); re-runs the query when one was run."""
+        """Switch matcher (a registry name); re-runs the query when one was run."""
         if method not in METHODS:
             self.warn(f"unknown method {method!r}; known: {', '.join(METHODS)}")
             return False
         if method == self.method:
             return True
         ran = self.result is not None
-        if method == "paper":  # the robust slider is a mean radius: paper gets its own delta back
+        if not slider_scales(method):  # a scaled slider is no delta: the paper gets its own delta back
             self.delta = self._paper_delta or suggest_delta_from_poses(self.pose_centres()) or self.delta
         else:
             self._paper_delta = self.delta
@@ -53,9 +65,9 @@ class QueryActions:
         return True
 
     def suggest_delta(self) -> float | None:
-        """robust: back to the automatic radii (scale 1). paper: best-F1 delta when labels are known and a
-        query ran, else from the poses' own spacing."""
-        if self.method == "robust":
+        """A scaling method: back to the automatic thresholds (scale 1). The paper's: best-F1 delta when
+        labels are known and a query ran, else from the poses' own spacing."""
+        if slider_scales(self.method):
             return self._reset_radii()
         d = None
         if self.pr_curve is not None:
@@ -90,7 +102,7 @@ class QueryActions:
         if not self.key_poses or self.query_clip is None:
             raise ValueError("mark at least one key pose")
         extra = {}
-        if self.method == "robust":  # automatic radii (x radius_scale), or a file's fixed delta
+        if slider_scales(self.method):  # automatic thresholds (x radius_scale), or a file's fixed delta
             delta = self.robust_delta
             if delta is None and self.radius_scale != 1.0:
                 extra["radius_scale"] = self.radius_scale
@@ -125,10 +137,11 @@ class QueryActions:
         self.last_query_ms = (time.perf_counter() - t0) * 1000
         self._auto_delta = None
         mean = getattr(self.result, "delta", None)
-        if self.method == "robust" and mean is not None:  # the slider starts where the engine put it
+        if slider_scales(self.method) and mean is not None:  # the slider starts where the engine put it
             self.delta = float(mean)
             if q.delta is None:
-                self._auto_delta = self.delta / float(getattr(q, "radius_scale", None) or 1.0)
+                auto = getattr(self.result, "auto_delta", None)
+                self._auto_delta = float(auto) if auto else self.delta / float(getattr(q, "radius_scale", None) or 1.0)
         self._labels_cache.clear()
         self.grid_page = 0
         self.result_selected = None
@@ -137,7 +150,7 @@ class QueryActions:
         self._compute_pr_curve()
         if self.rows:
             self.view_mode = "grid"  # show what was found, side by side
-        at = "mean radius" if self.method == "robust" else "delta"
+        at = "threshold" if slider_scales(self.method) else "delta"
         self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results "
                   f"at {at} {self.delta:.3f}")
         return True
