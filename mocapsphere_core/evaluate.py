@@ -51,10 +51,8 @@ def label_of(file: str, labels: dict[str, str]) -> str | None:
 
 
 def entry_labels(result, labels: dict[str, str]) -> np.ndarray:
-    """``(motions,)`` object array: each index entry's label from ``labels`` (else its ``.label``)."""
-    out = [label_of(e.path, labels) for e in result.entries]
-    out = [lab if lab is not None else getattr(e, "label", None) for lab, e in zip(out, result.entries)]
-    return np.array(out, dtype=object)
+    """``(motions,)`` object array: each index entry's label from ``labels`` (None where it has none)."""
+    return np.array([label_of(e.path, labels) for e in result.entries], dtype=object)
 
 
 def clip_label(result, labels: dict[str, str]) -> str | None:
@@ -62,7 +60,7 @@ def clip_label(result, labels: dict[str, str]) -> str | None:
     resolves inside it), else by its path as written in the query, else by basename; None if unknown."""
     clip = result.query.clip
     candidates = [clip]
-    data_dir = getattr(result.index, "data_dir", None)
+    data_dir = result.index.data_dir
     if data_dir is not None:
         try:
             path = result.query.resolve_clip(data_dir)

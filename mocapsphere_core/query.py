@@ -32,6 +32,7 @@ import numpy as np
 from .errors import MocapError
 from .methods import DEFAULT_METHOD, MAIN_SIMILAR, METHODS, SIMILAR, CoverResult, Match, QueryClip, get_method
 from .methods.paper import PaperResult
+from .protocols import IndexLike
 from .radii import DEFAULT_DELTA_FRACTION, FALLBACK_DELTA, default_delta
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "radius_scale", "name", "frame_range")
@@ -242,7 +243,7 @@ def query_centres(query: Query, clip_features) -> list[np.ndarray]:
     return [clip_features[np.asarray(f, dtype=np.intp)] for f in query.key_poses]
 
 
-def run_query(index, query: Query, *, clip_features=None) -> CoverResult:
+def run_query(index: IndexLike, query: Query, *, clip_features=None) -> CoverResult:
     """Run ``query`` over ``index`` with its method (``query.method``, looked up in the registry).
 
     Args:

@@ -313,3 +313,18 @@ def test_vectorised_search_equals_per_motion_reference(p, label_lists):
 def test_numpy_delta_and_tuples_accepted():
     query = Query.from_dict({"clip": "a.bvh", "key_poses": ((1,), (np.int64(2),)), "delta": np.float32(0.5)})
     assert query.key_poses == [[1], [2]] and query.delta == 0.5
+
+
+def test_the_real_index_and_every_method_result_satisfy_the_typed_protocols():
+    from mocapsphere_core.methods import METHODS
+    from mocapsphere_core.protocols import IndexLike, ResultLike
+
+    index = library_index({"a.bvh": motion_from_labels([0, 1, 2, 3, 4, 0])})
+    assert isinstance(index, IndexLike)
+    for name in METHODS:
+        d = dict(QUERY4, clip="a.bvh", method=name)
+        if name != "paper":
+            d.pop("delta")
+        res = run_query(index, Query.from_dict(d))
+        assert isinstance(res, ResultLike) and res.method == name
+        assert res.auto_delta > 0 and sorted(res.ranking().tolist()) == [0]

@@ -15,6 +15,7 @@ import numpy as np
 
 from ..cover import check_delta, row_norms_sq
 from ..errors import MocapError
+from ..protocols import IndexLike
 from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
 SIMILAR = "similar"
@@ -46,7 +47,7 @@ class QueryClip:
     ``features`` may be given by the caller (the app and evaluate already hold them).
     """
 
-    def __init__(self, index, query, features=None):
+    def __init__(self, index: IndexLike, query, features=None):
         self.query = query
         self.index = index
         self.entry = index.find(query.clip)
@@ -136,7 +137,7 @@ class CoverResult:
 
     method = ""
 
-    def __init__(self, index, query, poses: int, delta: float, auto_delta: float | None = None):
+    def __init__(self, index: IndexLike, query, poses: int, delta: float, auto_delta: float | None = None):
         self.index = index
         self.query = query
         self.entries = list(index.entries)

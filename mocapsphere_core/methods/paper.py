@@ -11,7 +11,8 @@ import numpy as np
 from ..cover import nearest_pose_distances, pose_minimum
 from ..errors import MocapError
 from ..radii import default_delta
-from .base import CoverResult, features_row_sq
+from ..protocols import IndexLike
+from .base import CoverResult, QueryClip, features_row_sq
 from .registry import Method, register_method
 
 NAME = "paper"
@@ -50,7 +51,7 @@ class PaperResult(CoverResult):
         return nearest_pose_distances(self.index.features, self.centres)
 
 
-def run(index, query, clip) -> PaperResult:
+def run(index: IndexLike, query, clip: QueryClip) -> PaperResult:
     """The paper's hyper-sphere cover matcher (it needs only the centres, not the whole clip)."""
     centres = clip.centres("features")
     features = index.features

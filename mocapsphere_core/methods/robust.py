@@ -31,7 +31,8 @@ from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms
 from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
-from .base import CoverResult, features_row_sq
+from ..protocols import IndexLike
+from .base import CoverResult, QueryClip, features_row_sq
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -191,7 +192,7 @@ def library_row_sq(index, w: np.ndarray) -> np.ndarray:
     return index.derived(("robust_row_sq", tuple(w.tolist())), compute)
 
 
-def run_robust(index, query, clip, *, weights=None) -> RobustResult:
+def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> RobustResult:
     """The robust matcher over ``index`` for ``query`` and its ``clip`` (a ``base.QueryClip``).
     ``weights``: the motion channels' weights (default ``channels.DEFAULT_WEIGHTS``)."""
     w = weight_vector(weights)
@@ -225,7 +226,7 @@ def run_robust(index, query, clip, *, weights=None) -> RobustResult:
                         is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time)
 
 
-def run(index, query, clip) -> RobustResult:
+def run(index: IndexLike, query, clip: QueryClip) -> RobustResult:
     return run_robust(index, query, clip)
 
 
