@@ -1,11 +1,13 @@
 """Leave-one-out evaluation: the protocol on a synthetic library, the table, and `mocapsphere loo` on real CMU files."""
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mocapsphere_core.evaluate import leave_one_out, loo_queries, loo_query, loo_table
+from mocapsphere_core.query import run_query
 from synthetic import library_index
 
 SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
@@ -76,6 +78,30 @@ def test_cli_loo_on_real_cmu_files(tmp_path, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert "| walk | 3 |" in out and "| run | 3 |" in out and "robust @ auto" in out and "robust AP" in out
     assert "paper @ best delta" in out and (tmp_path / "loo.json").is_file()
+    records = json.loads((tmp_path / "loo.json").read_text())
+    assert records and all({"label", "paper_best", "default_auto", "default_ap", "paper_ap"} <= set(r) for r in records)
+    assert all(0.0 <= r[k] <= 1.0 for r in records for k in ("paper_best", "default_auto", "default_ap", "paper_ap"))
+    assert all(r["default_auto"] == r["robust_auto"] and r["default_method"] == "robust" for r in records)
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--method", "paper"]) == 0
     assert "robust" not in capsys.readouterr().out
+
+
+def test_average_precision_over_the_full_ranking():
+    from mocapsphere_core.evaluate import average_precision
+
+    relevant = np.array([True, False, True, False, True])
+    assert average_precision([0, 2, 4, 1, 3], relevant) == 1.0
+    # relevant at ranks 1, 3, 5: (1/1 + 2/3 + 3/5) / 3
+    assert average_precision([0, 1, 2, 3, 4], relevant) == pytest.approx((1 + 2 / 3 + 3 / 5) / 3)
+    assert average_precision([1, 3, 0, 2, 4], np.zeros(5, bool)) == 0.0
+    # A file no threshold retrieves still counts, at its rank by closest frame.
+    index, labels = library()
+    q, feats = loo_query(index, 0, "robust")
+    res = run_query(index, q, clip_features=feats)
+    order = res.ranking()
+    assert sorted(order.tolist()) == list(range(len(index.entries)))
+    matched = [m.entry for m in res.at_delta()]
+    assert order[:len(matched)].tolist() == matched
+    rest = order[len(matched):]
+    assert np.all(np.diff(res.file_values()[rest]) >= 0)
