@@ -458,7 +458,8 @@ def main(argv=None) -> int:
         b, q = r["build"], r["query"]
         cells = [f"{q['query'][m][0]:.1f} / {q['query'][m][1]:.1f} | {q['delta'][m][0]:.2f}" for m in methods]
         print(f"| {r['frames']:,} | {r['files']} | {b['wall']:.1f} | {b['cpu']:.1f} | {b['rss']:.0f} | "
-              f"{b['pss']:.0f} | {r['size'] / 2**20:.0f} | {r['load_verify']:.2f} | {r['load_noverify'] * 1e3:.0f} ms | "
+              f"{b['pss']:.0f} | {r['size'] / 2**20:.0f} | {r['load_verify']:.2f} | "
+              f"{r['load_noverify'] * 1e3:.0f} ms | "
               f"{q['sum'][0]:.1f} | " + " | ".join(cells) + f" | {r['default_rss']:.0f} |")
     print(f"\nqueries: {results[0]['query']['queries']} real queries x {args.repeat} runs, methods interleaved "
           f"with a features.sum() pass (re-threshold: 3 fresh deltas per run); default method: {default}")

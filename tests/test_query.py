@@ -1,7 +1,6 @@
 """query: schema validation, clip resolution, the paper's matching, ranking, re-thresholding, JSON."""
 
 import json
-import sys
 import types
 from pathlib import Path
 

@@ -9,7 +9,7 @@ import pytest
 from mocapsphere_core.methods import QueryClip
 from mocapsphere_core.methods import robust
 from mocapsphere_core.index import index_from_features, index_from_motions
-from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, query_centres, run_query
+from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, run_query
 from mocapsphere_core.methods.robust import RobustResult, is_cyclic, patterns, run_robust
 from synthetic import library_index
 
