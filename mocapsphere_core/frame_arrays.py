@@ -160,6 +160,12 @@ def _channels(src: FrameSource) -> np.ndarray:
     return channels_from_positions(src.feature_positions, src.feature_roles, src.frame_time)
 
 
+def _hands(src: FrameSource) -> np.ndarray:
+    from .descriptors import hand_positions
+
+    return hand_positions(src.feature_positions, src.feature_roles, src.path)
+
+
 def _register_builtins() -> None:
     from .channels import CHANNEL_NAMES, CHANNELS_VERSION
     from .features import FEATURE_DIM
@@ -173,6 +179,11 @@ def _register_builtins() -> None:
     register_frame_array(FrameArraySpec(
         "channels", tuple(CHANNEL_NAMES), CHANNELS_VERSION, _channels,
         "root motion relative to the facing: speed, ahead, aside, turn (channels.py)"))
+    from .descriptors import HANDS_COLUMNS, HANDS_VERSION
+
+    register_frame_array(FrameArraySpec(
+        "hands", HANDS_COLUMNS, HANDS_VERSION, _hands,
+        "wrist positions relative to the root in the body frame, in leg lengths (descriptors.py)"))
 
 
 _register_builtins()

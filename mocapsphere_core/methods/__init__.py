@@ -10,7 +10,7 @@ Adding a method: write ``methods/<name>.py`` with a ``run(index, query, clip)`` 
 
 from .registry import DEFAULT_METHOD, METHODS, SLIDERS, Method, get_method, register_method
 from .base import SIMILAR, MAIN_SIMILAR, CoverResult, Match, QueryClip
-from . import paper, robust  # noqa: F401,E402  (registers the built-in methods)
+from . import paper, robust, verified  # noqa: F401,E402  (registers the built-in methods)
 
 __all__ = ["DEFAULT_METHOD", "METHODS", "SLIDERS", "Method", "get_method", "register_method", "SIMILAR",
            "MAIN_SIMILAR", "CoverResult", "Match", "QueryClip"]

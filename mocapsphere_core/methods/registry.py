@@ -14,7 +14,7 @@ from typing import Callable
 from ..errors import MocapError
 
 #: What every user of the browser and the CLI gets; the one place that names it.
-DEFAULT_METHOD = "robust"
+DEFAULT_METHOD = "verified"
 
 #: slider == "delta": the slider value is the method's threshold itself (query field ``delta``).
 #: slider == "scale": the slider scales the method's automatic thresholds (query field

@@ -1,0 +1,196 @@
+"""The "verified" method (the default): robust cover retrieval with query-adapted root channels,
+then every retrieved motion verified against the query clip over time and ranked by that.
+
+Stage 1, one pass over the memory-mapped frame arrays (``features`` and ``channels``), is the robust
+method's cover retrieval (:mod:`.robust`: per-pose radii, minimum durations, cyclic Remark
+Sequences, relative coverage) with one change measured on the three shared sets:
+
+* **Direction weights from the query.** The robust method weighs the travel-direction channels
+  (``ahead``, ``aside``) by a fixed 6. That is right for a walk, which travels one way (forwards,
+  backwards, to a side: the direction is what tells those classes apart), and for a gesture made
+  standing (its direction channels are faded to 0, which keeps walking takes away). It is wrong for
+  a dance, a dribble or a climb, which moves about in changing directions: there the channels only
+  add noise that another take of the same activity does not share. So when the query travels
+  (mean ``speed`` over its frame range at least ``TRAVEL_SPEED`` legs/s), the direction weights are
+  multiplied by its direction consistency ``(|mean direction| / mean |direction|) ** DIRECTION_POWER``:
+  1 for a walk in any one direction, near 0 for a clip whose direction wanders. Taken from the query
+  alone; the speed and turn weights are the robust ones.
+
+Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dynamic time
+warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,
+over a descriptor that stage 1 does not see: where the hands are (the ``hands`` frame array,
+:mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
+The matches are ranked by that verified cost (lower = closer), so the files that really move like
+the query come first; the threshold-free ranking of every file (average precision) puts the
+retrieved files in that order, then the others by their closest frame.
+
+The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
+does not depend on the slider and is computed once per motion, the first time it is retrieved.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..channels import CHANNEL_NAMES, weight_vector
+from ..cover import check_delta, pose_minimum, row_norms_sq
+from ..dtw import subsequence_dtw
+from ..errors import MocapError
+from ..protocols import IndexLike
+from ..radii import auto_radii
+from .base import QueryClip, features_row_sq
+from .registry import Method, register_method
+from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
+
+NAME = "verified"
+#: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
+DIRECTION_POWER = 2.0
+#: A query travels (and its direction consistency counts) from this mean root speed, in leg lengths
+#: per second: the shared sets' standing gestures (bow, wave, raise) stay below 0.15, the activities
+#: that move about (dance 0.5, climb 0.55, dribble 1.2, walks 1.0-1.6) above.
+TRAVEL_SPEED = 0.3
+#: Frames per second of the verification (library rows and template are strided to about this).
+VERIFY_HZ = 30.0
+#: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
+VERIFY_HANDS = 4.0
+VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
+#: At most this many retrieved motions are verified per query (the best by stage-1 score); the rest
+#: keep their stage-1 order after them, so a query that retrieves half of a huge library stays fast.
+MAX_VERIFIED = 400
+_DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
+
+
+def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
+    """``(4,)`` float32 channel weights for one query: the robust defaults, with the direction weights
+    times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range`` (inclusive)
+    of the clip's ``(frames, 4)`` channels when the query travels (mean speed >= ``TRAVEL_SPEED``)."""
+    w = weight_vector(None).copy()
+    lo, hi = frame_range
+    part = np.asarray(channels[lo:hi + 1], np.float64)
+    speed = CHANNEL_NAMES.index("speed")
+    if len(part) and part[:, speed].mean() >= TRAVEL_SPEED:
+        direction = part[:, _DIRECTION]
+        spread = float(np.linalg.norm(direction, axis=1).mean())
+        consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
+        w[_DIRECTION] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
+    return w
+
+
+def verify_weights(stage1: np.ndarray) -> np.ndarray:
+    """``(4,)`` float32 channel weights of the verification: :data:`VERIFY_CHANNELS`, with the
+    direction weights scaled like stage 1's (``stage1`` = :func:`query_weights`)."""
+    cw = np.array([VERIFY_CHANNELS[c] for c in CHANNEL_NAMES], np.float32)
+    base = weight_vector(None)
+    cw[_DIRECTION] *= stage1[_DIRECTION] / base[_DIRECTION]
+    return cw
+
+
+def _verify_columns(hands: np.ndarray, channels: np.ndarray, cw: np.ndarray) -> np.ndarray:
+    """``(n, 10)`` float32 verification descriptor of rows: weighted hands and channels (``cw``)."""
+    return np.concatenate([np.asarray(hands, np.float32) * np.float32(VERIFY_HANDS),
+                           np.asarray(channels, np.float32) * cw[None, :]], axis=1)
+
+
+def stride_for(frame_time: float) -> int:
+    """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
+    return max(1, int(round(1.0 / (float(frame_time) * VERIFY_HZ))))
+
+
+class VerifiedResult(RobustResult):
+    """Stage 1 (robust cover retrieval) plus per-motion verified costs for the ranking.
+
+    Attributes:
+        template: ``(m, 10)`` float32 verification descriptor of the query's frame range.
+        verified: ``(motions,)`` float64 verified cost (mean per-frame distance along the best warp
+            path), ``nan`` until a motion is first retrieved, ``inf`` when no path fits.
+    """
+
+    method = NAME
+
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.template, self.verify_w = template, verify_w
+        self.verified = np.full(len(self.entries), np.nan)
+
+    def _verify(self, motions: np.ndarray) -> None:
+        """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
+        DTW over their rows, strided to about ``VERIFY_HZ``."""
+        todo = motions[np.isnan(self.verified[motions])]
+        if todo.size == 0:
+            return
+        ft = self.index.frame_times()
+        hands, channels = self.index.array("hands"), self.index.array("channels")
+        rows = [np.arange(self.starts[i] + self.entries[i].first_frame, self.starts[i + 1], stride_for(ft[i]))
+                for i in todo.tolist()]
+        motion = np.repeat(todo, [len(r) for r in rows])
+        rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        if rows.size == 0:
+            self.verified[todo] = np.inf
+            return
+        cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w), motion)
+        best = np.full(len(self.entries), np.inf)
+        np.minimum.at(best, motion, cost.astype(np.float64))
+        self.verified[todo] = best[todo]
+
+    def at_delta(self, delta=None):
+        matches = super().at_delta(delta)  # stage-1 order: robust score, then path
+        if matches:
+            entries = np.array([m.entry for m in matches[:MAX_VERIFIED]], np.int64)
+            self._verify(entries)
+            head = sorted(matches[:MAX_VERIFIED], key=lambda m: (self.verified[m.entry], -m.score, m.file))
+            matches = head + matches[MAX_VERIFIED:]
+        return matches
+
+    def json_extra(self, delta):
+        """The robust radii plus ``verified``: ``{file: verified cost}`` of the matches at ``delta``
+        in rank order (lower = closer; the first ``MAX_VERIFIED`` matches)."""
+        extra = super().json_extra(delta)
+        extra["verified"] = {m.file: round(float(self.verified[m.entry]), 6)
+                             for m in self.at_delta(delta) if np.isfinite(self.verified[m.entry])}
+        return extra
+
+
+def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
+    """The verified method over ``index`` for ``query`` and its ``clip`` (see the module docstring)."""
+    centres = clip.centres("features")
+    feats = index.features
+    if feats.ndim != 2 or feats.shape[1] != centres[0].shape[1]:
+        raise MocapError(f"index features have shape {feats.shape}, clip features have "
+                         f"{centres[0].shape[1]} columns", path=query.source)
+    ch = clip.array("channels")
+    n_clip = len(ch)
+    lo, hi = query.frame_range if query.frame_range is not None else (clip.first_frame, n_clip - 1)
+    lo, hi = max(int(lo), int(clip.first_frame)), min(int(hi), n_clip - 1)
+    if hi < lo:
+        raise MocapError(f"empty frame range {query.frame_range} for a clip of {n_clip} frames", query.source)
+    w = query_weights(ch, (lo, hi))
+    centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
+               for c, f in zip(centres, query.key_poses)]
+    auto = auto_radii(centres)
+    radii = np.full(len(centres), float(query.delta)) if query.delta is not None else \
+        auto * float(query.radius_scale or 1.0)
+    check_delta(float(radii.mean()))
+    valid, _ = index.row_tables()
+    lib_channels = index.array("channels")
+    row_sq = index.derived(("verified_row_sq", tuple(w.tolist())),
+                           lambda: features_row_sq(index) + row_norms_sq(lib_channels * w[None, :]))
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=((lib_channels, w),), valid=valid,
+                                     row_sq=row_sq)
+    clip_nearest = clip_relative = None
+    if MIN_RELATIVE_COVERAGE > 0:
+        clip_rows = np.asarray(clip.features, np.float32)
+        clip_valid = np.arange(len(clip_rows)) >= clip.first_frame
+        clip_nearest, clip_relative = pose_minimum(clip_rows, centres, scales=radii, extra=((ch, w),),
+                                                   valid=clip_valid)
+    step = stride_for(clip.frame_time)
+    vw = verify_weights(w)
+    template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
+    return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
+                          is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
+                          template=template, verify_w=vw)
+
+
+METHOD = register_method(Method(
+    name=NAME, run=run, arrays=("features", "channels", "hands"), slider="scale", label="verified",
+    description="robust cover retrieval with direction weights from the query, ranked by time-warped "
+                "verification of hands and root motion"))

@@ -1,0 +1,195 @@
+"""The verified method and its parts: subsequence DTW, the hands descriptor, direction weights, and
+retrieval on synthetic humanoids with known answers (left- vs right-arm waves, a time-warped copy)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import synthetic as syn
+from mocapsphere_core import dtw
+from mocapsphere_core.descriptors import hand_positions
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.evaluate import loo_query
+from mocapsphere_core.features import limb_features
+from mocapsphere_core.index import index_from_motions
+from mocapsphere_core.methods import DEFAULT_METHOD, get_method
+from mocapsphere_core.methods.verified import query_weights
+from mocapsphere_core.motion import motion_from_bvh
+from mocapsphere_core.bvh import parse_bvh
+from mocapsphere_core.query import Query, run_query
+
+
+# -- subsequence DTW -------------------------------------------------------------------------------
+
+def _reference_dtw(q, x):
+    """Plain Python DP of the same step pattern over ONE motion (the vectorised one must equal it)."""
+    m, n = len(q), len(x)
+    c = np.linalg.norm(q[:, None] - x[None], axis=-1)
+    d = np.full((m, n), np.inf)
+    d[0] = c[0]
+    for i in range(1, m):
+        for j in range(n):
+            best = np.inf
+            if j >= 1:
+                best = min(best, d[i - 1, j - 1])
+                if i >= 2:
+                    best = min(best, d[i - 2, j - 1] + c[i - 1, j])
+            if j >= 2:
+                best = min(best, d[i - 1, j - 2])
+            d[i, j] = c[i, j] + best
+    return d[-1] / m
+
+
+def test_dtw_equals_the_reference_dp():
+    rng = np.random.default_rng(1)
+    q, x = rng.normal(size=(7, 3)).astype(np.float32), rng.normal(size=(40, 3)).astype(np.float32)
+    got = dtw.subsequence_dtw(q, x, np.zeros(40, int))
+    np.testing.assert_allclose(got, _reference_dtw(q, x), rtol=1e-5)
+
+
+def _curve(t):
+    return np.stack([np.sin(2 * np.pi * t), np.cos(2 * np.pi * t), t], axis=1).astype(np.float32)
+
+
+def test_time_warped_copy_matches_and_a_different_motion_does_not():
+    template = _curve(np.linspace(0, 1, 20))
+    rng = np.random.default_rng(2)
+    slow = _curve(np.linspace(0, 1, 34))  # the same motion 1.7x slower
+    noise = rng.normal(scale=2.0, size=(25, 3)).astype(np.float32)
+    other = _curve(np.linspace(0, 1, 20))[::-1].copy()  # the motion played backwards
+    rows = np.concatenate([noise, slow, noise, other])
+    motion = np.repeat([0, 1], [len(noise) + len(slow), len(noise) + len(other)])
+    cost = dtw.subsequence_dtw(template, rows, motion)
+    warped = cost[: len(noise) + len(slow)].min()
+    backwards = cost[len(noise) + len(slow):].min()
+    assert warped < 0.05
+    assert backwards > 10 * warped
+    assert int(np.argmin(cost)) == len(noise) + len(slow) - 1  # the best path ends where the copy ends
+
+
+def test_dtw_paths_never_cross_motions_and_too_short_motions_get_inf():
+    template = _curve(np.linspace(0, 1, 20))
+    rows = np.concatenate([template[:10], template[10:]])  # the template split over two motions
+    split = dtw.subsequence_dtw(template, rows, np.repeat([0, 1], 10))
+    assert np.isinf(split).all()  # 10 rows cannot hold a 20-frame template (slope <= 2) ... or cross
+    whole = dtw.subsequence_dtw(template, rows, np.zeros(20, int))
+    assert whole.min() < 1e-5
+
+
+def test_dtw_blocks_give_the_same_answer(monkeypatch):
+    rng = np.random.default_rng(3)
+    q, x = rng.normal(size=(9, 4)).astype(np.float32), rng.normal(size=(500, 4)).astype(np.float32)
+    motion = np.repeat(np.arange(5), 100)
+    one = dtw.subsequence_dtw(q, x, motion)
+    monkeypatch.setattr(dtw, "BLOCK_ROWS", 64)
+    np.testing.assert_array_equal(dtw.subsequence_dtw(q, x, motion), one)
+
+
+def test_dtw_rejects_bad_shapes():
+    with pytest.raises(MocapError):
+        dtw.subsequence_dtw(np.zeros((0, 3)), np.zeros((5, 3)), np.zeros(5))
+    with pytest.raises(MocapError):
+        dtw.subsequence_dtw(np.zeros((2, 3)), np.zeros((5, 2)), np.zeros(5))
+    with pytest.raises(MocapError):
+        dtw.subsequence_dtw(np.zeros((2, 3)), np.zeros((5, 3)), np.zeros(4))
+
+
+# -- the hands descriptor --------------------------------------------------------------------------
+
+def _motion(root, motion, fps=30.0):
+    text = syn.write_bvh(root, motion, 1.0 / fps)
+    return motion_from_bvh(parse_bvh(text, "synthetic.bvh"))
+
+
+def test_hands_in_the_body_frame_left_is_positive_x_and_scale_free():
+    for scale in (1.0, 3.0):
+        root = syn.humanoid("cmu_cgspeed_mb", scale=scale)
+        m = _motion(root, syn.tpose_motion(root, 2))
+        roles = m.roles
+        h = hand_positions(m.positions, roles)
+        assert h.shape == (2, 6) and h.dtype == np.float32
+        assert h[0, 0] > 0.5 and h[0, 3] < -0.5  # left hand at +X (the body's left), right at -X
+        np.testing.assert_allclose(h[0, 0], -h[0, 3], rtol=1e-5)  # a symmetric T-pose
+        if scale == 1.0:
+            base = h
+    np.testing.assert_allclose(h, base, rtol=1e-5, atol=1e-6)
+
+
+# -- direction weights from the query ---------------------------------------------------------------
+
+def test_direction_weights_follow_how_consistently_the_query_travels():
+    walk = np.tile([1.4, 1.0, 0.0, 0.0], (50, 1)).astype(np.float32)  # straight ahead
+    wander = walk.copy()
+    wander[:, 1] = np.cos(np.linspace(0, 4 * np.pi, 50))
+    wander[:, 2] = np.sin(np.linspace(0, 4 * np.pi, 50))
+    w_walk, w_wander = query_weights(walk, (0, 49)), query_weights(wander, (0, 49))
+    assert w_walk[1] == pytest.approx(6.0) and w_walk[2] == pytest.approx(6.0)
+    assert w_wander[1] < 0.1 and w_wander[2] < 0.1
+    assert w_wander[0] == w_walk[0] and w_wander[3] == w_walk[3]  # speed and turn weights unchanged
+
+
+# -- retrieval on synthetic humanoids ---------------------------------------------------------------
+
+def _wave(root, side: str, frames: int, fps=30.0):
+    """Arms down, then the ``side`` arm raised and its forearm waving twice, then down again."""
+    m = syn.tpose_motion(root, frames + 1)  # frame 0: the cgspeed T-pose (first_frame 1)
+    arm, fore = ("LeftArm", "LeftForeArm") if side == "left" else ("RightArm", "RightForeArm")
+    sign = 1.0 if side == "left" else -1.0
+    m[1:, syn.column(root, "LeftArm", "Zrotation")] = -80.0  # both arms hang down
+    m[1:, syn.column(root, "RightArm", "Zrotation")] = 80.0
+    t = np.linspace(0.0, 1.0, frames)
+    up = np.clip(np.minimum(t, 1 - t) * 5, 0, 1)  # raise over the first fifth, lower over the last
+    m[1:, syn.column(root, arm, "Zrotation")] = sign * (-80.0 + 150.0 * up)
+    m[1:, syn.column(root, fore, "Zrotation")] = sign * 35.0 * up * np.sin(4 * np.pi * t)
+    return _motion(root, m, fps)
+
+
+@pytest.fixture(scope="module")
+def wave_library():
+    root = syn.humanoid("cmu_cgspeed_mb")
+    motions = [("left_a.bvh", _wave(root, "left", 90)), ("left_slow.bvh", _wave(root, "left", 140)),
+               ("right_a.bvh", _wave(root, "right", 90)), ("right_b.bvh", _wave(root, "right", 110))]
+    still = syn.tpose_motion(root, 91)
+    still[1:, syn.column(root, "LeftArm", "Zrotation")] = -80.0
+    still[1:, syn.column(root, "RightArm", "Zrotation")] = 80.0
+    motions.append(("still.bvh", _motion(root, still)))
+    return index_from_motions(motions)
+
+
+def test_left_wave_finds_left_waves_time_warped_included_and_no_right_wave(wave_library):
+    index = wave_library
+    q, feats = loo_query(index, 0, "verified")
+    result = run_query(index, q, clip_features=feats)
+    found = {m.file for m in result.at_delta()}
+    assert {"left_a.bvh", "left_slow.bvh"} <= found
+    assert not found & {"right_a.bvh", "right_b.bvh", "still.bvh"}
+    ranked = [index.entries[i].path for i in result.ranking()]
+    assert ranked[:2] == ["left_a.bvh", "left_slow.bvh"]  # the exact copy first, then the slow one
+    assert result.verified[0] < 0.01 < result.verified[1]  # the exact copy costs ~0 (float32 rounding)
+
+
+def test_slider_scale_equals_radius_scale_and_is_recorded(wave_library):
+    index = wave_library
+    q, feats = loo_query(index, 2, "verified")
+    result = run_query(index, q, clip_features=feats)
+    scaled = Query.from_dict({**q.to_dict(), "radius_scale": 1.5})
+    again = run_query(index, scaled, clip_features=feats)
+    a, b = again.to_json(), result.to_json(1.5 * result.auto_delta)
+    assert a["results"] == b["results"] and a["verified"] == b["verified"]
+    assert a["delta"] == pytest.approx(b["delta"]) and a["radii"] == pytest.approx(b["radii"])
+    assert again.scale_of() == pytest.approx(1.5)
+
+
+def test_verified_is_the_default_and_paper_and_robust_stay():
+    assert DEFAULT_METHOD == "verified"
+    for name in ("paper", "robust", "verified"):
+        assert get_method(name).name == name
+    assert "hands" in get_method("verified").arrays
+
+
+def test_features_unchanged_by_the_new_array(wave_library):
+    # the hands array is stored beside the paper's features, which stay the 24-D limb vectors
+    index = wave_library
+    m = _wave(syn.humanoid("cmu_cgspeed_mb"), "left", 90)
+    np.testing.assert_array_equal(index.motion_features(0), limb_features(m.positions, m.roles))
