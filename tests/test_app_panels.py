@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from mocapsphere_core.methods import DEFAULT_METHOD
 import pytest
 
 CMU = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "cmu"
@@ -98,7 +99,7 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     from app.panels.results import DELTA_RANGE
 
     assert DELTA_RANGE[0] < d1 < DELTA_RANGE[1]
-    assert state.method == "robust"  # the default, as in the CLI
+    assert state.method == DEFAULT_METHOD  # the default, as in the CLI
     host.click(*host.ui.hit_center("run_query"))
     assert state.result is not None and state.rows
     host.frame()
@@ -120,7 +121,7 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
                          capture_output=True, text=True, env=dict(os.environ), timeout=300)
     assert out.returncode == 0, out.stderr
     cli = json.loads(out.stdout)
-    assert saved["method"] == "robust" and "delta" not in saved
+    assert saved["method"] == DEFAULT_METHOD and "delta" not in saved
     assert saved["radius_scale"] == pytest.approx(state.radius_scale) and state.radius_scale < 1
     _assert_matches_cli(state, q, cli)
 
@@ -158,7 +159,7 @@ def _assert_matches_cli(state, q, cli=None):
 
 def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
     host, state = browser, browser.state
-    assert state.method == "robust" and state.result is not None
+    assert state.method == DEFAULT_METHOD and state.result is not None
     scale = state.radius_scale
     host.frame()
     assert "method" in host.ui.hits
@@ -174,10 +175,10 @@ def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
     saved = json.loads(q.read_text())
     assert saved["method"] == "paper" and saved["delta"] == state.delta and "radius_scale" not in saved
     _assert_matches_cli(state, q)
-    # back to robust: runs again with the scale the slider had
-    assert state.set_method("robust")
+    # back to the default: runs again with the scale the slider had
+    assert state.set_method(DEFAULT_METHOD)
     host.frame()
-    assert state.radius_scale == scale and state.result.method == "robust" and state.rows
+    assert state.radius_scale == scale and state.result.method == DEFAULT_METHOD and state.rows
     assert state.save_query(q)
     _assert_matches_cli(state, q)
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from mocapsphere_core.methods import DEFAULT_METHOD
 import pytest
 
 from app.clock import PlaybackClock, SharedClock, loop_frame
@@ -184,7 +185,7 @@ def make_fake_core(tmp_path: Path):
         clip: str
         key_poses: list
         delta: float | None = None
-        method: str = "robust"
+        method: str = DEFAULT_METHOD
         frame_range: tuple | None = None
         radius_scale: float | None = None
 
@@ -192,7 +193,7 @@ def make_fake_core(tmp_path: Path):
         calls["query"] += 1
         calls["last"] = q
         mean = None
-        if q.method == "robust":  # fake automatic radii: mean 0.4, times radius_scale
+        if q.method != "paper":  # fake automatic radii (the scale-slider methods): mean 0.4, times radius_scale
             mean = q.delta if q.delta is not None else FAKE_AUTO_RADIUS * (q.radius_scale or 1.0)
         return FakeResult(idx, [np.asarray(clip_features)[k] for k in q.key_poses], mean)
 
@@ -371,21 +372,21 @@ def _three_poses(state):
 
 
 def test_robust_is_the_default_and_the_slider_scales_the_automatic_radii(state, tmp_path):
-    assert state.method == "robust" and BrowserState(Core()).method == "robust"
+    assert state.method == DEFAULT_METHOD and BrowserState(Core()).method == DEFAULT_METHOD
     _three_poses(state)
     state.set_delta(0.3)  # before a run: nothing to scale yet
     q = state.build_query()
-    assert q.method == "robust" and q.delta is None and q.radius_scale is None
+    assert q.method == DEFAULT_METHOD and q.delta is None and q.radius_scale is None
     assert state.run_query()
     assert state.delta == pytest.approx(FAKE_AUTO_RADIUS)  # the slider starts where the engine put it
     assert state.calls["last"].delta is None and len(state.rows) == 3
     state.set_delta(0.8)
     assert state.radius_scale == pytest.approx(2.0) and state.build_query().radius_scale == pytest.approx(2.0)
     d = state.query_dict()
-    assert d["method"] == "robust" and d["radius_scale"] == pytest.approx(2.0) and "delta" not in d
+    assert d["method"] == DEFAULT_METHOD and d["radius_scale"] == pytest.approx(2.0) and "delta" not in d
     assert state.save_query(tmp_path / "q.json")
     saved = json.loads((tmp_path / "q.json").read_text())
-    assert saved["method"] == "robust" and saved["radius_scale"] == pytest.approx(2.0) and saved["delta"] is None
+    assert saved["method"] == DEFAULT_METHOD and saved["radius_scale"] == pytest.approx(2.0) and saved["delta"] is None
     assert state.run_query() and state.delta == pytest.approx(0.8)  # re-run keeps the scale
     assert state.suggest_delta() == pytest.approx(FAKE_AUTO_RADIUS)  # robust: back to the automatic radii
     assert state.radius_scale == 1.0 and "radius_scale" not in state.query_dict()
@@ -417,7 +418,7 @@ def test_query_files_and_autosave_without_method_are_robust(state, tmp_path):
     state.set_method("paper")
     (tmp_path / "plain.json").write_text(json.dumps({"clip": "m0.bvh", "key_poses": [[5], [18], [31]]}))
     assert state.load_query(tmp_path / "plain.json")
-    assert state.method == "robust" and state.calls["last"].delta is None
+    assert state.method == DEFAULT_METHOD and state.calls["last"].delta is None
     (tmp_path / "scaled.json").write_text(json.dumps(
         {"clip": "m0.bvh", "key_poses": [[5], [18], [31]], "method": "robust", "radius_scale": 0.5}))
     assert state.load_query(tmp_path / "scaled.json")
@@ -435,4 +436,4 @@ def test_query_files_and_autosave_without_method_are_robust(state, tmp_path):
     s2 = BrowserState(core, autosave_path=state.autosave_path)
     s2.method = "paper"
     s2.open_library(tmp_path, wait=True)
-    assert s2.selected == 2 and s2.method == "robust" and s2.build_query().delta is None
+    assert s2.selected == 2 and s2.method == DEFAULT_METHOD and s2.build_query().delta is None

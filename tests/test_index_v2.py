@@ -17,6 +17,7 @@ from mocapsphere_core import index as index_module
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.frame_arrays import FRAME_ARRAYS, FrameArraySpec, register_frame_array
 from mocapsphere_core.index import LOCK, MANIFEST, OldIndexFormat, build_index, load_index
+from mocapsphere_core.methods import DEFAULT_METHOD, get_method
 from mocapsphere_core.motion import load_motion
 
 # A CLI query in a fresh process, recording every file it opens (Python's audit hook sees every
@@ -89,7 +90,7 @@ def test_three_queries_in_new_processes_read_no_library_file_and_leave_nothing(l
     subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "index", str(library), "--out", str(out),
                     "--quiet", "--workers", "1"], check=True, env=env, capture_output=True)
     clip = load_motion(library / "m1.bvh")
-    query = tmp_path / "q.json"  # the default method: it reads the motion channels too
+    query = tmp_path / "q.json"  # the default method: it reads the motion channels and hands too
     query.write_text(json.dumps({"clip": "m1.bvh", "key_poses": [[5], [15], [25]]}))
     outputs = []
     for _ in range(3):
@@ -98,7 +99,9 @@ def test_three_queries_in_new_processes_read_no_library_file_and_leave_nothing(l
         report = json.loads(run.stderr.strip().splitlines()[-1])
         assert report["code"] == 0, run.stderr
         assert report["opened"] == [], report["opened"]  # neither the clip nor any other library file
-        assert "manifest.json" in report["index_files"] and len(report["index_files"]) == 3  # the hook sees opens
+        # the hook sees opens: the manifest and exactly the arrays the default method reads
+        assert sorted(n.split("-")[0] for n in report["index_files"] if n != "manifest.json") == \
+            sorted(get_method(DEFAULT_METHOD).arrays) and "manifest.json" in report["index_files"]
         outputs.append(json.loads(run.stdout))
     assert outputs[0] == outputs[1] == outputs[2] and outputs[0]["results"]
     assert outputs[0]["results"][0]["file"] == "m1.bvh" and len(clip.features) == 45

@@ -6,6 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocapsphere_core.methods import DEFAULT_METHOD
 from mocapsphere_core.evaluate import leave_one_out, loo_queries, loo_query, loo_table
 from mocapsphere_core.query import run_query
 from synthetic import library_index
@@ -48,11 +49,11 @@ def test_leave_one_out_records_and_table():
     recs = leave_one_out(index, labels)
     assert len(recs) == 9
     for r in recs:
-        for k in ("paper_auto", "paper_best", "robust_auto", "robust_best"):
+        for k in ("paper_auto", "paper_best", "default_auto", "default_best"):
             assert 0.0 <= r[k] <= 1.0
         assert r["paper_best"] >= r["paper_auto"]  # the sweep includes the automatic delta
     # Three cleanly different loops: the default method finds each class exactly.
-    assert all(r["robust_auto"] == 1.0 for r in recs)
+    assert all(r["default_auto"] == 1.0 for r in recs)
     table = loo_table(recs)
     assert "| walk | 3 |" in table and "**mean over classes**" in table and "odd" not in table
     recs[0]["label"] = "other"
@@ -76,15 +77,15 @@ def test_cli_loo_on_real_cmu_files(tmp_path, capsys, monkeypatch):
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--json", str(tmp_path / "loo.json")]) == 0
     out = capsys.readouterr().out
-    assert "| walk | 3 |" in out and "| run | 3 |" in out and "robust @ auto" in out and "robust AP" in out
+    assert "| walk | 3 |" in out and "| run | 3 |" in out and f"{DEFAULT_METHOD} @ auto" in out and f"{DEFAULT_METHOD} AP" in out
     assert "paper @ best delta" in out and (tmp_path / "loo.json").is_file()
     records = json.loads((tmp_path / "loo.json").read_text())
     assert records and all({"label", "paper_best", "default_auto", "default_ap", "paper_ap"} <= set(r) for r in records)
     assert all(0.0 <= r[k] <= 1.0 for r in records for k in ("paper_best", "default_auto", "default_ap", "paper_ap"))
-    assert all(r["default_auto"] == r["robust_auto"] and r["default_method"] == "robust" for r in records)
+    assert all(r["default_auto"] == r[f"{DEFAULT_METHOD}_auto"] and r["default_method"] == DEFAULT_METHOD for r in records)
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--method", "paper"]) == 0
-    assert "robust" not in capsys.readouterr().out
+    assert DEFAULT_METHOD not in capsys.readouterr().out
 
 
 def test_average_precision_over_the_full_ranking():

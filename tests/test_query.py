@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from mocapsphere_core.methods import DEFAULT_METHOD
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.query import (FALLBACK_DELTA, Query, default_delta, format_results_table,
                                     load_query, run_query, save_query)
@@ -148,7 +149,7 @@ def test_save_load_roundtrip(tmp_path):
     query = Query.from_dict({"clip": "x.bvh", "key_poses": [[1, 5], [9]], "name": "walk", "frame_range": [0, 20]})
     save_query(query, tmp_path / "q.json")
     back = load_query(tmp_path / "q.json")
-    assert back == query and back.method == "robust" and back.delta is None  # the default method
+    assert back == query and back.method == DEFAULT_METHOD and back.delta is None  # the default method
     assert back.source == str(tmp_path / "q.json")
 
 

@@ -51,10 +51,10 @@ def robust_run(index, q, weights=NO_CHANNELS):
     return run_robust(index, q, QueryClip(index, q, clip), weights=weights)
 
 
-def test_default_method_is_robust_and_paper_stays_available():
-    assert DEFAULT_METHOD == "robust"
+def test_robust_and_paper_stay_available():
+    assert DEFAULT_METHOD == "verified"  # the default since issue 9; robust stays selectable
     idx = make({"q.bvh": runs((1, 5), (2, 5), (3, 5))})
-    q = Query.from_dict({"clip": "q.bvh", "key_poses": [[2], [7], [12]]})
+    q = Query.from_dict({"clip": "q.bvh", "key_poses": [[2], [7], [12]], "method": "robust"})
     assert q.method == "robust" and isinstance(run_query(idx, q, clip_features=idx.features), RobustResult)
     paper = run_query(idx, query("q.bvh", [[2], [7], [12]], 0.5, "paper"), clip_features=idx.features)
     assert isinstance(paper, QueryResult)
