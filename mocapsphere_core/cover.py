@@ -286,6 +286,10 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
     # block is the plain rows side by side.
     col_weights = np.concatenate([np.ones(d, np.float32)] + [np.asarray(w, np.float32) for _, w in extra])
     neg2_t = np.ascontiguousarray(neg2_t * col_weights[:, None], dtype=np.float32)
+    # Per source its rows of the product's right operand: the features' and each extra array's own
+    # product, summed (two thin products cost less than copying the rows side by side).
+    cuts = np.cumsum([0, d] + widths)
+    operands = [np.ascontiguousarray(neg2_t[cuts[i]:cuts[i + 1]]) for i in range(len(cuts) - 1)]
     csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
     if scales is not None:
         scales = np.asarray(scales, dtype=np.float32)
@@ -306,24 +310,23 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         landing = np.empty((block_rows, rows_total), dtype=np.float32)
         own = np.empty((p, block_rows), dtype=np.float32)
         flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
-        wide = np.empty((block_rows, dim), dtype=np.float32) if extra else None
+        spare = np.empty((block_rows, rows_total), dtype=np.float32) if extra else None
         for a in range(lo, hi, block_rows):  # loop over blocks, not frames
             b = min(a + block_rows, hi) - a
             block = np.asarray(features[a:a + b], dtype=np.float32)
-            if extra:
-                parts = [np.asarray(x[a:a + b], np.float32) for x, _ in extra]
-                if row_sq is None:
-                    sq = np.einsum("ij,ij->i", block, block)
-                    for x, w2 in zip(parts, sq_weights):
-                        sq = sq + x * x @ w2
-                block = np.concatenate([block] + parts, axis=1, out=wide[:b])
+            parts = [np.asarray(x[a:a + b], np.float32) for x, _ in extra]
             if row_sq is not None:
                 sq = row_sq[a:a + b]
-            elif not extra:
+            else:
                 sq = np.einsum("ij,ij->i", block, block)
+                for x, w2 in zip(parts, sq_weights):
+                    sq = sq + x * x @ w2
             # (b, M) = -2 a.c: BLAS runs this orientation at full vector width (the (M, b) one fills
             # only M of its lanes); one transposed copy then makes every reduction a pass over rows.
-            np.matmul(block, neg2_t, out=landing[:b])
+            np.matmul(block, operands[0], out=landing[:b])
+            for x, operand in zip(parts, operands[1:]):
+                np.matmul(x, operand, out=spare[:b])
+                landing[:b] += spare[:b]
             prod = part[:, :b]
             np.add(landing[:b].T, csq, out=prod)  # the transposed copy and the + ||c||^2 in one pass
             if padded:

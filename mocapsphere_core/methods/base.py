@@ -152,8 +152,9 @@ class CoverResult:
 
     # -- what a method provides ---------------------------------------------------------------
 
-    def covered(self, delta: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``."""
+    def covered(self, delta: float) -> tuple:
+        """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``; a method
+        that has gathered their motions already may return ``(rows, labels, motion (c,))``."""
         raise NotImplementedError
 
     def closeness(self, delta: float, rows: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -199,8 +200,9 @@ class CoverResult:
     def _pass(self, delta: float) -> _Pass:
         """The one threshold pass at ``delta`` (cached for the last delta)."""
         if self._pass_cache[0] != delta:
-            rows, labels = self.covered(delta)
-            values, rs, re_, motion = simplify_covered(rows, labels, self._row_motion[rows])
+            out = self.covered(delta)
+            rows, labels = out[0], out[1]
+            values, rs, re_, motion = simplify_covered(rows, labels, out[2] if len(out) > 2 else self._row_motion[rows])
             self._pass_cache = (delta, _Pass(rows, labels, values, rs, re_, motion))
         return self._pass_cache[1]
 

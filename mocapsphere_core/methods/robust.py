@@ -71,23 +71,31 @@ def min_run_frames(frame_time) -> np.ndarray:
     return np.maximum(1, np.ceil(MIN_RUN_S / np.asarray(frame_time, np.float64) - 1e-9)).astype(np.int64)
 
 
-def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run: np.ndarray):
-    """Rule 2 on covered rows: ``(rows, labels)`` without the runs shorter than their ``min_run``.
+def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run):
+    """Rule 2 on covered rows: ``(rows, labels, groups)`` without the runs shorter than their group's
+    minimum.
 
     Args:
         rows: ``(c,)`` sorted covered rows; labels: ``(c,)`` their poses.
         groups: ``(c,)`` motion of each row (a run never crosses motions).
-        min_run: ``(c,)`` minimum run length in frames of each row's motion.
+        min_run: ``(motions,)`` minimum run length in frames per motion (looked up at run starts
+            only), or one int for every row.
     """
     if rows.size == 0:
-        return rows, labels
+        return rows, labels, groups
     brk = np.empty(rows.size, dtype=bool)
     brk[0] = True
-    brk[1:] = (np.diff(rows) != 1) | (labels[1:] != labels[:-1]) | (groups[1:] != groups[:-1])
+    np.not_equal(rows[1:] - rows[:-1], 1, out=brk[1:])
+    brk[1:] |= labels[1:] != labels[:-1]
+    brk[1:] |= groups[1:] != groups[:-1]
     first = np.flatnonzero(brk)
     length = np.diff(np.r_[first, rows.size])
-    keep = np.repeat(length >= min_run[first], length)
-    return rows[keep], labels[keep]
+    need = min_run[groups[first]] if isinstance(min_run, np.ndarray) else min_run
+    short = length < need
+    if not short.any():
+        return rows, labels, groups
+    keep = np.repeat(~short, length)
+    return rows[keep], labels[keep], groups[keep]
 
 
 class RobustResult(CoverResult):
@@ -126,8 +134,7 @@ class RobustResult(CoverResult):
 
     def covered(self, delta):
         rows = np.flatnonzero(self.relative <= self._limit(delta))
-        motion = self._row_motion[rows]
-        return drop_short_runs(rows, self.nearest[rows], motion, self._min_run[motion])
+        return drop_short_runs(rows, self.nearest[rows], self._row_motion[rows], self._min_run)
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
@@ -141,7 +148,7 @@ class RobustResult(CoverResult):
     def coverage(self, delta=None) -> np.ndarray:
         """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
         rows = self._pass(self._delta(delta)).rows
-        inside = np.bincount(self._row_motion[rows], minlength=len(self.entries))
+        inside = np.diff(np.searchsorted(rows, self.starts))  # rows are sorted: counts per motion
         return inside / np.maximum(self._valid_count, 1)
 
     def clip_coverage(self, delta=None) -> float:
@@ -151,7 +158,7 @@ class RobustResult(CoverResult):
         rel = self.clip_relative
         rows = np.flatnonzero(rel <= self._limit(self._delta(delta)))
         zeros = np.zeros(rows.size, np.int32)
-        rows, _ = drop_short_runs(rows, self.clip_nearest[rows], zeros, np.full(rows.size, self._clip_min_run))
+        rows = drop_short_runs(rows, self.clip_nearest[rows], zeros, self._clip_min_run)[0]
         return rows.size / max(1, int(np.isfinite(rel).sum()))
 
     def filter_matches(self, delta, kinds, segs):
