@@ -375,6 +375,8 @@ def main(argv=None) -> int:
     ap.add_argument("--crossover-python", default="/tmp/benchvenv/bin/python")
     ap.add_argument("--no-crossover", action="store_true")
     ap.add_argument("--workers", type=int, default=None, help="mocapsphere index --workers")
+    ap.add_argument("--reuse-index", action="store_true",
+                    help="keep an existing index folder (the build column then times an incremental run)")
     # internal: the phases that run in their own processes
     ap.add_argument("--query-phase", metavar="INDEX", help=argparse.SUPPRESS)
     ap.add_argument("--memory-phase", metavar="INDEX", help=argparse.SUPPRESS)
@@ -418,7 +420,8 @@ def main(argv=None) -> int:
     for target in sizes:
         lib, copies, nfiles = make_library(work, target)
         out = work / f"index-{copies}x"
-        shutil.rmtree(out, ignore_errors=True)
+        if not args.reuse_index:
+            shutil.rmtree(out, ignore_errors=True)
         for p in lib.rglob("*.bvh"):  # page cache warm, as on a second run over a local disk
             with open(p, "rb") as fh:
                 while fh.read(1 << 24):
