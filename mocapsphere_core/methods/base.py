@@ -266,22 +266,21 @@ class CoverResult:
         if seg_s.size == 0:
             return np.zeros(n)
         ps = self._pass(delta)
-        # Only the covered rows inside matched motions matter: restrict the prefix sum to those.
-        lo = np.searchsorted(ps.rows, seg_s[0])
-        hi = np.searchsorted(ps.rows, seg_e.max(), side="right")
-        covered = ps.rows[lo:hi]
-        closeness = np.empty(covered.size + 1)
-        closeness[0] = 0.0
-        np.cumsum(self.closeness(delta, covered, ps.labels[lo:hi]), out=closeness[1:])
         # Merge overlapping segments so no row counts twice (rows of different motions never overlap).
         reach = np.maximum.accumulate(seg_e)
         new = np.ones(seg_s.size, dtype=bool)
         new[1:] = seg_s[1:] > reach[:-1]
         first = np.flatnonzero(new)
-        a = np.searchsorted(covered, seg_s[first], side="left")
-        b = np.searchsorted(covered, np.maximum.reduceat(seg_e, first), side="right")
-        total = np.bincount(seg_m[first], weights=closeness[b] - closeness[a], minlength=n)
-        count = np.bincount(seg_m[first], weights=(b - a).astype(np.float64), minlength=n)
+        a = np.searchsorted(ps.rows, seg_s[first], side="left")
+        b = np.searchsorted(ps.rows, np.maximum.reduceat(seg_e, first), side="right")
+        # The covered rows inside the merged segments, summed per motion by bincount (in row order):
+        # a motion's score depends on its own rows only, never on where it sits in the library (a
+        # prefix sum over the library did), so a shard scores it exactly as the whole library does.
+        size = b - a
+        pos = np.arange(int(size.sum())) + np.repeat(a - (np.cumsum(size) - size), size)
+        owner = np.repeat(seg_m[first], size)
+        total = np.bincount(owner, weights=self.closeness(delta, ps.rows[pos], ps.labels[pos]), minlength=n)
+        count = np.bincount(owner, minlength=n)
         return self.score_factor(kinds) * np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
     def at_delta(self, delta=None) -> list[Match]:
@@ -328,8 +327,13 @@ class CoverResult:
         """``{"delta": D, ..., "results": [{"file", "match", "score", "segments"}, ...]}`` in rank order."""
         delta = self._delta(delta)
         return {"delta": delta, **self.json_extra(delta),
-                "results": [{"file": m.file, "match": m.match, "score": round(m.score, 6),
-                             "segments": m.segments} for m in self.at_delta(delta)]}
+                "results": [self.json_row(m) for m in self.at_delta(delta)]}
+
+    @staticmethod
+    def json_row(match: Match) -> dict:
+        """One match as a :meth:`to_json` result row (score rounded to 6 places)."""
+        return {"file": match.file, "match": match.match, "score": round(match.score, 6),
+                "segments": match.segments}
 
     @cached_property
     def distances(self) -> np.ndarray:
