@@ -24,6 +24,8 @@ changes, each rule aimed at a measured failure of the paper's method:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ..channels import weight_vector
@@ -132,9 +134,35 @@ class RobustResult(CoverResult):
     def _limit(self, delta: float) -> np.float32:
         return np.float32(delta / self.delta)
 
+    @cached_property
+    def _segment_start(self) -> np.ndarray:
+        """``(total_frames + 1,)`` bool, threshold-free: True where a row starts a new stretch of one
+        nearest pose within one motion (a covered run can only start there or after an uncovered
+        row), and on the sentinel row past the end."""
+        n = self.nearest.size
+        out = np.ones(n + 1, dtype=bool)
+        if n:
+            out[1:n] = (self.nearest[1:] != self.nearest[:-1]) | (self._row_motion[1:] != self._row_motion[:-1])
+        return out
+
     def covered(self, delta):
-        rows = np.flatnonzero(self.relative <= self._limit(delta))
-        return drop_short_runs(rows, self.nearest[rows], self._row_motion[rows], self._min_run)
+        # Rule 2 from whole-index masks (one byte per row): runs start where a covered row follows an
+        # uncovered one or a new pose stretch, and end before the next start; the short runs' rows
+        # are then dropped from the covered rows.
+        n = self.relative.size
+        mask = np.zeros(n + 1, dtype=bool)
+        np.less_equal(self.relative, self._limit(delta), out=mask[:n])
+        edge = self._segment_start
+        begin = mask[:n].copy()
+        begin[1:] &= ~mask[:n - 1] | edge[1:n]
+        finish = mask[:n] & (~mask[1:] | edge[1:])
+        first, last = np.flatnonzero(begin), np.flatnonzero(finish)
+        length = last - first + 1
+        short = length < self._min_run[self._row_motion[first]]
+        rows = np.flatnonzero(mask[:n])  # the runs' rows, in run order
+        if short.any():
+            rows = rows[np.repeat(~short, length)]
+        return rows, self.nearest[rows], self._row_motion[rows]
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
