@@ -242,7 +242,7 @@ def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
     return out
 
 
-def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None,
+def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None, invalid=None,
                  block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
 
@@ -256,6 +256,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         row_sq: optional ``(n,)`` float32 squared norm of each full row (features and weighted
             extra columns, :func:`row_norms_sq`): a per-index table that saves one pass per query.
         valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
+        invalid: optional int array of the rows that get ``inf`` (the same, when they are few and
+            known in advance: a per-index table saves a pass over the mask).
     Returns:
         ``(best (n,) int16 1-based pose, value (n,) float32)``: ``value = min_k d_k / s_k`` and
         ``best`` its pose, ties to the lower pose number. Without ``scales`` and ``extra`` these are
@@ -368,4 +370,6 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
                 pass
     if valid is not None:
         value[~np.asarray(valid, dtype=bool)] = np.inf
+    if invalid is not None:
+        value[np.asarray(invalid, dtype=np.int64)] = np.inf
     return best, value

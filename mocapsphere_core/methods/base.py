@@ -107,6 +107,11 @@ def features_row_sq(index) -> np.ndarray:
     return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
 
 
+def invalid_rows(index) -> np.ndarray:
+    """``(k,)`` int64 rows before each motion's ``first_frame`` (never covered), kept per index object."""
+    return index.derived("invalid_rows", lambda: np.flatnonzero(~index.row_tables()[0]))
+
+
 @dataclass
 class _Pass:
     """One delta's threshold pass over the whole index (global rows): ``rows (c,)`` covered rows and

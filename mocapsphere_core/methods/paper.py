@@ -12,7 +12,7 @@ from ..cover import nearest_pose_distances, pose_minimum
 from ..errors import MocapError
 from ..radii import default_delta
 from ..protocols import IndexLike
-from .base import CoverResult, QueryClip, features_row_sq
+from .base import CoverResult, QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 
 NAME = "paper"
@@ -58,8 +58,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> PaperResult:
     if features.ndim != 2 or features.shape[1] != centres[0].shape[1]:
         raise MocapError(f"index features have shape {features.shape}, clip features have "
                          f"{centres[0].shape[1]} columns", path=query.source)
-    valid, _ = index.row_tables()
-    nearest, min_distance = pose_minimum(features, centres, row_sq=features_row_sq(index), valid=valid)
+    nearest, min_distance = pose_minimum(features, centres, row_sq=features_row_sq(index),
+                                         invalid=invalid_rows(index))
     auto = default_delta(centres)
     delta = query.delta if query.delta is not None else auto
     return PaperResult(index, query, centres, nearest, min_distance, delta, auto)

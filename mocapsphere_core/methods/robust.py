@@ -34,7 +34,7 @@ from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
 from ..protocols import IndexLike
-from .base import CoverResult, QueryClip, features_row_sq
+from .base import CoverResult, QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -249,8 +249,7 @@ def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> Rob
     else:  # automatic, times the query's radius_scale (the app's slider as a file field)
         radii = auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
-    valid, _ = index.row_tables()
-    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid,
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, invalid=invalid_rows(index),
                                      row_sq=library_row_sq(index, w))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
