@@ -124,7 +124,8 @@ def motion_channels(path, frame_time: float | None = None) -> np.ndarray:
     from .skeletons import detect_roles
 
     bvh = read_bvh(path, frame_time=frame_time)
-    roles = detect_roles(bvh.hierarchy.names, bvh.hierarchy.parents, path=str(path))
+    roles = detect_roles(bvh.hierarchy.names, bvh.hierarchy.parents, path=str(path),
+                         offsets=bvh.hierarchy.offsets)
     joints = roles.feature_joints()
     return channels_from_positions(world_positions(bvh, joints), roles.subset(joints), bvh.frame_time)
 

@@ -73,7 +73,8 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
     """The :class:`Motion` of an already parsed file (see :func:`load_motion`)."""
     path = bvh.path
     hier = bvh.hierarchy
-    roles = detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path)
+    roles = detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path,
+                         offsets=hier.offsets)
     if bvh.num_frames == 0:
         raise MocapError("no frames", path)
     if positions:

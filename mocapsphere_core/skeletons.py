@@ -94,6 +94,10 @@ BUILTIN_KINDS: tuple[SkeletonKind, ...] = (
           "hip", "upperback", ("lfemur", "rfemur"), ("ltibia", "rtibia"), ("lfoot", "rfoot"),
           ("lhumerus", "rhumerus"), ("lradius", "rradius"), ("lwrist", "rwrist"),
           signature=("lowerback",)),
+    _kind("cmu_asf", "CMU ASF/AMC, the database's native format (bones named as in the ASF)",
+          "root", "upperback", ("lfemur", "rfemur"), ("ltibia", "rtibia"), ("lfoot", "rfoot"),
+          ("lhumerus", "rhumerus"), ("lradius", "rradius"), ("lwrist", "rwrist"),
+          signature=("lowerback", "lhipjoint")),
     _kind("mixamo", "Mixamo / generic humanoid names (any 'prefix:' namespace is ignored)",
           "Hips", "Spine", ("LeftUpLeg", "RightUpLeg"), ("LeftLeg", "RightLeg"),
           ("LeftFoot", "RightFoot"), ("LeftArm", "RightArm"), ("LeftForeArm", "RightForeArm"),
@@ -111,6 +115,8 @@ class SkeletonRoles:
         limbs: ``(8, 2)`` int64 (start, end) joint index of each limb vector, in :data:`LIMB_ORDER`.
         side: ``(joints,)`` int8 per joint: -1 right, 0 centre, +1 left.
         synthetic_first_frame: frame 0 is a converter's T-pose.
+        reasons: role -> why that joint was chosen (table entry, name, topology), for
+            ``mocapsphere skeleton``.
     """
 
     kind: str
@@ -118,6 +124,7 @@ class SkeletonRoles:
     limbs: np.ndarray
     side: np.ndarray
     synthetic_first_frame: bool = False
+    reasons: Mapping[str, str] | None = None
 
     @property
     def root(self) -> int:
@@ -145,7 +152,7 @@ class SkeletonRoles:
         slot = {j: i for i, j in enumerate(joints)}
         return SkeletonRoles(self.kind, {r: slot[j] for r, j in self.joints.items()},
                              np.vectorize(slot.__getitem__)(self.limbs), self.side[joints],
-                             self.synthetic_first_frame)
+                             self.synthetic_first_frame, self.reasons)
 
 
 def normalise_name(name: str) -> str:
@@ -196,36 +203,45 @@ def load_role_table(path: str | Path) -> tuple[SkeletonKind, ...]:
     return tuple(kinds)
 
 
+#: ``SkeletonRoles.kind`` of skeletons found by :mod:`.skeleton_detect` rather than the table.
+DETECTED_KIND = "detected"
+
+
 def detect_roles(names: Sequence[str], parents: np.ndarray, *,
-                 extra: Iterable[SkeletonKind] = (), path: str | None = None) -> SkeletonRoles:
-    """Find the table entry matching a hierarchy's joint names and resolve its roles.
+                 extra: Iterable[SkeletonKind] = (), path: str | None = None,
+                 offsets: np.ndarray | None = None) -> SkeletonRoles:
+    """Find the table entry matching a hierarchy's joint names and resolve its roles; when none
+    matches, find the roles from names and topology (:func:`.skeleton_detect.detect_human`).
 
     User kinds in ``extra`` are tried before the built-in ones.
 
     Args:
         names: joint names, ``joints`` of them.
         parents: ``(joints,)`` parent indices (-1 for roots), to derive left/right sides.
+        offsets: ``(joints, 3)`` rest OFFSETs, for the geometric checks of the fallback.
+    Raises:
+        MocapError: ``"not a human skeleton: ..."`` when neither the table nor detection finds one.
     """
     lookup: dict[str, int] = {}
     for index, name in enumerate(names):
         lookup.setdefault(normalise_name(name), index)
-    kinds = (*extra, *BUILTIN_KINDS)
-    best_missing: tuple[int, SkeletonKind, list[str]] | None = None
-    for kind in kinds:
+    for kind in (*extra, *BUILTIN_KINDS):
         missing = sorted(kind.required_names() - lookup.keys())
         if not missing:
             joints = {role: lookup[normalise_name(joint)] for role, joint in kind.roles.items()}
             limbs = np.array([[joints[a], joints[b]] for a, b in (LIMB_ROLES[n] for n in LIMB_ORDER)],
                              dtype=np.int64)
+            reasons = {role: f"role table {kind.name}" for role in kind.roles}
             return SkeletonRoles(kind.name, joints, limbs, joint_sides(parents, joints),
-                                 kind.synthetic_first_frame)
-        if best_missing is None or len(missing) < best_missing[0]:
-            best_missing = (len(missing), kind, missing)
-    assert best_missing is not None
-    _, kind, missing = best_missing
-    raise MocapError(
-        f"unknown skeleton: no role table matches its joint names (closest: {kind.name}, "
-        f"missing {', '.join(missing[:6])}); add the skeleton with a role table file", path)
+                                 kind.synthetic_first_frame, reasons)
+    from .skeleton_detect import detect_human  # the fallback when no table entry matches
+
+    found = detect_human(names, parents, offsets, path=path)
+    joints = dict(found.joints)
+    limbs = np.array([[joints[a], joints[b]] for a, b in (LIMB_ROLES[n] for n in LIMB_ORDER)],
+                     dtype=np.int64)
+    return SkeletonRoles(DETECTED_KIND, joints, limbs, joint_sides(parents, joints), False,
+                         dict(found.reasons))
 
 
 def joint_sides(parents: np.ndarray, joints: Mapping[str, int]) -> np.ndarray:

@@ -389,7 +389,7 @@ def test_seeds_themselves_are_valid():
     *humanoids, odd = synthetic_seeds()
     for data in humanoids + (real_seeds() if SHARED_DATA.is_dir() else []):
         assert run_case(data) == ("valid", None)
-    assert run_case(odd) == ("parsed, motion error: unknown skeleton: no role table", None)
+    assert run_case(odd) == ("parsed, motion error: not a human skeleton: names", None)
 
 
 def test_engine_is_deterministic():

@@ -157,7 +157,7 @@ def test_mixed_folder_indexes_good_and_reports_every_broken(library, tmp_path):
     assert set(errors) == {f"bad/{n}" for n in [*BROKEN, "unknown.bvh", "fifo.bvh"]}
     assert "truncated" in errors["bad/truncated.bvh"] and "NaN" in errors["bad/nan.bvh"]
     assert "empty" in errors["bad/empty.bvh"] and "binary" in errors["bad/binary.bvh"]
-    assert "unknown skeleton" in errors["bad/unknown.bvh"] and "regular file" in errors["bad/fifo.bvh"]
+    assert "not a human skeleton" in errors["bad/unknown.bvh"] and "regular file" in errors["bad/fifo.bvh"]
     assert ":3:" in errors["bad/garbage.bvh"] or ":4:" in errors["bad/garbage.bvh"]  # the OFFSET line
     loaded = load_index(tmp_path / "idx")
     assert {e.path for e in loaded.errors} == set(errors)

@@ -76,7 +76,7 @@ def test_no_frames_and_unknown_skeleton_are_errors(tmp_path):
         load_motion(empty)
     assert info.value.path == str(empty)
     odd = syn.joint("a", (0, 0, 0), syn.ROOT6, [syn.joint("b", (0, 1, 0))])
-    with pytest.raises(MocapError, match="unknown skeleton"):
+    with pytest.raises(MocapError, match="not a human skeleton"):
         motion_from_bvh(parse_bvh(syn.write_bvh(odd, np.zeros((2, 9))), "odd.bvh"))
 
 

@@ -86,9 +86,9 @@ def test_user_table_json_and_toml(tmp_path, suffix):
     kinds = load_role_table(path)
     assert [k.name for k in kinds] == ["my_rig"] and kinds[0].synthetic_first_frame
     hier = hierarchy_of(renamed(syn.humanoid("bandai_namco"), RIG))
-    with pytest.raises(MocapError, match="unknown skeleton"):
-        detect_roles(hier.names, hier.parents)
-    roles = detect_roles(hier.names, hier.parents, extra=kinds)
+    found = detect_roles(hier.names, hier.parents)  # the names alone find it (not the table) ...
+    assert found.kind == "detected" and hier.names[found.hip_left] == "thigh_l"
+    roles = detect_roles(hier.names, hier.parents, extra=kinds)  # ... and the user's table wins
     assert roles.kind == "my_rig" and roles.synthetic_first_frame
     assert hier.names[roles.hip_left] == "thigh_l" and hier.names[roles.spine_top] == "spine_02"
 
@@ -131,9 +131,10 @@ def test_unknown_skeleton_is_a_clear_error():
     leaf = syn.joint("b", (0, 1, 0))
     hier = hierarchy_of(syn.joint("a", (0, 0, 0), syn.ROOT6, [leaf]))
     with pytest.raises(MocapError) as info:
-        detect_roles(hier.names, hier.parents, path="rig.bvh")
+        detect_roles(hier.names, hier.parents, path="rig.bvh", offsets=hier.offsets)
     err = info.value
-    assert err.path == "rig.bvh" and "unknown skeleton" in err.reason and "role table" in err.reason
+    assert err.path == "rig.bvh" and err.reason.startswith("not a human skeleton: ")
+    assert "left hip-knee-ankle chain" in err.reason and "mirrored limb chains" in err.reason
 
 
 @pytest.mark.parametrize("kind", syn.HUMANOID_KINDS)
