@@ -118,12 +118,12 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
 
 
 def motion_channels(path, frame_time: float | None = None) -> np.ndarray:
-    """``(frames, 4)`` channels of one BVH file (only the body-frame joints are computed)."""
-    from .bvh import read_bvh
+    """``(frames, 4)`` channels of one motion file (only the body-frame joints are computed)."""
     from .kinematics import world_positions
+    from .readers import read_motion_file
     from .skeletons import detect_roles
 
-    bvh = read_bvh(path, frame_time=frame_time)
+    bvh = read_motion_file(path, frame_time=frame_time)[1]
     roles = detect_roles(bvh.hierarchy.names, bvh.hierarchy.parents, path=str(path),
                          offsets=bvh.hierarchy.offsets)
     joints = roles.feature_joints()

@@ -1,4 +1,4 @@
-"""``mocapsphere index|query|eval``: the command line over the core package.
+"""``mocapsphere index|query|eval|loo|skeleton|sample``: the command line over the core package.
 
 Exit status: 0 success, 1 some input failed (for ``index``: some files were skipped, the index
 of the good ones is still written), 2 a bad request (unreadable query, missing index...). Errors
@@ -42,16 +42,44 @@ def cmd_index(args) -> int:
     from .index import build_index
 
     start = time.perf_counter()
+    from .discover import describe_skipped
+    from .framerate import describe_contradiction, library_rate_contradictions
+
     index = build_index(args.data_dir, args.out, workers=args.workers,
                         progress=None if args.quiet else _progress_printer(),
                         frame_time=(1.0 / args.fps) if args.fps else None,
-                        include_tpose=args.include_tpose, skeletons=args.skeletons)
+                        include_tpose=args.include_tpose, skeletons=args.skeletons,
+                        fps_table=args.fps_table, asf=args.asf)
     seconds = time.perf_counter() - start
     for error in index.errors:
         print(f"skipped {error.path}: {error.error}", file=sys.stderr)
     print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
           f"-> {index.path}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
+    for line in describe_skipped(index.skipped):
+        print(f"not read: {line}")
+    for found in library_rate_contradictions(index):
+        print(f"frame rate: {describe_contradiction(found)}")
     return 1 if index.errors else 0
+
+
+def cmd_skeleton(args) -> int:
+    from .skeleton_report import report
+    from .skeletons import load_role_table
+
+    text, status = report(args.files, frame_time=(1.0 / args.fps) if args.fps else None,
+                          skeletons=load_role_table(args.skeletons) if args.skeletons else (), asf=args.asf)
+    print(text)
+    return status
+
+
+def cmd_sample(args) -> int:
+    from .sample import copy_sample, sample_dir
+
+    if args.copy:
+        print(copy_sample(args.copy))
+    else:
+        print(sample_dir())
+    return 0
 
 
 def _load(args):
@@ -132,8 +160,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--include-tpose", action="store_true",
                    help="also retrieve frame 0 of cgspeed CMU files (a synthetic T-pose)")
     p.add_argument("--skeletons", help="a JSON or TOML role table for further skeletons")
+    p.add_argument("--fps-table", help="CSV with columns file,fps: per-file frame rates (win over --fps)")
+    p.add_argument("--asf", help="ASF skeleton for .amc files whose folder has no SS.asf and not exactly one .asf")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_index)
+
+    p = sub.add_parser("skeleton", help="which skeleton each file has and why (or what was missing)")
+    p.add_argument("files", nargs="+", metavar="FILE", help="motion files or folders")
+    p.add_argument("--skeletons", help="a JSON or TOML role table for further skeletons")
+    p.add_argument("--fps", type=float, default=None, help="frame rate overriding the files'")
+    p.add_argument("--asf", help="ASF skeleton for .amc files")
+    p.set_defaults(func=cmd_skeleton)
+
+    p = sub.add_parser("sample", help="print the bundled CMU sample's folder (or copy it out)")
+    p.add_argument("--copy", metavar="DIR", help="copy the sample into DIR (created) and print it")
+    p.set_defaults(func=cmd_sample)
 
     p = sub.add_parser("query", help="run a query file against an index")
     p.add_argument("index", help="index folder, or the library folder of a default index")

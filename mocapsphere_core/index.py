@@ -29,10 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import parse_bvh
+from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
+from .framerate import frame_time_for, motion_speeds, read_fps_table
 from .motion import motion_from_bvh
+from .readers import read_motion_file
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
@@ -40,7 +42,6 @@ INDEX_VERSION = 1
 FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in the body frame
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
-BVH_SUFFIXES = (".bvh",)
 
 Progress = Callable[[int, int, str], None]
 
@@ -66,6 +67,7 @@ class IndexEntry:
     size: int
     mtime_ns: int
     sha1: str
+    speeds: dict | None = None  # framerate.motion_speeds: limb rad/s, root body heights/s
 
     @property
     def duration(self) -> float:
@@ -101,6 +103,7 @@ class LibraryIndex:
     starts: np.ndarray
     errors: list[IndexError_] = field(default_factory=list)
     settings: dict = field(default_factory=dict)
+    skipped: list[dict] = field(default_factory=list)  # discover.Discovery.records(): files not read
 
     def __len__(self) -> int:
         return len(self.entries)
@@ -157,14 +160,8 @@ def default_index_dir(data_dir: str | Path) -> Path:
 
 
 def find_bvh_files(data_dir: Path, skip: Path | None = None) -> list[Path]:
-    """BVH files below ``data_dir`` (recursive, sorted, hidden folders and ``skip`` left out)."""
-    found = []
-    skip = skip.resolve() if skip is not None else None
-    for folder, dirs, files in os.walk(data_dir, followlinks=False):
-        dirs[:] = sorted(d for d in dirs if not d.startswith(".")
-                         and (skip is None or Path(folder, d).resolve() != skip))
-        found.extend(Path(folder, f) for f in files if f.lower().endswith(BVH_SUFFIXES))
-    return sorted(found)
+    """Motion files below ``data_dir`` (BVH, AMC, ``.gz``; see :mod:`.discover`)."""
+    return find_motion_files(data_dir, skip).files
 
 
 def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray | None, str | None]:
@@ -174,21 +171,30 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray 
         info = os.stat(abs_path)
         if not stat.S_ISREG(info.st_mode):  # a FIFO or device would block or never end
             raise MocapError("not a regular file", abs_path)
-        with open(abs_path, "rb") as handle:
-            raw = handle.read()
-        bvh = parse_bvh(raw, abs_path, frame_time=settings.get("frame_time"))
+        raw, bvh = read_motion_file(abs_path, frame_time=frame_time_for(rel, settings), asf=settings.get("asf"))
         skeletons = _skeletons(settings.get("skeletons"))
         motion = motion_from_bvh(bvh, skeletons=skeletons,
                                  include_tpose=bool(settings.get("include_tpose")), positions=False)
         fields = dict(path=rel, frames=motion.num_frames, frame_time=motion.frame_time,
                       skeleton=motion.roles.kind, first_frame=motion.first_frame,
                       size=info.st_size, mtime_ns=info.st_mtime_ns,
-                      sha1=hashlib.sha1(raw).hexdigest())
+                      sha1=hashlib.sha1(raw).hexdigest(), speeds=_speeds(motion))
         return rel, fields, motion.features, None
     except MocapError as exc:
         return rel, None, None, str(exc)
     except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
         return rel, None, None, f"{abs_path}: {type(exc).__name__}: {exc}"
+
+
+def _speeds(motion) -> dict:
+    """Limb and root speeds of a motion loaded with ``positions=False`` (feature joints only)."""
+    roles = motion.roles.subset(motion.roles.feature_joints())
+    pos = motion.positions[motion.first_frame:]
+    j = roles.joints
+    leg = (np.linalg.norm(pos[:, j["hip_left"]] - pos[:, j["knee_left"]], axis=1)
+           + np.linalg.norm(pos[:, j["knee_left"]] - pos[:, j["ankle_left"]], axis=1))
+    return motion_speeds(motion.features[motion.first_frame:], pos[:, j["root"]],
+                         float(np.median(leg)) if len(leg) else 0.0, motion.frame_time)
 
 
 _SKELETON_CACHE: dict[str, tuple[SkeletonKind, ...]] = {}
@@ -232,7 +238,8 @@ class _Lock:
 def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers: int | None = None,
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
-                lock_timeout: float = 600.0) -> LibraryIndex:
+                lock_timeout: float = 600.0, fps_table: str | Path | None = None,
+                asf: str | Path | None = None) -> LibraryIndex:
     """Index every BVH file below ``data_dir``, re-reading only new or changed files.
 
     Args:
@@ -245,6 +252,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         include_tpose: retrieve frame 0 of dialects whose frame 0 is a synthetic T-pose.
         skeletons: a user role-table file (JSON or TOML) tried before the built-in table.
         lock_timeout: seconds to wait for another run on the same index folder.
+        fps_table: a CSV ``file,fps`` of per-file rates (recorded in the settings; wins over
+            ``frame_time``).
+        asf: the ASF skeleton for AMC files whose folder does not settle it.
     Returns:
         The new index. Files that failed are listed in ``errors``; the good ones are indexed.
     """
@@ -254,12 +264,15 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     out = Path(out) if out is not None else default_index_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
     settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
-                "skeletons": str(Path(skeletons).resolve()) if skeletons else None}
+                "skeletons": str(Path(skeletons).resolve()) if skeletons else None,
+                "fps_table": read_fps_table(fps_table) if fps_table else None,
+                "asf": str(Path(asf).resolve()) if asf else None}
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     with _Lock(out, lock_timeout):
         previous = _load_reusable(out, data_dir, settings)
-        files = find_bvh_files(data_dir, skip=out)
+        discovery = find_motion_files(data_dir, skip=out)
+        files = discovery.files
         rels = [f.relative_to(data_dir).as_posix() for f in files]
         reuse: dict[str, tuple[IndexEntry, np.ndarray]] = {}
         tasks = []
@@ -290,7 +303,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             blocks.append(np.asarray(feats, dtype=np.float32))
         features = np.concatenate(blocks) if blocks else np.empty((0, FEATURE_DIM), np.float32)
         starts = _row_starts(entries)
-        index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
+        index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings,
+                             discovery.records())
         write_index(index, out)
         # Free the in-memory matrix and its blocks before the reload maps the file: at 4M frames each
         # copy is 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB (bench_scale.py).
@@ -380,6 +394,7 @@ def write_index(index: LibraryIndex, out: Path) -> None:
         "features_sha256": _sha256_array(features),
         "motions": [asdict(e) for e in index.entries],
         "errors": [asdict(e) for e in index.errors],
+        "skipped": index.skipped,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     text = json.dumps(body, indent=1)
@@ -475,7 +490,7 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
     if int(starts[-1]) != shape[0]:
         raise MocapError("manifest frame counts do not add up to the feature matrix", manifest_path)
     return LibraryIndex(Path(manifest["data_dir"]), folder, entries, features, starts, errors,
-                        manifest["settings"])
+                        manifest["settings"], manifest.get("skipped", []))
 
 
 def stale_entries(index: LibraryIndex) -> list[str]:

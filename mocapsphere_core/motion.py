@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import BvhMotion, read_bvh
+from .bvh import BvhMotion
 from .errors import MocapError
 from .features import limb_features
 from .kinematics import world_positions
@@ -53,8 +53,9 @@ class Motion:
 
 def load_motion(path: str | Path, *, frame_time: float | None = None,
                 skeletons: Iterable[SkeletonKind] = (), include_tpose: bool = False,
-                positions: bool = True) -> Motion:
-    """Read a BVH file and compute what retrieval and display need.
+                positions: bool = True, asf: str | Path | None = None) -> Motion:
+    """Read a motion file (BVH or AMC, optionally ``.gz``) and compute what retrieval and
+    display need. An AMC becomes an equivalent BVH (:mod:`.asf`); ``asf`` is its ``--asf``.
 
     Args:
         frame_time: seconds per frame overriding the file's (a per-library setting).
@@ -64,7 +65,9 @@ def load_motion(path: str | Path, *, frame_time: float | None = None,
             features need (faster indexing) and leaves ``positions`` holding just those,
             ordered as ``roles.feature_joints()``.
     """
-    bvh = read_bvh(path, frame_time=frame_time)
+    from .readers import read_motion_file  # readers -> asf -> bvh; kept out of import time
+
+    bvh = read_motion_file(path, frame_time=frame_time, asf=asf)[1]
     return motion_from_bvh(bvh, skeletons=skeletons, include_tpose=include_tpose, positions=positions)
 
 
