@@ -396,7 +396,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="mocapsphere-browser",
                                 description="Retrieval browser: mark key poses on a clip, tune delta, "
                                             "watch the retrieved motions side by side.")
-    p.add_argument("data_dir", nargs="?", help="folder of BVH files (labels.csv beside it is read)")
+    p.add_argument("data_dir", nargs="?", help="folder of motion files (labels.csv beside it is read); "
+                                               "default: the folder opened last, on a first start the bundled CMU sample")
     p.add_argument("--query", help="load this query JSON after indexing (and run it)")
     p.add_argument("--script", help="JSON list of scripted actions (tests, screenshots)")
     p.add_argument("--screenshot", help="save a screenshot to this PNG at the end, then exit")
@@ -406,6 +407,10 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vsync (benchmarks)")
     p.add_argument("--no-restore", action="store_true", help="do not restore the autosaved query")
     p.add_argument("--workers", type=int, help="indexing processes (default: all cores)")
+    p.add_argument("--fps", type=float, help="frame rate of every file, overriding the files' (remembered per library)")
+    p.add_argument("--fps-table", help="CSV file,fps of per-file rates (remembered per library)")
+    p.add_argument("--skeletons", help="JSON or TOML role table for further skeletons (remembered per library)")
+    p.add_argument("--asf", help="ASF skeleton for .amc files (remembered per library)")
     return p.parse_args(argv)
 
 
@@ -427,8 +432,12 @@ def main(argv=None) -> int:
         except Exception as exc:
             print(f"mocapsphere-browser: {exc}", file=sys.stderr)
             return 2
-    if args.data_dir:
-        state.open_library(args.data_dir)
+    from app.startup import options_from_args, startup_library
+
+    folder, options, why = startup_library(args.data_dir, options_from_args(args))
+    if folder is not None:
+        state.info(f"opening {folder}: {why}")
+        state.open_library(folder, options=options)
         if args.script:
             actions.insert(0, {"wait_index": None})
     if args.query:

@@ -52,6 +52,7 @@ class Discovery:
     files: list[Path] = field(default_factory=list)
     skipped: Counter = field(default_factory=Counter)
     examples: dict = field(default_factory=dict)
+    other_suffixes: set = field(default_factory=set)
 
     def skip(self, what: str, reason: str, rel: str) -> None:
         self.skipped[(what, reason)] += 1
@@ -59,8 +60,13 @@ class Discovery:
 
     def records(self) -> list[dict]:
         """JSON-ready rows ``{"what", "reason", "count", "example"}``, most frequent first."""
-        return [{"what": w, "reason": r, "count": n, "example": self.examples[(w, r)]}
-                for (w, r), n in sorted(self.skipped.items(), key=lambda kv: (-kv[1], kv[0]))]
+        rows = []
+        for (w, r), n in sorted(self.skipped.items(), key=lambda kv: (-kv[1], kv[0])):
+            example = self.examples[(w, r)]
+            if w == "other files":
+                r = f"{r} ({', '.join(sorted(self.other_suffixes))})"
+            rows.append({"what": w, "reason": r, "count": n, "example": example})
+        return rows
 
 
 def describe_skipped(records: list[dict]) -> list[str]:
@@ -120,6 +126,7 @@ def find_motion_files(data_dir: str | Path, skip: Path | None = None) -> Discove
             elif _suffix(name).removesuffix(".gz") in KNOWN_UNSUPPORTED:
                 found.skip(f"{_suffix(name)} files", "format not supported", rel)
             else:
-                found.skip(f"other files ({_suffix(name)})", "not motion files", rel)
+                found.skip("other files", "not motion files", rel)
+                found.other_suffixes.add(_suffix(name))
     found.files.sort()
     return found

@@ -42,7 +42,7 @@ def test_discovery_counts_every_file_not_read(tmp_path):
     assert any(l.startswith("1 broken symlink: target missing") for l in lines)
     assert any(l.startswith("1 hidden folder: not searched") for l in lines)
     assert any(l.startswith("1 .c3d file: format not supported") for l in lines)
-    assert any(l.startswith("1 other file (.txt): not motion files") for l in lines)
+    assert any(l.startswith("1 other file: not motion files (.txt)") for l in lines)
     assert sum(r["count"] for r in found.records()) == 9  # .asf files are read with their .amc
 
 

@@ -1,4 +1,4 @@
-"""GLSL programs loaded from the repository's ``shaders/`` folder at run time.
+"""GLSL programs loaded at run time from ``shaders/``, shipped as the data package ``mocapsphere_shaders``.
 
 A missing file or a compiler/linker failure raises :class:`ShaderError`, which names the
 file and carries the GLSL compiler's own message.
@@ -12,7 +12,21 @@ from pathlib import Path
 
 import moderngl
 
-SHADER_DIR = Path(os.environ.get("MOCAPSPHERE_SHADERS", Path(__file__).resolve().parents[2] / "shaders"))
+def _installed_shaders() -> Path:
+    """The GLSL folder: the ``mocapsphere_shaders`` data package (the top-level ``shaders/``,
+    installed by the wheel and mapped by editable installs), else the source tree's."""
+    try:
+        from importlib import resources
+
+        folder = resources.files("mocapsphere_shaders")
+        if isinstance(folder, Path) and (folder / "figure.vert").is_file():
+            return folder
+    except (ImportError, TypeError):  # not installed: running from a source checkout
+        pass
+    return Path(__file__).resolve().parents[2] / "shaders"
+
+
+SHADER_DIR = Path(os.environ.get("MOCAPSPHERE_SHADERS") or _installed_shaders())
 
 
 class ShaderError(Exception):

@@ -46,6 +46,7 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.workers = workers
         # library
         self.data_dir: Path | None = None
+        self.index_options: dict = {}  # build_index options of the open library (app.startup)
         self.index = None
         self.indexing = False
         self.progress: tuple[int, int] = (0, 0)

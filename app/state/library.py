@@ -38,8 +38,14 @@ def read_labels_csv(path: Path) -> dict[str, str]:
 class LibraryActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``data_dir``, ``index``, ``indexing``, ``progress``, ``labels``, ``filter_text``."""
 
-    def open_library(self, data_dir: str | Path, *, wait: bool = False) -> None:
-        """Index ``data_dir`` in the background (cached, incremental); the UI keeps running."""
+    def open_library(self, data_dir: str | Path, *, wait: bool = False, options: dict | None = None) -> None:
+        """Index ``data_dir`` in the background (cached, incremental); the UI keeps running.
+
+        ``options``: ``build_index`` options (``frame_time``, ``fps_table``, ``skeletons``, ``asf``);
+        ``None`` takes the ones remembered for this folder (:mod:`app.startup`).
+        """
+        from app.startup import remember_library, remembered_options
+
         d = Path(data_dir).expanduser()
         if not d.is_dir():
             self.error(f"{d}: not a readable folder")
@@ -47,6 +53,8 @@ class LibraryActions:
         if self.indexing:
             self.warn("indexing already running; wait for it to finish")
             return
+        self.index_options = dict(remembered_options(d) if options is None else options)
+        remember_library(d, self.index_options)
         self.data_dir = d.resolve()
         self.labels = {}
         self._entry_labels = None
@@ -61,7 +69,8 @@ class LibraryActions:
         self.progress = (0, 0)
         def run():
             try:  # the core caches the index per folder and re-reads only new or changed files
-                idx = self.core.build_index(self.data_dir, None, workers=self.workers, progress=self._on_progress)
+                idx = self.core.build_index(self.data_dir, None, workers=self.workers, progress=self._on_progress,
+                                            **self.index_options)
                 self._index_done.put(("ok", idx))
             except Exception as exc:
                 self._index_done.put(("error", f"{d}: indexing failed: {describe(exc)}"))
@@ -179,4 +188,9 @@ class LibraryActions:
         return out
 
     def _load_motion_abs(self, path: str):
-        return self.core.load_motion(path)
+        options = getattr(self, "index_options", None)
+        if not options:
+            return self.core.load_motion(path)
+        from app.startup import motion_options
+
+        return self.core.load_motion(path, **motion_options(options, self.data_dir, path))

@@ -1,0 +1,97 @@
+"""Browser start-up: the bundled sample on a first start, the last folder later, options remembered
+per library; the sample itself (package data, labels, `mocapsphere sample`)."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import json
+import subprocess
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+import synthetic as syn
+from app.startup import motion_options, options_from_args, remember_library, startup_library
+from mocapsphere_core.index import build_index
+from mocapsphere_core.sample import copy_sample, sample_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_first_start_sample_then_last_folder_with_its_options(tmp_path, tmp_cache):
+    folder, options, why = startup_library(None, {})
+    assert folder == sample_dir() and options == {} and "first start" in why
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    given = options_from_args(SimpleNamespace(fps=60.0, fps_table=None, skeletons=None, asf=None))
+    assert given == {"frame_time": pytest.approx(1 / 60)}
+    folder, options, _ = startup_library(str(lib), given)
+    remember_library(folder, options)
+    state = json.loads((tmp_cache / "libraries.json").read_text())
+    assert state["last"] == str(lib.resolve())
+    # a later start without arguments reopens it, with the remembered --fps
+    folder, options, why = startup_library(None, {})
+    assert folder == lib.resolve() and options == {"frame_time": pytest.approx(1 / 60)} and why == "the library opened last"
+    # ... and naming it again without flags keeps them too
+    assert startup_library(str(lib), {})[1] == {"frame_time": pytest.approx(1 / 60)}
+    lib.rmdir()
+    folder, _, why = startup_library(None, {})
+    assert folder == sample_dir() and "is gone" in why
+
+
+def test_motion_options_per_file(tmp_path):
+    table = syn.write_file(tmp_path / "fps.csv", "file,fps\nsub/a.bvh,60\n")
+    opts = {"frame_time": 1 / 100, "fps_table": str(table)}
+    assert motion_options(opts, tmp_path, tmp_path / "sub" / "a.bvh") == {"frame_time": pytest.approx(1 / 60)}
+    assert motion_options(opts, tmp_path, tmp_path / "b.bvh") == {"frame_time": pytest.approx(1 / 100)}
+
+
+def test_sample_is_small_labelled_and_indexes(tmp_path):
+    folder = sample_dir()
+    clips = sorted(folder.glob("*.bvh.gz"))
+    assert len(clips) == 12 and sum(p.stat().st_size for p in clips) < 1.2 * 2**20
+    rows = list(csv.DictReader(open(folder / "labels.csv", newline="", encoding="utf-8")))
+    assert sorted(r["file"] for r in rows) == [p.name for p in clips]
+    assert {r["label"] for r in rows} == {"walk", "run", "jump", "dribble", "dance", "climb"}
+    assert "mocap.cs.cmu.edu" in (folder / "README.md").read_text() and "NSF EIA-0196217" in (folder / "README.md").read_text()
+    for clip in clips:  # every file is real gzip-compressed BVH
+        assert gzip.decompress(clip.read_bytes()).startswith(b"HIERARCHY")
+    index = build_index(folder, tmp_path / "idx", workers=1)
+    assert len(index.entries) == 12 and not index.errors
+    assert {e.skeleton for e in index.entries} == {"cmu_cgspeed_mb"}
+    assert not list(folder.glob("*.npy")) and not (folder / "manifest.json").exists()  # nothing written into it
+    out = copy_sample(tmp_path / "copy")
+    assert sorted(p.name for p in out.iterdir()) == sorted(p.name for p in folder.iterdir() if p.is_file())
+
+
+def test_sample_cli(tmp_path):
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "sample"], capture_output=True, text=True)
+    assert out.returncode == 0 and Path(out.stdout.strip()) == sample_dir()
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "sample", "--copy", str(tmp_path / "s")],
+                         capture_output=True, text=True)
+    assert out.returncode == 0 and (tmp_path / "s" / "walk_02_01.bvh.gz").is_file()
+
+
+@pytest.mark.gl
+def test_browser_first_start_opens_the_sample_and_queries_it(tmp_path, tmp_cache):
+    """`mocapsphere-browser` with no folder, headless: the sample opens, a walk query finds walks."""
+    script = syn.write_file(tmp_path / "s.json", json.dumps([
+        {"select": "walk_02_01.bvh.gz"}, {"suggest_poses": 4}, {"run_query": None},
+        {"export": str(tmp_path / "r.json")}, {"view": "grid"}]))
+    env = {**__import__("os").environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
+    out = subprocess.run([sys.executable, "-m", "app", "--headless", "--script", str(script), "--screenshot",
+                          str(tmp_path / "shot.png"), "--frames", "10", "--no-restore"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    results = {r["file"]: r["match"] for r in json.loads((tmp_path / "r.json").read_text())["results"]}
+    assert results.get("walk_07_01.bvh.gz") == "similar" and "run_09_01.bvh.gz" not in results
+    state = json.loads((tmp_cache / "libraries.json").read_text())
+    assert state["last"] == str(sample_dir().resolve())
+    from PIL import Image
+    img = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB")).astype(int)
+    centre = img[60:540, 310:910]
+    assert (np.abs(centre - [31, 100, 170]).sum(-1) < 120).sum() > 500  # blue figures in the 3D view
