@@ -35,6 +35,7 @@ DEFAULT_AMC_FPS = 120.0
 _AXES = {"x": 0, "y": 1, "z": 2}
 _ROT_DOFS = ("rx", "ry", "rz")
 MAX_BONES = 1024
+MAX_LINE = 4096
 
 
 @dataclass(frozen=True)
@@ -295,7 +296,13 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
     else:
         line_map = False
     body = body.strip(b"\n")
-    lines = np.array(body.split(b"\n"))  # (lines,) fixed-width bytes: numpy's C string ops below
+    split = body.split(b"\n")
+    longest = max(map(len, split))
+    if longest > MAX_LINE:  # the array below is lines x longest bytes: junk must not size it
+        at = next(i for i, ln in enumerate(split) if len(ln) == longest)
+        raise MocapError(f"line of {longest} bytes (an AMC line holds one bone's few numbers)", path,
+                         None if line_map else first_line + at)
+    lines = np.array(split)  # (lines,) fixed-width bytes: numpy's C string ops below
     starts = np.flatnonzero(np.char.isdigit(lines))
     frames = len(starts)
     per_frame = int(starts[1] - starts[0] - 1) if frames > 1 else len(lines) - 1
@@ -309,7 +316,12 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
         bad = int(np.flatnonzero(gaps != per_frame + 1)[0])
         raise MocapError(f"frame {bad + 1} has {int(gaps[bad]) - 1} bone lines, frame 1 has {per_frame}",
                          path, where(int(starts[bad])))
+    if per_frame == 0:
+        raise MocapError("frame 1 has no bone lines", path, where(0))
     grid = lines.reshape(frames, per_frame + 1)
+    if np.char.str_len(grid[:, 0]).max() > 15:
+        raise MocapError("frame number too large", path, where(int(np.argmax(np.char.str_len(grid[:, 0])))
+                                                              * (per_frame + 1)))
     numbers = grid[:, 0].astype(np.int64)
     if not np.array_equal(numbers, numbers[0] + np.arange(frames)):
         bad = int(np.flatnonzero(numbers != numbers[0] + np.arange(frames))[0])

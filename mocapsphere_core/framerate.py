@@ -79,7 +79,10 @@ def motion_speeds(features: np.ndarray, root: np.ndarray, leg_length: float, fra
     f = np.asarray(features, np.float64).reshape(len(features), 8, 3)
     if len(f) < 2 or leg_length <= 0:
         return {"limb": 0.0, "root": 0.0}
-    turn = np.arccos(np.clip((f[1:] * f[:-1]).sum(-1), -1.0, 1.0)).mean()
+    # angle between unit vectors as 2 asin(chord / 2): exact for small angles, where arccos of a
+    # float32 dot product near 1 would report noise as motion
+    chord = np.linalg.norm(f[1:] - f[:-1], axis=-1)
+    turn = (2 * np.arcsin(np.clip(chord / 2, 0.0, 1.0))).mean()
     travel = np.linalg.norm(np.diff(root, axis=0), axis=1).mean() / (2 * leg_length)
     return {"limb": float(turn / frame_time), "root": float(travel / frame_time)}
 

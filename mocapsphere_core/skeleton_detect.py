@@ -342,7 +342,7 @@ def _from_topology(tree: _Tree, names, parts, rest: np.ndarray) -> Detection:
         for kind, (roles, a, b, la, lb) in chains.items():
             if kind not in sides:
                 ahead = float((rest[la[0]] - rest[lb[0]]) @ left)
-                sides[kind] = (1 if ahead > 0 else -1, "geometry: left of the body (toes point forward)")
+                sides[kind] = (1 if ahead > 0 else -1, "geometry (the toes point forward; left = up x forward)")
     for kind, (roles, a, b, la, lb) in chains.items():
         sign, why = sides[kind]
         left_limb, right_limb = (la, lb) if sign > 0 else (lb, la)

@@ -128,6 +128,10 @@ def test_euler_round_trip_including_gimbal_lock():
     ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n3\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n", "out of sequence"),
     ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\nhand 3\n", "not in the skeleton"),
     (":FULLY-SPECIFIED\n", "no frames"),
+    ("1\nroot 0 0 0 0 0 0\nupper " + "1" * 5000 + "\nlower 0 0\n", "line of 5006 bytes"),
+    ("99999999999999999999\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n", "frame number too large"),
+    ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n\n# note\n2\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0 0\n",
+     "lower has 3 values"),
     ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n2\nroot 0 0 0 0 0 0\nupper 1\n", "frame 2 has 2 bone lines, frame 1 has 3"),
 ])
 def test_bad_amc_is_a_located_error(amc, words):
@@ -259,3 +263,30 @@ def test_gzip_hostile(tmp_path):
         (tmp_path / name).write_bytes(data)
         with pytest.raises(MocapError, match=words):
             read_motion_file(tmp_path / name)
+
+
+def test_mutated_amc_only_ever_raises_mocap_error():
+    """Random byte edits, deletions and truncations of an AMC: parsed, or a MocapError; nothing else."""
+    asf = parse_asf(ASF.format(angle="deg", axis=10))
+    rng = np.random.default_rng(11)
+    base = _amc([((i, 1, 2, 3, 4, 5), (i,), (1, 2)) for i in range(40)]).encode()
+    alphabet = b"0123456789 .-e\n\r\tx#:\x00\xff"
+    outcomes = {"ok": 0, "error": 0}
+    for _ in range(400):
+        data = bytearray(base)
+        for _ in range(int(rng.integers(1, 6))):
+            op, at = rng.integers(0, 3), int(rng.integers(0, max(len(data), 1)))
+            if op == 0:
+                data[at] = alphabet[int(rng.integers(0, len(alphabet)))]
+            elif op == 1:
+                del data[at:at + int(rng.integers(1, 20))]
+            else:
+                data = data[:at]
+        try:
+            bvh = read_asf_amc(bytes(data), asf, "m.amc")
+            assert np.isfinite(bvh.motion).all()
+            outcomes["ok"] += 1
+        except MocapError as exc:
+            assert exc.path == "m.amc" and exc.reason
+            outcomes["error"] += 1
+    assert outcomes["ok"] > 0 and outcomes["error"] > 0
