@@ -42,8 +42,7 @@ def cmd_index(args) -> int:
     from .index import build_index
 
     start = time.perf_counter()
-    from .discover import describe_skipped
-    from .framerate import describe_contradiction, library_rate_contradictions
+    from .index_notes import index_notes
 
     index = build_index(args.data_dir, args.out, workers=args.workers,
                         progress=None if args.quiet else _progress_printer(),
@@ -55,10 +54,8 @@ def cmd_index(args) -> int:
         print(f"skipped {error.path}: {error.error}", file=sys.stderr)
     print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
           f"-> {index.path}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
-    for line in describe_skipped(index.skipped):
-        print(f"not read: {line}")
-    for found in library_rate_contradictions(index):
-        print(f"frame rate: {describe_contradiction(found)}")
+    for _, line in index_notes(index):
+        print(line)
     return 1 if index.errors else 0
 
 

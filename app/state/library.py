@@ -109,6 +109,13 @@ class LibraryActions:
         self._labels_cache.clear()
         n_err = len(getattr(idx, "errors", []) or [])
         self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}" + (f", {n_err} failed" if n_err else ""))
+        try:  # files not read (by reason) and frame-rate contradictions, as `mocapsphere index` prints them
+            from mocapsphere_core.index_notes import index_notes
+
+            for level, text in index_notes(idx):
+                (self.warn if level == "warning" else self.info)(text)
+        except Exception as exc:  # a fake or older index object: the notes are optional
+            self.warn(f"index notes unavailable: {describe(exc)}")
         if self._pending_select is not None:
             e, f = self._pending_select
             self._pending_select = None
