@@ -287,8 +287,11 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
     first_line = header.count(b"\n") + 1
     body = raw[body_start.start():]
     # Normalise: one space between tokens, no blank lines, no comment lines.
-    body = re.sub(rb"[ \t]+", b" ", body)
-    body = re.sub(rb"^ | $", b"", body, flags=re.MULTILINE)
+    body = body.replace(b"\t", b" ")
+    if b"  " in body:  # the regexes cost more than the rest of the parse: only when needed
+        body = re.sub(rb" +", b" ", body)
+    if b"\n " in body or b" \n" in body or body.startswith(b" ") or body.endswith(b" "):
+        body = re.sub(rb"^ | $", b"", body, flags=re.MULTILINE)
     if re.search(rb"^#", body, flags=re.MULTILINE) or re.search(rb"\n\n", body.strip(b"\n")):
         line_map = True  # rare: comments or blank lines between frames; drop them, lines shift
         body = re.sub(rb"^#[^\n]*\n?", b"", body, flags=re.MULTILINE)
@@ -328,7 +331,8 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
         raise MocapError(f"frame number {numbers[bad]} out of sequence (expected {numbers[0] + bad})",
                          path, where(bad * (per_frame + 1)))
     bone_lines = grid[:, 1:]  # (frames, bones) of b"name v1 v2 ..."
-    names = np.char.partition(bone_lines, b" ")[..., 0]
+    parts = np.char.partition(bone_lines, b" ")  # (frames, bones, 3): name, " ", values
+    names = parts[..., 0]
     slot_names = [n.decode("utf-8", "replace") for n in names[0]]
     mismatch = names != names[0]
     if mismatch.any():
@@ -356,7 +360,7 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
     absent = sorted(needed - set(slot_names))
     if absent:
         raise MocapError(f"no values for bones {', '.join(absent[:5])} (never filled in)", path, where(0))
-    values_text = np.char.partition(bone_lines, b" ")[..., 2]
+    values_text = parts[..., 2]
     try:
         flat = np.array(b" ".join(values_text.ravel().tolist()).split(), dtype=np.float64)
     except ValueError:

@@ -290,3 +290,18 @@ def test_mutated_amc_only_ever_raises_mocap_error():
             assert exc.path == "m.amc" and exc.reason
             outcomes["error"] += 1
     assert outcomes["ok"] > 0 and outcomes["error"] > 0
+
+
+@pytest.mark.gl
+@pytest.mark.shared_data
+def test_render_an_amc_frame(tmp_path):
+    """`mocapsphere-render frame CLIP.amc` draws the figure (the AMC's skeleton found beside it)."""
+    if not SHARED.is_dir():
+        pytest.skip("no ../shared/data/asf-amc")
+    png = tmp_path / "kick.png"
+    out = subprocess.run([sys.executable, "-m", "app.render.cli", "frame", str(SHARED / "11_01.amc"), "--frame", "300",
+                          "--out", str(png), "--size", "320x240"], capture_output=True, text=True, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    from PIL import Image
+    img = np.asarray(Image.open(png).convert("RGB")).astype(int)
+    assert (np.abs(img - [31, 100, 170]).sum(-1) < 120).sum() > 100
