@@ -76,8 +76,7 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
     """The :class:`Motion` of an already parsed file (see :func:`load_motion`)."""
     path = bvh.path
     hier = bvh.hierarchy
-    roles = detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path,
-                         offsets=hier.offsets)
+    roles = _roles(bvh, skeletons, path)
     if bvh.num_frames == 0:
         raise MocapError("no frames", path)
     if positions:
@@ -89,3 +88,22 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
         features = limb_features(world, roles.subset(joints), path)
     first = 1 if roles.synthetic_first_frame and not include_tpose and bvh.num_frames > 1 else 0
     return Motion(path, bvh, roles, world, features, bvh.frame_time, first)
+
+
+def _roles(bvh: BvhMotion, skeletons, path) -> SkeletonRoles:
+    """The table's roles; for the fallback also the rest pose (OFFSETs with position channels
+    from frame 0) and frame 0's world positions (computed only when the table has no entry)."""
+    from .skeleton_detect import rest_offsets
+
+    hier = bvh.hierarchy
+    if not bvh.num_frames:
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=hier.offsets)
+    rest = rest_offsets(hier.offsets, hier.channels, bvh.motion[0])
+    try:
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=rest)
+    except MocapError as first:
+        if not first.reason.startswith("not a human skeleton"):
+            raise
+        one = BvhMotion(bvh.path, hier, bvh.frame_time, bvh.motion[:1])
+        pose = world_positions(one)[0]
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=rest, pose=pose)

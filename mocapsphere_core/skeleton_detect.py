@@ -49,6 +49,8 @@ _CAMEL = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 _SMPL_PREFIX = re.compile(r"^[mf]_avg_", re.IGNORECASE)
 #: a spine joint counts as the top of the lower back once it is this far (in leg lengths) above the root
 SPINE_STEP = 0.05
+#: limb start joints closer together than this fraction of the next joints' spacing sit on the midline
+MIDLINE = 0.25
 
 
 @dataclass(frozen=True)
@@ -109,6 +111,7 @@ def rest_positions(parents: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 class _Tree:
     def __init__(self, parents: np.ndarray):
+        self.reach: np.ndarray | None = None  # see _reach
         self.parents = [int(p) for p in parents]
         self.children: list[list[int]] = [[] for _ in self.parents]
         self.depth = [0] * len(self.parents)
@@ -151,7 +154,7 @@ class _Tree:
 
 
 def detect_human(names: Sequence[str], parents: np.ndarray, offsets: np.ndarray | None = None, *,
-                 path: str | None = None) -> Detection:
+                 path: str | None = None, pose: np.ndarray | None = None) -> Detection:
     """Roles of a human skeleton from names confirmed by topology, else from topology alone.
 
     Args:
@@ -159,6 +162,9 @@ def detect_human(names: Sequence[str], parents: np.ndarray, offsets: np.ndarray 
         parents: ``(joints,)`` parent indices, -1 for roots, parents first.
         offsets: ``(joints, 3)`` rest OFFSETs (geometry: spine top, left/right without names);
             ``None`` allows names only.
+        pose: ``(joints, 3)`` world positions of one real frame, tried by topology when the rest
+            pose fails (rigs whose OFFSETs lie along each joint's own axis, such as Bandai Namco's,
+            only look human once their rotations are applied).
     Raises:
         MocapError: ``"not a human skeleton: ..."`` naming what was missing.
     """
@@ -177,11 +183,15 @@ def detect_human(names: Sequence[str], parents: np.ndarray, offsets: np.ndarray 
         problems.append(f"names give no {', '.join(missing)}")
     if rest is None:
         raise MocapError(f"not a human skeleton: {'; '.join(problems)}", path)
-    try:
-        by_tree = _from_topology(tree, names, parts, rest)
-        return _finish(tree, names, rest, by_tree, "topology", path)
-    except _NotHuman as exc:
-        problems.append(str(exc))
+    for label, geometry in (("rest pose", rest), ("first frame", pose)):
+        if geometry is None:
+            continue
+        tree.reach = None  # reach depends on the geometry
+        try:
+            by_tree = _from_topology(tree, names, parts, np.asarray(geometry, float), geometry is pose)
+            return _finish(tree, names, np.asarray(geometry, float), by_tree, "topology", path)
+        except _NotHuman as exc:
+            problems.append(f"{label}: {exc}" if pose is not None else str(exc))
     raise MocapError(f"not a human skeleton: {'; '.join(problems)}", path)
 
 
@@ -266,53 +276,103 @@ def _segments(rest: np.ndarray, chain: list[int]) -> list[float]:
 
 def _main_chain(tree: _Tree, rest: np.ndarray, start: int) -> list[int]:
     """From ``start`` down, always to the child whose subtree reaches farthest (rest distance)."""
-    reach: dict[int, float] = {}
-
-    def far(j: int) -> float:
-        if j not in reach:
-            reach[j] = max((np.linalg.norm(rest[c] - rest[j]) + far(c) for c in tree.children[j]), default=0.0)
-        return reach[j]
-
+    reach = _reach(tree, rest)
     chain = [start]
     while tree.children[chain[-1]]:
         j = chain[-1]
-        chain.append(max(tree.children[j], key=lambda c: np.linalg.norm(rest[c] - rest[j]) + far(c)))
+        chain.append(max(tree.children[j], key=lambda c: reach[c] + np.linalg.norm(rest[c] - rest[j])))
     return chain
 
 
-def _limb_of(rest: np.ndarray, chain: list[int]) -> tuple[int, int, int] | None:
-    """The three joints bounding the two longest consecutive bones of a chain (zero-length bones
-    are skipped: cgspeed's ``LHipJoint`` sits on the root)."""
-    joints = [chain[0]] + [b for a, b in zip(chain, chain[1:]) if np.linalg.norm(rest[b] - rest[a]) > 1e-9]
-    if len(joints) < 3:
+def _reach(tree: _Tree, rest: np.ndarray) -> np.ndarray:
+    """``(joints,)`` longest rest-pose path from each joint down to a leaf, computed once per tree
+    (children come after parents, so one backward pass)."""
+    if getattr(tree, "reach", None) is None:
+        bone = np.linalg.norm(rest - rest[np.maximum(tree.parents, 0)], axis=1)
+        reach = np.zeros(len(tree.parents))
+        for j in range(len(tree.parents) - 1, 0, -1):
+            p = tree.parents[j]
+            if p >= 0:
+                reach[p] = max(reach[p], reach[j] + bone[j])
+        tree.reach = reach
+    return tree.reach
+
+
+def _limbs_of(rest: np.ndarray, ca: list[int], cb: list[int]):
+    """The limbs (three joints each) of two mirrored chains: the two consecutive bones with the
+    largest sum whose start joints are not on the midline (at least :data:`MIDLINE` times as far
+    apart as the next joints). That skips clavicles starting at the chest and cgspeed's
+    ``LHipJoint`` at the root, and takes the thigh and shin over the shin and foot. Zero-length
+    bones are skipped.
+    Returns ``(limb_a, limb_b)`` or ``None``."""
+    n = min(len(ca), len(cb))
+    keep = [0] + [k for k in range(1, n) if np.linalg.norm(rest[ca[k]] - rest[ca[k - 1]]) > 1e-9]
+    ja, jb = [ca[k] for k in keep], [cb[k] for k in keep]
+    if len(ja) < 3:
         return None
-    seg = _segments(rest, joints)
-    best = max(range(len(seg) - 1), key=lambda i: seg[i] + seg[i + 1])
-    return joints[best], joints[best + 1], joints[best + 2]
+    seg = _segments(rest, ja)
+    width = np.linalg.norm(rest[ja] - rest[jb], axis=1)
+    starts = [i for i in range(len(ja) - 2) if width[i] >= MIDLINE * width[i + 1] and width[i] > 0]
+    if not starts:
+        return None
+    best = max(starts, key=lambda i: seg[i] + seg[i + 1])
+    return tuple(ja[best:best + 3]), tuple(jb[best:best + 3])
 
 
-def _mirror_pairs(tree: _Tree, rest: np.ndarray) -> list[tuple[int, int, int]]:
-    """(attachment, child a, child b): sibling subtrees with the same shape and bone lengths
-    (within 15 %), main chains of three or more bones, at distinct places."""
+def rest_offsets(offsets: np.ndarray, channels, first_frame: np.ndarray) -> np.ndarray:
+    """``(joints, 3)`` rest-pose bone vectors: OFFSETs, with the components that carry a position
+    channel taken from the first frame (files such as Bandai Namco's put every bone's length in
+    position channels, and their OFFSETs need not be the bones)."""
+    out = np.array(offsets, dtype=float)
+    col = 0
+    for j, chans in enumerate(channels):
+        for name in chans:
+            if name.endswith("position") and j > 0:
+                out[j, "XYZ".index(name[0])] = first_frame[col]
+            col += 1
+    return out
+
+
+def _mirror_pairs(tree: _Tree, rest: np.ndarray, posed: bool = False) -> list[tuple[int, int, int]]:
+    """(attachment, child a, child b): sibling subtrees whose limbs (:func:`_limbs_of` on their main
+    chains) have the same bone lengths within 15 %, sit apart, and mirror each other.
+
+    ``posed`` (a real frame, where the limbs need not mirror each other): bone lengths within 5 %
+    instead, and only the limbs' first joints must sit symmetrically about the attachment.
+    """
     pairs = []
     for node, kids in enumerate(tree.children):
         chains = {c: _main_chain(tree, rest, c) for c in kids}
         for i, a in enumerate(kids):
             for b in kids[i + 1:]:
-                la, lb = _limb_of(rest, chains[a]), _limb_of(rest, chains[b])
-                if la is None or lb is None:
+                limbs = _limbs_of(rest, chains[a], chains[b])
+                if limbs is None:
                     continue
+                la, lb = limbs
                 sa, sb = _segments(rest, list(la)), _segments(rest, list(lb))
-                if not all(abs(x - y) <= 0.15 * max(x, y) for x, y in zip(sa, sb)):
+                if not all(abs(x - y) <= (0.05 if posed else 0.15) * max(x, y) for x, y in zip(sa, sb)):
                     continue
-                if np.linalg.norm(rest[la[0]] - rest[lb[0]]) <= 0.1 * sum(sa):
+                across = rest[la[0]] - rest[lb[0]]
+                width = float(np.linalg.norm(across))
+                if width <= 0.1 * sum(sa):
+                    continue
+                # bilateral symmetry: a's joints mirrored across the plane between the two chains
+                # land on b's (a random tree of similar bone lengths does not do that)
+                normal, middle = across / width, (rest[la[0]] + rest[lb[0]]) / 2
+                if posed:
+                    if np.linalg.norm(middle - rest[node]) <= 0.5 * sum(sa):
+                        pairs.append((node, a, b))
+                    continue
+                pa = rest[list(la)]
+                mirrored = pa - 2 * ((pa - middle) @ normal)[:, None] * normal
+                if np.linalg.norm(mirrored - rest[list(lb)], axis=1).max() > 0.15 * sum(sa):
                     continue
                 pairs.append((node, a, b))
     return pairs
 
 
-def _from_topology(tree: _Tree, names, parts, rest: np.ndarray) -> Detection:
-    pairs = _mirror_pairs(tree, rest)
+def _from_topology(tree: _Tree, names, parts, rest: np.ndarray, posed: bool = False) -> Detection:
+    pairs = _mirror_pairs(tree, rest, posed)
     if len(pairs) < 2:
         raise _NotHuman(f"topology finds {len(pairs)} pair(s) of mirrored limb chains of three or "
                         "more bones, a human has two (legs and arms)")
@@ -326,7 +386,7 @@ def _from_topology(tree: _Tree, names, parts, rest: np.ndarray) -> Detection:
     chains = {}
     for kind, (roles, (node, a, b)) in {"leg": (("hip", "knee", "ankle"), legs),
                                         "arm": (("shoulder", "elbow", "wrist"), arms)}.items():
-        la, lb = _limb_of(rest, _main_chain(tree, rest, a)), _limb_of(rest, _main_chain(tree, rest, b))
+        la, lb = _limbs_of(rest, _main_chain(tree, rest, a), _main_chain(tree, rest, b))
         chains[kind] = (roles, a, b, la, lb)
     # Sides: names of any joint in a chain's subtree, else geometry.
     sides = {}
@@ -350,7 +410,7 @@ def _from_topology(tree: _Tree, names, parts, rest: np.ndarray) -> Detection:
             for role, j in zip(roles, limb):
                 det.joints[f"{role}_{side_name}"] = j
                 det.reasons[f"{role}_{side_name}"] = (f"topology: {role} of a mirrored {kind} chain "
-                                                      f"(two longest bones); side from {why}")
+                                                      f"(its two long bones); side from {why}")
     return det
 
 

@@ -209,7 +209,7 @@ DETECTED_KIND = "detected"
 
 def detect_roles(names: Sequence[str], parents: np.ndarray, *,
                  extra: Iterable[SkeletonKind] = (), path: str | None = None,
-                 offsets: np.ndarray | None = None) -> SkeletonRoles:
+                 offsets: np.ndarray | None = None, pose: np.ndarray | None = None) -> SkeletonRoles:
     """Find the table entry matching a hierarchy's joint names and resolve its roles; when none
     matches, find the roles from names and topology (:func:`.skeleton_detect.detect_human`).
 
@@ -219,6 +219,7 @@ def detect_roles(names: Sequence[str], parents: np.ndarray, *,
         names: joint names, ``joints`` of them.
         parents: ``(joints,)`` parent indices (-1 for roots), to derive left/right sides.
         offsets: ``(joints, 3)`` rest OFFSETs, for the geometric checks of the fallback.
+        pose: ``(joints, 3)`` positions of one real frame, the fallback's second try.
     Raises:
         MocapError: ``"not a human skeleton: ..."`` when neither the table nor detection finds one.
     """
@@ -236,7 +237,7 @@ def detect_roles(names: Sequence[str], parents: np.ndarray, *,
                                  kind.synthetic_first_frame, reasons)
     from .skeleton_detect import detect_human  # the fallback when no table entry matches
 
-    found = detect_human(names, parents, offsets, path=path)
+    found = detect_human(names, parents, offsets, path=path, pose=pose)
     joints = dict(found.joints)
     limbs = np.array([[joints[a], joints[b]] for a, b in (LIMB_ROLES[n] for n in LIMB_ORDER)],
                      dtype=np.int64)

@@ -3,13 +3,17 @@ human tree (twist bones, fingers, toes, IK helpers, eyes), plus topology-only an
 
 from __future__ import annotations
 
+import dataclasses
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import synthetic as syn
-from mocapsphere_core.bvh import parse_bvh
+from mocapsphere_core.bvh import BvhMotion, parse_bvh
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.motion import motion_from_bvh
+from mocapsphere_core.readers import read_motion_file
 from mocapsphere_core.skeleton_detect import detect_human, parse_name
 from mocapsphere_core.skeletons import JOINT_ROLES, detect_roles
 
@@ -350,3 +354,59 @@ def test_detect_human_without_offsets_names_only():
     hier = hierarchy(build(conv["centre"], conv["side"], conv["sides"]))
     det = detect_human(hier.names, hier.parents, None)
     assert hier.names[det.joints["spine_top"]] == "Spine1" and det.method == "names"
+
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+@pytest.mark.shared_data
+def test_real_skeletons_with_every_name_removed_get_the_table_roles():
+    """cgspeed CMU, Bandai Namco 1 and 2 and CMU ASF/AMC with all joints renamed j0, j1, ...: the
+    topology (and the toes for left/right) finds exactly the joints the role table names. (Over
+    all 385 shared files: 383 the same, 2 Bandai dash/run clips with left and right swapped,
+    because their first frame, where a posed rig is judged, leans; names fix that.)"""
+    files = [SHARED / "asf-amc" / "11_01.amc"]
+    for folder in ("cmu", "bandai1", "bandai2"):
+        files += sorted((SHARED / folder / "bvh").glob("*.bvh"))[:4]
+    files = [f for f in files if f.exists()]
+    if len(files) < 5:
+        pytest.skip("../shared/data not found")
+    for f in files:
+        bvh = read_motion_file(f)[1]
+        table = motion_from_bvh(bvh, positions=False)
+        anon = dataclasses.replace(bvh.hierarchy, names=tuple(f"j{i}" for i in range(bvh.hierarchy.num_joints)))
+        found = motion_from_bvh(BvhMotion(bvh.path, anon, bvh.frame_time, bvh.motion), positions=False)
+        assert found.roles.kind == "detected"
+        assert dict(found.roles.joints) == dict(table.roles.joints), f.name
+        assert np.array_equal(found.features, table.features)
+
+
+def test_random_trees_are_not_human():
+    for seed in range(15):
+        rng = np.random.default_rng(seed)
+        n = int(rng.integers(20, 800))
+        parents = np.array([-1] + [int(rng.integers(max(0, i - 20), i)) for i in range(1, n)])
+        with pytest.raises(MocapError, match="not a human skeleton"):
+            detect_human([f"j{i}" for i in range(n)], parents, rng.normal(size=(n, 3)),
+                         pose=np.cumsum(rng.normal(size=(n, 3)), axis=0))
+
+
+def test_skeleton_command_explains_each_file(tmp_path):
+    import subprocess
+    import sys
+
+    conv = CONVENTIONS["3dsmax_biped"]
+    root = build(conv["centre"], conv["side"], conv["sides"])
+    biped = syn.write_file(tmp_path / "biped.bvh", syn.write_bvh(root, syn.tpose_motion(root, 3)))
+    dog = syn.write_file(tmp_path / "dog.bvh", syn.write_bvh(_quadruped(), syn.tpose_motion(_quadruped(), 3)))
+    mix = syn.write_file(tmp_path / "mixamo.bvh", syn.write_bvh(syn.humanoid("mixamo"), syn.tpose_motion(syn.humanoid("mixamo"), 2)))
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "skeleton", str(biped), str(dog), str(mix)],
+                         capture_output=True, text=True)
+    assert out.returncode == 1  # one file refused
+    text = out.stdout
+    assert f"{biped}: 3 frames at 120 fps, 34 joints, skeleton detected" in text
+    assert "hip_left        Bip01 L Thigh" in text and "name: side 'L', bone 'thigh', nearest above the knee" in text
+    assert "root            Bip01 Spine                  topology: common ancestor of the two hips" in text
+    assert f"{dog}: refused: not a human skeleton:" in text and "spine does not rise" in text
+    assert f"{mix}: 2 frames at 120 fps" in text and "skeleton mixamo (role table" in text
+    assert "frame rates: not checked" in text
