@@ -17,8 +17,8 @@ from .bvh import BvhMotion, parse_bvh
 from .discover import motion_format
 from .errors import MocapError
 
-#: largest decompressed size of one ``.gz`` file (a real BVH of hours of capture stays far below)
-MAX_DECOMPRESSED = 2 << 30
+#: largest decompressed size of one ``.gz`` file (1 GiB: a BVH of two hours of 120 Hz capture)
+MAX_DECOMPRESSED = 1 << 30
 
 
 def read_file_bytes(path: str | Path) -> bytes:
@@ -53,7 +53,7 @@ def decompressed(raw: bytes, path: str | Path) -> bytes:
     try:
         out = inflater.decompress(raw, MAX_DECOMPRESSED)
         if inflater.unconsumed_tail:
-            raise MocapError(f"decompresses to more than {MAX_DECOMPRESSED >> 30} GiB", path)
+            raise MocapError(f"decompresses to more than {MAX_DECOMPRESSED >> 20} MiB", path)
         out += inflater.flush()
     except zlib.error as exc:
         raise MocapError(f"corrupt gzip data ({exc})", path) from None

@@ -305,3 +305,13 @@ def test_render_an_amc_frame(tmp_path):
     from PIL import Image
     img = np.asarray(Image.open(png).convert("RGB")).astype(int)
     assert (np.abs(img - [31, 100, 170]).sum(-1) < 120).sum() > 100
+
+
+def test_gzip_bomb_is_capped(tmp_path, monkeypatch):
+    import mocapsphere_core.readers as readers
+
+    monkeypatch.setattr(readers, "MAX_DECOMPRESSED", 1 << 20)
+    bomb = tmp_path / "bomb.bvh.gz"
+    bomb.write_bytes(gzip.compress(b"HIERARCHY\n" + b" " * (4 << 20)))
+    with pytest.raises(MocapError, match="decompresses to more than 1 MiB"):
+        read_motion_file(bomb)
