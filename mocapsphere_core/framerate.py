@@ -10,8 +10,8 @@ Contradictions: a wrong rate scales every speed by the same factor (raw amc2bvh 
 spread of its 24-D features, which do not depend on the rate), not with the whole library: when
 both its limb angular speed (rad/s) and its root travel (body heights/s) sit 1.8-6x off its
 neighbours', by the same factor within 12 %, and that factor turns its rate into a common one
-(24, 25, 30, 50, 60, 100, 120, 240 fps, within 25 %: the clip may also be a slow or quick mover), it is reported with that rate. Clips that
-stand still (root under 0.05 body heights/s) are never judged.
+(24, 25, 30, 50, 60, 100, 120, 240 fps, within 25 %: the clip may also be a slow or quick mover),
+it is reported with that rate. Clips that stand still (root under 0.05 body heights/s) are never judged.
 """
 
 from __future__ import annotations

@@ -75,7 +75,6 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
                     include_tpose: bool = False, positions: bool = True) -> Motion:
     """The :class:`Motion` of an already parsed file (see :func:`load_motion`)."""
     path = bvh.path
-    hier = bvh.hierarchy
     roles = _roles(bvh, skeletons, path)
     if bvh.num_frames == 0:
         raise MocapError("no frames", path)

@@ -132,7 +132,8 @@ def test_euler_round_trip_including_gimbal_lock():
     ("99999999999999999999\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n", "frame number too large"),
     ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n\n# note\n2\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0 0\n",
      "lower has 3 values"),
-    ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n2\nroot 0 0 0 0 0 0\nupper 1\n", "frame 2 has 2 bone lines, frame 1 has 3"),
+    ("1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n2\nroot 0 0 0 0 0 0\nupper 1\n",
+     "frame 2 has 2 bone lines, frame 1 has 3"),
 ])
 def test_bad_amc_is_a_located_error(amc, words):
     asf = parse_asf(ASF.format(angle="deg", axis=0))

@@ -38,11 +38,11 @@ def test_discovery_counts_every_file_not_read(tmp_path):
         ["B.BVH", "a.bvh", "c.bvh.gz", "deep/e.bvh", "s/d.amc"]
     lines = describe_skipped(found.records())
     assert "2 .fbx files: format not supported (e.g. x.fbx)" in lines
-    assert any(l.startswith("1 symlink to a folder: not followed") for l in lines)
-    assert any(l.startswith("1 broken symlink: target missing") for l in lines)
-    assert any(l.startswith("1 hidden folder: not searched") for l in lines)
-    assert any(l.startswith("1 .c3d file: format not supported") for l in lines)
-    assert any(l.startswith("1 other file: not motion files (.txt)") for l in lines)
+    assert any(line.startswith("1 symlink to a folder: not followed") for line in lines)
+    assert any(line.startswith("1 broken symlink: target missing") for line in lines)
+    assert any(line.startswith("1 hidden folder: not searched") for line in lines)
+    assert any(line.startswith("1 .c3d file: format not supported") for line in lines)
+    assert any(line.startswith("1 other file: not motion files (.txt)") for line in lines)
     assert sum(r["count"] for r in found.records()) == 9  # .asf files are read with their .amc
 
 
@@ -95,7 +95,8 @@ def test_wrong_rates_in_the_cmu_library_are_caught(tmp_path):
     for f in sorted(CMU.glob("*.bvh")):
         if f.name not in ("07_03.bvh", "09_04.bvh"):
             os.symlink(f, lib / f.name)
-    for name, new, time_text in (("07_03.bvh", "07_03_amc2bvh.bvh", "0.0333333"), ("09_04.bvh", "09_04_x.bvh", "0.004166667")):
+    for name, new, time_text in (("07_03.bvh", "07_03_amc2bvh.bvh", "0.0333333"),
+                                 ("09_04.bvh", "09_04_x.bvh", "0.004166667")):
         text = (CMU / name).read_text()
         start = text.index("Frame Time:")
         end = text.index("\n", start)

@@ -69,14 +69,16 @@ CONVENTIONS = {
               ("CC_Base_{S}_ElbowShareBone", "CC_Base_{S}_Forearm", "elbow"),
               ("CC_Base_{S}_ForearmTwist01", "CC_Base_{S}_Forearm", "forearm_mid"),
               ("CC_Base_{S}_Hand", "CC_Base_{S}_Forearm", "wrist"),
-              ("CC_Base_{S}_Index1", "CC_Base_{S}_Hand", "index1"), ("CC_Base_{S}_Index2", "CC_Base_{S}_Index1", "index2"),
+              ("CC_Base_{S}_Index1", "CC_Base_{S}_Hand", "index1"),
+              ("CC_Base_{S}_Index2", "CC_Base_{S}_Index1", "index2"),
               ("CC_Base_{S}_Mid1", "CC_Base_{S}_Hand", "middle1"), ("CC_Base_{S}_Thumb1", "CC_Base_{S}_Hand", "thumb1"),
               ("CC_Base_{S}_Eye", "CC_Base_Head", "eye")],
         expect=("CC_Base_Pelvis", "CC_Base_Waist", "CC_Base_{S}_Thigh", "CC_Base_{S}_Calf", "CC_Base_{S}_Foot",
                 "CC_Base_{S}_Upperarm", "CC_Base_{S}_Forearm", "CC_Base_{S}_Hand")),
     "3dsmax_biped": dict(  # the thighs hang from "Bip01 Spine", the clavicles from "Bip01 Neck"
         sides=("L", "R"),
-        centre=[("Bip01", None, "pelvis"), ("Bip01 Pelvis", "Bip01", "pelvis"), ("Bip01 Spine", "Bip01 Pelvis", "waist"),
+        centre=[("Bip01", None, "pelvis"), ("Bip01 Pelvis", "Bip01", "pelvis"),
+                ("Bip01 Spine", "Bip01 Pelvis", "waist"),
                 ("Bip01 Spine1", "Bip01 Spine", "spine2"), ("Bip01 Spine2", "Bip01 Spine1", "chest"),
                 ("Bip01 Neck", "Bip01 Spine2", "neck"), ("Bip01 Head", "Bip01 Neck", "head"),
                 ("Bip01 HeadNub", "Bip01 Head", "headtop")],
@@ -111,7 +113,8 @@ CONVENTIONS = {
                 ("spine.003", "spine.002", "chest"), ("spine.004", "spine.003", "neck"),
                 ("spine.005", "spine.004", "neck2"), ("spine.006", "spine.005", "head")],
         side=[("thigh.{S}", "spine", "hip"), ("shin.{S}", "thigh.{S}", "knee"), ("foot.{S}", "shin.{S}", "ankle"),
-              ("toe.{S}", "foot.{S}", "toe"), ("heel.02.{S}", "foot.{S}", "heel"), ("pelvis.{S}", "spine", "side_pelvis"),
+              ("toe.{S}", "foot.{S}", "toe"), ("heel.02.{S}", "foot.{S}", "heel"),
+              ("pelvis.{S}", "spine", "side_pelvis"),
               ("breast.{S}", "spine.003", "breast"), ("shoulder.{S}", "spine.003", "collar"),
               ("upper_arm.{S}", "shoulder.{S}", "shoulder"), ("forearm.{S}", "upper_arm.{S}", "elbow"),
               ("hand.{S}", "forearm.{S}", "wrist"), ("f_index.01.{S}", "hand.{S}", "index1"),
@@ -139,7 +142,8 @@ CONVENTIONS = {
         sides=("Left", "Right"),
         centre=[("Pelvis", None, "pelvis"), ("L5", "Pelvis", "spine1"), ("L3", "L5", "spine2"), ("T12", "L3", "spine3"),
                 ("T8", "T12", "chest"), ("Neck", "T8", "neck"), ("Head", "Neck", "head")],
-        side=[("{S}UpperLeg", "Pelvis", "hip"), ("{S}LowerLeg", "{S}UpperLeg", "knee"), ("{S}Foot", "{S}LowerLeg", "ankle"),
+        side=[("{S}UpperLeg", "Pelvis", "hip"), ("{S}LowerLeg", "{S}UpperLeg", "knee"),
+              ("{S}Foot", "{S}LowerLeg", "ankle"),
               ("{S}Toe", "{S}Foot", "toe"), ("{S}Shoulder", "T8", "collar"), ("{S}UpperArm", "{S}Shoulder", "shoulder"),
               ("{S}ForeArm", "{S}UpperArm", "elbow"), ("{S}Hand", "{S}ForeArm", "wrist")],
         expect=("Pelvis", "L5", "{S}UpperLeg", "{S}LowerLeg", "{S}Foot", "{S}UpperArm", "{S}ForeArm", "{S}Hand")),
@@ -223,7 +227,8 @@ def test_smpl_fbx_prefix_and_namespace():
     roles = detect_roles(hier.names, hier.parents, offsets=hier.offsets)
     assert hier.names[roles.joints["knee_left"]] == "m_avg_L_Knee"
     hier = hierarchy(build(conv["centre"], conv["side"], conv["sides"], rename=lambda n: "Armature:" + n))
-    assert hier.names[detect_roles(hier.names, hier.parents, offsets=hier.offsets).joints["elbow_right"]] == "Armature:R_Elbow"
+    roles = detect_roles(hier.names, hier.parents, offsets=hier.offsets)
+    assert hier.names[roles.joints["elbow_right"]] == "Armature:R_Elbow"
 
 
 def test_detected_equals_table_on_the_same_rig():
@@ -291,8 +296,8 @@ def _quadruped():
     def leg(prefix, x, z):
         return syn.joint(f"{prefix}1", (x, 0, 0), children=[syn.joint(f"{prefix}2", (0, -30, 0), children=[
             syn.joint(f"{prefix}3", (0, -30, 0), children=[syn.joint(f"{prefix}4", (0, -5, 5))])])])
-    chest = syn.joint("c", (0, 0, 60), children=[leg("fa", 10, 0), leg("fb", -10, 0),
-                                                  syn.joint("neck", (0, 10, 10), children=[syn.joint("skull", (0, 5, 10))])])
+    head = syn.joint("neck", (0, 10, 10), children=[syn.joint("skull", (0, 5, 10))])
+    chest = syn.joint("c", (0, 0, 60), children=[leg("fa", 10, 0), leg("fb", -10, 0), head])
     tail = syn.joint("t1", (0, 0, -10), children=[syn.joint("t2", (0, 0, -10))])
     return syn.joint("pelvis", (0, 70, 0), syn.ROOT6, [leg("ha", 10, 0), leg("hb", -10, 0), tail,
                                                       syn.joint("s1", (0, 0, 30), children=[chest])])
@@ -399,7 +404,8 @@ def test_skeleton_command_explains_each_file(tmp_path):
     root = build(conv["centre"], conv["side"], conv["sides"])
     biped = syn.write_file(tmp_path / "biped.bvh", syn.write_bvh(root, syn.tpose_motion(root, 3)))
     dog = syn.write_file(tmp_path / "dog.bvh", syn.write_bvh(_quadruped(), syn.tpose_motion(_quadruped(), 3)))
-    mix = syn.write_file(tmp_path / "mixamo.bvh", syn.write_bvh(syn.humanoid("mixamo"), syn.tpose_motion(syn.humanoid("mixamo"), 2)))
+    rig = syn.humanoid("mixamo")
+    mix = syn.write_file(tmp_path / "mixamo.bvh", syn.write_bvh(rig, syn.tpose_motion(rig, 2)))
     out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "skeleton", str(biped), str(dog), str(mix)],
                          capture_output=True, text=True)
     assert out.returncode == 1  # one file refused

@@ -35,7 +35,8 @@ def test_first_start_sample_then_last_folder_with_its_options(tmp_path, tmp_cach
     assert state["last"] == str(lib.resolve())
     # a later start without arguments reopens it, with the remembered --fps
     folder, options, why = startup_library(None, {})
-    assert folder == lib.resolve() and options == {"frame_time": pytest.approx(1 / 60)} and why == "the library opened last"
+    assert folder == lib.resolve() and options == {"frame_time": pytest.approx(1 / 60)}
+    assert why == "the library opened last"
     # ... and naming it again without flags keeps them too
     assert startup_library(str(lib), {})[1] == {"frame_time": pytest.approx(1 / 60)}
     lib.rmdir()
@@ -57,7 +58,8 @@ def test_sample_is_small_labelled_and_indexes(tmp_path):
     rows = list(csv.DictReader(open(folder / "labels.csv", newline="", encoding="utf-8")))
     assert sorted(r["file"] for r in rows) == [p.name for p in clips]
     assert {r["label"] for r in rows} == {"walk", "run", "jump", "dribble", "dance", "climb"}
-    assert "mocap.cs.cmu.edu" in (folder / "README.md").read_text() and "NSF EIA-0196217" in (folder / "README.md").read_text()
+    readme = (folder / "README.md").read_text()
+    assert "mocap.cs.cmu.edu" in readme and "NSF EIA-0196217" in readme
     for clip in clips:  # every file is real gzip-compressed BVH
         assert gzip.decompress(clip.read_bytes()).startswith(b"HIERARCHY")
     index = build_index(folder, tmp_path / "idx", workers=1)

@@ -65,7 +65,8 @@ def test_wheel_holds_shaders_and_sample(installed):
     assert sum(n.startswith("mocapsphere_core/sample_data/") and n.endswith(".bvh.gz") for n in names) == 12
     assert "mocapsphere_core/sample_data/labels.csv" in names
     meta = next(n for n in names if n.endswith("METADATA"))
-    requires = re.findall(r"^Requires-Dist: ([A-Za-z0-9_-]+)(.*)$", zipfile.ZipFile(installed["wheel"]).read(meta).decode(), re.M)
+    text = zipfile.ZipFile(installed["wheel"]).read(meta).decode()
+    requires = re.findall(r"^Requires-Dist: ([A-Za-z0-9_-]+)(.*)$", text, re.M)
     runtime = {name.lower() for name, rest in requires if "extra ==" not in rest}
     assert runtime == {"numpy", "moderngl", "glfw", "imgui-bundle", "pillow"}
 

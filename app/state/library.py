@@ -114,7 +114,7 @@ class LibraryActions:
 
             for level, text in index_notes(idx):
                 (self.warn if level == "warning" else self.info)(text)
-        except Exception as exc:  # a fake or older index object: the notes are optional
+        except Exception as exc:  # noqa: BLE001 - a fake or older index object: the notes are optional
             self.warn(f"index notes unavailable: {describe(exc)}")
         if self._pending_select is not None:
             e, f = self._pending_select
