@@ -38,11 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import parse_bvh
+from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
 from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_motion
+from .framerate import frame_time_for, motion_speeds, read_fps_table
 from .motion import motion_from_bvh
+from .readers import read_motion_file
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
@@ -50,7 +52,6 @@ INDEX_VERSION = 2
 FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in the body frame
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
-BVH_SUFFIXES = (".bvh",)
 
 Progress = Callable[[int, int, str], None]
 
@@ -76,6 +77,7 @@ class IndexEntry:
     size: int
     mtime_ns: int
     sha1: str
+    speeds: dict | None = None  # framerate.motion_speeds: limb rad/s, root body heights/s
 
     @property
     def duration(self) -> float:
@@ -115,6 +117,7 @@ class LibraryIndex:
         starts: ``(motions + 1,)`` int64 row offsets; row ``starts[i] + f`` is frame ``f`` of motion ``i``.
         errors: files that failed, with their messages.
         settings: the options it was built with.
+        skipped: files below the library not read, by reason (``discover.Discovery.records()``).
 
     Frame arrays: :meth:`array` gives ``(total_frames, k)`` float32 by name (memory-mapped when loaded
     from disk); :attr:`features` is ``array("features")``, the paper's ``(total_frames, 24)``.
@@ -122,7 +125,8 @@ class LibraryIndex:
 
     def __init__(self, data_dir: Path, path: Path | None, entries: list[IndexEntry],
                  arrays: dict[str, np.ndarray | _StoredArray], starts: np.ndarray,
-                 errors: list[IndexError_] | None = None, settings: dict | None = None):
+                 errors: list[IndexError_] | None = None, settings: dict | None = None,
+                 skipped: list[dict] | None = None):
         self.data_dir = Path(data_dir)
         self.path = None if path is None else Path(path)
         self.entries = entries
@@ -130,6 +134,7 @@ class LibraryIndex:
         self.starts = np.asarray(starts, dtype=np.int64)
         self.errors = list(errors or [])
         self.settings = dict(settings or {})
+        self.skipped = list(skipped or [])
         self._tables: tuple[np.ndarray, np.ndarray] | None = None
         self._derived: dict = {}
         total = int(self.starts[-1])
@@ -245,14 +250,8 @@ def default_index_dir(data_dir: str | Path) -> Path:
 
 
 def find_bvh_files(data_dir: Path, skip: Path | None = None) -> list[Path]:
-    """BVH files below ``data_dir`` (recursive, sorted, hidden folders and ``skip`` left out)."""
-    found = []
-    skip = skip.resolve() if skip is not None else None
-    for folder, dirs, files in os.walk(data_dir, followlinks=False):
-        dirs[:] = sorted(d for d in dirs if not d.startswith(".")
-                         and (skip is None or Path(folder, d).resolve() != skip))
-        found.extend(Path(folder, f) for f in files if f.lower().endswith(BVH_SUFFIXES))
-    return sorted(found)
+    """Motion files below ``data_dir`` (BVH, AMC, ``.gz``; see :mod:`.discover`)."""
+    return find_motion_files(data_dir, skip).files
 
 
 def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None, str | None]:
@@ -262,9 +261,7 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
         info = os.stat(abs_path)
         if not stat.S_ISREG(info.st_mode):  # a FIFO or device would block or never end
             raise MocapError("not a regular file", abs_path)
-        with open(abs_path, "rb") as handle:
-            raw = handle.read()
-        bvh = parse_bvh(raw, abs_path, frame_time=settings.get("frame_time"))
+        raw, bvh = read_motion_file(abs_path, frame_time=frame_time_for(rel, settings), asf=settings.get("asf"))
         skeletons = _skeletons(settings.get("skeletons"))
         motion = motion_from_bvh(bvh, skeletons=skeletons,
                                  include_tpose=bool(settings.get("include_tpose")), positions=False)
@@ -272,12 +269,23 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
         fields = dict(path=rel, frames=motion.num_frames, frame_time=motion.frame_time,
                       skeleton=motion.roles.kind, first_frame=motion.first_frame,
                       size=info.st_size, mtime_ns=info.st_mtime_ns,
-                      sha1=hashlib.sha1(raw).hexdigest())
+                      sha1=hashlib.sha1(raw).hexdigest(), speeds=_speeds(motion))
         return rel, fields, arrays, None
     except MocapError as exc:
         return rel, None, None, str(exc)
     except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
         return rel, None, None, f"{abs_path}: {type(exc).__name__}: {exc}"
+
+
+def _speeds(motion) -> dict:
+    """Limb and root speeds of a motion loaded with ``positions=False`` (feature joints only)."""
+    roles = motion.roles.subset(motion.roles.feature_joints())
+    pos = motion.positions[motion.first_frame:]
+    j = roles.joints
+    leg = (np.linalg.norm(pos[:, j["hip_left"]] - pos[:, j["knee_left"]], axis=1)
+           + np.linalg.norm(pos[:, j["knee_left"]] - pos[:, j["ankle_left"]], axis=1))
+    return motion_speeds(motion.features[motion.first_frame:], pos[:, j["root"]],
+                         float(np.median(leg)) if len(leg) else 0.0, motion.frame_time)
 
 
 _SKELETON_CACHE: dict[str, tuple[SkeletonKind, ...]] = {}
@@ -321,7 +329,8 @@ class _Lock:
 def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers: int | None = None,
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
-                lock_timeout: float = 600.0, notice: Callable[[str], None] | None = None) -> LibraryIndex:
+                lock_timeout: float = 600.0, notice: Callable[[str], None] | None = None,
+                fps_table: str | Path | None = None, asf: str | Path | None = None) -> LibraryIndex:
     """Index every BVH file below ``data_dir``, re-reading only new or changed files.
 
     Args:
@@ -335,6 +344,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         skeletons: a user role-table file (JSON or TOML) tried before the built-in table.
         lock_timeout: seconds to wait for another run on the same index folder.
         notice: called with a one-line message when an old-format index there is rebuilt.
+        fps_table: a CSV ``file,fps`` of per-file rates (recorded in the settings; wins over
+            ``frame_time``).
+        asf: the ASF skeleton for AMC files whose folder does not settle it.
     Returns:
         The new index. Files that failed are listed in ``errors``; the good ones are indexed.
     """
@@ -345,12 +357,15 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     out.mkdir(parents=True, exist_ok=True)
     settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
                 "skeletons": str(Path(skeletons).resolve()) if skeletons else None,
-                "arrays": array_signature()}
+                "arrays": array_signature(),
+                "fps_table": read_fps_table(fps_table) if fps_table else None,
+                "asf": str(Path(asf).resolve()) if asf else None}
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     with _Lock(out, lock_timeout):
         previous = _load_reusable(out, data_dir, settings, notice)
-        files = find_bvh_files(data_dir, skip=out)
+        discovery = find_motion_files(data_dir, skip=out)
+        files = discovery.files
         rels = [f.relative_to(data_dir).as_posix() for f in files]
         reuse: dict[str, tuple[IndexEntry, dict]] = {}
         tasks = []
@@ -383,7 +398,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         stacked = {name: (np.concatenate(b) if b else np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32))
                    for name, b in blocks.items()}
         starts = _row_starts(entries)
-        index = LibraryIndex(data_dir.resolve(), out, entries, stacked, starts, errors, settings)
+        index = LibraryIndex(data_dir.resolve(), out, entries, stacked, starts, errors, settings,
+                             discovery.records())
         write_index(index, out)
         # Free the in-memory arrays and their blocks before the reload maps the files: at 4M frames the
         # features alone are 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB.
@@ -491,6 +507,7 @@ def write_index(index: LibraryIndex, out: Path) -> None:
         "arrays": arrays,
         "motions": [asdict(e) for e in index.entries],
         "errors": [asdict(e) for e in index.errors],
+        "skipped": index.skipped,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     text = json.dumps(body, indent=1)
@@ -631,7 +648,7 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
             raise MocapError(f"feature matrix has {shape[1]} columns, expected {FEATURE_DIM}", file)
         arrays[name] = _StoredArray(name, file, data, sha, verify)
     index = LibraryIndex(Path(manifest["data_dir"]), folder, entries, arrays, starts, errors,
-                         manifest["settings"])
+                         manifest["settings"], manifest.get("skipped", []))
     index.array("features")  # verified now: every method reads it
     return index
 
