@@ -419,7 +419,7 @@ def main(argv=None) -> int:
         return 2
     state = BrowserState(workers=args.workers)
     if args.no_restore:
-        state._restored = True
+        state._restored = state._no_restore = True
     actions = []
     if args.script:
         try:

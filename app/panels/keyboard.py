@@ -42,6 +42,10 @@ def handle(ui, state) -> None:
         s.set_selection(s.clock.frame, s.selection[1] if s.selection else s.clock.frames - 1)
     if pressed(K.right_bracket, False) and s.motion is not None:
         s.set_selection(s.selection[0] if s.selection else 0, s.clock.frame)
+    if ctrl and pressed(K.z, False):
+        (s.redo if shift else s.undo)()
+    if ctrl and pressed(K.y, False):
+        s.redo()
     if pressed(K.k, False) and not ctrl:
         s.mark_new_pose()
     if pressed(K.e, False) and not ctrl and s.key_poses:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.panels.common import help_marker, pose_u32
+from app.state.text import shown
 
 
 def draw(ui, state) -> None:
@@ -29,7 +30,7 @@ def draw(ui, state) -> None:
         state.clear_poses()
     if state.query_clip:
         imgui.same_line()
-        imgui.text_disabled(f"on {state.query_clip}")
+        imgui.text_disabled(f"on {shown(state.query_clip)}")
     if not state.key_poses:
         imgui.text_wrapped("Scrub to a characteristic pose and press K (or 'Mark new pose'). "
                            "Mark the poses in the order they happen.")

@@ -13,10 +13,38 @@ from typing import Callable
 from imgui_bundle import imgui
 
 from app.panels import evaluation, keyboard, keyposes, library, menu, results, timeline, viewport
+from app.panels.common import ERROR_COLOR
+from app.state.messages import describe
 
 # First-start dock layout (fractions of the node being split); the ini file remembers changes.
 DOCK = {"left": 0.235, "right": 0.28 / 0.765, "library": 0.52, "query": 0.62, "timeline": 0.30}
 
+
+
+def guarded(ui, name: str, draw: Callable, state) -> bool:
+    """Run one panel's ``draw(ui, state)``; when it raises, end every ImGui scope it began (windows,
+    children, tab bars, IDs, groups, styles), show the error inside the panel, and carry on with the
+    rest of the frame. The error is printed once and logged once per distinct message."""
+    saved = imgui.internal.ErrorRecoveryState()
+    imgui.internal.error_recovery_store_state(saved)
+    try:
+        draw(ui, state)
+        ui.panel_errors.pop(name, None)
+        return True
+    except Exception as exc:
+        imgui.internal.error_recovery_try_to_recover_state(saved)
+        text = f"{exc.__class__.__name__}: {describe(exc)}"
+        if ui.panel_errors.get(name) != text:
+            ui.panel_errors[name] = text
+            traceback.print_exc()
+            state.error(f"{name} panel: {text}")
+        if name != "Viewport":  # the viewport shows the scene; its error stays in the status line
+            imgui.begin(name)
+            imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), "This panel failed:")
+            imgui.text_wrapped(text)
+            imgui.text_disabled("The rest of the browser keeps working; the message log has the details.")
+            imgui.end()
+        return False
 
 
 class BrowserUI:
@@ -47,6 +75,7 @@ class BrowserUI:
         self.quit = False
         self._last_rows_id = None
         self._failed: set[str] = set()
+        self.panel_errors: dict[str, str] = {}  # panel name -> its error this frame (shown inline)
         self._docked: dict[str, bool] = {}
         self._dock_id = 0
         self.hits: dict[str, tuple[float, float, float, float]] = {}  # item rects: tests, xdotool
@@ -138,7 +167,7 @@ class BrowserUI:
         if id(s.result) != self._last_rows_id:  # a new query result: fresh strip caches
             self._last_rows_id = id(s.result)
             self.run_cache.clear()
-        menu.draw(self, s)
+        guarded(self, "Menu", menu.draw, s)
         vp = imgui.get_main_viewport()
         dock_id = imgui.get_id("MocapSphereDock")
         if imgui.internal.dock_builder_get_node(dock_id) is None:  # first start (no ini): default layout
@@ -152,13 +181,7 @@ class BrowserUI:
         panels = {"Viewport": viewport.draw, "Library": library.draw, "Key poses": keyposes.draw,
                   "Timeline": timeline.draw, "Query": results.draw, "Evaluation": evaluation.draw}
         for name, draw in panels.items():
-            try:
-                draw(self, s)
-            except Exception as exc:  # a panel bug becomes a message; ImGui recovers the stack
-                if name not in self._failed:
-                    self._failed.add(name)
-                    traceback.print_exc()
-                    s.error(f"{name} panel: {exc.__class__.__name__}: {exc}")
+            guarded(self, name, draw, s)
         self._draw_prompt()
         if self.show_help:
             size = imgui.get_io().display_size
@@ -166,7 +189,7 @@ class BrowserUI:
             _, self.show_help = imgui.begin("Keyboard", True, imgui.WindowFlags_.always_auto_resize)
             imgui.text(keyboard.SHORTCUTS)
             imgui.end()
-        keyboard.handle(self, s)
+        guarded(self, "Keyboard", keyboard.handle, s)
 
     def draw_scene(self, framebuffer=None) -> None:
         """Draw the 3D views reserved this frame (after imgui.render, before its draw data)."""

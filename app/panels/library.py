@@ -7,6 +7,7 @@ from pathlib import Path
 from imgui_bundle import imgui
 
 from app.panels.common import ERROR_COLOR, duration
+from app.state.text import shown
 
 TABLE_FLAGS = (imgui.TableFlags_.borders_inner_v | imgui.TableFlags_.scroll_y
                | imgui.TableFlags_.resizable | imgui.TableFlags_.sizing_stretch_prop)
@@ -19,7 +20,7 @@ def draw(ui, state) -> None:
     if imgui.button("Open folder..."):
         ui.prompt("Open folder", str(state.data_dir or Path.cwd()), state.open_library)
     imgui.same_line()
-    imgui.text_disabled(str(state.data_dir) if state.data_dir else "no folder open")
+    imgui.text_disabled(shown(state.data_dir) if state.data_dir else "no folder open")
     if state.indexing:
         done, total = state.progress
         frac = done / total if total else 0.0
@@ -37,18 +38,18 @@ def draw(ui, state) -> None:
         for name, w in (("name", 2.4), ("duration", 1.0), ("frames", 0.9), ("fps", 0.55), ("label", 1.0)):
             imgui.table_setup_column(name, 0, w)
         imgui.table_headers_row()
-        shown = state.filtered_entries()
+        listed = state.filtered_entries()
         scroll_to = None
         if state.selected != ui.library_seen:  # selected elsewhere (a result, a query): bring it in view
             ui.library_seen = state.selected
-            if state.selected in shown and not imgui.is_window_hovered(imgui.HoveredFlags_.child_windows):
-                scroll_to = shown.index(state.selected)
+            if state.selected in listed and not imgui.is_window_hovered(imgui.HoveredFlags_.child_windows):
+                scroll_to = listed.index(state.selected)
         clipper = imgui.ListClipper()
-        clipper.begin(len(shown))
+        clipper.begin(len(listed))
         if scroll_to is not None:
             clipper.include_item_by_index(scroll_to)
         while clipper.step():
-            for i in shown[clipper.display_start:clipper.display_end]:
+            for i in listed[clipper.display_start:clipper.display_end]:
                 e = idx.entries[i]
                 imgui.table_next_row()
                 imgui.table_next_column()
@@ -60,10 +61,10 @@ def draw(ui, state) -> None:
                     if state.select(i):
                         state.view_mode = "clip"
                     ui.library_seen = i
-                if scroll_to is not None and i == shown[scroll_to]:
+                if scroll_to is not None and i == listed[scroll_to]:
                     imgui.set_scroll_here_y(0.5)
                 if imgui.is_item_hovered():
-                    imgui.set_tooltip(e.path)
+                    imgui.set_tooltip(shown(e.path))
                 imgui.table_next_column()
                 imgui.text(duration(e.frames, e.frame_time))
                 imgui.table_next_column()
@@ -79,8 +80,8 @@ def draw(ui, state) -> None:
         imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), f"{len(errors)} file(s) failed to load:")
         imgui.begin_child("errors", imgui.ImVec2(0, 0))
         for path, msg in errors:
-            imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), Path(path).name)
+            imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), shown(Path(path).name))
             imgui.same_line()
-            imgui.text_wrapped(msg)
+            imgui.text_wrapped(shown(msg))
         imgui.end_child()
     imgui.end()

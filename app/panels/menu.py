@@ -39,6 +39,16 @@ def draw(ui, state) -> None:
         if imgui.menu_item_simple("Quit", "Ctrl+Q"):
             ui.quit = True
         imgui.end_menu()
+    if imgui.begin_menu("Edit"):
+        u, r = s.history.undo_label(), s.history.redo_label()
+        if imgui.menu_item_simple(f"Undo {u}" if u else "Undo", "Ctrl+Z", False, u is not None):
+            s.undo()
+        if imgui.menu_item_simple(f"Redo {r}" if r else "Redo", "Ctrl+Shift+Z", False, r is not None):
+            s.redo()
+        imgui.separator()
+        if imgui.menu_item_simple("Clear key poses", "", False, bool(s.key_poses)):
+            s.clear_poses()
+        imgui.end_menu()
     if imgui.begin_menu("View"):
         if imgui.menu_item_simple("Clip view", "G", ui.view_mode == "clip"):
             ui.view_mode = "clip"

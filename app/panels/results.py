@@ -9,6 +9,7 @@ from imgui_bundle import imgui
 from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
 
 from app.state.query import METHODS
+from app.state.text import shown
 
 # Logarithmic: paper's deltas (~0.1..1) and robust's mean radii (~0.5..5) both fit.
 DELTA_RANGE = (0.02, 8.0)
@@ -80,7 +81,7 @@ def draw(ui, state) -> None:
                 ui.view_mode = "clip"
             if imgui.is_item_hovered():
                 segs = ", ".join(f"{a}-{b}" for a, b in row.segments[:6])
-                imgui.set_tooltip(f"{row.file}  ({row.label or 'no label'})\n{row.match}, score {row.score:.3f}\n"
+                imgui.set_tooltip(f"{shown(row.file)}  ({row.label or 'no label'})\n{row.match}, score {row.score:.3f}\n"
                                   f"segments: {segs}\nclick to open at its segment")
             dl = imgui.get_window_draw_list()
             col = imgui.color_convert_float4_to_u32(imgui.ImVec4(*MATCH_COLORS.get(row.match, (1, 1, 1, 1))))

@@ -8,6 +8,7 @@ from pathlib import Path
 from imgui_bundle import imgui
 
 from app.panels.common import cover_strip, help_marker, pose_u32, u32
+from app.state.text import shown
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0)
 
@@ -43,7 +44,7 @@ def draw(ui, state) -> None:
     t = c.frame * c.frame_time
     imgui.text(f"frame {c.frame} / {c.frames - 1}   {t:6.2f} s")
     imgui.same_line()
-    imgui.text_disabled(Path(state.index.entries[state.selected].path).name if state.selected is not None else "")
+    imgui.text_disabled(shown(Path(state.index.entries[state.selected].path).name) if state.selected is not None else "")
 
     # range (query clip) controls
     sel = state.selection

@@ -9,6 +9,7 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.panels.common import MATCH_COLORS, fit_text, u32
+from app.state.text import shown
 
 GETTING_STARTED = (
     "1. Open a folder of BVH files (File > Open folder).",
@@ -66,7 +67,7 @@ def draw(ui, state) -> None:
         if imgui.small_button("Pause" if s.grid_clock.playing else "Play"):
             s.grid_clock.playing = not s.grid_clock.playing
     elif s.selected is not None:
-        imgui.text(s.index.entries[s.selected].path + (f"  [{s.entry_label(s.selected)}]"
+        imgui.text(shown(s.index.entries[s.selected].path) + (f"  [{s.entry_label(s.selected)}]"
                                                                    if s.entry_label(s.selected) else ""))
     else:
         imgui.text_disabled("no motion selected")  # ends the toolbar line either way

@@ -24,11 +24,12 @@ from app.state.playback import PlaybackActions
 from app.state.query import QueryActions
 from app.state.results import GRID_TILES, ResultActions, ResultRow
 from app.state.script import ScriptActions
+from app.state.undo import UndoActions, UndoHistory
 from app.state.userdirs import cache_dir
 
 
 class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, QueryActions, ResultActions,
-                   EvaluationActions, PersistenceActions, ExportActions, ScriptActions):
+                   EvaluationActions, PersistenceActions, ExportActions, ScriptActions, UndoActions):
     """Everything the browser shows; every user action is a method here.
 
     Library: ``data_dir``, ``index`` (a ``LibraryIndex`` or ``None``), ``indexing``, ``progress``
@@ -63,6 +64,7 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.motion = None
         self.clock = PlaybackClock()
         self.selection: tuple[int, int] | None = None
+        self.query_range: tuple[int, int] | None = None  # the query clip's range while another clip is open
         self._pending_select: tuple[int, int | None] | None = None
         self._pending_path: str | None = None
         # query
@@ -82,6 +84,9 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.pr_curve: dict[str, np.ndarray] | None = None
         self.result_selected: int | None = None
         self._labels_cache: dict[tuple[int, float], np.ndarray] = {}
+        # undo / redo of every query change
+        self.history = UndoHistory()
+        self._changing = False
         # grid
         self.view_mode = "clip"  # what the 3D viewport shows: "clip" or "grid" (side by side)
         self.grid_clock = SharedClock()
@@ -91,6 +96,7 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.autosave_path = autosave_path if autosave_path is not None else cache_dir() / "autosave-query.json"
         self._dirty = False
         self._restored = False
+        self._no_restore = False  # --no-restore: never bring back an autosaved query
 
     # -- per frame ---------------------------------------------------------------------------
 

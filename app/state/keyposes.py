@@ -28,9 +28,12 @@ class KeyPoseActions:
             return False
         rel = self.index.entries[self.selected].path
         if self.query_entry is not None and self.query_entry != self.selected and self.key_poses:
-            self.info(f"new query on {rel} (previous key poses cleared)")
-            self.key_poses = []
-            self.result, self.rows = None, []
+            old = self.query_clip
+            with self.change(f"new query on {rel}"):  # undoable: Ctrl+Z brings the old query back
+                self.key_poses = []
+                self.result, self.rows, self.pr_curve = None, [], None
+                self.query_entry, self.query_clip = self.selected, rel
+            self.info(f"new query on {rel}; the query on {old} is kept in the undo history (Ctrl+Z)")
         self.query_entry = self.selected
         self.query_clip = rel
         return True
@@ -43,8 +46,9 @@ class KeyPoseActions:
         if self._owner(f) is not None:
             self.warn(f"frame {f} is already pose {self._owner(f) + 1}")
             return
-        self.key_poses.append(KeyPose([f]))
-        self._query_changed()
+        with self.change(f"mark pose {len(self.key_poses) + 1} at frame {f}"):
+            self.key_poses.append(KeyPose([f]))
+            self._query_changed()
 
     def _owner(self, frame: int) -> int | None:
         for k, kp in enumerate(self.key_poses):
@@ -62,27 +66,31 @@ class KeyPoseActions:
             self.warn(f"frame {f} is already pose {owner + 1}")
             return
         if f not in self.key_poses[k].frames:
-            self.key_poses[k].frames.append(f)
-        self._query_changed()
+            with self.change(f"mark frame {f} as an example of pose {k + 1}"):
+                self.key_poses[k].frames.append(f)
+                self._query_changed()
 
     def delete_pose(self, k: int) -> None:
         if 0 <= k < len(self.key_poses):
-            del self.key_poses[k]
-            self._query_changed()
+            with self.change(f"delete pose {k + 1}"):
+                del self.key_poses[k]
+                self._query_changed()
 
     def delete_example(self, k: int, j: int) -> None:
         if 0 <= k < len(self.key_poses) and 0 <= j < len(self.key_poses[k].frames):
-            del self.key_poses[k].frames[j]
-            if not self.key_poses[k].frames:
-                del self.key_poses[k]
-            self._query_changed()
+            with self.change(f"remove frame {self.key_poses[k].frames[j]} from pose {k + 1}"):
+                del self.key_poses[k].frames[j]
+                if not self.key_poses[k].frames:
+                    del self.key_poses[k]
+                self._query_changed()
 
     def move_pose(self, k: int, to: int) -> None:
         """Reorder: move pose ``k`` to position ``to`` in the Remark Sequence."""
         if 0 <= k < len(self.key_poses) and 0 <= to < len(self.key_poses) and k != to:
-            kp = self.key_poses.pop(k)
-            self.key_poses.insert(to, kp)
-            self._query_changed()
+            with self.change(f"move pose {k + 1} to position {to + 1}"):
+                kp = self.key_poses.pop(k)
+                self.key_poses.insert(to, kp)
+                self._query_changed()
 
     def jump_to_pose(self, k: int, j: int = 0) -> None:
         if not 0 <= k < len(self.key_poses):
@@ -93,8 +101,11 @@ class KeyPoseActions:
         self.clock.seek(self.key_poses[k].frames[min(j, len(self.key_poses[k].frames) - 1)])
 
     def clear_poses(self) -> None:
-        self.key_poses = []
-        self._query_changed()
+        if not self.key_poses:
+            return
+        with self.change(f"clear {len(self.key_poses)} key poses"):
+            self.key_poses = []
+            self._query_changed()
 
     def key_frames(self) -> list[tuple[int, int]]:
         """(frame, pose k 1-based) for every example frame, for ticks on the timeline."""
@@ -109,12 +120,14 @@ class KeyPoseActions:
         poses = suggest_key_poses(np.asarray(self.motion.features), a, b, p,
                                   frame_time=float(self.motion.frame_time),
                                   first_frame=int(getattr(self.motion, "first_frame", 0)))
-        if not self._ensure_query_clip():
-            return []
-        self.key_poses = [KeyPose(list(fs)) for fs in poses]
+        with self.change(f"Suggest {len(poses)} key poses"):
+            if not self._ensure_query_clip():
+                return []
+            self.key_poses = [KeyPose(list(fs)) for fs in poses]
+            self._query_changed()
         self.info(f"suggested {len(poses)} key poses in frames {a}-{b}: {[fs[0] for fs in poses]}"
-                  + (f" ({sum(map(len, poses))} example frames)" if sum(map(len, poses)) > len(poses) else ""))
-        self._query_changed()
+                  + (f" ({sum(map(len, poses))} example frames)" if sum(map(len, poses)) > len(poses) else "")
+                  + " (Ctrl+Z restores the previous poses)")
         return [fs[0] for fs in poses]
 
     def pose_centres(self) -> list[np.ndarray]:

@@ -13,6 +13,7 @@ import traceback
 from pathlib import Path
 
 from app.state.messages import describe
+from app.state.text import shown
 
 
 def read_labels_csv(path: Path) -> dict[str, str]:
@@ -47,9 +48,8 @@ class LibraryActions:
         if self.indexing:
             self.warn("indexing already running; wait for it to finish")
             return
+        self._forget_library()
         self.data_dir = d.resolve()
-        self.labels = {}
-        self._entry_labels = None
         for cand in (d / "labels.csv", d.parent / "labels.csv"):
             if cand.is_file():
                 try:
@@ -71,6 +71,25 @@ class LibraryActions:
         self._index_thread.start()
         if wait:
             self.wait_index()
+
+    def _forget_library(self) -> None:
+        """Drop everything that belonged to the open folder: its index, clip, query, results, history."""
+        if self.key_poses:
+            self.autosave(force=True)  # the old folder's query stays restorable when it is opened again
+        self.index, self.data_dir, self.labels = None, None, {}
+        self._entry_labels = self._entry_names = self._filtered = None
+        self._pending_select = self._pending_path = None
+        self.selected, self.motion, self.selection, self.query_range = None, None, None, None
+        self.clock.reset(0, self.clock.frame_time)
+        self.key_poses, self.query_entry, self.query_clip = [], None, None
+        self.result, self.rows, self.pr_curve, self.result_selected = None, [], None, None
+        self.robust_delta = self._auto_delta = self._paper_delta = None
+        self.radius_scale = 1.0
+        self._labels_cache.clear()
+        self.grid_page, self.view_mode = 0, "clip"
+        self.history.clear()
+        self._dirty = False
+        self._restored = self._no_restore  # a folder opened again gets its autosaved query back
 
     def _on_progress(self, *args, **kwargs) -> None:
         """Progress callback of ``build_index``: accepts (done, total[, path]) or a progress object."""
@@ -130,7 +149,7 @@ class LibraryActions:
             prefix = os.path.commonprefix(stems) if len(stems) > 1 else ""
             cut = max(prefix.rfind("_"), prefix.rfind("-"))
             prefix = prefix[:cut + 1] if cut >= 3 else ""
-            cache = self._entry_names = (self.index, [st[len(prefix):] or st for st in stems])
+            cache = self._entry_names = (self.index, [shown(st[len(prefix):] or st) for st in stems])
         return cache[1][i]
 
     def entry_abs(self, i: int) -> str:

@@ -8,6 +8,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 
+from app.state.text import shown
+
 
 @dataclass
 class Message:
@@ -25,10 +27,10 @@ class MessageLog:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``messages`` (list of :class:`Message`)."""
 
     def info(self, text: str) -> None:
-        self.messages.append(Message("info", text))
+        self.messages.append(Message("info", shown(text)))
 
     def error(self, text: str) -> None:
-        self.messages.append(Message("error", text))
+        self.messages.append(Message("error", shown(text)))
 
     def warn(self, text: str) -> None:
-        self.messages.append(Message("warning", text))
+        self.messages.append(Message("warning", shown(text)))

@@ -10,6 +10,9 @@ from app.state.keyposes import KeyPose
 from app.state.messages import describe
 from app.state.query import METHODS
 from app.state.suggestions import suggest_delta_from_poses
+from app.state.validate import checked_query, read_json_object
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.query import QUERY_FIELDS
 
 
 class PersistenceActions:
@@ -24,8 +27,8 @@ class PersistenceActions:
             d["delta"] = self.robust_delta
         elif self.radius_scale != 1.0:
             d["radius_scale"] = self.radius_scale
-        if self.selection:
-            d["frame_range"] = list(self.selection)
+        if self.query_frame_range():
+            d["frame_range"] = list(self.query_frame_range())
         return d
 
     def save_query(self, path: str | Path) -> bool:
@@ -42,39 +45,58 @@ class PersistenceActions:
         return True
 
     def load_query(self, path: str | Path, *, run: bool = True) -> bool:
-        """Load a query JSON (the core schema); a malformed file is reported, the state kept."""
+        """Load a query JSON (the core schema, checked by the core); a bad file is reported, the state kept."""
         try:
             q = self.core.load_query(path)
-            clip, poses = q.clip, [list(map(int, k)) for k in q.key_poses]
-            delta = None if q.delta is None else float(q.delta)  # None: the core's default, from the poses
-            method = str(getattr(q, "method", None) or "robust")  # absent: robust, as in the CLI
-            scale = getattr(q, "radius_scale", None)
+            d = q.to_dict() if hasattr(q, "to_dict") else {k: v for k, v in vars(q).items() if v is not None}
         except Exception as exc:
             self.error(f"{path}: {describe(exc)}")
             return False
-        return self._apply_query(clip, poses, delta, method, run=run, source=str(path), radius_scale=scale)
+        return self._apply_query(d, run=run, source=str(path))
 
-    def _apply_query(self, clip, poses, delta, method, *, run: bool, source: str, radius_scale=None) -> bool:
+    def _apply_query(self, d: dict, *, run: bool, source: str) -> bool:
+        """Check the query ``d`` completely (the core's schema, then its frames against the clip), then
+        apply it in one step: a bad file changes nothing (all or nothing)."""
         if self.index is None:
             self.error(f"{source}: open a library first")
             return False
-        e = self.find_entry(clip)
+        try:
+            q = checked_query(d, source)
+        except MocapError as exc:
+            self.error(describe(exc))
+            return False
+        e = self.find_entry(q.clip)
         if e is None and self.data_dir is not None:
             try:
-                e = self.find_entry(str(Path(clip).resolve().relative_to(self.data_dir)))
-            except Exception:
+                e = self.find_entry(str(Path(q.clip).resolve().relative_to(self.data_dir)))
+            except ValueError:
                 e = None
         if e is None:
-            self.error(f"{source}: clip {clip} is not in this library")
+            self.error(f"{source}: clip {q.clip} is not in this library")
             return False
-        if not self.select(e):
+        try:
+            motion = self.motions.load_now(self.entry_abs(e))
+            q.check_frames(int(motion.positions.shape[0]))
+        except Exception as exc:
+            self.error(f"{source}: query not applied: {describe(exc)}")
             return False
+        with self.change(f"load query {Path(source).name}"):
+            if not self.select(e):
+                return False
+            self._set_query(e, q)
+        if run:
+            self.run_query()
+        return True
+
+    def _set_query(self, e: int, q) -> None:
+        """Make the checked query ``q`` (on entry ``e``, the selected clip) the current one."""
         self.query_entry, self.query_clip = e, self.index.entries[e].path
-        self.key_poses = [KeyPose(p) for p in poses if p]
-        self.method = method if method in METHODS else "robust"
+        self.key_poses = [KeyPose(list(p)) for p in q.key_poses]
+        self.method = q.method if q.method in METHODS else "robust"
         self._auto_delta = self._paper_delta = None
+        delta = q.delta
         if self.method == "robust":  # no delta: automatic radii x radius_scale, the slider set by the run
-            self.robust_delta, self.radius_scale = delta, float(radius_scale or 1.0)
+            self.robust_delta, self.radius_scale = delta, float(q.radius_scale or 1.0)
             if delta is not None:
                 self.delta = delta
         else:
@@ -82,16 +104,16 @@ class PersistenceActions:
             if delta is None:  # the schema's default: from the query's own poses (the core's default_delta)
                 delta = suggest_delta_from_poses(self.pose_centres()) or self.delta
             self.delta = delta
-        allf = [f for p in poses for f in p]
-        if allf:
+        allf = [f for p in q.key_poses for f in p]
+        if q.frame_range is not None:  # the saved range, exactly
+            self.set_selection(*q.frame_range)
+        elif allf:
             pad = 10
             self.set_selection(max(0, min(allf) - pad), min(self.clock.frames - 1, max(allf) + pad))
+        if allf:
             self.clock.seek(allf[0])
-        self.result, self.rows = None, []
+        self.result, self.rows, self.pr_curve = None, [], None
         self._dirty = True
-        if run:
-            self.run_query()
-        return True
 
     # -- autosave ----------------------------------------------------------------------------
 
@@ -106,7 +128,7 @@ class PersistenceActions:
             return
         self._dirty = False
         data = dict(self.query_dict(), data_dir=str(self.data_dir) if self.data_dir else None)
-        data["selection"] = list(self.selection) if self.selection else None
+        data["selection"] = data.get("frame_range")
         try:
             self.autosave_path.parent.mkdir(parents=True, exist_ok=True)
             tmp = self.autosave_path.with_suffix(".tmp")
@@ -116,22 +138,24 @@ class PersistenceActions:
             self.warn(f"autosave failed: {describe(exc)}")
 
     def restore_autosave(self) -> bool:
-        """Bring back the last session's query when it belongs to the open library."""
+        """Bring back the last session's query when it belongs to the open library; checked like a query file."""
         p = self.autosave_path
         if p is None or not p.is_file() or self.index is None:
             return False
         try:
-            d = json.loads(p.read_text())
-            if d.get("data_dir") != str(self.data_dir) or not d.get("clip") or not d.get("key_poses"):
-                return False
-            delta = None if d.get("delta") is None else float(d["delta"])
-            ok = self._apply_query(d["clip"], d["key_poses"], delta, d.get("method") or "robust", run=False,
-                                   source=str(p), radius_scale=d.get("radius_scale"))
-            if ok and d.get("selection"):
-                self.set_selection(*d["selection"])
-            if ok:
-                self.info("restored the last session's query (autosave)")
-            return ok
-        except Exception as exc:
-            self.warn(f"{p}: autosave not restored: {describe(exc)}")
+            d = read_json_object(p)
+        except MocapError as exc:
+            self.warn(f"autosave not restored: {describe(exc)}")
             return False
+        if d.get("data_dir") != str(self.data_dir) or not d.get("clip") or not d.get("key_poses"):
+            return False
+        q = {k: v for k, v in d.items() if k in QUERY_FIELDS}
+        if q.get("frame_range") is None and d.get("selection"):
+            q["frame_range"] = d["selection"]
+        ok = self._apply_query(q, run=False, source=str(p))
+        if ok:
+            self.history.clear()  # the restored query is where this session's history starts
+            self.info("restored the last session's query (autosave)")
+        else:
+            self.warn("autosave not restored (see the message before); the query is empty")
+        return ok

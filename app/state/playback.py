@@ -23,6 +23,8 @@ class PlaybackActions:
         except Exception as exc:
             self.error(f"{path}: {describe(exc)}")
             return False
+        if self.selected is not None and self.selected == self.query_entry:
+            self.query_range = self.selection  # the query clip's range, kept while another clip is open
         self.selected = entry
         self.motion = m
         n = int(m.positions.shape[0])
@@ -34,12 +36,17 @@ class PlaybackActions:
             self.clock.playing = True
         elif frame is not None:
             self.clock.seek(frame)
-        # a new clip starts a new query selection unless it is the query's own clip
-        if self.query_entry == entry and self.selection is not None:
-            pass
-        else:
-            self.selection = None
+        # the query's own clip gets its range back; any other clip starts without one
+        self.selection = self.query_range if entry == self.query_entry else None
+        if self.selection is not None and segment is None:
+            self.clock.set_range(*self.selection)
         return True
+
+    def query_frame_range(self) -> tuple[int, int] | None:
+        """The query clip's range, also while another clip is open (what a saved query keeps)."""
+        if self.query_entry is not None and self.selected == self.query_entry:
+            return self.selection
+        return self.query_range if self.query_entry is not None else self.selection
 
     def select_path(self, path: str) -> bool:
         """Open the motion at ``path`` (relative, absolute or a unique base name)."""
@@ -56,16 +63,18 @@ class PlaybackActions:
         """The query clip: inclusive range on the current motion (``None`` clears it)."""
         if self.motion is None:
             return
-        if start is None:
-            self.selection = None
-            self.clock.clear_range()
-            return
-        end = start if end is None else end
-        a, b = sorted((int(start), int(end)))
-        n = self.clock.frames
-        a, b = max(0, min(a, n - 1)), max(0, min(b, n - 1))
-        self.selection = (a, b)
-        self.clock.set_range(a, b)
+        with self.change("clear the query range" if start is None else "change the query range", merge="range"):
+            if start is None:
+                self.selection = None
+                self.clock.clear_range()
+                return
+            end = start if end is None else end
+            a, b = sorted((int(start), int(end)))
+            n = self.clock.frames
+            a, b = max(0, min(a, n - 1)), max(0, min(b, n - 1))
+            self.selection = (a, b)
+            self.clock.set_range(a, b)
+            self._dirty = True
 
     def play_toggle(self) -> None:
         self.clock.toggle()

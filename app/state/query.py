@@ -23,14 +23,15 @@ class QueryActions:
 
     def set_delta(self, delta: float) -> None:
         """Threshold the kept distances again: cheap, called on every slider move."""
-        self.delta = float(max(1e-4, delta))
-        if self.method == "robust":
-            if self.robust_delta is not None:
-                self.robust_delta = self.delta
-            elif self._auto_delta:
-                self.radius_scale = self.delta / self._auto_delta
-        self._refresh_rows()
-        self._dirty = True
+        with self.change("change delta", merge="delta"):
+            self.delta = float(max(1e-4, delta))
+            if self.method == "robust":
+                if self.robust_delta is not None:
+                    self.robust_delta = self.delta
+                elif self._auto_delta:
+                    self.radius_scale = self.delta / self._auto_delta
+            self._refresh_rows()
+            self._dirty = True
 
     def set_method(self, method: str) -> bool:
         """Switch matcher ("robust" or "paper"); re-runs the query when one was run."""
@@ -39,6 +40,11 @@ class QueryActions:
             return False
         if method == self.method:
             return True
+        with self.change(f"method {METHODS[self.method]} -> {METHODS[method]}"):
+            self._switch_method(method)
+        return True
+
+    def _switch_method(self, method: str) -> None:
         ran = self.result is not None
         if method == "paper":  # the robust slider is a mean radius: paper gets its own delta back
             self.delta = self._paper_delta or suggest_delta_from_poses(self.pose_centres()) or self.delta
@@ -50,13 +56,13 @@ class QueryActions:
         self.info(f"method: {METHODS[method]}")
         if ran:
             self.run_query()
-        return True
 
     def suggest_delta(self) -> float | None:
         """robust: back to the automatic radii (scale 1). paper: best-F1 delta when labels are known and a
         query ran, else from the poses' own spacing."""
         if self.method == "robust":
-            return self._reset_radii()
+            with self.change("automatic radii"):
+                return self._reset_radii()
         d = None
         if self.pr_curve is not None:
             d = best_f1_delta(self.pr_curve)
@@ -68,7 +74,8 @@ class QueryActions:
             self.warn("mark at least two key poses to suggest delta")
             return None
         self.info(f"suggested delta {d:.3f} ({how})")
-        self.set_delta(d)
+        with self.change("Suggest delta"):
+            self.set_delta(d)
         return d
 
     def _reset_radii(self) -> float | None:
@@ -101,7 +108,7 @@ class QueryActions:
             key_poses=[list(kp.frames) for kp in self.key_poses],
             delta=delta,
             method=self.method,
-            frame_range=tuple(self.selection) if self.selection and self.selected == self.query_entry else None,
+            frame_range=tuple(self.query_frame_range()) if self.query_frame_range() else None,
             **extra,
         )
 

@@ -25,8 +25,8 @@ def suggest_key_poses(features: np.ndarray, start: int, end: int, p: int = 4, *,
             sug = core_suggest(features, frame_time, poses=int(p), frame_range=(int(start), int(end)),
                                first_frame=int(first_frame))
             poses = [sorted({int(f) for f in fs}) for fs in sug.key_poses if len(fs)]
-            if poses:
-                return poses
+            if poses:  # time order of their first examples (a rotation of a cycle's phase order)
+                return sorted(poses, key=lambda fs: fs[0])
         except MocapError:  # a clip the periodic rule cannot read (too short, no steady cycle)
             pass
     return [[f] for f in cluster_key_poses(features, start, end, p)]
