@@ -118,6 +118,23 @@ def cmd_loo(args) -> int:
     return 0
 
 
+def cmd_export(args) -> int:
+    from .cover import check_delta
+    from .export_bvh import export_segments, library_loader
+    from .query import run_query
+
+    index, load_query = _load(args)
+    query = load_query(args.query)
+    delta = None if args.delta is None else check_delta(args.delta)
+    result = run_query(index, query)
+    settings = getattr(index, "settings", {}) or {}
+    load = library_loader(index.data_dir, frame_time=settings.get("frame_time"),
+                          skeletons=settings.get("skeletons") or (), include_tpose=bool(settings.get("include_tpose")))
+    paths = export_segments(result.at_delta(delta), load, args.bvh, all_segments=not args.first_segment)
+    print(f"{len(paths)} segments written to {Path(args.bvh).resolve()} (list: segments.csv)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -161,6 +178,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", help="write the per-query records here")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_loo)
+
+    p = sub.add_parser("export", help="write the matched segments of a query as trimmed BVH files")
+    p.add_argument("index")
+    p.add_argument("query")
+    p.add_argument("--bvh", required=True, metavar="DIR", help="new or empty folder for the BVH files")
+    p.add_argument("--delta", type=float, default=None, help="threshold (default: the query's)")
+    p.add_argument("--first-segment", action="store_true", help="only each result's first segment")
+    p.set_defaults(func=cmd_export)
 
     return parser
 

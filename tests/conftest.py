@@ -29,6 +29,7 @@ def tmp_cache(tmp_path_factory, monkeypatch) -> Path:
     """``MOCAPSPHERE_CACHE`` pointed at a fresh folder for every test: default index folders go there."""
     folder = tmp_path_factory.mktemp("cache")
     monkeypatch.setenv("MOCAPSPHERE_CACHE", str(folder))
+    monkeypatch.setenv("MOCAPSPHERE_OUTPUT", str(folder / "output"))  # the browser's screenshots, exports
     return folder
 
 

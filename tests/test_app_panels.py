@@ -290,7 +290,7 @@ def test_path_prompt_saves_and_loads_a_query(browser, tmp_path):
     _until_text_box(host)
     host.key(imgui.Key.enter)  # the path box has the focus: Enter confirms
     host.frame()
-    assert path.exists(), ([m.text for m in state.messages[-3:]], host.ui._prompt)
+    assert path.exists(), ([m.text for m in state.messages[-3:]], host.ui.dialogs.prompt_state)
     assert json.loads(path.read_text())["clip"] == state.query_clip
     bad = tmp_path / "broken.json"
     bad.write_text("{")

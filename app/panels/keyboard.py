@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from imgui_bundle import imgui
+
+from app.panels import files
 
 SHORTCUTS = """space      play / pause
 left/right step one frame (shift: ten)
@@ -65,10 +65,12 @@ def handle(ui, state) -> None:
     if pressed(K.f1, False):
         ui.show_help = True
     if pressed(K.f12, False):
-        ui.request_screenshot = str(Path.cwd() / "screenshot.png")
-    if ctrl and pressed(K.s, False) and s.key_poses:
-        ui.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+        files.screenshot(ui, s, ask=False)
+    if ctrl and pressed(K.s, False):
+        files.save_query(ui, s)
+    if ctrl and pressed(K.l, False):
+        files.load_query(ui, s)
     if ctrl and pressed(K.o, False):
-        ui.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+        files.open_folder(ui, s)
     if ctrl and pressed(K.q, False):
         ui.quit = True

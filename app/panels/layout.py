@@ -14,6 +14,7 @@ from imgui_bundle import imgui
 
 from app.panels import evaluation, keyboard, keyposes, library, menu, results, timeline, viewport
 from app.panels.common import ERROR_COLOR
+from app.panels.dialogs import Dialogs
 from app.state.messages import describe
 
 # First-start dock layout (fractions of the node being split); the ini file remembers changes.
@@ -67,8 +68,7 @@ class BrowserUI:
         self.run_cache: dict = {}
         self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
         self._views = []
-        self._prompt: tuple[str, str, Callable[[str], object]] | None = None
-        self._prompt_open = False
+        self.dialogs = Dialogs()
         self.show_help = False
         self.request_screenshot: str | None = None
         self.request_contact_sheet: str | None = None
@@ -127,36 +127,11 @@ class BrowserUI:
         c = imgui.get_style().color_(imgui.Col_.window_bg)
         return (c.x, c.y, c.z, 1.0)
 
-    # -- prompts (a path text box instead of native file dialogs: works everywhere) ----------
+    # -- dialogs (the desktop's file dialog, else a typed path prompt) ------------------------
 
     def prompt(self, title: str, default: str, action: Callable[[str], object]) -> None:
-        self._prompt = (title, default, action)
-        self._prompt_open = True
-
-    def _draw_prompt(self) -> None:
-        if self._prompt is None:
-            return
-        title, value, action = self._prompt
-        if self._prompt_open:
-            imgui.open_popup(title)
-            self._prompt_open = False
-        imgui.set_next_window_size(imgui.ImVec2(560, 0))
-        if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
-            imgui.text("Path:")
-            imgui.set_next_item_width(540)
-            if imgui.is_window_appearing():
-                imgui.set_keyboard_focus_here()
-            entered, value = imgui.input_text("##path", value, imgui.InputTextFlags_.enter_returns_true)
-            self._prompt = (title, value, action)
-            if imgui.button("OK", imgui.ImVec2(120, 0)) or entered:
-                self._prompt = None
-                imgui.close_current_popup()
-                action(value)
-            imgui.same_line()
-            if imgui.button("Cancel", imgui.ImVec2(120, 0)) or imgui.is_key_pressed(imgui.Key.escape):
-                self._prompt = None
-                imgui.close_current_popup()
-            imgui.end_popup()
+        """A typed path prompt (also what every dialog falls back to without a dialog tool)."""
+        self.dialogs.prompt(title, default, action)
 
     # -- frame -------------------------------------------------------------------------------
 
@@ -182,7 +157,7 @@ class BrowserUI:
                   "Timeline": timeline.draw, "Query": results.draw, "Evaluation": evaluation.draw}
         for name, draw in panels.items():
             guarded(self, name, draw, s)
-        self._draw_prompt()
+        self.dialogs.draw()
         if self.show_help:
             size = imgui.get_io().display_size
             imgui.set_next_window_pos(imgui.ImVec2(size.x / 2 - 200, size.y / 2 - 150), imgui.Cond_.appearing)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from imgui_bundle import imgui
 
+from app.panels import files
 from app.panels.common import ERROR_COLOR, duration
 from app.state.text import shown
 
@@ -18,7 +19,7 @@ def draw(ui, state) -> None:
         imgui.end()
         return
     if imgui.button("Open folder..."):
-        ui.prompt("Open folder", str(state.data_dir or Path.cwd()), state.open_library)
+        files.open_folder(ui, state)
     imgui.same_line()
     imgui.text_disabled(shown(state.data_dir) if state.data_dir else "no folder open")
     if state.indexing:

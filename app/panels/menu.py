@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from imgui_bundle import imgui
 
+from app.panels import files
 from app.panels.common import ERROR_COLOR, WARN_COLOR
+from app.state.recent import recent_folders
+from app.state.text import shown
 
 
 def draw(ui, state) -> None:
@@ -16,25 +17,31 @@ def draw(ui, state) -> None:
         return
     if imgui.begin_menu("File"):
         if imgui.menu_item_simple("Open folder...", "Ctrl+O"):
-            ui.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+            files.open_folder(ui, s)
+        recent = [p for p in recent_folders() if p != s.data_dir]
+        if imgui.begin_menu("Recent folders", bool(recent)):
+            for p in recent:
+                if imgui.menu_item_simple(shown(p), "", False, p.is_dir()):
+                    s.open_library(p)
+            imgui.end_menu()
         imgui.separator()
-        if imgui.menu_item_simple("Load query...", ""):
-            ui.prompt("Load query", str(Path.cwd() / "query.json"), s.load_query)
+        if imgui.menu_item_simple("Load query...", "Ctrl+L"):
+            files.load_query(ui, s)
         if imgui.menu_item_simple("Save query...", "Ctrl+S", False, bool(s.key_poses)):
-            ui.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+            files.save_query(ui, s)
         imgui.separator()
         has = s.result is not None
         if imgui.menu_item_simple("Export results (JSON)...", "", False, has):
-            ui.prompt("Export results", str(Path.cwd() / "results.json"), s.export_results)
+            files.export_results(ui, s, ".json")
         if imgui.menu_item_simple("Export results (CSV)...", "", False, has):
-            ui.prompt("Export results", str(Path.cwd() / "results.csv"), s.export_results)
+            files.export_results(ui, s, ".csv")
+        if imgui.menu_item_simple("Export matched segments (BVH)...", "", False, bool(s.rows)):
+            files.export_segments(ui, s)
         imgui.separator()
         if imgui.menu_item_simple("Save screenshot...", "F12"):
-            ui.prompt("Save screenshot", str(Path.cwd() / "screenshot.png"),
-                        lambda p: setattr(ui, "request_screenshot", p))
-        if imgui.menu_item_simple("Save contact sheet...", "", False, has):
-            ui.prompt("Save contact sheet", str(Path.cwd() / "contact-sheet.png"),
-                        lambda p: setattr(ui, "request_contact_sheet", p))
+            files.screenshot(ui, s)
+        if imgui.menu_item_simple("Save contact sheet...", "", False, bool(s.rows)):
+            files.contact_sheet(ui, s)
         imgui.separator()
         if imgui.menu_item_simple("Quit", "Ctrl+Q"):
             ui.quit = True

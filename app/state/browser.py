@@ -13,6 +13,7 @@ import numpy as np
 
 from app.clock import PlaybackClock, SharedClock
 from app.state.core import Core
+from app.state.dropping import DropActions
 from app.state.evaluation import EvaluationActions
 from app.state.exports import ExportActions
 from app.state.keyposes import KeyPose, KeyPoseActions
@@ -29,7 +30,8 @@ from app.state.userdirs import cache_dir
 
 
 class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, QueryActions, ResultActions,
-                   EvaluationActions, PersistenceActions, ExportActions, ScriptActions, UndoActions):
+                   EvaluationActions, PersistenceActions, ExportActions, ScriptActions, UndoActions,
+                   DropActions):
     """Everything the browser shows; every user action is a method here.
 
     Library: ``data_dir``, ``index`` (a ``LibraryIndex`` or ``None``), ``indexing``, ``progress``
@@ -96,6 +98,7 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.autosave_path = autosave_path if autosave_path is not None else cache_dir() / "autosave-query.json"
         self._dirty = False
         self._restored = False
+        self.last_query_file: str | None = None  # offered by File > Load and Save
         self._no_restore = False  # --no-restore: never bring back an autosaved query
 
     # -- per frame ---------------------------------------------------------------------------

@@ -35,3 +35,26 @@ class ExportActions:
             return False
         self.info(f"results exported to {path}")
         return True
+
+    def export_segments(self, folder: str | Path) -> list[Path]:
+        """The matched segments of the results at the current delta as trimmed BVH files (the core's
+        :func:`~mocapsphere_core.export_bvh.export_segments`) into a new or empty ``folder``."""
+        from mocapsphere_core.export_bvh import export_segments
+
+        if not self.rows:
+            self.warn("no results to export: run a query first")
+            return []
+
+        def load(file):
+            m = self.motions.load_now(self.entry_abs(self.find_entry(file)))
+            return m.bvh, int(getattr(m, "first_frame", 0))
+
+        folder = Path(folder).expanduser()
+        try:
+            paths = export_segments(self.rows, load, folder)
+        except Exception as exc:  # noqa: BLE001 - any failure is a message, never a crash
+            self.error(f"segments not exported: {describe(exc)}")
+            return []
+        self.info(f"{len(paths)} matched segments exported as BVH to {folder.resolve()} (list: segments.csv)")
+        return paths
+

@@ -13,6 +13,7 @@ import traceback
 from pathlib import Path
 
 from app.state.messages import describe
+from app.state.recent import remember_folder
 from app.state.text import shown
 
 
@@ -118,7 +119,14 @@ class LibraryActions:
         self.index = idx
         self._labels_cache.clear()
         n_err = len(getattr(idx, "errors", []) or [])
-        self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}" + (f", {n_err} failed" if n_err else ""))
+        if not idx.entries and not n_err:
+            self.warn(f"{self.data_dir}: no BVH files found in this folder or below it "
+                      "(MocapSphere reads *.bvh; open another folder with File > Open folder)")
+        elif not idx.entries:
+            self.error(f"{self.data_dir}: none of its {n_err} files could be read; the Library lists why")
+        else:
+            self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}" + (f", {n_err} failed" if n_err else ""))
+        remember_folder(self.data_dir)
         if self._pending_select is not None:
             e, f = self._pending_select
             self._pending_select = None

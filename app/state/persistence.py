@@ -41,7 +41,8 @@ class PersistenceActions:
         except Exception as exc:
             self.error(f"{path}: query not saved: {describe(exc)}")
             return False
-        self.info(f"query saved to {path}")
+        self.last_query_file = str(Path(path).expanduser().resolve())
+        self.info(f"query saved to {self.last_query_file}")
         return True
 
     def load_query(self, path: str | Path, *, run: bool = True) -> bool:
@@ -52,7 +53,10 @@ class PersistenceActions:
         except Exception as exc:
             self.error(f"{path}: {describe(exc)}")
             return False
-        return self._apply_query(d, run=run, source=str(path))
+        ok = self._apply_query(d, run=run, source=str(path))
+        if ok:
+            self.last_query_file = str(Path(path).expanduser().resolve())
+        return ok
 
     def _apply_query(self, d: dict, *, run: bool, source: str) -> bool:
         """Check the query ``d`` completely (the core's schema, then its frames against the clip), then

@@ -32,6 +32,11 @@ class ScriptActions:
             "page": lambda a: self.page(int(a)),
             "view": lambda a: setattr(self, "view_mode", "grid" if a == "grid" else "clip"),
             "filter": lambda a: setattr(self, "filter_text", str(a)),
+            "drop": lambda a: self.drop([a] if isinstance(a, str) else list(a)),
+            "undo": lambda a: self.undo(),
+            "redo": lambda a: self.redo(),
+            "delete_pose": lambda a: self.delete_pose(int(a)),
+            "export_bvh": lambda a: self.export_segments(a),
         }.get(name)
         if fn is None:
             self.error(f"unknown scripted action {name!r}")

@@ -1,0 +1,59 @@
+"""What the File menu, the shortcuts and the panels ask for: folders, query files, exports and pictures.
+
+Each asks through :class:`app.panels.dialogs.Dialogs` (the desktop's dialog, else a typed prompt) with
+a default in the user's output folder (:func:`app.state.outputs.output_dir`) under a name that is not
+taken yet, so nothing lands in the current directory or overwrites an earlier file.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from app.state.outputs import next_free, output_dir
+
+QUERY_FILTER = ["Query files (*.json)", "*.json", "All files", "*"]
+PNG_FILTER = ["PNG images (*.png)", "*.png"]
+
+
+def open_folder(ui, s) -> None:
+    ui.dialogs.open_folder("Open folder", s.data_dir or Path.home(), s.open_library)
+
+
+def load_query(ui, s) -> None:
+    default = s.last_query_file or output_dir()
+    ui.dialogs.open_file("Load query", default, QUERY_FILTER, s.load_query)
+
+
+def save_query(ui, s) -> None:
+    if not s.key_poses:
+        s.warn("nothing to save yet: mark key poses on a clip first (K)")
+        return
+    default = s.last_query_file or next_free("query", ".json")
+    ui.dialogs.save_file("Save query", default, QUERY_FILTER, s.save_query)
+
+
+def export_results(ui, s, suffix: str) -> None:
+    flt = ["CSV (*.csv)", "*.csv"] if suffix == ".csv" else ["JSON (*.json)", "*.json"]
+    ui.dialogs.save_file("Export results", next_free("results", suffix), flt, s.export_results)
+
+
+def export_segments(ui, s) -> None:
+    """The matched segments as BVH files into a folder (a new ``segments-NNNN`` one by default)."""
+    if not s.rows:
+        s.warn("no results to export: run a query first")
+        return
+    ui.dialogs.prompt("Export matched segments (BVH) into folder", str(next_free("segments", "")),
+                      s.export_segments)
+
+
+def screenshot(ui, s, ask: bool = True) -> None:
+    path = next_free("screenshot", ".png")
+    if not ask:  # F12: straight to the next free name; the status line shows where
+        ui.request_screenshot = str(path)
+        return
+    ui.dialogs.save_file("Save screenshot", path, PNG_FILTER, lambda p: setattr(ui, "request_screenshot", p))
+
+
+def contact_sheet(ui, s) -> None:
+    ui.dialogs.save_file("Save contact sheet", next_free("contact-sheet", ".png"), PNG_FILTER,
+                         lambda p: setattr(ui, "request_contact_sheet", p))
