@@ -234,6 +234,10 @@ def test_contact_sheet_screenshot_and_exports_from_the_ui(browser, tmp_path):
     host.ui.request_contact_sheet = str(tmp_path / "sheet.png")
     host.ui.request_screenshot = str(tmp_path / "shot.png")
     host.frame()
+    assert state.messages[-1].text.startswith("rendering the contact sheet of")  # one frame says so first
+    host.frame()
+    assert "contact sheet saved to" in state.messages[-1].text and f"({len(state.rows)} results)" in \
+        state.messages[-1].text
     from PIL import Image
 
     sheet = np.asarray(Image.open(tmp_path / "sheet.png").convert("RGB")).astype(int)

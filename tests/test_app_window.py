@@ -47,3 +47,21 @@ def test_keyboard_input_through_x_reaches_the_window(tmp_path, tmp_cache):
     assert code == 0, err[-3000:]  # only Ctrl+Q pressed through X ends the scripted session
     saved = json.loads((tmp_cache / "autosave-query.json").read_text())
     assert saved["clip"] == "bvh/07_01.bvh" and len(saved["key_poses"]) == 4  # autosaved on close
+
+
+def test_a_folder_dropped_on_the_window_opens_through_the_drop_callback(tmp_path, tmp_cache):
+    """The script's {"drop": ...} calls the very callback registered with glfw.set_drop_callback."""
+    import os
+
+    lib = tmp_path / "dropped"
+    lib.mkdir()
+    for n in ("07_01.bvh", "02_01.bvh"):
+        os.symlink(CMU / "bvh" / n, lib / n)
+    out = tmp_path / "after-drop.png"
+    script = [{"drop": str(lib)}, {"wait_index": None}, {"frames": 5}, {"select": "07_01.bvh"}, {"frames": 10}]
+    r = window_smoke.run_script(str(CMU), script, str(out), cache=str(tmp_cache))
+    assert r.returncode == 0, r.stderr[-3000:]
+    recent = json.loads((tmp_cache / "recent-folders.json").read_text())
+    assert recent[0] == str(lib.resolve()) and recent[1] == str(CMU.resolve())  # the drop opened it
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert (np.abs(img[60:540, 310:910] - [31, 100, 170]).sum(-1) < 120).sum() > 200  # 07_01 drawn

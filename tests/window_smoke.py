@@ -74,6 +74,21 @@ def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 
             xvfb.wait(10)
 
 
+def run_script(data_dir: str, script: list, out_png: str, cache: str | None = None,
+               timeout: float = 240) -> subprocess.CompletedProcess:
+    """The window on ``data_dir`` running ``script`` (a list of actions), then a screenshot."""
+    xvfb, env, path = _session(script, cache)
+    try:
+        return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", path, "--screenshot", out_png,
+                               "--frames", "5", "--no-restore"], env=env, capture_output=True, text=True,
+                              timeout=timeout)
+    finally:
+        os.unlink(path)
+        if xvfb is not None:
+            xvfb.terminate()
+            xvfb.wait(10)
+
+
 def run_with_xdotool(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> tuple[int, str]:
     """Run the scripted session, then leave the window open until xdotool presses Ctrl+Q in it.
 

@@ -15,6 +15,7 @@ from imgui_bundle import imgui
 from app.panels import evaluation, keyboard, keyposes, library, menu, results, timeline, viewport
 from app.panels.common import ERROR_COLOR
 from app.panels.dialogs import Dialogs
+from app.panels.style import apply_style
 from app.state.messages import describe
 
 # First-start dock layout (fractions of the node being split); the ini file remembers changes.
@@ -69,6 +70,9 @@ class BrowserUI:
         self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
         self._views = []
         self.dialogs = Dialogs()
+        self.ui_scale = 1.0  # View > UI scale, --ui-scale
+        self.content_scale = 1.0  # the monitor's (HiDPI), set by the GLFW host
+        self._applied_scale = 1.0
         self.show_help = False
         self.request_screenshot: str | None = None
         self.request_contact_sheet: str | None = None
@@ -132,6 +136,13 @@ class BrowserUI:
     def prompt(self, title: str, default: str, action: Callable[[str], object]) -> None:
         """A typed path prompt (also what every dialog falls back to without a dialog tool)."""
         self.dialogs.prompt(title, default, action)
+
+    def prepare(self) -> None:
+        """Between frames: apply a changed UI scale (font and every size) before ImGui's new frame."""
+        scale = self.ui_scale * self.content_scale
+        if abs(scale - self._applied_scale) > 1e-6:
+            apply_style(scale)
+            self._applied_scale = scale
 
     # -- frame -------------------------------------------------------------------------------
 

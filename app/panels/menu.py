@@ -6,6 +6,7 @@ from imgui_bundle import imgui
 
 from app.panels import files
 from app.panels.common import ERROR_COLOR, WARN_COLOR
+from app.panels.style import SCALES
 from app.state.recent import recent_folders
 from app.state.text import shown
 
@@ -63,6 +64,11 @@ def draw(ui, state) -> None:
             ui.view_mode = "grid"
         if ui.scene is not None:
             _, ui.scene.follow_root = imgui.menu_item("Follow root", "", ui.scene.follow_root)
+        if imgui.begin_menu("UI scale"):
+            for sc in SCALES:
+                if imgui.menu_item_simple(f"{sc:g}x", "", abs(ui.ui_scale - sc) < 1e-6):
+                    ui.ui_scale = sc
+            imgui.end_menu()
         imgui.end_menu()
     if imgui.begin_menu("Help"):
         if imgui.menu_item_simple("Keyboard shortcuts", "F1"):

@@ -107,3 +107,44 @@ def match_key_poses(result, match, segment, delta=None) -> dict[int, int]:
             d = np.asarray(result.distances[base + s + hit, k - 1])
             frames.setdefault(int(s + hit[np.argmin(d)]), k)
     return frames
+
+
+def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), limit: int = 48):
+    """The browser's results (the first ``limit``) as labelled tiles, each the pose at its matched
+    segment's middle, drawn with the window's ``scene`` on ``ctx``. Returns (image, tiles shown)."""
+    from pathlib import Path
+
+    from .camera import OrbitCamera
+    from .context import OffscreenTarget
+    from .labels import flatten, gl_rect_to_box, overlay, text
+    from .scene import View
+
+    rows = state.rows[:limit]
+    if not rows:
+        raise ValueError("no results to put on a contact sheet")
+    n_rows = -(-len(rows) // cols)
+    W, H = cols * tile[0], n_rows * tile[1]
+    target = OffscreenTarget(ctx, (W, H))
+    views, captions = [], []
+    for i, row in enumerate(rows):
+        r, c = divmod(i, cols)
+        rect = (c * tile[0], H - (r + 1) * tile[1], tile[0] - 2, tile[1] - 2)
+        m = state.motions.load_now(state.entry_abs(row.entry))
+        tr = scene.track(m, color_index=0 if row.match == "similar" else 1)
+        a, b = row.segment
+        f = min((a + b) // 2, tr.frames - 1)
+        cam = OrbitCamera()
+        tr.segment = (min(a, tr.frames - 1), min(b, tr.frames - 1))
+        scene.frame_tile(cam, tr, f, rect)
+        views.append(View(rect, cam, [tr.figure(f, highlight=False)]))
+        captions.append((rect, f"{i + 1}. {Path(row.file).stem}  {row.match.replace('_', ' ')}  {row.score:.2f}",
+                         f"frames {a}-{b}"))
+    scene.renderer.draw(views, target.use())
+    img = target.image()
+    target.release()
+    layer, draw = overlay(img)
+    for rect, t1, t2 in captions:
+        left, top, _r, bottom = gl_rect_to_box(rect, H)
+        text(draw, (left + 6, top + 6), t1, box=True)
+        text(draw, (left + 6, bottom - 20), t2, size=12, box=True)
+    return flatten(img, layer), len(rows)

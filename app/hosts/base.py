@@ -1,0 +1,141 @@
+"""What both hosts share: ImGui set-up, the frame sequence, screenshots, contact sheets, autosave, drops."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Callable
+
+import moderngl
+from imgui_bundle import imgui, implot
+from PIL import Image
+
+from app.panels.layout import BrowserUI
+from app.panels.scene import BrowserScene
+from app.panels.style import apply_style, load_font
+
+AUTOSAVE_EVERY_S = 1.0
+
+
+def setup_imgui(ini: str | None) -> None:
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.config_flags |= imgui.ConfigFlags_.docking_enable
+    io.set_ini_filename(ini or "")
+    # A Python exception inside a panel leaves Begin/End unbalanced: let ImGui recover, not assert.
+    io.config_error_recovery = True
+    io.config_error_recovery_enable_assert = False
+    load_font()
+    apply_style(1.0)
+
+
+def make_scene(ctx, state) -> BrowserScene | None:
+    """The 3D scene, or None (panels only, with the reason shown) when the renderer cannot start."""
+    try:
+        return BrowserScene(ctx)
+    except Exception as exc:  # noqa: BLE001 - any GL failure: the panels still work
+        state.error(f"3D view unavailable: {exc.__class__.__name__}: {exc}")
+        return None
+
+
+class Host:
+    """One UI over ``state`` drawn on ``ctx``; subclasses supply the backend's new-frame call, the
+    target framebuffer and how to read the screen back."""
+
+    def __init__(self, ctx: moderngl.Context, state, *, ui_scale: float = 1.0):
+        self.ctx = ctx
+        self.state = state
+        self.scene = make_scene(ctx, state)
+        self.ui = BrowserUI(state, self.scene)
+        self.ui.ui_scale = float(ui_scale)
+        self.pending_screenshot: str | None = None
+        self.drop_callback: Callable | None = None  # the GLFW host's registered drop callback
+        self._last_autosave = 0.0
+        self._sheet_wait = 0
+
+    # -- the frame, the same in both hosts ------------------------------------------------------
+
+    def frame(self, dt: float, backend_new_frame: Callable[[], None], target, size, *, sync: bool = False):
+        """Update the state, build the UI, draw the scene and the UI into ``target`` of ``size``.
+
+        Returns (t_start, t_ui_built, t_scene_drawn) from ``time.perf_counter``; with ``sync`` the GL
+        work of each phase is finished before its time is taken (benchmarks)."""
+        t0 = time.perf_counter()
+        self.state.update(dt)
+        self.ui.prepare()
+        imgui.backends.opengl3_new_frame()
+        backend_new_frame()
+        imgui.new_frame()
+        self.ui.frame()
+        imgui.render()
+        t_ui = time.perf_counter()
+        target.use()
+        self.ctx.viewport = (0, 0, *size)
+        self.ctx.clear(*self.ui.clear_color())
+        self.ui.draw_scene(target)
+        if sync:
+            self.ctx.finish()
+        t_scene = time.perf_counter()
+        target.use()
+        self.ctx.viewport = (0, 0, *size)
+        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        if sync:
+            self.ctx.finish()
+        return t0, t_ui, t_scene
+
+    def drop(self, paths) -> None:
+        """Paths dropped on the window: through the GLFW callback when there is one (the same code a
+        real drop runs), else straight to the state."""
+        if self.drop_callback is not None:
+            self.drop_callback(None, list(paths))
+        else:
+            self.state.drop(list(paths))
+
+    def after_frame(self, read_screen) -> None:
+        ui, s = self.ui, self.state
+        if self.pending_screenshot:
+            path, self.pending_screenshot = self.pending_screenshot, None
+            self._save(read_screen(), path, "screenshot")
+        if ui.request_screenshot:
+            path, ui.request_screenshot = ui.request_screenshot, None
+            self._save(read_screen(), path, "screenshot")
+        if ui.request_contact_sheet:
+            if self._sheet_wait == 0:  # first draw one frame that says so (the dialog is gone by then)
+                s.info(f"rendering the contact sheet of {min(len(s.rows), SHEET_LIMIT)} results...")
+                self._sheet_wait = 1
+            else:
+                self._sheet_wait = 0
+                path, ui.request_contact_sheet = ui.request_contact_sheet, None
+                self._contact_sheet(path)
+        now = time.monotonic()
+        if now - self._last_autosave > AUTOSAVE_EVERY_S:
+            self._last_autosave = now
+            s.autosave()
+
+    def _contact_sheet(self, path: str) -> None:
+        from app.render.sheet import browser_contact_sheet
+
+        s = self.state
+        try:
+            if self.scene is None:
+                raise RuntimeError("no 3D view")
+            img, shown = browser_contact_sheet(self.ctx, self.scene, s, limit=SHEET_LIMIT)
+        except Exception as exc:  # noqa: BLE001 - reported, never a crash
+            s.error(f"contact sheet: {exc}")
+            return
+        note = f" ({shown} of {len(s.rows)} results: the first {shown})" if shown < len(s.rows) else \
+            f" ({shown} results)"
+        self._save(img, path, "contact sheet", note)
+
+    def _save(self, img, path: str, what: str, note: str = "") -> None:
+        try:
+            p = Path(path).expanduser()
+            p.parent.mkdir(parents=True, exist_ok=True)
+            (img if isinstance(img, Image.Image) else Image.fromarray(img)).save(p)
+            self.state.info(f"{what} saved to {p.resolve()}{note}")
+        except Exception as exc:  # noqa: BLE001 - a bad path or full disk is a message
+            self.state.error(f"{path}: {what} not saved: {exc}")
+
+
+SHEET_LIMIT = 48
