@@ -65,7 +65,8 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     assert state.filtered_entries() == [state.find_entry("bvh/07_01.bvh")]
     host.click(*host.ui.hit_center("viewport"))  # leave the text box so shortcuts reach the browser
     row = f"library_row_{state.find_entry('bvh/07_01.bvh')}"
-    host.click(*host.ui.hit_center(row))
+    x, y, _w, h = host.ui.hits[row]
+    host.click(x + 20, y + h / 2)  # on the name (the row's centre may be a column's resize border)
     assert state.selected == state.find_entry("bvh/07_01.bvh") and state.motion is not None
 
     # shift+drag on the timeline selects the query clip range
@@ -91,24 +92,28 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     img = host.image()
     assert img.std() > 10
 
-    # move delta with the slider, run the query with the button
+    # robust's slider is the scale of the automatic radii: move it before the first run
+    from app.panels.results import RANGES
+
+    assert state.method == "robust" and state.threshold_kind() == "scale"  # the default, as in the CLI
     x, y, w, h = host.ui.hits["delta"]
     host.drag(x + w * 0.5, y + h / 2, x + w * 0.62, y + h / 2)
-    d1 = state.delta
-    from app.panels.results import DELTA_RANGE
-
-    assert DELTA_RANGE[0] < d1 < DELTA_RANGE[1]
-    assert state.method == "robust"  # the default, as in the CLI
+    scale = state.radius_scale
+    assert RANGES["scale"][0] < scale < RANGES["scale"][1] and scale != 1.0
+    assert state.threshold_value() == scale
     host.click(*host.ui.hit_center("run_query"))
     assert state.result is not None and state.rows
+    assert state.threshold_value() == pytest.approx(scale)  # the same value after the run (it was 0.6 -> 2.5)
     host.frame()
     assert host.ui.view_mode == "grid"  # a new result shows the retrieved motions side by side
+    radii = state.pose_radii()
+    assert len(radii) == 4 and np.mean(radii) == pytest.approx(state.delta)  # the radii it scales
 
-    # live delta: the slider thresholds the kept distances, no new query runs
-    # (robust: the run put the slider on the automatic mean radius; drag it a little lower)
-    result, auto = state.result, state.delta
-    host.drag(*_delta_xy(host, auto), *_delta_xy(host, auto * 0.85))
-    assert state.result is result and 0.7 * auto < state.delta < auto
+    # live threshold: the slider thresholds the kept distances, no new query runs
+    result, mean = state.result, state.delta
+    host.drag(*_delta_xy(host, scale), *_delta_xy(host, scale * 0.85))
+    assert state.result is result and 0.7 * mean < state.delta < mean
+    assert state.radius_scale == pytest.approx(state.threshold_value()) and state.radius_scale < scale
     assert state.last_delta_ms < 50
 
     # the panel's results agree with `mocapsphere query` for the same query JSON
@@ -121,7 +126,7 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     assert out.returncode == 0, out.stderr
     cli = json.loads(out.stdout)
     assert saved["method"] == "robust" and "delta" not in saved
-    assert saved["radius_scale"] == pytest.approx(state.radius_scale) and state.radius_scale < 1
+    assert saved["radius_scale"] == pytest.approx(state.radius_scale)
     _assert_matches_cli(state, q, cli)
 
     # open a result: the clip view shows it looping its matched segment
@@ -136,11 +141,11 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
 
 
 def _delta_xy(host, d):
-    """Screen point of delta ``d`` on the logarithmic slider."""
-    from app.panels.results import DELTA_RANGE
+    """Screen point of threshold value ``d`` (delta or radius scale) on the logarithmic slider."""
+    from app.panels.results import RANGES
 
     x, y, w, h = host.ui.hits["delta"]
-    lo, hi = DELTA_RANGE
+    lo, hi = RANGES[host.state.threshold_kind()]
     return x + w * float(np.log(d / lo) / np.log(hi / lo)), y + h / 2
 
 

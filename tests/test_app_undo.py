@@ -178,3 +178,24 @@ def test_opening_another_folder_forgets_the_old_one(state, tmp_path):
     assert saved["data_dir"] == str(tmp_path.resolve()) and saved["key_poses"] == [[5], [18], [31]]
     state.open_library(tmp_path, wait=True)  # reopening the first folder brings its query back
     assert poses(state) == [[5], [18], [31]]
+
+
+def test_the_threshold_control_shows_the_same_scale_before_and_after_the_first_run(state):
+    from test_app_state import FAKE_AUTO_RADIUS
+
+    state.select(0)
+    for f in (5, 18, 31):
+        state.mark_new_pose(f)
+    assert state.threshold_kind() == "scale" and state.threshold_value() == 1.0
+    state.set_threshold(1.5)  # before any run: only the scale
+    assert state.radius_scale == 1.5 and state.result is None
+    state.run_query()
+    assert state.threshold_value() == pytest.approx(1.5)
+    assert state.delta == pytest.approx(FAKE_AUTO_RADIUS * 1.5)
+    for v in (1.2, 0.9, 0.5):  # one drag
+        state.set_threshold(v)
+    assert state.delta == pytest.approx(FAKE_AUTO_RADIUS * 0.5) and state.radius_scale == pytest.approx(0.5)
+    state.undo()  # the whole slider move at once
+    assert state.threshold_value() == pytest.approx(1.5) and state.rows
+    state.set_method("paper")
+    assert state.threshold_kind() == "delta" and state.threshold_value() == state.delta

@@ -6,17 +6,27 @@ from imgui_bundle import imgui
 
 from app.panels import files
 
-SHORTCUTS = """space      play / pause
-left/right step one frame (shift: ten)
-home/end   start / end of the query range
-[ / ]      set query range start / end
-K          mark the current frame as a new key pose
-E          mark it as another example of the last pose
-enter      run the query
-- / =      delta down / up
-G          clip view / side by side
-pgup/pgdn  previous / next page of results
-ctrl+S     save the query    ctrl+O  open a folder"""
+SHORTCUTS = [  # (keys, what): the help window's table (F1)
+    ("space", "play / pause"),
+    ("left / right", "step one frame (shift: ten)"),
+    ("home / end", "start / end of the query range"),
+    ("[ / ]", "set the query range start / end"),
+    ("shift+drag", "on the timeline: select the query range"),
+    ("K", "mark the current frame as a new key pose"),
+    ("E", "mark it as another example of the last pose"),
+    ("enter", "run the query"),
+    ("- / =", "threshold (delta or radius x) down / up by 3%"),
+    ("G", "clip view / side by side"),
+    ("pgup / pgdn", "previous / next page of results"),
+    ("drag / wheel", "in the 3D view: orbit / zoom (right drag: pan)"),
+    ("ctrl+Z", "undo the last query change (Edit menu)"),
+    ("ctrl+shift+Z, ctrl+Y", "redo"),
+    ("ctrl+O", "open a folder (or drop one on the window)"),
+    ("ctrl+S / ctrl+L", "save / load the query"),
+    ("F12", "screenshot into the output folder"),
+    ("F1", "this help (again, or escape: close it)"),
+    ("ctrl+Q", "quit"),
+]
 
 
 def handle(ui, state) -> None:
@@ -63,7 +73,10 @@ def handle(ui, state) -> None:
     if pressed(K.page_up):
         s.page(-1)
     if pressed(K.f1, False):
-        ui.show_help = True
+        ui.show_help = not ui.show_help
+    if pressed(K.escape, False):  # closes the help and any open menu (a prompt handles its own)
+        ui.show_help = False
+        imgui.internal.close_popups_except_modals()
     if pressed(K.f12, False):
         files.screenshot(ui, s, ask=False)
     if ctrl and pressed(K.s, False):

@@ -17,15 +17,17 @@ def draw(ui, state) -> None:
         state.mark_new_pose()
     ui.mark("mark_pose")
     imgui.same_line()
-    imgui.set_next_item_width(70)
-    _, ui.suggest_p = imgui.input_int("##p", ui.suggest_p)
+    imgui.set_next_item_width(5 * imgui.get_font_size())
+    _, ui.suggest_p = imgui.input_int("poses##p", ui.suggest_p)
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("how many key poses Suggest proposes")
     ui.suggest_p = max(1, min(ui.suggest_p, 10))
     imgui.same_line()
     if imgui.button("Suggest"):
         state.suggest_poses(ui.suggest_p)
     ui.mark("suggest_poses")
-    help_marker("Suggest proposes p poses for the query clip range (cluster centres of the feature\n"
-                "trajectory, in time order). Edit them freely afterwards.")
+    help_marker("Suggest proposes that many poses for the query clip range (each cycle's phases on a\n"
+                "periodic clip, else cluster centres), in time order. Ctrl+Z brings your own poses back.")
     if state.key_poses and imgui.small_button("clear all"):
         state.clear_poses()
     if state.query_clip:

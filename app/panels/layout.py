@@ -173,7 +173,15 @@ class BrowserUI:
             size = imgui.get_io().display_size
             imgui.set_next_window_pos(imgui.ImVec2(size.x / 2 - 200, size.y / 2 - 150), imgui.Cond_.appearing)
             _, self.show_help = imgui.begin("Keyboard", True, imgui.WindowFlags_.always_auto_resize)
-            imgui.text(keyboard.SHORTCUTS)
+            if imgui.begin_table("keys", 2, imgui.TableFlags_.sizing_fixed_fit):
+                for keys, what in keyboard.SHORTCUTS:
+                    imgui.table_next_row()
+                    imgui.table_next_column()
+                    imgui.text_colored(imgui.ImVec4(0.95, 0.85, 0.5, 1), keys)
+                    imgui.table_next_column()
+                    imgui.text(what)
+                imgui.end_table()
+            imgui.text_disabled("Escape or F1 closes this window.")
             imgui.end()
         guarded(self, "Keyboard", keyboard.handle, s)
 

@@ -36,8 +36,12 @@ def draw(ui, state) -> None:
     table_h = avail.y - (imgui.get_frame_height_with_spacing() * (1 + min(len(errors), 4)) if errors else 0)
     if idx is not None and imgui.begin_table("motions", 5, TABLE_FLAGS, imgui.ImVec2(0, max(table_h, 80))):
         imgui.table_setup_scroll_freeze(0, 1)
-        for name, w in (("name", 2.4), ("duration", 1.0), ("frames", 0.9), ("fps", 0.55), ("label", 1.0)):
-            imgui.table_setup_column(name, 0, w)
+        pad = 2 * imgui.get_style().cell_padding.x + 4
+        imgui.table_setup_column("name", imgui.TableColumnFlags_.width_stretch, 2.0)
+        for name, sample in (("duration", "00:00.0"), ("frames", "000000"), ("fps", "fps")):  # fit the header
+            w = max(imgui.calc_text_size(name).x, imgui.calc_text_size(sample).x) + pad
+            imgui.table_setup_column(name, imgui.TableColumnFlags_.width_fixed, w)
+        imgui.table_setup_column("label", imgui.TableColumnFlags_.width_stretch, 1.0)
         imgui.table_headers_row()
         listed = state.filtered_entries()
         scroll_to = None
@@ -65,16 +69,26 @@ def draw(ui, state) -> None:
                 if scroll_to is not None and i == listed[scroll_to]:
                     imgui.set_scroll_here_y(0.5)
                 if imgui.is_item_hovered():
-                    imgui.set_tooltip(shown(e.path))
+                    imgui.set_tooltip(f"{state.entry_name(i)}\n{shown(e.path)}")
                 imgui.table_next_column()
                 imgui.text(duration(e.frames, e.frame_time))
                 imgui.table_next_column()
                 imgui.text(str(e.frames))
+                if getattr(e, "first_frame", 0) and imgui.is_item_hovered():
+                    imgui.set_tooltip(f"{e.frames} frames in the file, 0..{e.frames - 1}; frame 0 is the "
+                                      "converter's T-pose, shown but never retrieved")
                 imgui.table_next_column()
                 imgui.text(f"{1 / e.frame_time:.0f}" if e.frame_time else "?")
                 imgui.table_next_column()
                 imgui.text(state.entry_label(i) or "")
+                if imgui.is_item_hovered() and state.entry_label(i):
+                    imgui.set_tooltip(state.entry_label(i))
         imgui.end_table()
+        if not listed and state.filter_text.strip():
+            imgui.text_disabled(f"No motion's name or label contains '{state.filter_text.strip()}'.")
+        elif not idx.entries:
+            imgui.text_wrapped("No BVH files in this folder. Open another one (File > Open folder, or drop a "
+                               "folder on the window).")
     elif idx is None and not state.indexing:
         imgui.text_wrapped("Open a folder of BVH files (File > Open folder, or start the browser with DATA_DIR).")
     if errors:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.panels import files
-from app.panels.common import ERROR_COLOR, WARN_COLOR
+from app.panels.common import ERROR_COLOR, WARN_COLOR, fit_text
 from app.panels.style import SCALES
 from app.state.recent import recent_folders
 from app.state.text import shown
@@ -71,12 +71,18 @@ def draw(ui, state) -> None:
             imgui.end_menu()
         imgui.end_menu()
     if imgui.begin_menu("Help"):
-        if imgui.menu_item_simple("Keyboard shortcuts", "F1"):
-            ui.show_help = True
+        if imgui.menu_item_simple("Keyboard shortcuts", "F1", ui.show_help):
+            ui.show_help = not ui.show_help
         imgui.end_menu()
-    if s.messages:  # the latest message, always in sight
+    if s.result is not None:  # the live count: the same number the Query panel and the grid show
+        imgui.same_line(0, 30)
+        imgui.text(f"{len(s.rows)} results")
+    if s.messages:  # the latest message, always in sight (hover: all of it)
         m = s.messages[-1]
         col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.7, 0.8, 0.7, 1)
         imgui.same_line(0, 30)
-        imgui.text_colored(imgui.ImVec4(*col), m.text[:140])
+        room = imgui.get_content_region_avail().x
+        imgui.text_colored(imgui.ImVec4(*col), fit_text(m.text, room - 8))
+        if imgui.is_item_hovered():
+            imgui.set_tooltip(m.text)
     imgui.end_main_menu_bar()

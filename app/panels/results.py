@@ -7,12 +7,14 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
+from app.panels.scene import pose_color
 
 from app.state.query import METHODS
 from app.state.text import shown
 
-# Logarithmic: paper's deltas (~0.1..1) and robust's mean radii (~0.5..5) both fit.
-DELTA_RANGE = (0.02, 8.0)
+# Logarithmic, over a range where a few pixels of drag are a few per cent: a scale of the automatic
+# radii (robust) or one ball radius (paper) in the 24-D unit-bone-vector space.
+RANGES = {"scale": (0.25, 4.0), "delta": (0.05, 2.5)}
 METHOD_NAMES = list(METHODS)
 
 
@@ -31,20 +33,7 @@ def draw(ui, state) -> None:
     help_marker("robust (default): a radius per pose chosen automatically, minimum durations, cyclic\n"
                 "poses, ranking by match quality; delta is the mean radius and scales them all.\n"
                 "paper (exact): the paper's method, one ball radius delta for every pose.")
-    imgui.text("delta")
-    imgui.same_line()
-    imgui.set_next_item_width(-110)
-    changed, d = imgui.slider_float("##delta", state.delta, *DELTA_RANGE, "%.3f",
-                                    imgui.SliderFlags_.logarithmic)
-    ui.mark("delta")
-    if changed:
-        state.set_delta(d)
-    imgui.same_line()
-    if imgui.button("Suggest delta"):
-        state.suggest_delta()
-    if imgui.is_item_hovered():
-        imgui.set_tooltip("robust: back to the automatic radii\npaper: best F1 on the labels, else from the poses")
-    ui.mark("suggest_delta")
+    threshold(ui, state)
     ready = bool(state.key_poses) and state.index is not None
     if not ready:
         imgui.begin_disabled()
@@ -110,3 +99,41 @@ def draw(ui, state) -> None:
             imgui.pop_id()
     imgui.end_child()
     imgui.end()
+
+
+def threshold(ui, state) -> None:
+    """The method's threshold parameter: its name, a logarithmic slider, the per-pose radii it sets."""
+    kind = state.threshold_kind()
+    imgui.text("radius x" if kind == "scale" else "delta")
+    imgui.same_line()
+    imgui.set_next_item_width(-imgui.calc_text_size("Suggest delta").x - 3 * imgui.get_style().item_spacing.x - 8)
+    lo, hi = RANGES[kind]
+    value = state.threshold_value()
+    changed, v = imgui.slider_float("##delta", value, lo, hi, "x%.2f" if kind == "scale" else "%.3f",
+                                    imgui.SliderFlags_.logarithmic)
+    ui.mark("delta")
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("scale of the automatic per-pose radii (1 = as computed from the key poses);\n"
+                          "a larger value covers more frames, so more motions match.\n- / = step it by 3%"
+                          if kind == "scale" else
+                          "delta: the radius of every key pose's ball in the 24-D pose space;\n"
+                          "a larger value covers more frames, so more motions match.\n- / = step it by 3%")
+    if changed:
+        state.set_threshold(v)
+    imgui.same_line()
+    if imgui.button("Suggest delta"):
+        state.suggest_delta()
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("robust: back to the automatic radii (x1)\npaper: best F1 on the labels, else from the poses")
+    ui.mark("suggest_delta")
+    radii = state.pose_radii()
+    if radii is not None and len(radii):
+        imgui.text_disabled("radii:")
+        for k, r in enumerate(radii):
+            imgui.same_line()
+            imgui.text_colored(imgui.ImVec4(*pose_color(k + 1), 1.0), f"{r:.2f}")
+        imgui.same_line()
+        imgui.text_disabled(f"(mean {state.delta:.2f})")
+    elif kind == "scale":
+        imgui.text_disabled("radii: set per pose by the run (x the scale above)")
+

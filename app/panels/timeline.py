@@ -42,7 +42,11 @@ def draw(ui, state) -> None:
         imgui.end_combo()
     imgui.same_line()
     t = c.frame * c.frame_time
-    imgui.text(f"frame {c.frame} / {c.frames - 1}   {t:6.2f} s")
+    imgui.text(f"frame {c.frame} of 0-{c.frames - 1}   {t:6.2f} s")
+    if imgui.is_item_hovered():
+        first = getattr(state.motion, "first_frame", 0)
+        imgui.set_tooltip(f"{c.frames} frames, numbered from 0 as in the file"
+                          + ("; frame 0 is the converter's T-pose (shaded), never retrieved" if first else ""))
     imgui.same_line()
     imgui.text_disabled(shown(Path(state.index.entries[state.selected].path).name) if state.selected is not None else "")
 
@@ -60,7 +64,12 @@ def draw(ui, state) -> None:
     if sel:
         imgui.text(f"query clip: {sel[0]}-{sel[1]} ({(sel[1] - sel[0] + 1) * c.frame_time:.2f} s)")
     elif (c.range_start, c.range_end) != (0, c.frames - 1):
-        imgui.text(f"looping matched segment {c.range_start}-{c.range_end}")
+        r = state.result_selected
+        row = state.rows[r] if r is not None and r < len(state.rows) else None
+        if row is not None and row.entry == state.selected and (c.range_start, c.range_end) == row.segment:
+            imgui.text(f"looping result {r + 1}'s matched segment {c.range_start}-{c.range_end}")
+        else:  # the results changed since (method, threshold, cleared): say what plays, nothing more
+            imgui.text(f"looping frames {c.range_start}-{c.range_end}")
     else:
         imgui.text("query clip: whole motion")
     help_marker("Drag on the bar to scrub. Shift+drag selects the query clip range.\n"

@@ -107,8 +107,12 @@ def draw(ui, state) -> None:
                 dl.add_rect_filled(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + 18), u32(1, 1, 1, 0.75))
                 kind = "similar" if row.match == "similar" else "main similar"
                 kind_w = imgui.calc_text_size(kind).x
-                dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12),
-                            fit_text(f"{t.row + 1}. {row.name}", tw - kind_w - 16))
+                full = f"{t.row + 1}. {row.name}"
+                dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12), fit_text(full, tw - kind_w - 16))
+                mx, my = io.mouse_pos.x, io.mouse_pos.y
+                if x <= mx < x + tw and y <= my < y + th and imgui.is_window_hovered():
+                    imgui.set_tooltip(f"{full}  ({row.label or 'no label'})\n{shown(row.file)}\n"
+                                      f"{row.match.replace('_', ' ')}, score {row.score:.3f}; click to open")
                 dl.add_text(imgui.ImVec2(x + tw - kind_w - 6, y + 2), col, kind)
                 if t.frame is None:
                     dl.add_text(imgui.ImVec2(x + 8, y + 26), u32(0.3, 0.3, 0.3), "loading...")
@@ -117,8 +121,9 @@ def draw(ui, state) -> None:
                     dl.add_text(imgui.ImVec2(x + 4, y + th - 16), u32(0.3, 0.3, 0.35),
                                 f"frames {a}-{b}  @{t.frame}")
             if not tiles:
-                dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35),
-                            "No results yet: mark key poses and run the query.")
+                msg = ("No motion matches at this threshold: raise delta / radius x in the Query panel."
+                       if s.result is not None else "No results yet: mark key poses and run the query.")
+                dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35), msg)
             if imgui.is_item_clicked(0):
                 mx, my = io.mouse_pos.x, io.mouse_pos.y
                 for t in tiles:

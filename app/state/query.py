@@ -9,6 +9,9 @@ from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 
 
 METHODS = {"robust": "robust (default)", "paper": "paper (exact)"}  # the core's names -> the combo's
+# What each method's slider is (the core's method registry says the same: slider="scale" | "delta"):
+# "scale" multiplies the automatic per-pose radii, "delta" is one ball radius for every pose.
+SLIDER = {"robust": "scale", "paper": "delta"}
 
 
 class QueryActions:
@@ -32,6 +35,38 @@ class QueryActions:
                     self.radius_scale = self.delta / self._auto_delta
             self._refresh_rows()
             self._dirty = True
+
+    # -- the method's threshold parameter (what the Query panel's slider shows) -------------
+
+    def threshold_kind(self) -> str:
+        """"scale" (x the automatic radii) or "delta" (one radius; also robust with a file's fixed delta)."""
+        return "delta" if self.robust_delta is not None else SLIDER.get(self.method, "delta")
+
+    def threshold_value(self) -> float:
+        """The slider's value: the scale (the same before and after the first run) or delta."""
+        if self.threshold_kind() == "scale":
+            return self.delta / self._auto_delta if self._auto_delta else self.radius_scale
+        return self.delta
+
+    def set_threshold(self, value: float) -> None:
+        """Move the slider: a scale before any run only sets ``radius_scale`` (the run uses it)."""
+        value = float(max(1e-4, value))
+        if self.threshold_kind() == "scale" and not self._auto_delta:
+            with self.change("change the radius scale", merge="delta"):
+                self.radius_scale = value
+                self._dirty = True
+            return
+        self.set_delta(value * self._auto_delta if self.threshold_kind() == "scale" else value)
+
+    def pose_radii(self):
+        """``(p,)`` the radius of each pose at the current threshold, or None (no run, or one radius)."""
+        at = getattr(self.result, "radii_at", None)
+        if at is None:
+            return None
+        try:
+            return at(self.delta)
+        except Exception:  # noqa: BLE001 - a result without per-pose radii
+            return None
 
     def set_method(self, method: str) -> bool:
         """Switch matcher ("robust" or "paper"); re-runs the query when one was run."""
@@ -144,7 +179,8 @@ class QueryActions:
         self._compute_pr_curve()
         if self.rows:
             self.view_mode = "grid"  # show what was found, side by side
-        at = "mean radius" if self.method == "robust" else "delta"
-        self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results "
-                  f"at {at} {self.delta:.3f}")
+        at = (f"radius x{self.threshold_value():.2f} (mean radius {self.delta:.3f})"
+              if self.threshold_kind() == "scale" else f"delta {self.delta:.3f}")
+        self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results at {at}"
+                  + ("" if self.rows else "; nothing matches: raise the threshold"))
         return True
