@@ -157,6 +157,7 @@ class QueryActions:
         except Exception as exc:
             self.warn(describe(exc))
             return False
+        self.history.seal()  # a slider move after this run is its own undo step
         t0 = time.perf_counter()
         try:
             feats = self._query_features()

@@ -63,6 +63,11 @@ class UndoHistory:
         del self.undo[:-self.limit]
         self.redo.clear()
 
+    def seal(self) -> None:
+        """End the current drag: the next change of the same kind is a step of its own (after a run)."""
+        if self.undo:
+            self.undo[-1].merge = None
+
     def clear(self) -> None:
         self.undo.clear()
         self.redo.clear()
