@@ -48,7 +48,7 @@ def main(argv=None) -> int:
     try:
         size = tuple(int(v) for v in args.size.lower().split("x"))
         assert len(size) == 2
-    except Exception:
+    except (ValueError, AssertionError):
         print(f"mocapsphere-browser: --size must be WxH, not {args.size!r}", file=sys.stderr)
         return 2
     if not (0.5 <= args.ui_scale <= 4):
@@ -61,7 +61,7 @@ def main(argv=None) -> int:
     if args.script:
         try:
             actions = load_script(args.script)
-        except Exception as exc:
+        except (OSError, ValueError) as exc:
             print(f"mocapsphere-browser: {exc}", file=sys.stderr)
             return 2
     folder = args.data_dir or last_folder()  # no DATA_DIR: the folder open last time

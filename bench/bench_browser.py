@@ -87,7 +87,8 @@ def main(argv=None) -> int:
             "frame_ms_p10": round(percentile(ft, 10), 2),
             "unsynced_frame_ms_median": round(statistics.median(ft_free), 2),
             "unsynced_frame_ms_p10": round(percentile(ft_free, 10), 2), "frame_ms_min": round(min(ft), 2),
-            "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms, "phase_ms_p10": phase_p10,
+            "frame_ms_max": round(max(ft), 2), "frames": len(ft), "phase_ms_median": phase_ms,
+            "phase_ms_p10": phase_p10,
             "load_average": os.getloadavg()[0], "cpus": os.cpu_count(),
             "delta_ms_median": round(statistics.median(lat), 3), "delta_ms_p95": round(percentile(lat, 95), 3),
         }

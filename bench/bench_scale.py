@@ -394,7 +394,8 @@ def main(argv=None) -> int:
     for r in results:
         b, q = r["build"], r["query"]
         print(f"| {r['frames']:,} | {r['files']} | {b['wall']:.1f} | {b['cpu']:.1f} | {b['rss']:.0f} | "
-              f"{b['pss']:.0f} | {r['size'] / 2**20:.0f} | {r['load_verify']:.2f} | {r['load_noverify'] * 1e3:.0f} ms | "
+              f"{b['pss']:.0f} | {r['size'] / 2**20:.0f} | {r['load_verify']:.2f} | "
+              f"{r['load_noverify'] * 1e3:.0f} ms | "
               f"{q['query'][0]:.1f} / {q['query'][1]:.1f} | {q['dist'][0]:.1f} / {q['dist'][1]:.1f} | "
               f"{q['delta'][0]:.2f} / {q['delta'][1]:.2f} | {r['query_rss']:.0f} |")
     print(f"\nqueries: {results[0]['query']['queries']} real queries x {args.repeat} runs "

@@ -102,7 +102,8 @@ def test_a_failing_panel_ends_its_scopes_and_shows_its_error_while_the_rest_work
     monkeypatch.setattr(keyposes, "draw", broken)
     frames(host, 4)
     assert host.ui.panel_errors["Key poses"] == "IndexError: list index out of range"
-    assert [m.text for m in s.messages if m.level == "error"] == ["Key poses panel: IndexError: list index out of range"]
+    errors = [m.text for m in s.messages if m.level == "error"]
+    assert errors == ["Key poses panel: IndexError: list index out of range"]  # once, not every frame
     assert "timeline" in host.ui.hits and "run_query" in host.ui.hits  # later panels still drew
     assert len(imgui.get_current_context().current_window_stack) == 0
     s.mark_new_pose(30)  # and the actions still work

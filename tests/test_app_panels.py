@@ -121,7 +121,8 @@ def test_open_select_scrub_mark_and_query_matches_cli(browser, cache, tmp_path):
     assert state.save_query(q)
     saved = json.loads(q.read_text())
     assert saved["key_poses"] == [[m] for m in marked] and saved["clip"] == "bvh/07_01.bvh"
-    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(state.index.path), str(q), "--json"],
+    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(state.index.path), str(q),
+                          "--json"],
                          capture_output=True, text=True, env=dict(os.environ), timeout=300)
     assert out.returncode == 0, out.stderr
     cli = json.loads(out.stdout)

@@ -32,7 +32,8 @@ def test_daily_workflow(tmp_path, tmp_cache):
     from app.state.recent import recent_folders
     from app.window import HeadlessBrowser
 
-    walks = linked(tmp_path / "walks", [CMU / n for n in ("02_01.bvh", "02_02.bvh", "07_01.bvh", "07_02.bvh", "01_01.bvh")])
+    names = ("02_01.bvh", "02_02.bvh", "07_01.bvh", "07_02.bvh", "01_01.bvh")
+    walks = linked(tmp_path / "walks", [CMU / n for n in names])
     other = linked(tmp_path / "other", sorted(BANDAI.glob("*.bvh"))[:2])
     s = BrowserState(autosave_path=tmp_cache / "autosave.json", workers=1)
     host = HeadlessBrowser(s, (1280, 800))

@@ -104,8 +104,12 @@ def test_two_skeletons_land_in_their_own_viewports(pose):
              View(rects[1], camera_for(pos, rects[1]), [Figure(pos, sk, red, shadow=False)], grid=False)]
     img = np.asarray(render_views(views, size)).astype(int)
     left, right = img[:, :200], img[:, 200:]
-    bluish = lambda a: ((a[..., 2] - a[..., 0]) > 40).sum()
-    reddish = lambda a: ((a[..., 0] - a[..., 2]) > 40).sum()
+    def bluish(a):
+        return ((a[..., 2] - a[..., 0]) > 40).sum()
+
+    def reddish(a):
+        return ((a[..., 0] - a[..., 2]) > 40).sum()
+
     assert bluish(left) > 200 and reddish(left) == 0
     assert reddish(right) > 200 and bluish(right) == 0
 

@@ -78,7 +78,8 @@ def test_auto_radii_from_separation_and_spread():
     r = auto_radii([a[None], b[None], far[None]], separation=0.5, spread=1.0, lo=0.1, hi=100)
     np.testing.assert_allclose(r, [0.5, 0.5, 0.5 * 10.0])  # far's nearest other pose is a
     # A pose whose own centres spread wide gets at least that spread; bounds clip.
-    spread = np.stack([a, a + 0.0]); spread[1, 2] = 0.8
+    spread = np.stack([a, a + 0.0])
+    spread[1, 2] = 0.8
     r = auto_radii([spread, far[None]], separation=0.01, spread=1.0, lo=0.1, hi=5)
     assert r[0] == pytest.approx(0.8) and r[1] == pytest.approx(0.1)
     assert auto_radii([a[None]], hi=2.0).tolist() == [2.0]  # one pose: no scale, the upper bound

@@ -31,7 +31,8 @@ def complete_path(text: str) -> str:
     p = Path(text).expanduser()
     folder, stem = (p, "") if text.endswith(os.sep) else (p.parent, p.name)
     try:
-        names = sorted(n for n in os.listdir(folder) if n.startswith(stem) and (stem.startswith(".") or not n.startswith(".")))
+        hidden = stem.startswith(".")  # dot files only when asked for
+        names = sorted(n for n in os.listdir(folder) if n.startswith(stem) and (hidden or not n.startswith(".")))
     except OSError:
         return text
     if not names:

@@ -33,7 +33,7 @@ def guarded(ui, name: str, draw: Callable, state) -> bool:
         draw(ui, state)
         ui.panel_errors.pop(name, None)
         return True
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - any panel bug: recover ImGui's stack, show it inline
         imgui.internal.error_recovery_try_to_recover_state(saved)
         text = f"{exc.__class__.__name__}: {describe(exc)}"
         if ui.panel_errors.get(name) != text:
@@ -190,7 +190,7 @@ class BrowserUI:
         if self.scene is not None and self._views:
             try:
                 self.scene.draw(self._views, framebuffer)
-            except Exception as exc:  # a GL/shader problem: report it once, keep the panels working
+            except Exception as exc:  # noqa: BLE001 - a GL/shader problem: report it once, keep the panels
                 if "scene" not in self._failed:
                     self._failed.add("scene")
                     traceback.print_exc()

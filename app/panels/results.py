@@ -70,7 +70,8 @@ def draw(ui, state) -> None:
                 ui.view_mode = "clip"
             if imgui.is_item_hovered():
                 segs = ", ".join(f"{a}-{b}" for a, b in row.segments[:6])
-                imgui.set_tooltip(f"{shown(row.file)}  ({row.label or 'no label'})\n{row.match}, score {row.score:.3f}\n"
+                imgui.set_tooltip(f"{shown(row.file)}  ({row.label or 'no label'})\n"
+                                  f"{row.match}, score {row.score:.3f}\n"
                                   f"segments: {segs}\nclick to open at its segment")
             dl = imgui.get_window_draw_list()
             col = imgui.color_convert_float4_to_u32(imgui.ImVec4(*MATCH_COLORS.get(row.match, (1, 1, 1, 1))))
@@ -78,7 +79,8 @@ def draw(ui, state) -> None:
             grey = imgui.color_convert_float4_to_u32(imgui.ImVec4(0.6, 0.6, 0.6, 1))
             seg = row.segment
             kind = "similar" if row.match == "similar" else "main sim."
-            info = f"{row.score:.2f}  {seg[0]}-{seg[1]}" + (f" +{len(row.segments) - 1}" if len(row.segments) > 1 else "")
+            more = f" +{len(row.segments) - 1}" if len(row.segments) > 1 else ""
+            info = f"{row.score:.2f}  {seg[0]}-{seg[1]}{more}"
             info_w = imgui.calc_text_size(info).x
             kind_w = imgui.calc_text_size("main sim.").x
             slot_w = max(info_w, imgui.calc_text_size("0.00  000-000 +0").x)  # a steady column

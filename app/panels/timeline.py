@@ -48,7 +48,8 @@ def draw(ui, state) -> None:
         imgui.set_tooltip(f"{c.frames} frames, numbered from 0 as in the file"
                           + ("; frame 0 is the converter's T-pose (shaded), never retrieved" if first else ""))
     imgui.same_line()
-    imgui.text_disabled(shown(Path(state.index.entries[state.selected].path).name) if state.selected is not None else "")
+    if state.selected is not None:
+        imgui.text_disabled(shown(Path(state.index.entries[state.selected].path).name))
 
     # range (query clip) controls
     sel = state.selection

@@ -39,7 +39,8 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
     Clip view: ``selected`` (entry index), ``motion`` (a ``Motion``), ``clock`` (:class:`PlaybackClock`),
     ``selection`` (inclusive frame range of the query clip or ``None``).
     Query: ``key_poses`` (list of :class:`KeyPose` in Remark-Sequence order), ``delta``, ``method``
-    ("robust" or "paper"), ``radius_scale`` (robust), ``result`` (the core ``QueryResult`` or ``RobustResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
+    ("robust" or "paper"), ``radius_scale`` (robust), ``result`` (the core ``QueryResult`` or
+    ``RobustResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
     Grid: ``grid_clock`` (:class:`SharedClock`), ``grid_page``.
     """
 

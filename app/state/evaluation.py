@@ -49,7 +49,7 @@ class EvaluationActions:
                 rows = ev.sweep_delta(self.result, labels, self.query_label(), ev.default_deltas(self.result))
                 self.pr_curve = {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
                 return
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - a method's sweep bug is a warning, the results stay
                 self.warn(f"delta sweep: {describe(exc)}")
         deltas = np.linspace(0.05, 2.0, 40)
         ps, rs, fs = [], [], []

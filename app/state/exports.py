@@ -6,7 +6,7 @@ import csv
 import json
 from pathlib import Path
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 
 
 class ExportActions:
@@ -30,7 +30,7 @@ class ExportActions:
                 data = self.result.to_json(self.delta)
                 text = data if isinstance(data, str) else json.dumps(data, indent=2)
                 path.write_text(text)
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.error(f"{path}: results not exported: {describe(exc)}")
             return False
         self.info(f"results exported to {path}")

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 from app.state.suggestions import suggest_key_poses
 
 
@@ -143,6 +143,6 @@ class KeyPoseActions:
             return np.asarray(self.motion.features)
         try:
             return np.asarray(self.motions.load_now(self.entry_abs(self.query_entry)).features)
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.error(describe(exc))
             return None

@@ -5,14 +5,15 @@ Indexing runs on a thread; :meth:`~app.state.browser.BrowserState.update` picks 
 
 from __future__ import annotations
 
-import csv
 import os
 import threading
 import time
 import traceback
 from pathlib import Path
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.evaluate import read_labels
 from app.state.recent import remember_folder
 from app.state.text import shown
 
@@ -20,25 +21,14 @@ from app.state.text import shown
 def read_labels_csv(path: Path) -> dict[str, str]:
     """``file -> label`` from a labels CSV: the core's reader (``label`` column, else Bandai's ``content``)."""
     try:
-        from mocapsphere_core.evaluate import read_labels
-    except ImportError:  # pragma: no cover - core not importable
-        read_labels = None
-    if read_labels is not None:
-        try:
-            return read_labels(path, "label")
-        except Exception:
-            return read_labels(path, "content")
-    out: dict[str, str] = {}
-    with open(path, newline="", encoding="utf-8") as fh:
-        for row in csv.DictReader(fh):
-            f, lab = (row.get("file") or "").strip(), (row.get("label") or "").strip()
-            if f and lab:
-                out[Path(f).name] = lab
-    return out
+        return read_labels(path, "label")
+    except MocapError:  # no 'label' column: Bandai's 'content'
+        return read_labels(path, "content")
 
 
 class LibraryActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``data_dir``, ``index``, ``indexing``, ``progress``, ``labels``, ``filter_text``."""
+    """Mixin of :class:`~app.state.browser.BrowserState`: ``data_dir``, ``index``, ``indexing``,
+    ``progress``, ``labels``, ``filter_text``."""
 
     def open_library(self, data_dir: str | Path, *, wait: bool = False) -> None:
         """Index ``data_dir`` in the background (cached, incremental); the UI keeps running."""
@@ -55,7 +45,7 @@ class LibraryActions:
             if cand.is_file():
                 try:
                     self.labels = read_labels_csv(cand)
-                except Exception as exc:
+                except USER_ERRORS as exc:
                     self.warn(f"{cand}: labels not read: {describe(exc)}")
                 break
         self.indexing = True
@@ -64,7 +54,7 @@ class LibraryActions:
             try:  # the core caches the index per folder and re-reads only new or changed files
                 idx = self.core.build_index(self.data_dir, None, workers=self.workers, progress=self._on_progress)
                 self._index_done.put(("ok", idx))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - the worker thread reports every failure, never dies silently
                 self._index_done.put(("error", f"{d}: indexing failed: {describe(exc)}"))
                 traceback.print_exc()
 
@@ -105,7 +95,7 @@ class LibraryActions:
             else:
                 done, total = int(kwargs.get("done", 0)), int(kwargs.get("total", 0))
             self.progress = (done, total)
-        except Exception:
+        except (TypeError, ValueError, AttributeError):  # an odd progress call is not worth a message
             pass
 
     def wait_index(self, timeout: float = 600.0) -> None:
@@ -125,7 +115,8 @@ class LibraryActions:
         elif not idx.entries:
             self.error(f"{self.data_dir}: none of its {n_err} files could be read; the Library lists why")
         else:
-            self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}" + (f", {n_err} failed" if n_err else ""))
+            failed = f", {n_err} failed (the Library lists why)" if n_err else ""
+            self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}{failed}")
         remember_folder(self.data_dir)
         if self._pending_select is not None:
             e, f = self._pending_select

@@ -9,6 +9,11 @@ import time
 from dataclasses import dataclass, field
 
 from app.state.text import shown
+from mocapsphere_core.errors import MocapError
+
+# What a bad file, folder, path or value raises: reported as a message. Anything else is a bug and is
+# caught only where a worker thread or a panel must survive it (marked there).
+USER_ERRORS = (MocapError, OSError, ValueError)
 
 
 @dataclass

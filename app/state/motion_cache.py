@@ -36,7 +36,7 @@ class MotionCache:
                     self._items[path] = m
                     while len(self._items) > self.capacity:
                         self._items.pop(next(iter(self._items)))
-            except Exception as exc:  # a bad file becomes an error entry, never a crash
+            except Exception as exc:  # noqa: BLE001 - a bad file becomes an error entry, never a dead loader
                 with self._lock:
                     self.errors[path] = describe(exc)
             finally:

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from app.state.keyposes import KeyPose
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 from app.state.query import METHODS
 from app.state.suggestions import suggest_delta_from_poses
 from app.state.validate import checked_query, read_json_object
@@ -38,7 +38,7 @@ class PersistenceActions:
                 self.core.save_query(q, path)
             else:
                 Path(path).write_text(json.dumps(self.query_dict(), indent=2))
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.error(f"{path}: query not saved: {describe(exc)}")
             return False
         self.last_query_file = str(Path(path).expanduser().resolve())
@@ -50,7 +50,7 @@ class PersistenceActions:
         try:
             q = self.core.load_query(path)
             d = q.to_dict() if hasattr(q, "to_dict") else {k: v for k, v in vars(q).items() if v is not None}
-        except Exception as exc:
+        except (*USER_ERRORS, TypeError) as exc:  # TypeError: a test fake's schema
             self.error(f"{path}: {describe(exc)}")
             return False
         ok = self._apply_query(d, run=run, source=str(path))
@@ -81,7 +81,7 @@ class PersistenceActions:
         try:
             motion = self.motions.load_now(self.entry_abs(e))
             q.check_frames(int(motion.positions.shape[0]))
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.error(f"{source}: query not applied: {describe(exc)}")
             return False
         with self.change(f"load query {Path(source).name}"):
@@ -138,7 +138,7 @@ class PersistenceActions:
             tmp = self.autosave_path.with_suffix(".tmp")
             tmp.write_text(json.dumps(data, indent=2))
             os.replace(tmp, self.autosave_path)
-        except Exception as exc:
+        except (OSError, TypeError, ValueError) as exc:
             self.warn(f"autosave failed: {describe(exc)}")
 
     def restore_autosave(self) -> bool:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 
 
 class PlaybackActions:
@@ -20,7 +20,7 @@ class PlaybackActions:
         path = self.entry_abs(entry)
         try:
             m = self.motions.load_now(path)
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.error(f"{path}: {describe(exc)}")
             return False
         if self.selected is not None and self.selected == self.query_entry:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import time
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 
 
@@ -154,7 +154,7 @@ class QueryActions:
             return False
         try:
             q = self.build_query()
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.warn(describe(exc))
             return False
         self.history.seal()  # a slider move after this run is its own undo step
@@ -162,7 +162,7 @@ class QueryActions:
         try:
             feats = self._query_features()
             self.result = self.core.run_query(self.index, q, clip_features=feats)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a matcher's bug is a message, the browser goes on
             self.error(f"query failed: {describe(exc)}")
             return False
         self.last_query_ms = (time.perf_counter() - t0) * 1000

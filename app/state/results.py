@@ -78,7 +78,7 @@ class ResultActions:
         if lab is None:
             try:
                 lab = np.asarray(self.result.labels_for(entry, self.delta))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - one motion's labels failing leaves the others drawn
                 self.error(f"cover labels: {describe(exc)}")
                 lab = np.zeros(0, np.int16)
             if len(self._labels_cache) > 512:

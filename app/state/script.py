@@ -43,5 +43,5 @@ class ScriptActions:
             return
         try:
             fn(arg)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a scripted action fails like a click: a message
             self.error(f"action {name}: {describe(exc)}")
