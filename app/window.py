@@ -19,7 +19,6 @@ from app.hosts.glfw_host import run_window
 from app.hosts.headless import HeadlessBrowser, run_headless
 from app.hosts.script import Script, load_script
 from app.state import BrowserState
-from app.state.recent import last_folder
 
 __all__ = ["HeadlessBrowser", "Script", "load_script", "main", "parse_args", "run_headless", "run_window"]
 
@@ -64,14 +63,10 @@ def main(argv=None) -> int:
         except (OSError, ValueError) as exc:
             print(f"mocapsphere-browser: {exc}", file=sys.stderr)
             return 2
-    folder = args.data_dir or last_folder()  # no DATA_DIR: the folder open last time
-    if folder is not None:
-        if not Path(folder).expanduser().is_dir():  # said in the terminal too, not only in the window
-            print(f"mocapsphere-browser: {folder}: not a readable folder", file=sys.stderr)
-        else:
-            print(f"mocapsphere-browser: opening {folder}" + ("" if args.data_dir else " (the last folder)"),
-                  file=sys.stderr)
-        state.open_library(folder)
+    if args.data_dir:
+        if not Path(args.data_dir).expanduser().is_dir():  # said in the terminal too, not only in the window
+            print(f"mocapsphere-browser: {args.data_dir}: not a readable folder", file=sys.stderr)
+        state.open_library(args.data_dir)
         if args.script:
             actions.insert(0, {"wait_index": None})
     if args.query:
