@@ -111,3 +111,21 @@ def test_a_failing_panel_ends_its_scopes_and_shows_its_error_while_the_rest_work
     monkeypatch.undo()
     frames(host, 2)
     assert host.ui.panel_errors == {}
+
+
+def test_tracks_keep_their_own_colour_and_segment_per_call(host, tmp_path):
+    """track(motion, 1) used to return the colour-0 track once the motion was cached, and a segment set
+    on one tile's track showed on every other use of that motion."""
+    from app.render.skeleton import skeleton_color
+
+    s = host.state
+    s.open_library(link_folder(tmp_path / "lib", [CMU / "07_01.bvh"]), wait=True)
+    s.select(0)
+    scene = host.scene
+    a = scene.track(s.motion)
+    a.segment = (10, 20)
+    b = scene.track(s.motion, color_index=1)
+    assert (b.color == skeleton_color(1)).all() and not (b.color == a.color).all()
+    assert b.segment is None and b.positions is a.positions  # converted once, shared
+    c = scene.track(s.motion)
+    assert (c.color == skeleton_color(0)).all() and c.segment is None

@@ -42,7 +42,9 @@ def _evaluation(state) -> None:
         imgui.text(f"query label: {lab}. Run the query to evaluate it.")
         return
     p, r, f = ev
-    imgui.text(f"query label '{lab}' at delta {state.delta:.3f}:")
+    at = (f"radius x{state.threshold_value():.2f} (mean radius {state.delta:.3f})"
+          if state.threshold_kind() == "scale" else f"delta {state.delta:.3f}")
+    imgui.text_wrapped(f"query label '{lab}' at {at}:")
     imgui.text(f"precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
     curve = state.pr_curve
     if curve is None:

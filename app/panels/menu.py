@@ -76,7 +76,7 @@ def draw(ui, state) -> None:
         imgui.end_menu()
     if s.result is not None:  # the live count: the same number the Query panel and the grid show
         imgui.same_line(0, 30)
-        imgui.text(f"{len(s.rows)} results")
+        imgui.text(f"{len(s.rows)} result{'s' * (len(s.rows) != 1)}")
     if s.messages:  # the latest message, always in sight (hover: all of it)
         m = s.messages[-1]
         col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.7, 0.8, 0.7, 1)

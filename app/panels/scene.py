@@ -8,7 +8,7 @@ that ImGui shows with ``imgui.image``.  No skeleton GL drawing of its own: that 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import moderngl
 import numpy as np
@@ -16,7 +16,7 @@ import numpy as np
 from app.render.camera import OrbitCamera
 from app.render.filmstrip import filmstrip, sample_frames
 from app.render.scene import SkeletonRenderer, View
-from app.render.skeleton import skeleton_height
+from app.render.skeleton import skeleton_color
 from app.render.viewports import Track, grid_rects
 
 # Pose k's colour (1-based; 0 = uncovered is left blank): the same in timeline ticks, strips, thumbnails.
@@ -30,31 +30,6 @@ POSE_COLORS = np.array([
 def pose_color(k: int) -> tuple[float, float, float]:
     """RGB of pose ``k`` (1-based)."""
     return tuple(float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
-
-
-def motion_track(motion, color_index: int = 0) -> Track:
-    """A renderer ``Track`` of a core ``Motion`` whose joint 0 moves with the pelvis.
-
-    Some skeletons (Bandai Namco) hang the pelvis under a reference joint that stays at the origin;
-    drawn as is, that gives a bone from the floor's origin to the hips, and cameras that follow
-    joint 0 would watch the origin. The pelvis's ancestors are moved onto the pelvis, so their bone
-    has zero length (the renderer drops it) and framing follows the body.
-    """
-    pos = np.asarray(motion.positions, float)
-    parents = np.asarray(motion.bvh.hierarchy.parents)
-    root = int(getattr(motion.roles, "root", 0) or 0)
-    ancestors, j = [], int(parents[root]) if root < len(parents) else -1
-    while j >= 0:
-        ancestors.append(j)
-        j = int(parents[j])
-    if ancestors:
-        pos = pos.copy()
-        pos[:, ancestors] = pos[:, root:root + 1]
-    first = int(getattr(motion, "first_frame", 0))
-    height = skeleton_height(pos[first:] if len(pos) > first else pos)
-    return Track.from_positions(pos, parents, motion.roles.side, color_index=color_index, height=height,
-                                frame_time=float(motion.frame_time), first_frame=first,
-                                label=str(getattr(motion, "path", "")))
 
 
 class ImageTarget:
@@ -104,14 +79,17 @@ class BrowserScene:
     # -- tracks ------------------------------------------------------------------------------
 
     def track(self, motion, color_index: int = 0) -> Track:
+        """A fresh :class:`Track` of ``motion`` in colour ``color_index``: the positions are converted once
+        per motion and shared; colour, segment and key frames are this call's own (callers set them)."""
         key = id(motion)
         hit = self._tracks.get(key)
         if hit is None or hit[0] is not motion:
             if len(self._tracks) > 48:
                 self._tracks.clear()
-            hit = (motion, motion_track(motion, color_index))
+                self._extent.clear()
+            hit = (motion, Track.from_motion(motion))
             self._tracks[key] = hit
-        return hit[1]
+        return replace(hit[1], color=skeleton_color(color_index), segment=None, key_frames=())
 
     # -- clip view ---------------------------------------------------------------------------
 
@@ -126,10 +104,10 @@ class BrowserScene:
         f = min(state.clock.frame, tr.frames - 1)
         if self._camera_for is not m:  # a new clip: frame the figure once, then the user orbits
             self._camera_for = m
-            self.camera.frame_figure(tr.positions[f, 0], rect_gl[2] / max(rect_gl[3], 1))
+            self.camera.frame_figure(tr.root_at(f), rect_gl[2] / max(rect_gl[3], 1))
             self.camera.distance *= 1.25
         if self.follow_root:
-            self.camera.follow(tr.positions[f, 0])
+            self.camera.follow(tr.root_at(f))
         return [View(rect_gl, self.camera, [tr.figure(f, highlight=False)])]
 
     # -- grid --------------------------------------------------------------------------------
@@ -170,12 +148,12 @@ class BrowserScene:
     def frame_tile(self, cam: OrbitCamera, tr: Track, f: int, rect) -> None:
         """Frame a tile by its segment's vertical extent (stable size), centred on the current root."""
         s, e = tr.segment
-        key = (id(tr), s, e)
+        key = (id(tr.positions), s, e)  # the positions are shared per motion; the Track is per call
         ext = self._extent.get(key)
         if ext is None:
-            y = tr.positions[s:e + 1, :, 1]
+            y = tr.positions[s:e + 1][:, tr.skeleton.body, 1]
             ext = self._extent[key] = (float(y.min()), float(y.max()))
-        root = tr.positions[f, 0]
+        root = tr.root_at(f)
         lo = np.array([root[0] - 0.35, ext[0], root[2] - 0.35])
         hi = np.array([root[0] + 0.35, ext[1] + 0.05, root[2] + 0.35])
         cam.frame_bounds(lo, hi, rect[2] / max(rect[3], 1), margin=0.95)
@@ -199,7 +177,7 @@ class BrowserScene:
             tr = self.track(motion)
             cam = OrbitCamera()
             rect = (0, 0, *self.THUMB)
-            pose = tr.positions[frame]
+            pose = tr.positions[frame][tr.skeleton.body]  # the body only (not a reference joint at the origin)
             cam.frame_bounds(pose.min(0), pose.max(0), 1.0, margin=0.9)  # the pose fills its thumbnail
             fig = tr.figure(frame, highlight=False)
             fig.color = np.asarray(pose_color(k))
