@@ -9,6 +9,7 @@ import json
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 CMU = Path(__file__).resolve().parents[2] / "shared" / "data" / "cmu" / "bvh"
@@ -88,5 +89,36 @@ def test_daily_workflow(tmp_path, tmp_cache):
         host.frame()
         assert [kp.frames for kp in s.key_poses] == [[141], [173], [206], [238]] and s.selection == (130, 250)
         assert not [m for m in s.messages if m.level == "error"], [m.text for m in s.messages if m.level == "error"]
+    finally:
+        host.close()
+
+
+def test_grid_video_from_the_browser(tmp_path, tmp_cache):
+    from app.state import BrowserState
+    from app.window import HeadlessBrowser
+
+    lib = linked(tmp_path / "lib", [CMU / n for n in ("02_01.bvh", "02_02.bvh", "07_01.bvh")])
+    s = BrowserState(autosave_path=tmp_cache / "autosave.json", workers=1)
+    host = HeadlessBrowser(s, (1280, 800))
+    try:
+        s.open_library(lib, wait=True)
+        s.select_path("02_01.bvh")
+        for f in (141, 173, 206, 238):
+            s.mark_new_pose(f)
+        assert s.run_query() and s.rows
+        out = tmp_path / "grid.gif"
+        host.ui.request_grid_video = str(out)
+        host.frame()
+        assert s.messages[-1].text.startswith("rendering the grid video")
+        host.frame()
+        assert "grid video saved to" in s.messages[-1].text, s.messages[-1].text
+        from PIL import Image
+
+        im = Image.open(out)
+        assert im.n_frames == 60 and im.size == (960, 600)
+        first, later = np.asarray(im.convert("RGB")).astype(int), None
+        im.seek(30)
+        later = np.asarray(im.convert("RGB")).astype(int)
+        assert first.std() > 10 and np.abs(first - later).mean() > 0.5  # the figures move
     finally:
         host.close()

@@ -53,6 +53,7 @@ class Host:
         self.drop_callback: Callable | None = None  # the GLFW host's registered drop callback
         self._last_autosave = 0.0
         self._sheet_wait = 0
+        self._video_wait = 0
 
     # -- the frame, the same in both hosts ------------------------------------------------------
 
@@ -108,6 +109,14 @@ class Host:
                 self._sheet_wait = 0
                 path, ui.request_contact_sheet = ui.request_contact_sheet, None
                 self._contact_sheet(path)
+        if ui.request_grid_video:
+            if self._video_wait == 0:
+                s.info(f"rendering the grid video ({len(s.grid_rows())} results, 4 s)...")
+                self._video_wait = 1
+            else:
+                self._video_wait = 0
+                path, ui.request_grid_video = ui.request_grid_video, None
+                self._grid_video(path)
         now = time.monotonic()
         if now - self._last_autosave > AUTOSAVE_EVERY_S:
             self._last_autosave = now
@@ -127,6 +136,24 @@ class Host:
         note = f" ({shown} of {len(s.rows)} results: the first {shown})" if shown < len(s.rows) else \
             f" ({shown} results)"
         self._save(img, path, "contact sheet", note)
+
+    def _grid_video(self, path: str) -> None:
+        from app.render.sheet import browser_grid_frames
+        from app.render.video import save_animation
+
+        s = self.state
+        try:
+            if self.scene is None:
+                raise RuntimeError("no 3D view")
+            p = Path(path).expanduser()
+            p.parent.mkdir(parents=True, exist_ok=True)
+            frames = browser_grid_frames(self.ctx, self.scene, s)
+            save_animation(frames, p, 15)
+        except Exception as exc:  # noqa: BLE001 - reported (no ffmpeg, full disk...), never a crash
+            s.error(f"grid video not saved: {exc}")
+            return
+        s.info(f"grid video saved to {p.resolve()} ({len(frames)} frames, results {s.grid_rows()[0] + 1}-"
+               f"{s.grid_rows()[-1] + 1})")
 
     def _save(self, img, path: str, what: str, note: str = "") -> None:
         try:

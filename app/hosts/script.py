@@ -32,6 +32,8 @@ class Script:
             host.pending_screenshot = str(a[key])
         elif key == "contact_sheet":
             host.ui.request_contact_sheet = str(a[key])
+        elif key == "grid_video":
+            host.ui.request_grid_video = str(a[key])
         elif key == "drop":
             host.drop([a[key]] if isinstance(a[key], str) else list(a[key]))
         else:

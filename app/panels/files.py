@@ -57,3 +57,14 @@ def screenshot(ui, s, ask: bool = True) -> None:
 def contact_sheet(ui, s) -> None:
     ui.dialogs.save_file("Save contact sheet", next_free("contact-sheet", ".png"), PNG_FILTER,
                          lambda p: setattr(ui, "request_contact_sheet", p))
+
+
+def grid_video(ui, s) -> None:
+    """The grid's current page as it plays: MP4 with the video extra, else an animated GIF."""
+    try:
+        import imageio_ffmpeg  # noqa: F401
+        suffix, flt = ".mp4", ["MP4 video (*.mp4)", "*.mp4", "GIF (*.gif)", "*.gif"]
+    except ImportError:
+        suffix, flt = ".gif", ["GIF (*.gif)", "*.gif", "APNG (*.apng)", "*.apng"]
+    ui.dialogs.save_file("Save grid video", next_free("grid", suffix), flt,
+                         lambda p: setattr(ui, "request_grid_video", p))

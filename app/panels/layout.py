@@ -76,6 +76,7 @@ class BrowserUI:
         self.show_help = False
         self.request_screenshot: str | None = None
         self.request_contact_sheet: str | None = None
+        self.request_grid_video: str | None = None
         self.quit = False
         self._last_rows_id = None
         self._failed: set[str] = set()

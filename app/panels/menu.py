@@ -43,6 +43,8 @@ def draw(ui, state) -> None:
             files.screenshot(ui, s)
         if imgui.menu_item_simple("Save contact sheet...", "", False, bool(s.rows)):
             files.contact_sheet(ui, s)
+        if imgui.menu_item_simple("Save grid video (MP4/GIF)...", "", False, bool(s.rows)):
+            files.grid_video(ui, s)
         imgui.separator()
         if imgui.menu_item_simple("Quit", "Ctrl+Q"):
             ui.quit = True

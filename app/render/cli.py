@@ -3,7 +3,7 @@
     mocapsphere-render frame CLIP.bvh --frame N --out F.png [--size WxH]
     mocapsphere-render strip CLIP.bvh --frames 100:400:30 [--key 160,220] [--mode spread|ghost] --out S.png
     mocapsphere-render sheet INDEX QUERY.json --out SHEET.png [--delta D] [--limit 12] [--gif PLAY.gif]
-    mocapsphere-render play A.bvh[:S-E] B.bvh[:S-E] ... --out PLAY.gif|.png [--seconds 3] [--fps 15]
+    mocapsphere-render play A.bvh[:S-E] B.bvh[:S-E] ... --out PLAY.gif|.png|.mp4 [--seconds 3] [--fps 15]
 """
 
 from __future__ import annotations
@@ -161,7 +161,7 @@ def cmd_play(a) -> None:
         tracks.append(tr)
     images = render_playback(tracks, a.seconds, a.fps, a.size, samples=a.samples)
     out = Path(a.out)
-    if out.suffix.lower() in (".gif", ".png", ".apng"):
+    if out.suffix.lower() in (".gif", ".png", ".apng", ".mp4"):  # .mp4: the optional video extra
         save_animation(images, out, a.fps)
     else:  # a folder: numbered PNG sequence
         out.mkdir(parents=True, exist_ok=True)

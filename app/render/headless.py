@@ -124,7 +124,7 @@ def render_playback(tracks: Sequence[Track], seconds: float, fps: float = 15, si
 
 
 def save_animation(images: Sequence[Image.Image], path, fps: float = 15) -> None:
-    """Animated GIF or APNG (by suffix), looping forever."""
-    images = list(images)
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0,
-                   **({"optimize": False} if str(path).lower().endswith(".gif") else {}))
+    """Animated GIF or APNG (by suffix), looping forever; MP4 with the optional video extra."""
+    from .video import save_animation as save
+
+    save(images, path, fps)

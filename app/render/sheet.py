@@ -148,3 +148,41 @@ def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), lim
         text(draw, (left + 6, top + 6), t1, box=True)
         text(draw, (left + 6, bottom - 20), t2, size=12, box=True)
     return flatten(img, layer), len(rows)
+
+
+def browser_grid_frames(ctx, scene, state, size=(960, 600), seconds: float = 4.0, fps: float = 15):
+    """The side-by-side grid's current page as it plays (each tile looping its matched segment on one
+    clock), ``seconds`` at ``fps``, captioned: a list of images for GIF / APNG / MP4."""
+    from pathlib import Path
+
+    from .context import OffscreenTarget
+    from .labels import flatten, overlay, text
+
+    rows = state.grid_rows()
+    if not rows:
+        raise ValueError("no results on the grid")
+    for r in rows:  # the grid shows a tile only once its motion is loaded
+        state.motions.load_now(state.entry_abs(state.rows[r].entry))
+    W, H = size
+    target = OffscreenTarget(ctx, size)
+    saved = state.grid_clock.time
+    images = []
+    try:
+        for i in range(max(1, int(round(seconds * fps)))):
+            state.grid_clock.time = i / fps
+            views, tiles = scene.grid(state, (0, 0, W, H), H)
+            scene.renderer.draw(views, target.use())
+            img = target.image()
+            layer, draw = overlay(img)
+            for t in tiles:
+                row = state.rows[t.row]
+                x, y, _w, th = t.rect
+                text(draw, (x + 6, y + 5), f"{t.row + 1}. {Path(row.file).stem}  {row.match.replace('_', ' ')}",
+                     size=13, box=True)
+                if t.frame is not None:
+                    text(draw, (x + 6, y + th - 20), f"frame {t.frame}", size=12, box=True)
+            images.append(flatten(img, layer))
+    finally:
+        state.grid_clock.time = saved
+        target.release()
+    return images
