@@ -33,7 +33,7 @@ def draw(ui, state) -> None:
     idx = state.index
     errors = state.library_errors()
     avail = imgui.get_content_region_avail()
-    table_h = avail.y - (imgui.get_frame_height_with_spacing() * (1 + min(len(errors), 4)) if errors else 0)
+    table_h = avail.y - (imgui.get_frame_height_with_spacing() * (1.5 + min(2 * len(errors), 6)) if errors else 0)
     if idx is not None and imgui.begin_table("motions", 5, TABLE_FLAGS, imgui.ImVec2(0, max(table_h, 80))):
         imgui.table_setup_scroll_freeze(0, 1)
         pad = 2 * imgui.get_style().cell_padding.x + 4
@@ -94,9 +94,12 @@ def draw(ui, state) -> None:
     if errors:
         imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), f"{len(errors)} file(s) failed to load:")
         imgui.begin_child("errors", imgui.ImVec2(0, 0))
-        for path, msg in errors:
+        for path, msg in errors:  # the whole reason, wrapped; hover: the file's full path too
             imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), shown(Path(path).name))
-            imgui.same_line()
+            if imgui.is_item_hovered():
+                imgui.set_tooltip(f"{shown(path)}\n{shown(msg)}")
+            imgui.indent()
             imgui.text_wrapped(shown(msg))
+            imgui.unindent()
         imgui.end_child()
     imgui.end()

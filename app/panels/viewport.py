@@ -11,12 +11,11 @@ from imgui_bundle import imgui
 from app.panels.common import MATCH_COLORS, fit_text, u32
 from app.state.text import shown
 
-GETTING_STARTED = (
-    "1. Open a folder of BVH files (File > Open folder).",
-    "2. Pick a motion in the Library (filter: walk); space plays it.",
-    "3. Shift+drag on the timeline to select one cycle; scrub to a pose, press K.",
-    "   Repeat for each key pose, or press Suggest in Key poses.",
-    "4. Enter runs the query: matches play side by side. Drag delta to tune live.",
+GETTING_STARTED = (  # one line at a time, the next step only, so it never covers the figure
+    "Next: open a folder of BVH files (File > Open folder, or drop one on the window).",
+    "Next: pick a motion in the Library (filter: walk); space plays it.",
+    "Next: shift+drag on the timeline over one cycle, scrub to a pose, press K (or Suggest).",
+    "Next: Enter runs the query; matches play side by side. F1 lists every shortcut.",
 )
 
 
@@ -89,13 +88,10 @@ def draw(ui, state) -> None:
             if imgui.is_item_hovered() and io.mouse_wheel:
                 ui.scene.camera.zoom(0.9 ** io.mouse_wheel)
             ui._views = ui.scene.clip_view(s, rect_gl)
-            if s.result is None:  # a new user's first steps, until a query has run
-                dl = imgui.get_window_draw_list()
-                for i, line in enumerate(GETTING_STARTED):
-                    done = (i == 0 and s.index is not None) or (i == 1 and s.motion is not None) or \
-                           (i == 2 and len(s.key_poses) >= 2)
-                    dl.add_text(imgui.ImVec2(p.x + 12, p.y + 10 + 17 * i),
-                                u32(0.45, 0.47, 0.5) if done else u32(0.12, 0.14, 0.2), line)
+            if s.result is None:  # a new user's next step, until a query has run
+                done = (s.index is not None, s.motion is not None, len(s.key_poses) >= 2)
+                step = GETTING_STARTED[next((i for i, d in enumerate(done) if not d), 3)]
+                imgui.get_window_draw_list().add_text(imgui.ImVec2(p.x + 12, p.y + 8), u32(0.12, 0.14, 0.2), step)
         else:
             ui._views, tiles = ui.scene.grid(s, rect_gl, int(fb_h), (sx, sy))
             dl = imgui.get_window_draw_list()
