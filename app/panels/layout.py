@@ -67,6 +67,7 @@ class BrowserUI:
         self.suggest_p = 4
         self.library_seen = None  # last selection the library list scrolled to
         self.run_cache: dict = {}
+        self.cache: dict = {}  # panels' small per-index caches (e.g. column widths)
         self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
         self._views = []
         self.dialogs = Dialogs()

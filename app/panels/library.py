@@ -37,11 +37,11 @@ def draw(ui, state) -> None:
     if idx is not None and imgui.begin_table("motions", 5, TABLE_FLAGS, imgui.ImVec2(0, max(table_h, 80))):
         imgui.table_setup_scroll_freeze(0, 1)
         pad = 2 * imgui.get_style().cell_padding.x + 4
-        imgui.table_setup_column("name", imgui.TableColumnFlags_.width_stretch, 2.0)
+        imgui.table_setup_column("name", imgui.TableColumnFlags_.width_stretch, 1.0)
         for name, sample in (("duration", "00:00.0"), ("frames", "000000"), ("fps", "fps")):  # fit the header
             w = max(imgui.calc_text_size(name).x, imgui.calc_text_size(sample).x) + pad
             imgui.table_setup_column(name, imgui.TableColumnFlags_.width_fixed, w)
-        imgui.table_setup_column("label", imgui.TableColumnFlags_.width_stretch, 1.0)
+        imgui.table_setup_column("label", imgui.TableColumnFlags_.width_fixed, _label_width(ui, state) + pad)
         imgui.table_headers_row()
         listed = state.filtered_entries()
         scroll_to = None
@@ -103,3 +103,14 @@ def draw(ui, state) -> None:
             imgui.unindent()
         imgui.end_child()
     imgui.end()
+
+
+def _label_width(ui, state) -> float:
+    """Pixels of the widest label (and the header), at most 9 em; computed once per index and font."""
+    key = (id(state.index), len(state.labels), imgui.get_font_size())
+    if ui.cache.get("label_width", (None,))[0] != key:
+        labels = {state.entry_label(i) or "" for i in range(len(state.index.entries))}
+        w = max([imgui.calc_text_size(t).x for t in labels | {"label"}])
+        ui.cache["label_width"] = (key, min(w, 9 * imgui.get_font_size()))
+    return ui.cache["label_width"][1]
+

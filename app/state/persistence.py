@@ -125,6 +125,7 @@ class PersistenceActions:
         self._dirty = True
         if self.result is not None:
             self.result, self.rows, self.pr_curve = None, [], None  # stale: poses changed
+            self.info("the key poses changed: Enter runs the query again (Ctrl+Z brings the results back)")
 
     def autosave(self, force: bool = False) -> None:
         """Write the current query (plus library folder) atomically when it changed."""
