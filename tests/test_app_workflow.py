@@ -77,6 +77,9 @@ def test_daily_workflow(tmp_path, tmp_cache):
         rows = list(csv.DictReader(open(seg / "segments.csv")))
         assert paths and len(rows) == len(paths) == sum(len(r.segments) for r in s.rows)
         assert all(p.is_file() and p.read_text().startswith("HIERARCHY") for p in paths)
+        one = s.export_segments(output_dir() / "segments-0002", [1])  # one result (its context menu)
+        assert len(one) == len(s.rows[1].segments) and all(p.name.startswith("001_") for p in one)
+        assert not s.export_segments(seg) and "new or empty folder" in s.messages[-1].text  # never overwrites
         # another folder: nothing of the first one is left
         s.open_library(other, wait=True)
         for _ in range(3):
@@ -88,7 +91,8 @@ def test_daily_workflow(tmp_path, tmp_cache):
         s.open_library(recent_folders()[1], wait=True)
         host.frame()
         assert [kp.frames for kp in s.key_poses] == [[141], [173], [206], [238]] and s.selection == (130, 250)
-        assert not [m for m in s.messages if m.level == "error"], [m.text for m in s.messages if m.level == "error"]
+        errors = [m.text for m in s.messages if m.level == "error" and "never overwrite" not in m.text]
+        assert not errors, errors
     finally:
         host.close()
 

@@ -37,13 +37,16 @@ def export_results(ui, s, suffix: str) -> None:
     ui.dialogs.save_file("Export results", next_free("results", suffix), flt, s.export_results)
 
 
-def export_segments(ui, s) -> None:
-    """The matched segments as BVH files into a folder (a new ``segments-NNNN`` one by default)."""
+def export_segments(ui, s, row: int | None = None) -> None:
+    """The matched segments (of every result, or of result ``row``) as BVH files into a new folder
+    (``segments-NNNN`` in the output folder by default; it must be new or empty)."""
     if not s.rows:
         s.warn("no results to export: run a query first")
         return
-    ui.dialogs.prompt("Export matched segments (BVH) into folder", str(next_free("segments", "")),
-                      s.export_segments)
+    what = "all results" if row is None else f"result {row + 1}"
+    ui.dialogs.prompt(f"Export the matched segments of {what} (BVH) into a new folder",
+                      str(next_free("segments", "")),
+                      lambda p: s.export_segments(p, None if row is None else [row]))
 
 
 def screenshot(ui, s, ask: bool = True) -> None:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from imgui_bundle import imgui
 
+from app.panels import files
 from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
 from app.panels.scene import pose_color
 
@@ -51,6 +52,12 @@ def draw(ui, state) -> None:
     imgui.text(f"{sim} similar, {len(state.rows) - sim} main similar")
     imgui.same_line()
     imgui.text_disabled(f"(update {state.last_delta_ms:.1f} ms)")
+    imgui.same_line()
+    if imgui.small_button("BVH...") and state.rows:
+        files.export_segments(ui, state)
+    if imgui.is_item_hovered():
+        imgui.set_tooltip("export every result's matched segments as trimmed BVH files\n"
+                          "(right-click a result: only its segments)")
     help_marker("similar: the motion's cover sequence contains the whole Remark Sequence 1..p;\n"
                 "main similar: it contains it with one pose left out.\n"
                 "Strip: frames coloured by the pose whose cover domain holds them; outlined: matched segments.")
@@ -68,6 +75,12 @@ def draw(ui, state) -> None:
             if clicked:
                 state.open_result(r)
                 ui.view_mode = "clip"
+            if imgui.begin_popup_context_item("row_menu"):
+                if imgui.menu_item_simple("Open at its segment"):
+                    state.open_result(r)
+                if imgui.menu_item_simple(f"Export its {len(row.segments)} segment(s) as BVH..."):
+                    files.export_segments(ui, state, r)
+                imgui.end_popup()
             if imgui.is_item_hovered():
                 segs = ", ".join(f"{a}-{b}" for a, b in row.segments[:6])
                 imgui.set_tooltip(f"{shown(row.file)}  ({row.label or 'no label'})\n"

@@ -36,9 +36,10 @@ class ExportActions:
         self.info(f"results exported to {path}")
         return True
 
-    def export_segments(self, folder: str | Path) -> list[Path]:
-        """The matched segments of the results at the current delta as trimmed BVH files (the core's
-        :func:`~mocapsphere_core.export_bvh.export_segments`) into a new or empty ``folder``."""
+    def export_segments(self, folder: str | Path, rows: list[int] | None = None) -> list[Path]:
+        """The matched segments of the results at the current delta (or only result indices ``rows``) as
+        trimmed BVH files (the core's :func:`~mocapsphere_core.export_bvh.export_segments`) into a new
+        or empty ``folder``."""
         from mocapsphere_core.export_bvh import export_segments
 
         if not self.rows:
@@ -51,7 +52,8 @@ class ExportActions:
 
         folder = Path(folder).expanduser()
         try:
-            paths = export_segments(self.rows, load, folder)
+            chosen = self.rows if rows is None else [self.rows[r] for r in rows if 0 <= r < len(self.rows)]
+            paths = export_segments(chosen, load, folder)
         except Exception as exc:  # noqa: BLE001 - any failure is a message, never a crash
             self.error(f"segments not exported: {describe(exc)}")
             return []
