@@ -8,10 +8,18 @@ from app.state.messages import USER_ERRORS, describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 
 
-METHODS = {"robust": "robust (default)", "paper": "paper (exact)"}  # the core's names -> the combo's
-# What each method's slider is (the core's method registry says the same: slider="scale" | "delta"):
-# "scale" multiplies the automatic per-pose radii, "delta" is one ball radius for every pose.
-SLIDER = {"robust": "scale", "paper": "delta"}
+def _registry() -> tuple[dict[str, str], dict[str, str]]:
+    """From the core's method registry: name -> the combo's label (the default first, marked), and name ->
+    what its slider is ("scale": x the automatic per-pose radii; "delta": one radius for every pose)."""
+    from mocapsphere_core.methods import DEFAULT_METHOD
+    from mocapsphere_core.methods import METHODS as REGISTERED
+
+    names = [DEFAULT_METHOD] + sorted(n for n in REGISTERED if n != DEFAULT_METHOD)
+    labels = {n: REGISTERED[n].label + (" (default)" if n == DEFAULT_METHOD else "") for n in names}
+    return labels, {n: REGISTERED[n].slider for n in names}
+
+
+METHODS, SLIDER = _registry()  # the core's names -> the combo's labels / slider kinds
 
 
 class QueryActions:
