@@ -30,6 +30,7 @@ def tmp_cache(tmp_path_factory, monkeypatch) -> Path:
     folder = tmp_path_factory.mktemp("cache")
     monkeypatch.setenv("MOCAPSPHERE_CACHE", str(folder))
     monkeypatch.setenv("MOCAPSPHERE_OUTPUT", str(folder / "output"))  # the browser's screenshots, exports
+    monkeypatch.setenv("MOCAPSPHERE_DIALOGS", "typed")  # never a desktop dialog in a test
     return folder
 
 

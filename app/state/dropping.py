@@ -21,8 +21,9 @@ class DropActions:
             elif name.endswith(".json"):
                 self.load_query(p)
             elif name.endswith(MOTION_SUFFIXES):
-                if self.index is not None and self.find_entry(str(p.resolve())) is not None:
-                    self.select_path(str(p.resolve()))
+                entry = self._entry_at(p)
+                if entry is not None:
+                    self.select(entry)
                     self.view_mode = "clip"
                 else:  # open its folder, then the file once the index is ready
                     self.open_library(p.parent)
@@ -32,3 +33,11 @@ class DropActions:
                 self.warn(f"{p}: drop a folder, a .bvh/.amc file or a query .json")
             else:
                 self.error(f"{p}: dropped path not found")
+
+    def _entry_at(self, path: Path) -> int | None:
+        """The open library's entry that IS this file (same resolved path; a base name is not enough)."""
+        if self.index is None or self.data_dir is None:
+            return None
+        target = path.resolve()
+        return next((i for i in range(len(self.index.entries)) if Path(self.entry_abs(i)).resolve() == target), None)
+

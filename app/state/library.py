@@ -118,6 +118,10 @@ class LibraryActions:
             failed = f", {n_err} failed (the Library lists why)" if n_err else ""
             self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}{failed}")
         remember_folder(self.data_dir)
+        if not self._restored:
+            self._restored = True
+            self.restore_autosave()
+        # then what the user asked for while indexing ran (it wins over the autosave's clip)
         if self._pending_select is not None:
             e, f = self._pending_select
             self._pending_select = None
@@ -125,9 +129,6 @@ class LibraryActions:
         if self._pending_path is not None:
             path, self._pending_path = self._pending_path, None
             self.select_path(path)
-        if not self._restored:
-            self._restored = True
-            self.restore_autosave()
 
     def entry_label(self, i: int) -> str | None:
         """The label of entry ``i`` (index entry's own, else the labels CSV by path or base name)."""
