@@ -11,7 +11,7 @@ from imgui_bundle import imgui, implot
 from PIL import Image
 
 from app.panels.layout import BrowserUI
-from app.panels.scene import BrowserScene
+from app.scene import BrowserScene
 from app.panels.style import apply_style, load_font
 
 AUTOSAVE_EVERY_S = 1.0

@@ -8,6 +8,7 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from app.hosts.base import Host, setup_imgui
+from app.render.context import TextureTarget, standalone_context
 
 
 class HeadlessBrowser(Host):
@@ -18,16 +19,14 @@ class HeadlessBrowser(Host):
     """
 
     def __init__(self, state, size=(1280, 800), ctx: moderngl.Context | None = None, *, ui_scale: float = 1.0):
-        from app.render.context import standalone_context
 
         ctx = ctx or standalone_context()
         setup_imgui(None)
         imgui.backends.opengl3_init("#version 330")
         super().__init__(ctx, state, ui_scale=ui_scale)
         self.size = size
-        self._color = ctx.texture(size, 4)
-        self._depth = ctx.depth_renderbuffer(size)
-        self.fbo = ctx.framebuffer([self._color], self._depth)
+        self.target = TextureTarget(ctx, size)
+        self.fbo = self.target.fbo
         self.frames = 0
 
     def frame(self, dt: float = 1 / 60) -> None:  # noqa: D102 - the shared frame, offscreen
@@ -39,8 +38,7 @@ class HeadlessBrowser(Host):
         self.after_frame(self.image)
 
     def image(self) -> np.ndarray:
-        data = self.fbo.read(components=3, alignment=1)
-        return np.frombuffer(data, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1].copy()
+        return self.target.read()
 
     # input over consecutive frames (ImGui needs a frame between press and release)
     def move(self, x: float, y: float) -> None:
@@ -84,8 +82,7 @@ class HeadlessBrowser(Host):
         imgui.backends.opengl3_shutdown()
         implot.destroy_context()
         imgui.destroy_context()
-        for o in (self.fbo, self._color, self._depth):
-            o.release()
+        self.target.release()
 
 
 def run_headless(state, *, size=(1280, 800), script=None, screenshot: str | None = None, frames: int = 60,

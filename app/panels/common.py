@@ -7,7 +7,7 @@ from functools import lru_cache
 import numpy as np
 from imgui_bundle import imgui
 
-from app.panels.scene import pose_color
+from app.scene import pose_color
 
 MATCH_COLORS = {"similar": (0.20, 0.62, 0.25, 1.0), "main_similar": (0.85, 0.55, 0.10, 1.0)}
 ERROR_COLOR = (0.90, 0.30, 0.25, 1.0)

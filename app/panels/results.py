@@ -8,7 +8,7 @@ from imgui_bundle import imgui
 
 from app.panels import files
 from app.panels.common import MATCH_COLORS, cover_strip, fit_text, help_marker, runs
-from app.panels.scene import pose_color
+from app.scene import pose_color
 
 from app.state.query import METHODS
 from app.state.text import shown

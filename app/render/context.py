@@ -58,3 +58,33 @@ class OffscreenTarget:
         if self.resolve_fbo is not self.fbo:
             self.resolve_fbo.release()
             self._resolved.release()
+
+
+class TextureTarget:
+    """A texture-backed framebuffer of ``size`` with depth, no MSAA: what ImGui can show (``glo`` is the
+    texture id: thumbnails, filmstrips) and what the headless host draws the whole UI into (``read``)."""
+
+    def __init__(self, ctx: moderngl.Context, size: tuple[int, int]):
+        self.size = (int(size[0]), int(size[1]))
+        self.texture = ctx.texture(self.size, 4)
+        self.depth = ctx.depth_renderbuffer(self.size)
+        self.fbo = ctx.framebuffer([self.texture], self.depth)
+
+    @property
+    def glo(self) -> int:
+        return self.texture.glo
+
+    def use(self) -> moderngl.Framebuffer:
+        self.fbo.use()
+        return self.fbo
+
+    def read(self) -> np.ndarray:
+        """``(height, width, 3)`` uint8, row 0 at the top."""
+        data = self.fbo.read(components=3, alignment=1)
+        w, h = self.size
+        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
+
+    def release(self) -> None:
+        for o in (self.fbo, self.texture, self.depth):
+            o.release()
+

@@ -14,6 +14,7 @@ import moderngl
 import numpy as np
 
 from app.render.camera import OrbitCamera
+from app.render.context import TextureTarget
 from app.render.filmstrip import filmstrip, sample_frames
 from app.render.scene import SkeletonRenderer, View
 from app.render.skeleton import skeleton_color
@@ -30,24 +31,6 @@ POSE_COLORS = np.array([
 def pose_color(k: int) -> tuple[float, float, float]:
     """RGB of pose ``k`` (1-based)."""
     return tuple(float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
-
-
-class ImageTarget:
-    """A texture-backed framebuffer the renderer draws into and ImGui shows (``glo`` is the id)."""
-
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int]):
-        self.size = size
-        self.texture = ctx.texture(size, 4)
-        self.depth = ctx.depth_renderbuffer(size)
-        self.fbo = ctx.framebuffer([self.texture], self.depth)
-
-    @property
-    def glo(self) -> int:
-        return self.texture.glo
-
-    def release(self) -> None:
-        for o in (self.fbo, self.texture, self.depth):
-            o.release()
 
 
 @dataclass
@@ -71,8 +54,8 @@ class BrowserScene:
         self.follow_root = True
         self._camera_for: object = None
         self._tracks: dict[int, tuple[object, Track]] = {}
-        self._thumbs: dict[tuple, ImageTarget] = {}
-        self._strip: tuple[tuple, ImageTarget] | None = None
+        self._thumbs: dict[tuple, TextureTarget] = {}
+        self._strip: tuple[tuple, TextureTarget] | None = None
         self.grid_cameras = [OrbitCamera() for _ in range(16)]
         self._extent: dict[tuple, tuple[float, float]] = {}
 
@@ -173,7 +156,7 @@ class BrowserScene:
                 for old in self._thumbs.values():
                     old.release()
                 self._thumbs.clear()
-            t = ImageTarget(self.ctx, self.THUMB)
+            t = TextureTarget(self.ctx, self.THUMB)
             tr = self.track(motion)
             cam = OrbitCamera()
             rect = (0, 0, *self.THUMB)
@@ -206,7 +189,7 @@ class BrowserScene:
             return self._strip[1].glo
         if self._strip is not None:
             self._strip[1].release()
-        t = ImageTarget(self.ctx, size)
+        t = TextureTarget(self.ctx, size)
         tr.segment = None
         view, _ = filmstrip(tr, frames, (0, 0, *size), key_frames=keys)
         self.renderer.draw([view], t.fbo)
