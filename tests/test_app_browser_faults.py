@@ -129,3 +129,49 @@ def test_tracks_keep_their_own_colour_and_segment_per_call(host, tmp_path):
     assert b.segment is None and b.positions is a.positions  # converted once, shared
     c = scene.track(s.motion)
     assert (c.color == skeleton_color(0)).all() and c.segment is None
+
+
+def test_the_typed_prompt_completes_a_path_with_tab(host, tmp_path):
+    from imgui_bundle import imgui
+
+    (tmp_path / "queries").mkdir()
+    (tmp_path / "queries" / "walk-normal.json").write_text("{}")
+    got = []
+    host.ui.dialogs.open_file("Load query", str(tmp_path / "que"), ["*.json"], got.append)  # no dialog tool
+    for _ in range(10):
+        host.frame()
+        if imgui.get_io().want_text_input:
+            break
+    host.key(imgui.Key.tab)
+    assert host.ui.dialogs.prompt_state[1] == str(tmp_path / "queries") + "/"
+    host.key(imgui.Key.tab)
+    assert host.ui.dialogs.prompt_state[1] == str(tmp_path / "queries" / "walk-normal.json")
+    host.key(imgui.Key.enter)
+    host.frame()
+    assert got == [str(tmp_path / "queries" / "walk-normal.json")] and host.ui.dialogs.prompt_state is None
+    host.ui.dialogs.prompt("Save query", str(tmp_path / "x.json"), got.append)
+    host.frame()
+    host.frame()
+    host.key(imgui.Key.escape)  # Escape cancels: nothing is called
+    host.frame()
+    assert host.ui.dialogs.prompt_state is None and len(got) == 1
+
+
+def test_escape_closes_an_open_menu_and_f1_toggles_the_help(host):
+    from imgui_bundle import imgui
+
+    frames(host, 2)
+    host.click(58, 10)  # the Edit menu
+    frames(host, 1)
+    ctx = imgui.get_current_context()
+    assert len(ctx.open_popup_stack) == 1
+    host.key(imgui.Key.escape)
+    frames(host, 1)
+    assert len(ctx.open_popup_stack) == 0
+    host.key(imgui.Key.f1)
+    assert host.ui.show_help
+    host.key(imgui.Key.f1)
+    assert not host.ui.show_help
+    host.key(imgui.Key.f1)
+    host.key(imgui.Key.escape)
+    assert not host.ui.show_help
