@@ -8,7 +8,7 @@ from pathlib import Path
 
 from app.state.keyposes import KeyPose
 from app.state.messages import USER_ERRORS, describe
-from app.state.query import METHODS
+from app.state.query import DEFAULT_METHOD, METHODS, slider_scales
 from app.state.suggestions import suggest_delta_from_poses
 from app.state.validate import checked_query, read_json_object
 from mocapsphere_core.errors import MocapError
@@ -21,7 +21,7 @@ class PersistenceActions:
     def query_dict(self) -> dict:
         d = {"clip": self.query_clip, "key_poses": [list(kp.frames) for kp in self.key_poses],
              "method": self.method}
-        if self.method != "robust":
+        if not slider_scales(self.method):
             d["delta"] = self.delta
         elif self.robust_delta is not None:
             d["delta"] = self.robust_delta
@@ -96,10 +96,10 @@ class PersistenceActions:
         """Make the checked query ``q`` (on entry ``e``, the selected clip) the current one."""
         self.query_entry, self.query_clip = e, self.index.entries[e].path
         self.key_poses = [KeyPose(list(p)) for p in q.key_poses]
-        self.method = q.method if q.method in METHODS else "robust"
+        self.method = q.method if q.method in METHODS else DEFAULT_METHOD
         self._auto_delta = self._paper_delta = None
         delta = q.delta
-        if self.method == "robust":  # no delta: automatic radii x radius_scale, the slider set by the run
+        if slider_scales(self.method):  # no delta: automatic thresholds x radius_scale, the slider set by the run
             self.robust_delta, self.radius_scale = delta, float(q.radius_scale or 1.0)
             if delta is not None:
                 self.delta = delta

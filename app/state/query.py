@@ -6,37 +6,38 @@ import time
 
 from app.state.messages import USER_ERRORS, describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
+from mocapsphere_core.methods import DEFAULT_METHOD
+from mocapsphere_core.methods import METHODS as REGISTRY
+
+# The core's method names -> the combo's labels, the default method first (the registry is the one list).
+METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
+           for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
 
 
-def _registry() -> tuple[dict[str, str], dict[str, str]]:
-    """From the core's method registry: name -> the combo's label (the default first, marked), and name ->
-    what its slider is ("scale": x the automatic per-pose radii; "delta": one radius for every pose)."""
-    from mocapsphere_core.methods import DEFAULT_METHOD
-    from mocapsphere_core.methods import METHODS as REGISTERED
-
-    names = [DEFAULT_METHOD] + sorted(n for n in REGISTERED if n != DEFAULT_METHOD)
-    labels = {n: REGISTERED[n].label + (" (default)" if n == DEFAULT_METHOD else "") for n in names}
-    return labels, {n: REGISTERED[n].slider for n in names}
-
-
-METHODS, SLIDER = _registry()  # the core's names -> the combo's labels / slider kinds
+def slider_scales(method: str) -> bool:
+    """True when ``method``'s slider scales its automatic thresholds (the query file's
+    ``radius_scale``); False when the slider is its delta itself (the paper's method)."""
+    m = REGISTRY.get(method)
+    return m is not None and m.slider == "scale"
 
 
 class QueryActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``delta``, ``method``, ``radius_scale``,
     ``result``, ``last_query_ms``.
 
-    Under "paper" the slider is the query's delta. Under "robust" it is the mean per-pose radius: a run
-    uses the automatic radii times ``radius_scale`` and puts the slider on the result's mean radius;
-    moving it sets ``radius_scale = slider / automatic mean radius`` (what a saved query holds). A robust
-    query file with "delta" (every radius = delta) keeps that rule: the slider is then that delta.
+    The registry says what the slider is (``Method.slider``). "delta" (the paper's method): the query's
+    delta. "scale" (the default method): ``delta`` is the result's (robust: the mean per-pose radius), a
+    run uses the automatic thresholds times ``radius_scale``, and the panel's slider shows that scale
+    (:meth:`threshold_value`, the same before and after a run); ``radius_scale = delta / result.auto_delta``
+    is what a saved query holds and the CLI reproduces. A query file with "delta" fixes every threshold:
+    the slider is then that delta.
     """
 
     def set_delta(self, delta: float) -> None:
         """Threshold the kept distances again: cheap, called on every slider move."""
         with self.change("change delta", merge="delta"):
             self.delta = float(max(1e-4, delta))
-            if self.method == "robust":
+            if slider_scales(self.method):
                 if self.robust_delta is not None:
                     self.robust_delta = self.delta
                 elif self._auto_delta:
@@ -48,7 +49,7 @@ class QueryActions:
 
     def threshold_kind(self) -> str:
         """"scale" (x the automatic radii) or "delta" (one radius; also robust with a file's fixed delta)."""
-        return "delta" if self.robust_delta is not None else SLIDER.get(self.method, "delta")
+        return "scale" if slider_scales(self.method) and self.robust_delta is None else "delta"
 
     def threshold_value(self) -> float:
         """The slider's value: the scale (the same before and after the first run) or delta."""
@@ -77,7 +78,7 @@ class QueryActions:
             return None
 
     def set_method(self, method: str) -> bool:
-        """Switch matcher ("robust" or "paper"); re-runs the query when one was run."""
+        """Switch matcher (a registry name); re-runs the query when one was run."""
         if method not in METHODS:
             self.warn(f"unknown method {method!r}; known: {', '.join(METHODS)}")
             return False
@@ -89,7 +90,7 @@ class QueryActions:
 
     def _switch_method(self, method: str) -> None:
         ran = self.result is not None
-        if method == "paper":  # the robust slider is a mean radius: paper gets its own delta back
+        if not slider_scales(method):  # a scaled slider is no delta: the paper gets its own delta back
             self.delta = self._paper_delta or suggest_delta_from_poses(self.pose_centres()) or self.delta
         else:
             self._paper_delta = self.delta
@@ -103,7 +104,7 @@ class QueryActions:
     def suggest_delta(self) -> float | None:
         """robust: back to the automatic radii (scale 1). paper: best-F1 delta when labels are known and a
         query ran, else from the poses' own spacing."""
-        if self.method == "robust":
+        if slider_scales(self.method):
             with self.change("automatic radii"):
                 return self._reset_radii()
         d = None
@@ -140,7 +141,7 @@ class QueryActions:
         if not self.key_poses or self.query_clip is None:
             raise ValueError("mark at least one key pose")
         extra = {}
-        if self.method == "robust":  # automatic radii (x radius_scale), or a file's fixed delta
+        if slider_scales(self.method):  # automatic thresholds (x radius_scale), or a file's fixed delta
             delta = self.robust_delta
             if delta is None and self.radius_scale != 1.0:
                 extra["radius_scale"] = self.radius_scale
@@ -176,10 +177,11 @@ class QueryActions:
         self.last_query_ms = (time.perf_counter() - t0) * 1000
         self._auto_delta = None
         mean = getattr(self.result, "delta", None)
-        if self.method == "robust" and mean is not None:  # the slider starts where the engine put it
+        if slider_scales(self.method) and mean is not None:  # the slider starts where the engine put it
             self.delta = float(mean)
             if q.delta is None:
-                self._auto_delta = self.delta / float(getattr(q, "radius_scale", None) or 1.0)
+                auto = getattr(self.result, "auto_delta", None)
+                self._auto_delta = float(auto) if auto else self.delta / float(getattr(q, "radius_scale", None) or 1.0)
         self._labels_cache.clear()
         self.grid_page = 0
         self.result_selected = None

@@ -27,11 +27,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import weight_vector
-from ..cover import check_delta, nearest_pose_distances, pose_minimum
+from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms_sq
 from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
-from .base import CoverResult
+from ..protocols import IndexLike
+from .base import CoverResult, QueryClip, features_row_sq
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -70,23 +71,31 @@ def min_run_frames(frame_time) -> np.ndarray:
     return np.maximum(1, np.ceil(MIN_RUN_S / np.asarray(frame_time, np.float64) - 1e-9)).astype(np.int64)
 
 
-def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run: np.ndarray):
-    """Rule 2 on covered rows: ``(rows, labels)`` without the runs shorter than their ``min_run``.
+def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run):
+    """Rule 2 on covered rows: ``(rows, labels, groups)`` without the runs shorter than their group's
+    minimum.
 
     Args:
         rows: ``(c,)`` sorted covered rows; labels: ``(c,)`` their poses.
         groups: ``(c,)`` motion of each row (a run never crosses motions).
-        min_run: ``(c,)`` minimum run length in frames of each row's motion.
+        min_run: ``(motions,)`` minimum run length in frames per motion (looked up at run starts
+            only), or one int for every row.
     """
     if rows.size == 0:
-        return rows, labels
+        return rows, labels, groups
     brk = np.empty(rows.size, dtype=bool)
     brk[0] = True
-    brk[1:] = (np.diff(rows) != 1) | (labels[1:] != labels[:-1]) | (groups[1:] != groups[:-1])
+    np.not_equal(rows[1:] - rows[:-1], 1, out=brk[1:])
+    brk[1:] |= labels[1:] != labels[:-1]
+    brk[1:] |= groups[1:] != groups[:-1]
     first = np.flatnonzero(brk)
     length = np.diff(np.r_[first, rows.size])
-    keep = np.repeat(length >= min_run[first], length)
-    return rows[keep], labels[keep]
+    need = min_run[groups[first]] if isinstance(min_run, np.ndarray) else min_run
+    short = length < need
+    if not short.any():
+        return rows, labels, groups
+    keep = np.repeat(~short, length)
+    return rows[keep], labels[keep], groups[keep]
 
 
 class RobustResult(CoverResult):
@@ -125,8 +134,7 @@ class RobustResult(CoverResult):
 
     def covered(self, delta):
         rows = np.flatnonzero(self.relative <= self._limit(delta))
-        motion = self._row_motion[rows]
-        return drop_short_runs(rows, self.nearest[rows], motion, self._min_run[motion])
+        return drop_short_runs(rows, self.nearest[rows], self._row_motion[rows], self._min_run)
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
@@ -140,7 +148,7 @@ class RobustResult(CoverResult):
     def coverage(self, delta=None) -> np.ndarray:
         """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
         rows = self._pass(self._delta(delta)).rows
-        inside = np.bincount(self._row_motion[rows], minlength=len(self.entries))
+        inside = np.diff(np.searchsorted(rows, self.starts))  # rows are sorted: counts per motion
         return inside / np.maximum(self._valid_count, 1)
 
     def clip_coverage(self, delta=None) -> float:
@@ -150,7 +158,7 @@ class RobustResult(CoverResult):
         rel = self.clip_relative
         rows = np.flatnonzero(rel <= self._limit(self._delta(delta)))
         zeros = np.zeros(rows.size, np.int32)
-        rows, _ = drop_short_runs(rows, self.clip_nearest[rows], zeros, np.full(rows.size, self._clip_min_run))
+        rows = drop_short_runs(rows, self.clip_nearest[rows], zeros, self._clip_min_run)[0]
         return rows.size / max(1, int(np.isfinite(rel).sum()))
 
     def filter_matches(self, delta, kinds, segs):
@@ -179,7 +187,19 @@ class RobustResult(CoverResult):
         return nearest_pose_distances(feats, self.centres)
 
 
-def run_robust(index, query, clip, *, weights=None) -> RobustResult:
+def library_row_sq(index, w: np.ndarray) -> np.ndarray:
+    """``(total_frames,)`` ``||f||^2 + ||w * channels||^2`` of every row, computed once per index
+    object and weight vector (query-independent)."""
+    def compute():
+        sq = features_row_sq(index)
+        if w.any():
+            ch = index.array("channels")
+            sq = sq + row_norms_sq(ch * w[None, :])
+        return sq
+    return index.derived(("robust_row_sq", tuple(w.tolist())), compute)
+
+
+def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> RobustResult:
     """The robust matcher over ``index`` for ``query`` and its ``clip`` (a ``base.QueryClip``).
     ``weights``: the motion channels' weights (default ``channels.DEFAULT_WEIGHTS``)."""
     w = weight_vector(weights)
@@ -202,7 +222,8 @@ def run_robust(index, query, clip, *, weights=None) -> RobustResult:
         radii = auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
     valid, _ = index.row_tables()
-    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid)
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid,
+                                     row_sq=library_row_sq(index, w))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
         clip_valid = np.arange(len(clip_rows)) >= clip.first_frame
@@ -212,7 +233,7 @@ def run_robust(index, query, clip, *, weights=None) -> RobustResult:
                         is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time)
 
 
-def run(index, query, clip) -> RobustResult:
+def run(index: IndexLike, query, clip: QueryClip) -> RobustResult:
     return run_robust(index, query, clip)
 
 
