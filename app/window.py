@@ -19,6 +19,7 @@ from app.hosts.glfw_host import run_window
 from app.hosts.headless import HeadlessBrowser, run_headless
 from app.hosts.script import Script, load_script
 from app.state import BrowserState
+from mocapsphere_core.errors import MocapError
 
 __all__ = ["HeadlessBrowser", "Script", "load_script", "main", "parse_args", "run_headless", "run_window"]
 
@@ -60,7 +61,7 @@ def main(argv=None) -> int:
     if args.script:
         try:
             actions = load_script(args.script)
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, MocapError) as exc:
             print(f"mocapsphere-browser: {exc}", file=sys.stderr)
             return 2
     if args.data_dir:

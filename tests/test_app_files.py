@@ -95,3 +95,21 @@ def test_drops_open_folders_select_motions_and_load_queries(state, tmp_path):
     state.drop([str(tmp_path / "notes.txt"), str(tmp_path / "gone")])
     assert [m.level for m in state.messages[-2:]] == ["warning", "error"]
     assert "drop a folder" in state.messages[-2].text and "not found" in state.messages[-1].text
+
+
+def test_a_fifo_as_script_or_autosave_never_hangs(tmp_path, state):
+    import subprocess
+    import sys
+
+    from mocapsphere_core.errors import MocapError
+    from app.state.validate import read_json
+
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    with pytest.raises(MocapError, match="not a regular file"):
+        read_json(fifo)
+    state.autosave_path = fifo
+    assert not state.restore_autosave()  # returns at once: a FIFO is no autosave
+    r = subprocess.run([sys.executable, "-m", "app", "--headless", "--script", str(fifo)], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 2 and "not a regular file" in r.stderr and "Traceback" not in r.stderr

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
+
+from app.state.validate import read_json
 
 
 class Script:
@@ -42,7 +43,8 @@ class Script:
 
 
 def load_script(path: str | Path) -> list[dict]:
-    data = json.loads(Path(path).read_text())
+    """The actions of a ``--script`` file (a regular file, size-capped: a FIFO never hangs the browser)."""
+    data = read_json(path)
     if not isinstance(data, list) or not all(isinstance(a, dict) and a for a in data):
         raise ValueError(f"{path}: a script is a JSON list of one-key objects")
     return data
