@@ -12,13 +12,11 @@ from pathlib import Path
 import numpy as np
 
 from app.clock import PlaybackClock, SharedClock
-from mocapsphere_core.methods import DEFAULT_METHOD
-
 from app.state.core import Core
 from app.state.dropping import DropActions
 from app.state.evaluation import EvaluationActions
 from app.state.exports import ExportActions
-from app.state.keyposes import KeyPose, KeyPoseActions
+from app.state.keyposes import KeyPoseActions
 from app.state.library import LibraryActions
 from app.state.messages import Message, MessageLog
 from app.state.motion_cache import MotionCache
@@ -27,6 +25,7 @@ from app.state.playback import PlaybackActions
 from app.state.query import QueryActions
 from app.state.results import GRID_TILES, ResultActions, ResultRow
 from app.state.script import ScriptActions
+from app.state.session import QuerySession, SessionField
 from app.state.undo import UndoActions, UndoHistory
 from app.state.userdirs import cache_dir
 
@@ -45,6 +44,18 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
     ``RobustResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
     Grid: ``grid_clock`` (:class:`SharedClock`), ``grid_page``.
     """
+
+    # the query session's fields under their old names (see app.state.session)
+    key_poses = SessionField()
+    query_entry = SessionField()
+    query_clip = SessionField()
+    query_range = SessionField()
+    delta = SessionField()
+    method = SessionField()
+    radius_scale = SessionField()
+    robust_delta = SessionField()
+    _auto_delta = SessionField("auto_delta")
+    _paper_delta = SessionField("paper_delta")
 
     def __init__(self, core: Core | None = None, *, autosave_path: Path | None = None, workers: int | None = None):
         self.core = core or Core.real()
@@ -69,19 +80,10 @@ class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, 
         self.motion = None
         self.clock = PlaybackClock()
         self.selection: tuple[int, int] | None = None
-        self.query_range: tuple[int, int] | None = None  # the query clip's range while another clip is open
         self._pending_select: tuple[int, int | None] | None = None
         self._pending_path: str | None = None
-        # query
-        self.key_poses: list[KeyPose] = []
-        self.delta = 0.6  # the slider: paper's ball radius; robust's mean radius
-        self.method = DEFAULT_METHOD  # the core's default (mocapsphere_core.methods.registry)
-        self.radius_scale = 1.0  # robust: x the automatic radii (the slider since the last run)
-        self.robust_delta: float | None = None  # robust: every radius, from a query file's "delta"
-        self._auto_delta: float | None = None  # robust: the last run's automatic mean radius
-        self._paper_delta: float | None = None  # paper's delta while robust is on
-        self.query_clip: str | None = None  # path (as in the query JSON) the key poses belong to
-        self.query_entry: int | None = None
+        # the query being edited: a part with its own data (app.state.session); its fields keep their names here
+        self.session = QuerySession()
         self.result = None
         self.rows: list[ResultRow] = []
         self.last_delta_ms = 0.0

@@ -51,10 +51,7 @@ class KeyPoseActions:
             self._query_changed()
 
     def _owner(self, frame: int) -> int | None:
-        for k, kp in enumerate(self.key_poses):
-            if frame in kp.frames:
-                return k
-        return None
+        return self.session.owner(frame)
 
     def mark_example(self, k: int, frame: int | None = None) -> None:
         """Mark ``frame`` as another example (another centre) of pose ``k`` (0-based)."""
@@ -109,7 +106,7 @@ class KeyPoseActions:
 
     def key_frames(self) -> list[tuple[int, int]]:
         """(frame, pose k 1-based) for every example frame, for ticks on the timeline."""
-        return [(f, k + 1) for k, kp in enumerate(self.key_poses) for f in kp.frames]
+        return self.session.key_frames()
 
     def suggest_poses(self, p: int = 4) -> list[int]:
         """Replace the key poses by ``p`` suggested ones over the selected range (or the whole clip)."""

@@ -20,13 +20,7 @@ class PersistenceActions:
 
     def query_dict(self) -> dict:
         d = {"clip": self.query_clip, "key_poses": [list(kp.frames) for kp in self.key_poses],
-             "method": self.method}
-        if not slider_scales(self.method):
-            d["delta"] = self.delta
-        elif self.robust_delta is not None:
-            d["delta"] = self.robust_delta
-        elif self.radius_scale != 1.0:
-            d["radius_scale"] = self.radius_scale
+             "method": self.method, **self.session.file_fields()}
         if self.query_frame_range():
             d["frame_range"] = list(self.query_frame_range())
         return d

@@ -9,16 +9,11 @@ from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 from mocapsphere_core.methods import DEFAULT_METHOD
 from mocapsphere_core.methods import METHODS as REGISTRY
 
+from app.state.session import slider_scales  # noqa: F401 - re-exported: persistence and panels use it here
+
 # The core's method names -> the combo's labels, the default method first (the registry is the one list).
 METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
            for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
-
-
-def slider_scales(method: str) -> bool:
-    """True when ``method``'s slider scales its automatic thresholds (the query file's
-    ``radius_scale``); False when the slider is its delta itself (the paper's method)."""
-    m = REGISTRY.get(method)
-    return m is not None and m.slider == "scale"
 
 
 class QueryActions:
@@ -48,14 +43,10 @@ class QueryActions:
     # -- the method's threshold parameter (what the Query panel's slider shows) -------------
 
     def threshold_kind(self) -> str:
-        """"scale" (x the automatic radii) or "delta" (one radius; also robust with a file's fixed delta)."""
-        return "scale" if slider_scales(self.method) and self.robust_delta is None else "delta"
+        return self.session.threshold_kind()
 
     def threshold_value(self) -> float:
-        """The slider's value: the scale (the same before and after the first run) or delta."""
-        if self.threshold_kind() == "scale":
-            return self.delta / self._auto_delta if self._auto_delta else self.radius_scale
-        return self.delta
+        return self.session.threshold_value()
 
     def set_threshold(self, value: float) -> None:
         """Move the slider: a scale before any run only sets ``radius_scale`` (the run uses it)."""

@@ -13,26 +13,19 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from app.state.session import QuerySession
+
 MERGE_S = 1.5  # repeated changes of one merge key closer than this are one undo step (a slider drag)
 HISTORY = 200
 
 
 @dataclass(frozen=True)
 class QuerySnapshot:
-    """Everything a query change can touch. ``selection`` belongs to ``selected`` (the clip it was set on)."""
+    """A copy of the query session, plus the clip range it was set on and the result on screen then."""
 
-    query_entry: int | None
-    query_clip: str | None
-    key_poses: tuple[tuple[int, ...], ...]
+    session: QuerySession
     selected: int | None
     selection: tuple[int, int] | None
-    query_range: tuple[int, int] | None
-    delta: float
-    method: str
-    radius_scale: float
-    robust_delta: float | None
-    auto_delta: float | None = field(compare=False)
-    paper_delta: float | None = field(compare=False)
     result: object = field(compare=False, default=None)
     pr_curve: object = field(compare=False, default=None)
 
@@ -83,14 +76,8 @@ class UndoActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``history`` (:class:`UndoHistory`)."""
 
     def snapshot(self) -> QuerySnapshot:
-        return QuerySnapshot(
-            query_entry=self.query_entry, query_clip=self.query_clip,
-            key_poses=tuple(tuple(int(f) for f in kp.frames) for kp in self.key_poses),
-            selected=self.selected, selection=None if self.selection is None else tuple(self.selection),
-            query_range=self.query_range,
-            delta=float(self.delta), method=self.method, radius_scale=float(self.radius_scale),
-            robust_delta=self.robust_delta, auto_delta=self._auto_delta, paper_delta=self._paper_delta,
-            result=self.result, pr_curve=self.pr_curve)
+        return QuerySnapshot(self.session.copy(), self.selected,
+                             None if self.selection is None else tuple(self.selection), self.result, self.pr_curve)
 
     @contextmanager
     def change(self, label: str, merge: str | None = None):
@@ -109,12 +96,7 @@ class UndoActions:
 
     def restore(self, snap: QuerySnapshot) -> None:
         """Put the query back as ``snap`` holds it (results included: no re-run needed)."""
-        from app.state.keyposes import KeyPose
-
-        self.query_entry, self.query_clip, self.query_range = snap.query_entry, snap.query_clip, snap.query_range
-        self.key_poses = [KeyPose(list(f)) for f in snap.key_poses]
-        self.delta, self.method, self.radius_scale = snap.delta, snap.method, snap.radius_scale
-        self.robust_delta, self._auto_delta, self._paper_delta = snap.robust_delta, snap.auto_delta, snap.paper_delta
+        self.session = snap.session.copy()
         if self.selected == snap.selected and self.motion is not None:
             if snap.selection is None:
                 self.selection = None
@@ -150,9 +132,5 @@ class UndoActions:
         return True
 
     def _query_summary(self) -> str:
-        n = len(self.key_poses)
-        if not n:
-            return "no key poses"
-        where = f" on {self.query_clip}" if self.query_clip else ""
-        res = f", {len(self.rows)} results" if self.result is not None else ""
-        return f"{n} key pose{'s' * (n != 1)}{where}{res}"
+        res = f", {len(self.rows)} results" if self.result is not None and self.key_poses else ""
+        return self.session.summary() + res
