@@ -79,7 +79,7 @@ def test_switching_folders_with_a_query_loaded_resets_everything(host, tmp_path)
     assert s.index is not None and len(s.index.entries) == 0 and s.key_poses == [] and s.motion is None
     assert host.ui.panel_errors == {}
     assert not [m for m in s.messages if m.level == "error"], [m.text for m in s.messages]
-    assert any("no BVH" in m.text or "0 motions" in m.text for m in s.messages[-3:])
+    assert any("no motion files found" in m.text for m in s.messages[-3:]), [m.text for m in s.messages[-3:]]
 
 
 def test_a_failing_panel_ends_its_scopes_and_shows_its_error_while_the_rest_works(host, tmp_path, monkeypatch):
