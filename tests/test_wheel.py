@@ -106,9 +106,10 @@ def test_render_index_and_browser_from_the_installed_wheel(installed):
 
 
 def test_runtime_dependencies_are_what_runtime_code_imports():
-    """Third-party modules imported by mocapsphere_core/ and app/ equal the declared dependencies."""
+    """Third-party modules imported by mocapsphere_core/ and app/ equal the declared dependencies (plus the
+    optional extra "video", imported only inside a try for MP4 export)."""
     dist_name = {"PIL": "pillow", "imgui_bundle": "imgui-bundle", "numpy": "numpy", "moderngl": "moderngl",
-                 "glfw": "glfw"}
+                 "glfw": "glfw", "imageio_ffmpeg": "imageio-ffmpeg"}
     local = {"mocapsphere_core", "app", "mocapsphere_shaders"}
     found = set()
     for folder in ("mocapsphere_core", "app"):
@@ -120,5 +121,6 @@ def test_runtime_dependencies_are_what_runtime_code_imports():
                     top = name.split(".")[0]
                     if top not in sys.stdlib_module_names and top not in local:
                         found.add(dist_name.get(top, top))
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    declared = project["dependencies"] + project["optional-dependencies"]["video"]
     assert found == {re.split(r"[<>=!~ ]", d)[0].lower() for d in declared}
