@@ -13,10 +13,40 @@ from typing import Callable
 from imgui_bundle import imgui
 
 from app.panels import evaluation, keyboard, keyposes, library, menu, results, timeline, viewport
+from app.panels.common import ERROR_COLOR
+from app.panels.dialogs import Dialogs
+from app.panels.style import apply_style
+from app.state.messages import describe
 
 # First-start dock layout (fractions of the node being split); the ini file remembers changes.
 DOCK = {"left": 0.235, "right": 0.28 / 0.765, "library": 0.52, "query": 0.62, "timeline": 0.30}
 
+
+
+def guarded(ui, name: str, draw: Callable, state) -> bool:
+    """Run one panel's ``draw(ui, state)``; when it raises, end every ImGui scope it began (windows,
+    children, tab bars, IDs, groups, styles), show the error inside the panel, and carry on with the
+    rest of the frame. The error is printed once and logged once per distinct message."""
+    saved = imgui.internal.ErrorRecoveryState()
+    imgui.internal.error_recovery_store_state(saved)
+    try:
+        draw(ui, state)
+        ui.panel_errors.pop(name, None)
+        return True
+    except Exception as exc:  # noqa: BLE001 - any panel bug: recover ImGui's stack, show it inline
+        imgui.internal.error_recovery_try_to_recover_state(saved)
+        text = f"{exc.__class__.__name__}: {describe(exc)}"
+        if ui.panel_errors.get(name) != text:
+            ui.panel_errors[name] = text
+            traceback.print_exc()
+            state.error(f"{name} panel: {text}")
+        if name != "Viewport":  # the viewport shows the scene; its error stays in the status line
+            imgui.begin(name)
+            imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), "This panel failed:")
+            imgui.text_wrapped(text)
+            imgui.text_disabled("The rest of the browser keeps working; the message log has the details.")
+            imgui.end()
+        return False
 
 
 class BrowserUI:
@@ -37,16 +67,21 @@ class BrowserUI:
         self.suggest_p = 4
         self.library_seen = None  # last selection the library list scrolled to
         self.run_cache: dict = {}
+        self.cache: dict = {}  # panels' small per-index caches (e.g. column widths)
         self.scene_rect: tuple[float, float, float, float] | None = None  # screen x, y, w, h
         self._views = []
-        self._prompt: tuple[str, str, Callable[[str], object]] | None = None
-        self._prompt_open = False
+        self.dialogs = Dialogs()
+        self.ui_scale = 1.0  # View > UI scale, --ui-scale
+        self.content_scale = 1.0  # the monitor's (HiDPI), set by the GLFW host
+        self._applied_scale = 1.0
         self.show_help = False
         self.request_screenshot: str | None = None
         self.request_contact_sheet: str | None = None
+        self.request_grid_video: str | None = None
         self.quit = False
         self._last_rows_id = None
         self._failed: set[str] = set()
+        self.panel_errors: dict[str, str] = {}  # panel name -> its error this frame (shown inline)
         self._docked: dict[str, bool] = {}
         self._dock_id = 0
         self.hits: dict[str, tuple[float, float, float, float]] = {}  # item rects: tests, xdotool
@@ -98,36 +133,18 @@ class BrowserUI:
         c = imgui.get_style().color_(imgui.Col_.window_bg)
         return (c.x, c.y, c.z, 1.0)
 
-    # -- prompts (a path text box instead of native file dialogs: works everywhere) ----------
+    # -- dialogs (the desktop's file dialog, else a typed path prompt) ------------------------
 
     def prompt(self, title: str, default: str, action: Callable[[str], object]) -> None:
-        self._prompt = (title, default, action)
-        self._prompt_open = True
+        """A typed path prompt (also what every dialog falls back to without a dialog tool)."""
+        self.dialogs.prompt(title, default, action)
 
-    def _draw_prompt(self) -> None:
-        if self._prompt is None:
-            return
-        title, value, action = self._prompt
-        if self._prompt_open:
-            imgui.open_popup(title)
-            self._prompt_open = False
-        imgui.set_next_window_size(imgui.ImVec2(560, 0))
-        if imgui.begin_popup_modal(title, None, imgui.WindowFlags_.always_auto_resize)[0]:
-            imgui.text("Path:")
-            imgui.set_next_item_width(540)
-            if imgui.is_window_appearing():
-                imgui.set_keyboard_focus_here()
-            entered, value = imgui.input_text("##path", value, imgui.InputTextFlags_.enter_returns_true)
-            self._prompt = (title, value, action)
-            if imgui.button("OK", imgui.ImVec2(120, 0)) or entered:
-                self._prompt = None
-                imgui.close_current_popup()
-                action(value)
-            imgui.same_line()
-            if imgui.button("Cancel", imgui.ImVec2(120, 0)) or imgui.is_key_pressed(imgui.Key.escape):
-                self._prompt = None
-                imgui.close_current_popup()
-            imgui.end_popup()
+    def prepare(self) -> None:
+        """Between frames: apply a changed UI scale (font and every size) before ImGui's new frame."""
+        scale = self.ui_scale * self.content_scale
+        if abs(scale - self._applied_scale) > 1e-6:
+            apply_style(scale)
+            self._applied_scale = scale
 
     # -- frame -------------------------------------------------------------------------------
 
@@ -138,7 +155,7 @@ class BrowserUI:
         if id(s.result) != self._last_rows_id:  # a new query result: fresh strip caches
             self._last_rows_id = id(s.result)
             self.run_cache.clear()
-        menu.draw(self, s)
+        guarded(self, "Menu", menu.draw, s)
         vp = imgui.get_main_viewport()
         dock_id = imgui.get_id("MocapSphereDock")
         if imgui.internal.dock_builder_get_node(dock_id) is None:  # first start (no ini): default layout
@@ -152,28 +169,30 @@ class BrowserUI:
         panels = {"Viewport": viewport.draw, "Library": library.draw, "Key poses": keyposes.draw,
                   "Timeline": timeline.draw, "Query": results.draw, "Evaluation": evaluation.draw}
         for name, draw in panels.items():
-            try:
-                draw(self, s)
-            except Exception as exc:  # a panel bug becomes a message; ImGui recovers the stack
-                if name not in self._failed:
-                    self._failed.add(name)
-                    traceback.print_exc()
-                    s.error(f"{name} panel: {exc.__class__.__name__}: {exc}")
-        self._draw_prompt()
+            guarded(self, name, draw, s)
+        self.dialogs.draw()
         if self.show_help:
             size = imgui.get_io().display_size
             imgui.set_next_window_pos(imgui.ImVec2(size.x / 2 - 200, size.y / 2 - 150), imgui.Cond_.appearing)
             _, self.show_help = imgui.begin("Keyboard", True, imgui.WindowFlags_.always_auto_resize)
-            imgui.text(keyboard.SHORTCUTS)
+            if imgui.begin_table("keys", 2, imgui.TableFlags_.sizing_fixed_fit):
+                for keys, what in keyboard.SHORTCUTS:
+                    imgui.table_next_row()
+                    imgui.table_next_column()
+                    imgui.text_colored(imgui.ImVec4(0.95, 0.85, 0.5, 1), keys)
+                    imgui.table_next_column()
+                    imgui.text(what)
+                imgui.end_table()
+            imgui.text_disabled("Escape or F1 closes this window.")
             imgui.end()
-        keyboard.handle(self, s)
+        guarded(self, "Keyboard", keyboard.handle, s)
 
     def draw_scene(self, framebuffer=None) -> None:
         """Draw the 3D views reserved this frame (after imgui.render, before its draw data)."""
         if self.scene is not None and self._views:
             try:
                 self.scene.draw(self._views, framebuffer)
-            except Exception as exc:  # a GL/shader problem: report it once, keep the panels working
+            except Exception as exc:  # noqa: BLE001 - a GL/shader problem: report it once, keep the panels
                 if "scene" not in self._failed:
                     self._failed.add("scene")
                     traceback.print_exc()

@@ -8,6 +8,7 @@ from pathlib import Path
 from imgui_bundle import imgui
 
 from app.panels.common import cover_strip, help_marker, pose_u32, u32
+from app.state.text import shown
 
 SPEEDS = (0.25, 0.5, 1.0, 2.0)
 
@@ -41,9 +42,14 @@ def draw(ui, state) -> None:
         imgui.end_combo()
     imgui.same_line()
     t = c.frame * c.frame_time
-    imgui.text(f"frame {c.frame} / {c.frames - 1}   {t:6.2f} s")
+    imgui.text(f"frame {c.frame} of 0-{c.frames - 1}   {t:6.2f} s")
+    if imgui.is_item_hovered():
+        first = getattr(state.motion, "first_frame", 0)
+        imgui.set_tooltip(f"{c.frames} frames, numbered from 0 as in the file"
+                          + ("; frame 0 is the converter's T-pose (shaded), never retrieved" if first else ""))
     imgui.same_line()
-    imgui.text_disabled(Path(state.index.entries[state.selected].path).name if state.selected is not None else "")
+    if state.selected is not None:
+        imgui.text_disabled(shown(Path(state.index.entries[state.selected].path).name))
 
     # range (query clip) controls
     sel = state.selection
@@ -59,7 +65,12 @@ def draw(ui, state) -> None:
     if sel:
         imgui.text(f"query clip: {sel[0]}-{sel[1]} ({(sel[1] - sel[0] + 1) * c.frame_time:.2f} s)")
     elif (c.range_start, c.range_end) != (0, c.frames - 1):
-        imgui.text(f"looping matched segment {c.range_start}-{c.range_end}")
+        r = state.result_selected
+        row = state.rows[r] if r is not None and r < len(state.rows) else None
+        if row is not None and row.entry == state.selected and (c.range_start, c.range_end) == row.segment:
+            imgui.text(f"looping result {r + 1}'s matched segment {c.range_start}-{c.range_end}")
+        else:  # the results changed since (method, threshold, cleared): say what plays, nothing more
+            imgui.text(f"looping frames {c.range_start}-{c.range_end}")
     else:
         imgui.text("query clip: whole motion")
     help_marker("Drag on the bar to scrub. Shift+drag selects the query clip range.\n"

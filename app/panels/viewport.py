@@ -9,13 +9,13 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from app.panels.common import MATCH_COLORS, fit_text, u32
+from app.state.text import shown
 
-GETTING_STARTED = (
-    "1. Open a folder of BVH files (File > Open folder).",
-    "2. Pick a motion in the Library (filter: walk); space plays it.",
-    "3. Shift+drag on the timeline to select one cycle; scrub to a pose, press K.",
-    "   Repeat for each key pose, or press Suggest in Key poses.",
-    "4. Enter runs the query: matches play side by side. Drag delta to tune live.",
+GETTING_STARTED = (  # one line at a time, the next step only, so it never covers the figure
+    "Next: open a folder of BVH files (File > Open folder, or drop one on the window).",
+    "Next: pick a motion in the Library (filter: walk); space plays it.",
+    "Next: shift+drag on the timeline over one cycle, scrub to a pose, press K (or Suggest).",
+    "Next: Enter runs the query; matches play side by side. F1 lists every shortcut.",
 )
 
 
@@ -66,7 +66,7 @@ def draw(ui, state) -> None:
         if imgui.small_button("Pause" if s.grid_clock.playing else "Play"):
             s.grid_clock.playing = not s.grid_clock.playing
     elif s.selected is not None:
-        imgui.text(s.index.entries[s.selected].path + (f"  [{s.entry_label(s.selected)}]"
+        imgui.text(shown(s.index.entries[s.selected].path) + (f"  [{s.entry_label(s.selected)}]"
                                                                    if s.entry_label(s.selected) else ""))
     else:
         imgui.text_disabled("no motion selected")  # ends the toolbar line either way
@@ -88,13 +88,10 @@ def draw(ui, state) -> None:
             if imgui.is_item_hovered() and io.mouse_wheel:
                 ui.scene.camera.zoom(0.9 ** io.mouse_wheel)
             ui._views = ui.scene.clip_view(s, rect_gl)
-            if s.result is None:  # a new user's first steps, until a query has run
-                dl = imgui.get_window_draw_list()
-                for i, line in enumerate(GETTING_STARTED):
-                    done = (i == 0 and s.index is not None) or (i == 1 and s.motion is not None) or \
-                           (i == 2 and len(s.key_poses) >= 2)
-                    dl.add_text(imgui.ImVec2(p.x + 12, p.y + 10 + 17 * i),
-                                u32(0.45, 0.47, 0.5) if done else u32(0.12, 0.14, 0.2), line)
+            if s.result is None:  # a new user's next step, until a query has run
+                done = (s.index is not None, s.motion is not None, len(s.key_poses) >= 2)
+                step = GETTING_STARTED[next((i for i, d in enumerate(done) if not d), 3)]
+                imgui.get_window_draw_list().add_text(imgui.ImVec2(p.x + 12, p.y + 8), u32(0.12, 0.14, 0.2), step)
         else:
             ui._views, tiles = ui.scene.grid(s, rect_gl, int(fb_h), (sx, sy))
             dl = imgui.get_window_draw_list()
@@ -106,8 +103,12 @@ def draw(ui, state) -> None:
                 dl.add_rect_filled(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + 18), u32(1, 1, 1, 0.75))
                 kind = "similar" if row.match == "similar" else "main similar"
                 kind_w = imgui.calc_text_size(kind).x
-                dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12),
-                            fit_text(f"{t.row + 1}. {row.name}", tw - kind_w - 16))
+                full = f"{t.row + 1}. {row.name}"
+                dl.add_text(imgui.ImVec2(x + 4, y + 2), u32(0.1, 0.1, 0.12), fit_text(full, tw - kind_w - 16))
+                mx, my = io.mouse_pos.x, io.mouse_pos.y
+                if x <= mx < x + tw and y <= my < y + th and imgui.is_window_hovered():
+                    imgui.set_tooltip(f"{full}  ({row.label or 'no label'})\n{shown(row.file)}\n"
+                                      f"{row.match.replace('_', ' ')}, score {row.score:.3f}; click to open")
                 dl.add_text(imgui.ImVec2(x + tw - kind_w - 6, y + 2), col, kind)
                 if t.frame is None:
                     dl.add_text(imgui.ImVec2(x + 8, y + 26), u32(0.3, 0.3, 0.3), "loading...")
@@ -116,8 +117,9 @@ def draw(ui, state) -> None:
                     dl.add_text(imgui.ImVec2(x + 4, y + th - 16), u32(0.3, 0.3, 0.35),
                                 f"frames {a}-{b}  @{t.frame}")
             if not tiles:
-                dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35),
-                            "No results yet: mark key poses and run the query.")
+                msg = ("No motion matches at this threshold: raise delta / radius x in the Query panel."
+                       if s.result is not None else "No results yet: mark key poses and run the query.")
+                dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35), msg)
             if imgui.is_item_clicked(0):
                 mx, my = io.mouse_pos.x, io.mouse_pos.y
                 for t in tiles:

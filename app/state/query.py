@@ -4,45 +4,69 @@ from __future__ import annotations
 
 import time
 
-from mocapsphere_core.methods import DEFAULT_METHOD, METHODS as REGISTRY
-
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
+from mocapsphere_core.methods import DEFAULT_METHOD
+from mocapsphere_core.methods import METHODS as REGISTRY
+
+from app.state.session import slider_scales  # noqa: F401 - re-exported: persistence and panels use it here
 
 # The core's method names -> the combo's labels, the default method first (the registry is the one list).
 METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
            for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
 
 
-def slider_scales(method: str) -> bool:
-    """True when ``method``'s slider scales its automatic thresholds (the query file's
-    ``radius_scale``); False when the slider is its delta itself (the paper's method)."""
-    m = REGISTRY.get(method)
-    return m is not None and m.slider == "scale"
-
-
 class QueryActions:
     """Mixin of :class:`~app.state.browser.BrowserState`: ``delta``, ``method``, ``radius_scale``,
     ``result``, ``last_query_ms``.
 
-    The registry says what the slider is (``Method.slider``). "delta" (the paper's method): the slider is
-    the query's delta. "scale" (the default method): it is the result's ``delta`` (robust: the mean
-    per-pose radius); a run uses the automatic thresholds times ``radius_scale`` and puts the slider on
-    the result's ``delta``; moving it sets ``radius_scale = slider / result.auto_delta`` (what a saved
-    query holds, and what the CLI reproduces). A query file with "delta" keeps that: the slider is then
-    that delta.
+    The registry says what the slider is (``Method.slider``). "delta" (the paper's method): the query's
+    delta. "scale" (the default method): ``delta`` is the result's (robust: the mean per-pose radius), a
+    run uses the automatic thresholds times ``radius_scale``, and the panel's slider shows that scale
+    (:meth:`threshold_value`, the same before and after a run); ``radius_scale = delta / result.auto_delta``
+    is what a saved query holds and the CLI reproduces. A query file with "delta" fixes every threshold:
+    the slider is then that delta.
     """
 
     def set_delta(self, delta: float) -> None:
         """Threshold the kept distances again: cheap, called on every slider move."""
-        self.delta = float(max(1e-4, delta))
-        if slider_scales(self.method):
-            if self.robust_delta is not None:
-                self.robust_delta = self.delta
-            elif self._auto_delta:
-                self.radius_scale = self.delta / self._auto_delta
-        self._refresh_rows()
-        self._dirty = True
+        with self.change("change delta", merge="delta"):
+            self.delta = float(max(1e-4, delta))
+            if slider_scales(self.method):
+                if self.robust_delta is not None:
+                    self.robust_delta = self.delta
+                elif self._auto_delta:
+                    self.radius_scale = self.delta / self._auto_delta
+            self._refresh_rows()
+            self._dirty = True
+
+    # -- the method's threshold parameter (what the Query panel's slider shows) -------------
+
+    def threshold_kind(self) -> str:
+        return self.session.threshold_kind()
+
+    def threshold_value(self) -> float:
+        return self.session.threshold_value()
+
+    def set_threshold(self, value: float) -> None:
+        """Move the slider: a scale before any run only sets ``radius_scale`` (the run uses it)."""
+        value = float(max(1e-4, value))
+        if self.threshold_kind() == "scale" and not self._auto_delta:
+            with self.change("change the radius scale", merge="delta"):
+                self.radius_scale = value
+                self._dirty = True
+            return
+        self.set_delta(value * self._auto_delta if self.threshold_kind() == "scale" else value)
+
+    def pose_radii(self):
+        """``(p,)`` the radius of each pose at the current threshold, or None (no run, or one radius)."""
+        at = getattr(self.result, "radii_at", None)
+        if at is None:
+            return None
+        try:
+            return at(self.delta)
+        except Exception:  # noqa: BLE001 - a result without per-pose radii
+            return None
 
     def set_method(self, method: str) -> bool:
         """Switch matcher (a registry name); re-runs the query when one was run."""
@@ -51,6 +75,11 @@ class QueryActions:
             return False
         if method == self.method:
             return True
+        with self.change(f"method {METHODS[self.method]} -> {METHODS[method]}"):
+            self._switch_method(method)
+        return True
+
+    def _switch_method(self, method: str) -> None:
         ran = self.result is not None
         if not slider_scales(method):  # a scaled slider is no delta: the paper gets its own delta back
             self.delta = self._paper_delta or suggest_delta_from_poses(self.pose_centres()) or self.delta
@@ -62,13 +91,13 @@ class QueryActions:
         self.info(f"method: {METHODS[method]}")
         if ran:
             self.run_query()
-        return True
 
     def suggest_delta(self) -> float | None:
-        """A scaling method: back to the automatic thresholds (scale 1). The paper's: best-F1 delta when
-        labels are known and a query ran, else from the poses' own spacing."""
+        """robust: back to the automatic radii (scale 1). paper: best-F1 delta when labels are known and a
+        query ran, else from the poses' own spacing."""
         if slider_scales(self.method):
-            return self._reset_radii()
+            with self.change("automatic radii"):
+                return self._reset_radii()
         d = None
         if self.pr_curve is not None:
             d = best_f1_delta(self.pr_curve)
@@ -80,7 +109,8 @@ class QueryActions:
             self.warn("mark at least two key poses to suggest delta")
             return None
         self.info(f"suggested delta {d:.3f} ({how})")
-        self.set_delta(d)
+        with self.change("Suggest delta"):
+            self.set_delta(d)
         return d
 
     def _reset_radii(self) -> float | None:
@@ -113,7 +143,7 @@ class QueryActions:
             key_poses=[list(kp.frames) for kp in self.key_poses],
             delta=delta,
             method=self.method,
-            frame_range=tuple(self.selection) if self.selection and self.selected == self.query_entry else None,
+            frame_range=tuple(self.query_frame_range()) if self.query_frame_range() else None,
             **extra,
         )
 
@@ -124,14 +154,15 @@ class QueryActions:
             return False
         try:
             q = self.build_query()
-        except Exception as exc:
+        except USER_ERRORS as exc:
             self.warn(describe(exc))
             return False
+        self.history.seal()  # a slider move after this run is its own undo step
         t0 = time.perf_counter()
         try:
             feats = self._query_features()
             self.result = self.core.run_query(self.index, q, clip_features=feats)
-        except Exception as exc:
+        except Exception as exc:  # noqa: BLE001 - a matcher's bug is a message, the browser goes on
             self.error(f"query failed: {describe(exc)}")
             return False
         self.last_query_ms = (time.perf_counter() - t0) * 1000
@@ -150,7 +181,8 @@ class QueryActions:
         self._compute_pr_curve()
         if self.rows:
             self.view_mode = "grid"  # show what was found, side by side
-        at = "threshold" if slider_scales(self.method) else "delta"
-        self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results "
-                  f"at {at} {self.delta:.3f}")
+        at = (f"radius x{self.threshold_value():.2f} (mean radius {self.delta:.3f})"
+              if self.threshold_kind() == "scale" else f"delta {self.delta:.3f}")
+        self.info(f"query ran in {self.last_query_ms:.0f} ms ({self.method}): {len(self.rows)} results at {at}"
+                  + ("" if self.rows else "; nothing matches: raise the threshold"))
         return True
