@@ -24,6 +24,8 @@ changes, each rule aimed at a measured failure of the paper's method:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ..channels import weight_vector
@@ -32,7 +34,7 @@ from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
 from ..protocols import IndexLike
-from .base import CoverResult, QueryClip, features_row_sq
+from .base import CoverResult, QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -71,23 +73,31 @@ def min_run_frames(frame_time) -> np.ndarray:
     return np.maximum(1, np.ceil(MIN_RUN_S / np.asarray(frame_time, np.float64) - 1e-9)).astype(np.int64)
 
 
-def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run: np.ndarray):
-    """Rule 2 on covered rows: ``(rows, labels)`` without the runs shorter than their ``min_run``.
+def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, min_run):
+    """Rule 2 on covered rows: ``(rows, labels, groups)`` without the runs shorter than their group's
+    minimum.
 
     Args:
         rows: ``(c,)`` sorted covered rows; labels: ``(c,)`` their poses.
         groups: ``(c,)`` motion of each row (a run never crosses motions).
-        min_run: ``(c,)`` minimum run length in frames of each row's motion.
+        min_run: ``(motions,)`` minimum run length in frames per motion (looked up at run starts
+            only), or one int for every row.
     """
     if rows.size == 0:
-        return rows, labels
+        return rows, labels, groups
     brk = np.empty(rows.size, dtype=bool)
     brk[0] = True
-    brk[1:] = (np.diff(rows) != 1) | (labels[1:] != labels[:-1]) | (groups[1:] != groups[:-1])
+    np.not_equal(rows[1:] - rows[:-1], 1, out=brk[1:])
+    brk[1:] |= labels[1:] != labels[:-1]
+    brk[1:] |= groups[1:] != groups[:-1]
     first = np.flatnonzero(brk)
     length = np.diff(np.r_[first, rows.size])
-    keep = np.repeat(length >= min_run[first], length)
-    return rows[keep], labels[keep]
+    need = min_run[groups[first]] if isinstance(min_run, np.ndarray) else min_run
+    short = length < need
+    if not short.any():
+        return rows, labels, groups
+    keep = np.repeat(~short, length)
+    return rows[keep], labels[keep], groups[keep]
 
 
 class RobustResult(CoverResult):
@@ -124,10 +134,35 @@ class RobustResult(CoverResult):
     def _limit(self, delta: float) -> np.float32:
         return np.float32(delta / self.delta)
 
+    @cached_property
+    def _segment_start(self) -> np.ndarray:
+        """``(total_frames + 1,)`` bool, threshold-free: True where a row starts a new stretch of one
+        nearest pose within one motion (a covered run can only start there or after an uncovered
+        row), and on the sentinel row past the end."""
+        n = self.nearest.size
+        out = np.ones(n + 1, dtype=bool)
+        if n:
+            out[1:n] = (self.nearest[1:] != self.nearest[:-1]) | (self._row_motion[1:] != self._row_motion[:-1])
+        return out
+
     def covered(self, delta):
-        rows = np.flatnonzero(self.relative <= self._limit(delta))
-        motion = self._row_motion[rows]
-        return drop_short_runs(rows, self.nearest[rows], motion, self._min_run[motion])
+        # Rule 2 from whole-index masks (one byte per row): runs start where a covered row follows an
+        # uncovered one or a new pose stretch, and end before the next start; the short runs' rows
+        # are then dropped from the covered rows.
+        n = self.relative.size
+        mask = np.zeros(n + 1, dtype=bool)
+        np.less_equal(self.relative, self._limit(delta), out=mask[:n])
+        edge = self._segment_start
+        begin = mask[:n].copy()
+        begin[1:] &= ~mask[:n - 1] | edge[1:n]
+        finish = mask[:n] & (~mask[1:] | edge[1:])
+        first, last = np.flatnonzero(begin), np.flatnonzero(finish)
+        length = last - first + 1
+        short = length < self._min_run[self._row_motion[first]]
+        rows = np.flatnonzero(mask[:n])  # the runs' rows, in run order
+        if short.any():
+            rows = rows[np.repeat(~short, length)]
+        return rows, self.nearest[rows], self._row_motion[rows]
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
@@ -141,7 +176,7 @@ class RobustResult(CoverResult):
     def coverage(self, delta=None) -> np.ndarray:
         """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
         rows = self._pass(self._delta(delta)).rows
-        inside = np.bincount(self._row_motion[rows], minlength=len(self.entries))
+        inside = np.diff(np.searchsorted(rows, self.starts))  # rows are sorted: counts per motion
         return inside / np.maximum(self._valid_count, 1)
 
     def clip_coverage(self, delta=None) -> float:
@@ -151,7 +186,7 @@ class RobustResult(CoverResult):
         rel = self.clip_relative
         rows = np.flatnonzero(rel <= self._limit(self._delta(delta)))
         zeros = np.zeros(rows.size, np.int32)
-        rows, _ = drop_short_runs(rows, self.clip_nearest[rows], zeros, np.full(rows.size, self._clip_min_run))
+        rows = drop_short_runs(rows, self.clip_nearest[rows], zeros, self._clip_min_run)[0]
         return rows.size / max(1, int(np.isfinite(rel).sum()))
 
     def filter_matches(self, delta, kinds, segs):
@@ -214,8 +249,7 @@ def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> Rob
     else:  # automatic, times the query's radius_scale (the app's slider as a file field)
         radii = auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
-    valid, _ = index.row_tables()
-    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, valid=valid,
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=extra, invalid=invalid_rows(index),
                                      row_sq=library_row_sq(index, w))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
