@@ -193,3 +193,38 @@ def test_features_unchanged_by_the_new_array(wave_library):
     index = wave_library
     m = _wave(syn.humanoid("cmu_cgspeed_mb"), "left", 90)
     np.testing.assert_array_equal(index.motion_features(0), limb_features(m.positions, m.roles))
+
+
+# -- real data: leave-one-out queries with a known outcome ------------------------------------------
+
+from pathlib import Path  # noqa: E402
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+
+
+@pytest.fixture(scope="module")
+def bandai2(tmp_path_factory):
+    from mocapsphere_core.evaluate import read_labels
+    from mocapsphere_core.index import build_index
+
+    if not (SHARED / "bandai2" / "labels.csv").is_file():
+        pytest.skip("shared data not present")
+    index = build_index(SHARED / "bandai2", tmp_path_factory.mktemp("bandai2-index"), workers=1)
+    return index, read_labels(SHARED / "bandai2" / "labels.csv", "content")
+
+
+def test_real_left_hand_wave_finds_every_left_wave_and_no_right_hand_gesture(bandai2):
+    from mocapsphere_core.evaluate import label_of
+
+    index, labels = bandai2
+    i = index.find("bvh/dataset-2_wave-left-hand_masculine_017.bvh")
+    q, feats = loo_query(index, i, "verified")
+    result = run_query(index, q, clip_features=feats)
+    found = [label_of(m.file, labels) for m in result.at_delta()]
+    assert found.count("wave-left-hand") == 14  # all of them, every style
+    assert not any("right-hand" in lab for lab in found)
+    top = [label_of(index.entries[j].path, labels) for j in result.ranking()[:5]]
+    assert top == ["wave-left-hand"] * 5  # verified ranking; robust's own order has 3 of 5 here
+    robust = run_query(index, loo_query(index, i, "robust")[0], clip_features=feats)
+    assert [m.file for m in robust.at_delta()] != [m.file for m in result.at_delta()]  # same set, new order
+    assert {m.file for m in robust.at_delta()} == {m.file for m in result.at_delta()}
