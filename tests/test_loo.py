@@ -77,12 +77,14 @@ def test_cli_loo_on_real_cmu_files(tmp_path, capsys, monkeypatch):
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--json", str(tmp_path / "loo.json")]) == 0
     out = capsys.readouterr().out
-    assert "| walk | 3 |" in out and "| run | 3 |" in out and f"{DEFAULT_METHOD} @ auto" in out and f"{DEFAULT_METHOD} AP" in out
+    assert "| walk | 3 |" in out and "| run | 3 |" in out
+    assert f"{DEFAULT_METHOD} @ auto" in out and f"{DEFAULT_METHOD} AP" in out
     assert "paper @ best delta" in out and (tmp_path / "loo.json").is_file()
     records = json.loads((tmp_path / "loo.json").read_text())
     assert records and all({"label", "paper_best", "default_auto", "default_ap", "paper_ap"} <= set(r) for r in records)
     assert all(0.0 <= r[k] <= 1.0 for r in records for k in ("paper_best", "default_auto", "default_ap", "paper_ap"))
-    assert all(r["default_auto"] == r[f"{DEFAULT_METHOD}_auto"] and r["default_method"] == DEFAULT_METHOD for r in records)
+    assert all(r["default_auto"] == r[f"{DEFAULT_METHOD}_auto"] and r["default_method"] == DEFAULT_METHOD
+               for r in records)
     assert main(["loo", str(tmp_path / "lib"), "--labels", str(tmp_path / "labels.csv"), "--quiet",
                  "--method", "paper"]) == 0
     assert DEFAULT_METHOD not in capsys.readouterr().out
