@@ -20,6 +20,7 @@ import csv
 from pathlib import Path, PurePosixPath
 
 import numpy as np
+from scipy.spatial.distance import cdist
 
 from .errors import MocapError
 
@@ -99,6 +100,10 @@ def snap_rate(fps: float) -> float:
     return best if abs(best - fps) <= SNAP * best else float(round(fps))
 
 
+#: Rows of the neighbour search per block (bounds its memory: 512 x files float64).
+NEIGHBOUR_BLOCK = 512
+
+
 def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors: np.ndarray,
                         fps: list[float]) -> list[dict]:
     """Files whose speeds sit 1.8-6x off their pose neighbours' (see the module docstring).
@@ -113,10 +118,15 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
     if len(known) < 4:
         return []
     desc = np.asarray(descriptors, np.float64)[known]
-    dist = np.linalg.norm(desc[:, None] - desc[None], axis=-1)
-    np.fill_diagonal(dist, np.inf)
     k = min(NEIGHBOURS, len(known) - 1)
-    near = np.argsort(dist, axis=1)[:, :k]
+    # Nearest neighbours in row blocks: the full (files, files, 48) difference array took 3 GB at
+    # 2,000 files and ran `mocapsphere index` out of memory at 7,840 (4M frames).
+    near = np.empty((len(known), k), dtype=np.int64)
+    for lo_row in range(0, len(known), NEIGHBOUR_BLOCK):
+        block = cdist(desc[lo_row:lo_row + NEIGHBOUR_BLOCK], desc)  # (b, files) Euclidean
+        rows = np.arange(block.shape[0])
+        block[rows, lo_row + rows] = np.inf  # not its own neighbour
+        near[lo_row:lo_row + block.shape[0]] = np.argsort(block, axis=1)[:, :k]
     limb = np.array([speeds[i]["limb"] for i in known])
     root = np.array([speeds[i]["root"] for i in known])
     out = []
