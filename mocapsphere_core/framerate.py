@@ -20,7 +20,6 @@ import csv
 from pathlib import Path, PurePosixPath
 
 import numpy as np
-from scipy.spatial.distance import cdist
 
 from .errors import MocapError
 
@@ -100,8 +99,8 @@ def snap_rate(fps: float) -> float:
     return best if abs(best - fps) <= SNAP * best else float(round(fps))
 
 
-#: Rows of the neighbour search per block (bounds its memory: 512 x files float64).
-NEIGHBOUR_BLOCK = 512
+#: Rows of the neighbour search per block (bounds its memory: 32 x files x 48 float64, 96 MB at 7,840).
+NEIGHBOUR_BLOCK = 32
 
 
 def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors: np.ndarray,
@@ -123,7 +122,7 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
     # 2,000 files and ran `mocapsphere index` out of memory at 7,840 (4M frames).
     near = np.empty((len(known), k), dtype=np.int64)
     for lo_row in range(0, len(known), NEIGHBOUR_BLOCK):
-        block = cdist(desc[lo_row:lo_row + NEIGHBOUR_BLOCK], desc)  # (b, files) Euclidean
+        block = np.linalg.norm(desc[lo_row:lo_row + NEIGHBOUR_BLOCK, None] - desc[None], axis=-1)  # (b, files)
         rows = np.arange(block.shape[0])
         block[rows, lo_row + rows] = np.inf  # not its own neighbour
         near[lo_row:lo_row + block.shape[0]] = np.argsort(block, axis=1)[:, :k]
