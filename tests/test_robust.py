@@ -267,3 +267,26 @@ def test_radius_scale_multiplies_the_automatic_radii():
     q = Query.from_dict({"clip": "q.bvh", "key_poses": poses, "radius_scale": 0.7})
     res = run_query(idx, q, clip_features=idx.features[:28])
     assert isinstance(res, RobustResult) and res.delta == pytest.approx(0.7 * auto.delta)
+
+
+def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows():
+    # The per-delta pass finds runs on masks; the rule's plain statement (drop_short_runs over the
+    # covered rows) must give the same rows, labels and motions on any input.
+    from mocapsphere_core.methods.robust import drop_short_runs
+
+    rng = np.random.default_rng(0)
+    for _ in range(60):
+        n = int(rng.integers(1, 300))
+        res = object.__new__(RobustResult)
+        res.relative = (rng.random(n) * 2).astype(np.float32)
+        res.relative[rng.random(n) < 0.1] = np.inf
+        res.nearest = np.repeat(rng.integers(1, 4, n // 3 + 1), 3)[:n].astype(np.int16)
+        res._row_motion = np.sort(rng.integers(0, 5, n)).astype(np.int32)
+        res._min_run = rng.integers(1, 6, 5)
+        res.delta = 1.0
+        limit = float(rng.random() * 1.5)
+        got = res.covered(limit)
+        rows = np.flatnonzero(res.relative <= np.float32(limit))
+        want = drop_short_runs(rows, res.nearest[rows], res._row_motion[rows], res._min_run)
+        for a, b in zip(got, want):
+            np.testing.assert_array_equal(a, b)

@@ -135,14 +135,13 @@ class RobustResult(CoverResult):
         return np.float32(delta / self.delta)
 
     @cached_property
-    def _segment_start(self) -> np.ndarray:
-        """``(total_frames + 1,)`` bool, threshold-free: True where a row starts a new stretch of one
-        nearest pose within one motion (a covered run can only start there or after an uncovered
-        row), and on the sentinel row past the end."""
+    def _same_stretch(self) -> np.ndarray:
+        """``(total_frames,)`` bool, threshold-free: True where a row has the previous row's nearest
+        pose and motion (a covered run can only continue there)."""
         n = self.nearest.size
-        out = np.ones(n + 1, dtype=bool)
+        out = np.zeros(n, dtype=bool)
         if n:
-            out[1:n] = (self.nearest[1:] != self.nearest[:-1]) | (self._row_motion[1:] != self._row_motion[:-1])
+            out[1:] = (self.nearest[1:] == self.nearest[:-1]) & (self._row_motion[1:] == self._row_motion[:-1])
         return out
 
     def covered(self, delta):
@@ -152,11 +151,12 @@ class RobustResult(CoverResult):
         n = self.relative.size
         mask = np.zeros(n + 1, dtype=bool)
         np.less_equal(self.relative, self._limit(delta), out=mask[:n])
-        edge = self._segment_start
-        begin = mask[:n].copy()
-        begin[1:] &= ~mask[:n - 1] | edge[1:n]
-        finish = mask[:n] & (~mask[1:] | edge[1:])
-        first, last = np.flatnonzero(begin), np.flatnonzero(finish)
+        # cont[i]: row i continues row i-1's run (both covered, same pose stretch); cont[n] is False.
+        cont = np.zeros(n + 1, dtype=bool)
+        np.logical_and(mask[1:n], mask[:n - 1], out=cont[1:n])
+        cont[1:n] &= self._same_stretch[1:]
+        first = np.flatnonzero(mask[:n] > cont[:n])  # covered and not continuing: a run starts
+        last = np.flatnonzero(mask[:n] > cont[1:])  # covered and the next row does not continue it
         length = last - first + 1
         short = length < self._min_run[self._row_motion[first]]
         rows = np.flatnonzero(mask[:n])  # the runs' rows, in run order
