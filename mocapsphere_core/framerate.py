@@ -113,10 +113,15 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
     if len(known) < 4:
         return []
     desc = np.asarray(descriptors, np.float64)[known]
-    dist = np.linalg.norm(desc[:, None] - desc[None], axis=-1)
-    np.fill_diagonal(dist, np.inf)
     k = min(NEIGHBOURS, len(known) - 1)
-    near = np.argsort(dist, axis=1)[:, :k]
+    # Neighbours by blocks of rows: the (files, files, 48) difference array at once is 23 GB at
+    # 7,840 files (the OOM killer ended a 4M-frame index run); each row's values are unchanged.
+    step = max(1, (1 << 23) // max(1, desc.size))
+    near = np.empty((len(known), k), dtype=np.intp)
+    for a in range(0, len(known), step):  # loop over blocks of files
+        dist = np.linalg.norm(desc[a:a + step, None] - desc[None], axis=-1)
+        dist[np.arange(dist.shape[0]), np.arange(a, a + dist.shape[0])] = np.inf
+        near[a:a + step] = np.argsort(dist, axis=1)[:, :k]
     limb = np.array([speeds[i]["limb"] for i in known])
     root = np.array([speeds[i]["root"] for i in known])
     out = []
