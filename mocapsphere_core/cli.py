@@ -39,8 +39,11 @@ def _progress_printer(stream=sys.stderr):
 
 
 def cmd_index(args) -> int:
+    from .distributed.commands import cmd_index_sharded, wants_shards
     from .index import build_index
 
+    if wants_shards(args):
+        return cmd_index_sharded(args, None if args.quiet else _progress_printer())
     start = time.perf_counter()
     index = build_index(args.data_dir, args.out, workers=args.workers,
                         progress=None if args.quiet else _progress_printer(),
@@ -55,10 +58,11 @@ def cmd_index(args) -> int:
 
 
 def _load(args):
+    from .distributed.shards import is_sharded, load_sharded
     from .index import load_index, stale_entries
     from .query import load_query
 
-    index = load_index(args.index)
+    index = load_sharded(args.index) if is_sharded(args.index) else load_index(args.index)
     stale = stale_entries(index)
     if stale:
         print(f"warning: {len(stale)} indexed files changed or vanished since indexing "
@@ -70,6 +74,10 @@ def cmd_query(args) -> int:
     from .cover import check_delta
     from .query import format_results_table, run_query
 
+    if args.engine == "ray":
+        from .distributed.commands import cmd_query_ray
+
+        return cmd_query_ray(args)
     index, load_query = _load(args)
     query = load_query(args.query)
     delta = None if args.delta is None else check_delta(args.delta)
@@ -119,6 +127,8 @@ def cmd_loo(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .distributed.commands import add_engine_arguments, add_shard_command
+
     parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -133,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also retrieve frame 0 of cgspeed CMU files (a synthetic T-pose)")
     p.add_argument("--skeletons", help="a JSON or TOML role table for further skeletons")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_engine_arguments(p, shard_frames=True)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("query", help="run a query file against an index")
@@ -140,6 +151,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("query", help="query JSON file")
     p.add_argument("--delta", type=float, default=None, help="cover radius, overriding the query's")
     p.add_argument("--json", action="store_true", help="machine-readable results on stdout")
+    add_engine_arguments(p, shard_frames=False)
     p.set_defaults(func=cmd_query)
 
     p = sub.add_parser("eval", help="precision / recall / F1 of queries, with a delta sweep")
@@ -162,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_loo)
 
+    add_shard_command(sub)
     return parser
 
 

@@ -229,6 +229,13 @@ class _Lock:
         self.handle.close()
 
 
+def index_settings(*, frame_time: float | None = None, include_tpose: bool = False,
+                   skeletons: str | Path | None = None) -> dict:
+    """The settings an index is built with (an index is reused only under equal settings)."""
+    return {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
+            "skeletons": str(Path(skeletons).resolve()) if skeletons else None}
+
+
 def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers: int | None = None,
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
@@ -253,8 +260,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         raise MocapError("not a folder", data_dir)
     out = Path(out) if out is not None else default_index_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
-                "skeletons": str(Path(skeletons).resolve()) if skeletons else None}
+    settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons)
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     with _Lock(out, lock_timeout):

@@ -1,0 +1,298 @@
+"""The Ray engine: indexing as Ray tasks, and queries through one stateful actor per shard.
+
+The only module of the package that imports Ray, and only when called (``--engine ray``): the
+single-process path never loads it. Without Ray installed every entry point raises one
+``MocapError`` saying how to install it.
+
+Indexing: the files still to read are cut into batches (``BATCH_FILES`` files, large files first);
+each batch is one Ray task running the one-process reader ``index._extract`` on files read where
+they are (a shared filesystem on a real cluster); the driver assigns the motions to shards and
+writes them (:func:`shards.build_sharded_index`). A task whose worker dies is retried by Ray.
+
+Queries: :class:`RayLibrary` starts one :class:`ShardActor` per shard. An actor loads its shard
+(memory-mapped, checksums verified against the catalogue) and runs the one-process matcher on it,
+keeping the result, so a new delta or radius scale is a threshold pass on every actor; the driver
+merges the per-shard ranked lists exactly (:mod:`.merge`). An actor that dies (or was restarted and
+lost its kept distances) is replaced by a new actor that repeats the query, up to ``retries`` times;
+after that the query fails with one line naming the shard. A partial result is never returned.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import resource
+import uuid
+from pathlib import Path
+
+from ..errors import MocapError
+from . import RAY_INSTALL_HINT
+from .merge import merge_answers, ranked_rows
+from .shards import load_catalogue, load_shard
+
+#: Files per indexing task: enough to amortise a task's ~ms overhead, small enough to balance.
+BATCH_FILES = 8
+#: Seconds one actor call may take before it counts as failed (a hung worker never hangs a query).
+CALL_TIMEOUT = 600.0
+
+
+def import_ray():
+    """The ``ray`` module, or a one-line MocapError saying how to install it."""
+    try:
+        import ray
+    except ImportError:
+        raise MocapError(RAY_INSTALL_HINT) from None
+    return ray
+
+
+class RayCluster:
+    """Connect to a Ray cluster for the ``with`` block: ``address`` (``auto``, ``ray://host:port``,
+    ``host:port``), else a local one of ``num_cpus`` CPUs started here and shut down at the end."""
+
+    def __init__(self, address: str | None = None, num_cpus: int | None = None):
+        self.address = address
+        self.num_cpus = num_cpus
+        self.owned = False
+
+    def __enter__(self):
+        ray = import_ray()
+        if not ray.is_initialized():
+            kwargs = dict(log_to_driver=False, include_dashboard=False, logging_level=logging.WARNING)
+            if self.address:
+                kwargs["address"] = self.address
+            else:
+                kwargs["num_cpus"] = self.num_cpus
+            try:
+                ray.init(**kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise MocapError(f"cannot start or reach the Ray cluster: {exc}".splitlines()[0],
+                                 self.address) from None
+            self.owned = True
+        return self
+
+    def __exit__(self, *exc):
+        if self.owned:
+            import_ray().shutdown()
+            self.owned = False
+
+
+# -- indexing ---------------------------------------------------------------------------------------
+
+_REMOTE: dict = {}
+
+
+def _remote_extract():
+    """The Ray task reading one batch of files (defined once, on first use)."""
+    if "extract" not in _REMOTE:
+        ray = import_ray()
+
+        @ray.remote(max_retries=3)
+        def extract_batch(tasks):
+            from ..index import _extract
+
+            return [_extract(task) for task in tasks]
+
+        _REMOTE["extract"] = extract_batch
+    return _REMOTE["extract"]
+
+
+def ray_extract(batch_files: int = BATCH_FILES):
+    """An executor for :func:`shards.build_sharded_index` running batches of files as Ray tasks."""
+    def run(tasks, progress, done, total):
+        ray = import_ray()
+        remote = _remote_extract()
+        tasks = sorted(tasks, key=lambda t: -_size(t[0]))  # large files first: no long tail
+        batches = [tasks[i:i + batch_files] for i in range(0, len(tasks), max(1, batch_files))]
+        pending = {remote.remote(batch): batch for batch in batches}
+        results = {}
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            for ref in ready:
+                batch = pending.pop(ref)
+                try:
+                    items = ray.get(ref)
+                except ray.exceptions.RayError as exc:  # retries spent: these files failed, others go on
+                    reason = f"Ray task failed: {type(exc).__name__}"
+                    items = [(rel, None, None, f"{path}: {reason}") for path, rel, _ in batch]
+                for rel, fields, feats, error in items:
+                    results[rel] = (fields, feats) if error is None else (None, error)
+                    done += 1
+                    if progress is not None:
+                        progress(done, total, rel)
+        return results
+
+    return run
+
+
+def _size(path: str) -> int:
+    try:
+        return os.stat(path).st_size
+    except OSError:
+        return 0
+
+
+def build_with_ray(data_dir, out=None, *, address=None, num_cpus=None, **kwargs):
+    """``mocapsphere index DATA --engine ray``: :func:`shards.build_sharded_index` on a Ray cluster."""
+    from .shards import build_sharded_index
+
+    with RayCluster(address, num_cpus):
+        return build_sharded_index(data_dir, out, extract=ray_extract(), **kwargs)
+
+
+# -- queries ----------------------------------------------------------------------------------------
+
+class ShardActor:
+    """One shard's state on a Ray worker: the shard index (memory-mapped) and the last query's result
+    (its per-frame distances), so a new delta is a threshold pass. Wrapped by ``ray.remote``."""
+
+    def __init__(self, catalogue_path: str, shard_name: str):
+        catalogue = load_catalogue(catalogue_path)
+        shard = next((s for s in catalogue.shards if s.name == shard_name), None)
+        if shard is None:
+            raise MocapError(f"shard {shard_name}: not in the catalogue", catalogue.path)
+        self.name = shard_name
+        self.index = load_shard(catalogue, shard)
+        self.query_id = None
+        self.result = None
+
+    def pid(self) -> int:
+        return os.getpid()
+
+    def start(self, query_id: str, query: dict, source: str | None, clip_features) -> int:
+        """Run the query on this shard and keep its result (the previous one is dropped)."""
+        from ..query import Query, run_query
+
+        self.result, self.query_id = None, None
+        q = Query.from_dict(query, source=source)
+        self.result = run_query(self.index, q, clip_features=clip_features)
+        self.query_id = query_id
+        self.method = q.method
+        return len(self.index.entries)
+
+    def answer(self, query_id: str, delta):
+        """``(header, [(rank key, row)])`` of the kept result at ``delta``; None when this actor does
+        not hold that query (it was restarted, or another query replaced it)."""
+        if self.query_id != query_id or self.result is None:
+            return None
+        return ranked_rows(self.result, self.method, delta)
+
+    def peak_rss_mb(self) -> float:
+        """This worker process's peak resident memory (MiB)."""
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class RayLibrary:
+    """A sharded index served by one actor per shard. Use inside a :class:`RayCluster`.
+
+    Args:
+        path: the sharded index folder (or its library folder).
+        retries: new actors tried per shard and call after an actor failure.
+        timeout: seconds an actor call may take.
+    """
+
+    def __init__(self, path, *, retries: int = 1, timeout: float = CALL_TIMEOUT):
+        self.ray = import_ray()
+        self.catalogue = load_catalogue(path)
+        for shard in self.catalogue.shards:  # a bad shard is named here, before any actor starts
+            load_shard(self.catalogue, shard, verify=False)
+        self.retries = retries
+        self.timeout = timeout
+        self._actor_class = self.ray.remote(max_restarts=0, max_task_retries=0)(ShardActor)
+        self.names = [s.name for s in self.catalogue.shards]
+        self.actors = [self._new_actor(n) for n in self.names]
+        self._query = None  # (query id, query dict, source, clip features ref) to repeat on a new actor
+
+    @property
+    def data_dir(self) -> Path:
+        return self.catalogue.data_dir
+
+    def _new_actor(self, name: str):
+        return self._actor_class.remote(str(self.catalogue.path), name)
+
+    def close(self) -> None:
+        for actor in self.actors:
+            self.ray.kill(actor)
+        self.actors = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def pids(self) -> list[int]:
+        """The worker process of each shard's actor (tests kill them)."""
+        return self._all("pid")
+
+    def peak_rss_mb(self) -> list[float]:
+        return self._all("peak_rss_mb")
+
+    def query(self, query) -> "RayResult":
+        """Run a checked ``query.Query`` on every shard; the distances stay on the actors."""
+        from ..motion import load_motion
+        from ..query import check_radius_scale
+
+        check_radius_scale(query.radius_scale, query.method, query.delta,
+                           lambda reason: MocapError(reason, path=query.source))
+        # The clip's features once, on the driver, exactly as the one-process run_query reads them.
+        clip = load_motion(query.resolve_clip(self.data_dir)).features
+        self._query = (uuid.uuid4().hex, query.to_dict(), query.source, self.ray.put(clip))
+        self._all("start", *self._query)
+        return RayResult(self, self._query[0])
+
+    def answer(self, query_id: str, delta) -> dict:
+        """The merged JSON result of the kept query at ``delta``."""
+        if self._query is None or self._query[0] != query_id:
+            raise MocapError("this result belongs to an earlier query: run it again")
+        answers = self._all("answer", query_id, delta)
+        return merge_answers(answers, self.names)
+
+    def _all(self, method: str, *args) -> list:
+        """Call ``method`` on every actor at once; a failed shard is retried on a new actor."""
+        refs = [getattr(a, method).remote(*args) for a in self.actors]
+        return [self._get(i, ref, method, args) for i, ref in enumerate(refs)]
+
+    def _get(self, i: int, ref, method: str, args):
+        ray = self.ray
+        failures = []
+        for attempt in range(self.retries + 1):
+            try:
+                value = ray.get(ref, timeout=self.timeout)
+                if value is not None or method != "answer":
+                    return value
+                failures.append("lost its kept query")  # a restarted actor: repeat the query
+            except ray.exceptions.RayTaskError as exc:
+                cause = getattr(exc, "cause", None)
+                if isinstance(cause, MocapError):
+                    raise MocapError(f"shard {self.names[i]}: {cause.reason}", cause.path, cause.line) from None
+                raise MocapError(f"shard {self.names[i]}: {type(cause).__name__}: {cause}".splitlines()[0]) from None
+            except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                    ray.exceptions.ObjectLostError, ray.exceptions.GetTimeoutError) as exc:
+                failures.append(type(exc).__name__)
+            if attempt == self.retries:
+                break
+            ray.kill(self.actors[i])
+            self.actors[i] = self._new_actor(self.names[i])
+            if self._query is not None and method != "start":
+                ref = self.actors[i].start.remote(*self._query)
+                try:
+                    ray.get(ref, timeout=self.timeout)
+                except ray.exceptions.RayError as exc:
+                    failures.append(type(exc).__name__)
+                    continue
+            ref = getattr(self.actors[i], method).remote(*args)
+        raise MocapError(f"shard {self.names[i]}: its actor failed ({', '.join(failures)}) "
+                         f"after {self.retries} retr{'y' if self.retries == 1 else 'ies'}; no result returned")
+
+
+class RayResult:
+    """A query kept on the actors; ``to_json(delta)`` is one threshold pass per actor plus the merge."""
+
+    def __init__(self, library: RayLibrary, query_id: str):
+        self.library = library
+        self.query_id = query_id
+
+    def to_json(self, delta=None) -> dict:
+        from ..cover import check_delta
+
+        return self.library.answer(self.query_id, None if delta is None else check_delta(delta))
