@@ -1,7 +1,7 @@
 #!/bin/sh
 # Sets up a fresh machine for MocapSphere: the system libraries OpenGL needs (Mesa EGL/GL for
 # headless rendering, Xvfb for windowed tests) and a virtual environment in .venv with the
-# project installed in editable mode. Safe to re-run; it skips what is already there.
+# project installed in editable mode, with its test and Ray extras. Safe to re-run; it skips what is already there.
 set -eu
 cd "$(dirname "$0")/.."
 
@@ -23,4 +23,4 @@ PYTHON="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test]'
+.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,ray]'

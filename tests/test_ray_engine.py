@@ -1,0 +1,136 @@
+"""The Ray engine on a local 2-CPU Ray cluster: the CMU sample indexed into 4 shards by Ray tasks,
+both methods queried through one actor per shard, re-thresholds, all byte-identical to one process;
+actors killed mid-query; a damaged shard named."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+from pathlib import Path
+
+import pytest
+
+try:
+    import ray
+except ImportError:  # skipped with the reason, only when Ray itself is missing
+    pytest.skip("Ray is not installed (pip install 'mocapsphere[ray]')", allow_module_level=True)
+
+from mocapsphere_core.cli import main
+from mocapsphere_core.distributed.ray_engine import RayCluster, RayLibrary
+from mocapsphere_core.distributed.shards import load_catalogue, load_sharded
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.index import build_index
+from mocapsphere_core.query import load_query, run_query
+
+REPO = Path(__file__).resolve().parents[1]
+QUERIES = sorted((REPO / "examples" / "cmu").glob("*.json"))
+pytestmark = pytest.mark.ray
+SHARD_FRAMES = 26000  # the CMU sample's 96,412 frames in 4 shards
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """One local Ray cluster for the module (2 CPUs: this machine's), always shut down."""
+    if ray.is_initialized():
+        pytest.skip("a Ray session is already running in this process")
+    with RayCluster(num_cpus=2) as c:
+        yield c
+    assert not ray.is_initialized()
+
+
+@pytest.fixture(scope="module")
+def indexes(cluster, cmu_dir, tmp_path_factory):
+    """``(single-process index, sharded index folder)`` of the CMU sample; the sharded one built
+    through the CLI with ``--engine ray`` (Ray tasks read the files)."""
+    root = tmp_path_factory.mktemp("ray_indexes")
+    single = build_index(cmu_dir, root / "single", workers=2)
+    assert main(["index", str(cmu_dir), "--engine", "ray", "--shard-frames", str(SHARD_FRAMES),
+                 "--out", str(root / "sharded"), "--quiet"]) == 0
+    return single, root / "sharded"
+
+
+def _queries():
+    for path in QUERIES:
+        for method in ("paper", "robust"):
+            q = load_query(path)
+            q.method = method
+            yield q
+
+
+def test_ray_index_is_four_shards_equal_to_one_process(indexes):
+    single, sharded = indexes
+    catalogue = load_catalogue(sharded)
+    assert len(catalogue.shards) == 4 and catalogue.total_frames == single.total_frames
+    together = load_sharded(sharded)
+    assert [e.path for e in together.entries] == [e.path for e in single.entries]
+    assert [(e.frames, e.sha1, e.first_frame) for e in together.entries] == \
+        [(e.frames, e.sha1, e.first_frame) for e in single.entries]
+    assert (together.features == single.features).all()
+
+
+def test_both_methods_and_rethresholds_byte_identical(indexes):
+    single, sharded = indexes
+    compared = 0
+    with RayLibrary(sharded) as library:
+        for q in _queries():
+            local = run_query(single, q)
+            remote = library.query(q)
+            for scale in (None, 0.5, 0.8, 1.25, 2.0):  # None: the query's own delta / radii
+                delta = None if scale is None else scale * local.delta
+                want = json.dumps(local.to_json(delta))
+                got = json.dumps(remote.to_json(delta))
+                assert got == want, (q.clip, q.method, scale)
+                compared += bool(json.loads(want)["results"])
+    assert compared >= 20  # most comparisons have results, not empty lists
+
+
+def test_cli_query_engine_ray_matches_single_process(indexes, capsys):
+    single, sharded = indexes
+    for path in QUERIES:
+        capsys.readouterr()
+        assert main(["query", str(single.path), str(path), "--json"]) == 0
+        want = capsys.readouterr().out
+        assert main(["query", str(sharded), str(path), "--json", "--engine", "ray"]) == 0
+        assert capsys.readouterr().out == want
+        assert ray.is_initialized()  # the CLI reused this cluster and did not shut it down
+
+
+def test_killed_actor_is_replaced_and_the_query_repeated(indexes):
+    single, sharded = indexes
+    q = load_query(QUERIES[-1])  # walk, the default method
+    local = run_query(single, q)
+    with RayLibrary(sharded, retries=1) as library:
+        remote = library.query(q)
+        assert json.dumps(remote.to_json()) == json.dumps(local.to_json())
+        pids = library.pids()
+        assert len(set(pids)) == 4
+        os.kill(pids[2], signal.SIGKILL)  # the actor holding shard 3's distances dies
+        got = remote.to_json(1.3 * local.delta)  # a re-threshold: must repeat the query on a new actor
+        assert json.dumps(got) == json.dumps(local.to_json(1.3 * local.delta))
+        assert library.pids()[2] != pids[2]
+
+
+def test_killed_actor_without_retries_fails_in_one_line_never_partial(indexes):
+    _, sharded = indexes
+    q = load_query(QUERIES[-1])
+    with RayLibrary(sharded, retries=0) as library:
+        remote = library.query(q)
+        os.kill(library.pids()[1], signal.SIGKILL)
+        with pytest.raises(MocapError) as err:
+            remote.to_json()
+    message = str(err.value)
+    assert "\n" not in message and message.startswith("shard s00001: its actor failed")
+    assert "no result returned" in message
+
+
+def test_damaged_shard_named_before_any_query(indexes, tmp_path):
+    _, sharded = indexes
+    copy = tmp_path / "copy"
+    shutil.copytree(sharded, copy)
+    victim = load_catalogue(copy).shards[3]
+    manifest = copy / victim.folder / "manifest.json"
+    manifest.write_bytes(manifest.read_bytes().replace(b'"frames": ', b'"frames":  ', 1))
+    with pytest.raises(MocapError, match=f"shard {victim.name}: checksum mismatch"):
+        RayLibrary(copy)

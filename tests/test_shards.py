@@ -1,0 +1,177 @@
+"""Sharded indexes without Ray: assignment, incremental builds, atomic writes, checksums, splitting,
+loading in one process, and the single-process path never importing Ray."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mocapsphere_core.cli import main
+from mocapsphere_core.distributed import shards as shards_mod
+from mocapsphere_core.distributed.shards import (CATALOGUE, assign_shards, build_sharded_index, is_sharded,
+                                                 load_catalogue, load_sharded, split_index)
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.index import _run_tasks, build_index
+from mocapsphere_core.query import load_query, run_query
+
+REPO = Path(__file__).resolve().parents[1]
+WALK = REPO / "examples" / "cmu" / "walk.json"
+
+
+def test_assign_shards_known_answer():
+    frames = {"a": 5, "b": 5, "c": 12, "d": 1, "e": 4}
+    assert assign_shards(frames, {}, 10, []) == {"s00000": ["a", "b"], "s00001": ["c"], "s00002": ["d", "e"]}
+    # Files keep their shard; a new file tops up the last shard, then opens a new one; names go on.
+    previous = {"a": "s00000", "b": "s00000", "c": "s00001"}
+    got = assign_shards({"a": 5, "b": 5, "c": 6, "x": 3, "y": 2}, previous, 10, ["s00000", "s00001", "s00002"])
+    assert got == {"s00000": ["a", "b"], "s00001": ["c", "x"], "s00003": ["y"]}
+    with pytest.raises(MocapError, match="positive"):
+        assign_shards(frames, {}, 0, [])
+
+
+@pytest.fixture
+def small_library(tmp_path, cmu_files):
+    """Eight real CMU clips: seven symlinked, one copied (so the tests can change it)."""
+    lib = tmp_path / "lib"
+    (lib / "bvh").mkdir(parents=True)
+    chosen = [f for f in cmu_files if f.name.startswith(("02_", "07_", "09_"))][:8]
+    for f in chosen[:-1]:
+        (lib / "bvh" / f.name).symlink_to(f)
+    shutil.copy2(chosen[-1], lib / "bvh" / chosen[-1].name)
+    return lib, chosen
+
+
+def _counting_extract(calls):
+    def run(tasks, progress, done, total):
+        calls.append(sorted(rel for _, rel, _ in tasks))
+        return _run_tasks(tasks, 1, progress, done, total)
+    return run
+
+
+def _query_json(index, path=WALK, method=None):
+    q = load_query(path)
+    if method is not None:
+        q.method = method
+    return json.dumps(run_query(index, q).to_json())
+
+
+def test_sharded_build_equals_single_process(tmp_path, small_library):
+    lib, chosen = small_library
+    single = build_index(lib, tmp_path / "single", workers=1)
+    catalogue = build_sharded_index(lib, tmp_path / "sharded", shard_frames=3000, workers=1)
+    assert len(catalogue.shards) >= 3 and catalogue.motions == len(chosen)
+    assert all(s.frames <= 3000 or s.motions == 1 for s in catalogue.shards)
+    together = load_sharded(tmp_path / "sharded")
+    assert [e.path for e in together.entries] == [e.path for e in single.entries]
+    assert np.array_equal(together.features, single.features)
+    for method in ("paper", "robust"):
+        assert _query_json(together, method=method) == _query_json(single, method=method)
+
+
+def test_incremental_rereads_only_the_changed_file_and_rewrites_its_shard(tmp_path, small_library):
+    lib, chosen = small_library
+    out = tmp_path / "sharded"
+    calls = []
+    first = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    assert calls == [sorted(f"bvh/{f.name}" for f in chosen)]
+    again = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    assert calls[-1] == [] and again.shards == first.shards  # nothing read, nothing rewritten
+
+    changed = f"bvh/{chosen[-1].name}"
+    stat = (lib / changed).stat()
+    os.utime(lib / changed, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    third = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    assert calls[-1] == [changed]
+    owner = next(s.name for s in third.shards
+                 if changed in [e.path for e in shards_mod.load_shard(third, s).entries])
+    for old, new in zip(first.shards, third.shards):
+        assert (old.folder == new.folder) == (old.name != owner), old.name
+    # Only the folders the catalogue names remain (the replaced shard's old folder is gone).
+    assert sorted(p.name for p in (out / "shards").iterdir()) == sorted(Path(s.folder).name for s in third.shards)
+
+    (lib / "bvh" / chosen[0].name).unlink()  # a deleted file drops out of its shard
+    fourth = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    assert calls[-1] == [] and fourth.motions == len(chosen) - 1
+    assert [e.path for e in load_sharded(out).entries] == sorted(f"bvh/{f.name}" for f in chosen[1:])
+
+
+def test_crash_before_the_catalogue_leaves_the_previous_index(tmp_path, small_library, monkeypatch):
+    lib, chosen = small_library
+    out = tmp_path / "sharded"
+    build_sharded_index(lib, out, shard_frames=3000, workers=1)
+    before = (out / CATALOGUE).read_bytes()
+    changed = lib / "bvh" / chosen[-1].name
+    stat = changed.stat()
+    os.utime(changed, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+
+    def crash(*args, **kwargs):
+        raise KeyboardInterrupt("killed between the shards and the catalogue")
+    monkeypatch.setattr(shards_mod, "write_catalogue", crash)
+    with pytest.raises(KeyboardInterrupt):
+        build_sharded_index(lib, out, shard_frames=3000, workers=1)
+    assert (out / CATALOGUE).read_bytes() == before
+    assert load_sharded(out).total_frames == sum(s.frames for s in load_catalogue(out).shards)
+    monkeypatch.undo()
+    build_sharded_index(lib, out, shard_frames=3000, workers=1)  # the next run cleans the orphan up
+    named = {Path(s.folder).name for s in load_catalogue(out).shards}
+    assert {p.name for p in (out / "shards").iterdir()} == named
+
+
+def test_damaged_shard_is_reported_by_name(tmp_path, small_library):
+    lib, _ = small_library
+    out = tmp_path / "sharded"
+    catalogue = build_sharded_index(lib, out, shard_frames=3000, workers=1)
+    victim = catalogue.shards[1]
+    manifest = out / victim.folder / "manifest.json"
+    manifest.write_bytes(manifest.read_bytes().replace(b'"frames": ', b'"frames":  ', 1))
+    with pytest.raises(MocapError, match=f"shard {victim.name}: checksum mismatch"):
+        load_sharded(out)
+    # A matrix damaged behind an intact manifest is named too.
+    catalogue = build_sharded_index(lib, out, shard_frames=3000, workers=1)  # rebuilds the bad shard
+    victim = catalogue.shards[0]
+    matrix = next((out / victim.folder).glob("features-*.npy"))
+    data = bytearray(matrix.read_bytes())
+    data[-5] ^= 0xFF
+    matrix.write_bytes(bytes(data))
+    with pytest.raises(MocapError, match=f"shard {victim.name}: feature checksum mismatch"):
+        load_sharded(out)
+
+
+def test_split_then_query_in_one_process_via_cli(tmp_path, small_library, capsys):
+    lib, chosen = small_library
+    assert main(["index", str(lib), "--out", str(tmp_path / "single"), "--workers", "1", "--quiet"]) == 0
+    assert main(["shard", str(tmp_path / "single"), "--shard-frames", "2500", "--out", str(tmp_path / "sh")]) == 0
+    assert is_sharded(tmp_path / "sh") and len(load_catalogue(tmp_path / "sh").shards) >= 3
+    capsys.readouterr()
+    outputs = []
+    for index in ("single", "sh"):
+        assert main(["query", str(tmp_path / index), str(WALK), "--json"]) == 0
+        outputs.append(capsys.readouterr().out)
+    assert outputs[0] == outputs[1] and json.loads(outputs[0])["results"]
+    with pytest.raises(MocapError, match="folder of its own"):
+        split_index(tmp_path / "single", tmp_path / "single")
+
+
+def test_single_process_path_never_imports_ray_and_ray_engine_says_how_to_install(tmp_path, small_library):
+    lib, _ = small_library
+    script = f"""
+import sys
+from mocapsphere_core.cli import main
+assert main(["index", {str(lib)!r}, "--out", {str(tmp_path / 'i')!r}, "--workers", "1", "--quiet"]) == 0
+assert main(["index", {str(lib)!r}, "--out", {str(tmp_path / 's')!r}, "--shard-frames", "3000", "--quiet"]) == 0
+assert main(["query", {str(tmp_path / 's')!r}, {str(WALK)!r}, "--json"]) == 0
+assert "ray" not in sys.modules, "the single-process path imported ray"
+sys.modules["ray"] = None  # as if Ray were not installed
+sys.exit(main(["query", {str(tmp_path / 's')!r}, {str(WALK)!r}, "--engine", "ray"]))
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("mocapsphere:")]
+    assert errors == ["mocapsphere: the Ray engine needs Ray: pip install 'mocapsphere[ray]'"], proc.stderr
