@@ -390,13 +390,6 @@ class QueryResult:
         if seg_s.size == 0:
             return np.zeros(n)
         covered = self._threshold(delta).rows
-        # Only the covered rows inside matched motions matter: restrict the prefix sum to those.
-        lo = np.searchsorted(covered, seg_s[0])
-        hi = np.searchsorted(covered, seg_e.max(), side="right")
-        covered = covered[lo:hi]
-        closeness = np.empty(covered.size + 1)
-        closeness[0] = 0.0
-        np.cumsum(1.0 - self.min_distance[covered].astype(np.float64) / delta, out=closeness[1:])
         # Merge overlapping segments so no frame counts twice (rows of different motions never overlap).
         reach = np.maximum.accumulate(seg_e)
         new = np.ones(seg_s.size, dtype=bool)
@@ -404,8 +397,15 @@ class QueryResult:
         first = np.flatnonzero(new)
         a = np.searchsorted(covered, seg_s[first], side="left")
         b = np.searchsorted(covered, np.maximum.reduceat(seg_e, first), side="right")
-        total = np.bincount(seg_m[first], weights=closeness[b] - closeness[a], minlength=n)
-        count = np.bincount(seg_m[first], weights=(b - a).astype(np.float64), minlength=n)
+        # The covered rows inside the merged segments, summed per motion by bincount (in row order):
+        # a motion's score then depends on its own rows only, not on where it sits in the library,
+        # so a shard of the library scores it exactly as the whole library does.
+        size = b - a
+        pos = np.arange(int(size.sum())) + np.repeat(a - (np.cumsum(size) - size), size)
+        rows = covered[pos]
+        owner = np.repeat(seg_m[first], size)
+        total = np.bincount(owner, weights=1.0 - self.min_distance[rows].astype(np.float64) / delta, minlength=n)
+        count = np.bincount(owner, minlength=n)
         return np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
     def at_delta(self, delta=None) -> list[Match]:

@@ -175,3 +175,21 @@ sys.exit(main(["query", {str(tmp_path / 's')!r}, {str(WALK)!r}, "--engine", "ray
     assert proc.returncode == 2, proc.stderr
     errors = [line for line in proc.stderr.splitlines() if line.startswith("mocapsphere:")]
     assert errors == ["mocapsphere: the Ray engine needs Ray: pip install 'mocapsphere[ray]'"], proc.stderr
+
+
+def test_a_motions_score_depends_on_its_own_rows_only(tmp_path, small_library):
+    """The same file at the start and at the end of a library scores exactly the same (what lets a
+    shard answer for its motions exactly as the whole library does)."""
+    lib, chosen = small_library
+    walk = next(f for f in chosen if f.name == "02_01.bvh")
+    (lib / "bvh" / "00_first.bvh").symlink_to(walk)
+    (lib / "bvh" / "zz_last.bvh").symlink_to(walk)
+    index = build_index(lib, tmp_path / "single", workers=1)
+    for method in ("paper", "robust"):
+        q = load_query(WALK)
+        q.method = method
+        result = run_query(index, q)
+        for delta in (None, 0.8 * result.delta, 1.3 * result.delta):
+            rows = {m.file: m for m in result.at_delta(delta)}
+            first, last = rows["bvh/00_first.bvh"], rows["bvh/zz_last.bvh"]
+            assert (first.score, first.segments, first.match) == (last.score, last.segments, last.match)

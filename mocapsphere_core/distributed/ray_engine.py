@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import os
 import resource
+import time
 import uuid
 from pathlib import Path
 
@@ -154,6 +155,7 @@ class ShardActor:
         self.index = load_shard(catalogue, shard)
         self.query_id = None
         self.result = None
+        self.seconds = {}  # method -> seconds of its last call's own work (benchmarks: cluster overhead)
 
     def pid(self) -> int:
         return os.getpid()
@@ -162,11 +164,13 @@ class ShardActor:
         """Run the query on this shard and keep its result (the previous one is dropped)."""
         from ..query import Query, run_query
 
+        began = time.perf_counter()
         self.result, self.query_id = None, None
         q = Query.from_dict(query, source=source)
         self.result = run_query(self.index, q, clip_features=clip_features)
         self.query_id = query_id
         self.method = q.method
+        self.seconds["start"] = time.perf_counter() - began
         return len(self.index.entries)
 
     def answer(self, query_id: str, delta):
@@ -174,7 +178,13 @@ class ShardActor:
         not hold that query (it was restarted, or another query replaced it)."""
         if self.query_id != query_id or self.result is None:
             return None
-        return ranked_rows(self.result, self.method, delta)
+        began = time.perf_counter()
+        answer = ranked_rows(self.result, self.method, delta)
+        self.seconds["answer"] = time.perf_counter() - began
+        return answer
+
+    def last_seconds(self) -> dict:
+        return dict(self.seconds)
 
     def peak_rss_mb(self) -> float:
         """This worker process's peak resident memory (MiB)."""
@@ -226,6 +236,10 @@ class RayLibrary:
 
     def peak_rss_mb(self) -> list[float]:
         return self._all("peak_rss_mb")
+
+    def last_seconds(self) -> list[dict]:
+        """Per shard, the seconds its actor's last ``start`` and ``answer`` took inside the actor."""
+        return self._all("last_seconds")
 
     def query(self, query) -> "RayResult":
         """Run a checked ``query.Query`` on every shard; the distances stay on the actors."""
