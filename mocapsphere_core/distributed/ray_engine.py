@@ -97,10 +97,15 @@ def _remote_extract():
     return _REMOTE["extract"]
 
 
-def ray_extract(batch_files: int = BATCH_FILES):
-    """An executor for :func:`shards.build_sharded_index` running batches of files as Ray tasks."""
+def ray_extract(batch_files: int = BATCH_FILES, cluster: RayCluster | None = None):
+    """An executor for :func:`shards.build_sharded_index` running batches of files as Ray tasks;
+    ``cluster`` is entered only when there is a file to read (a no-change run starts no Ray)."""
     def run(tasks, progress, done, total):
         ray = import_ray()
+        if not tasks:
+            return {}
+        if cluster is not None:
+            cluster.__enter__()
         remote = _remote_extract()
         tasks = sorted(tasks, key=lambda t: -_size(t[0]))  # large files first: no long tail
         batches = [tasks[i:i + batch_files] for i in range(0, len(tasks), max(1, batch_files))]
@@ -136,8 +141,12 @@ def build_with_ray(data_dir, out=None, *, address=None, num_cpus=None, **kwargs)
     """``mocapsphere index DATA --engine ray``: :func:`shards.build_sharded_index` on a Ray cluster."""
     from .shards import build_sharded_index
 
-    with RayCluster(address, num_cpus):
-        return build_sharded_index(data_dir, out, extract=ray_extract(), **kwargs)
+    import_ray()  # fail in one line before anything is read when Ray is missing
+    cluster = RayCluster(address, num_cpus)
+    try:
+        return build_sharded_index(data_dir, out, extract=ray_extract(cluster=cluster), **kwargs)
+    finally:
+        cluster.__exit__(None, None, None)
 
 
 # -- queries ----------------------------------------------------------------------------------------
