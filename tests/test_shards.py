@@ -136,11 +136,11 @@ def test_damaged_shard_is_reported_by_name(tmp_path, small_library):
     # A matrix damaged behind an intact manifest is named too.
     catalogue = build_sharded_index(lib, out, shard_frames=3000, workers=1)  # rebuilds the bad shard
     victim = catalogue.shards[0]
-    matrix = next((out / victim.folder).glob("features-*.npy"))
+    matrix = next((out / victim.folder).glob("features-*.npy"))  # index format v2: one file per array
     data = bytearray(matrix.read_bytes())
     data[-5] ^= 0xFF
     matrix.write_bytes(bytes(data))
-    with pytest.raises(MocapError, match=f"shard {victim.name}: feature checksum mismatch"):
+    with pytest.raises(MocapError, match=f"shard {victim.name}: frame array 'features' checksum mismatch"):
         load_sharded(out)
 
 
@@ -193,3 +193,29 @@ def test_a_motions_score_depends_on_its_own_rows_only(tmp_path, small_library):
             rows = {m.file: m for m in result.at_delta(delta)}
             first, last = rows["bvh/00_first.bvh"], rows["bvh/zz_last.bvh"]
             assert (first.score, first.segments, first.match) == (last.score, last.segments, last.match)
+
+
+@pytest.mark.parametrize("fps", [None, 60.0])
+def test_shard_by_shard_answers_equal_one_process(tmp_path, small_library, cmu_files, fps):
+    """Each shard answering alone, merged: byte-identical JSON to one process, for both methods, at
+    several deltas, with the library's frame-rate override (the clip's frame time then comes from
+    the shard holding it, not from its file), and for a clip from outside the library."""
+    from mocapsphere_core.distributed.shard_query import LocalShards
+    from mocapsphere_core.methods import DEFAULT_METHOD
+
+    lib, chosen = small_library
+    frame_time = None if fps is None else 1.0 / fps
+    single = build_index(lib, tmp_path / "single", workers=1, frame_time=frame_time)
+    catalogue = build_sharded_index(lib, tmp_path / "sharded", shard_frames=3000, workers=1, frame_time=frame_time)
+    assert len(catalogue.shards) >= 3
+    shards = LocalShards(tmp_path / "sharded")
+    outside = next(f for f in cmu_files if f.name == "07_05.bvh")  # a walk not in the library
+    for clip in ("bvh/02_01.bvh", str(outside)):
+        for method in ("paper", DEFAULT_METHOD):
+            q = load_query(WALK)
+            q.clip, q.method = clip, method
+            local = run_query(single, q)
+            shards.query(q)
+            for scale in (None, 0.6, 1.0, 1.7):
+                delta = None if scale is None else scale * local.delta
+                assert json.dumps(shards.to_json(delta)) == json.dumps(local.to_json(delta)), (clip, method, scale)

@@ -28,7 +28,7 @@ from pathlib import Path
 
 from ..errors import MocapError
 from . import RAY_INSTALL_HINT
-from .merge import merge_answers, ranked_rows
+from .shard_query import clip_owner, clip_payload, merge_answers, ranked_rows, run_on_shard
 from .shards import load_catalogue, load_shard
 
 #: Files per indexing task: enough to amortise a task's ~ms overhead, small enough to balance.
@@ -169,16 +169,21 @@ class ShardActor:
     def pid(self) -> int:
         return os.getpid()
 
-    def start(self, query_id: str, query: dict, source: str | None, clip_features) -> int:
-        """Run the query on this shard and keep its result (the previous one is dropped)."""
-        from ..query import Query, run_query
+    def clip_payload(self, query: dict, source: str | None) -> dict:
+        """The query clip's arrays from this shard's rows (the driver asks the shard holding it)."""
+        from ..query import Query
+
+        return clip_payload(self.index, Query.from_dict(query, source=source))
+
+    def start(self, query_id: str, query: dict, source: str | None, payload: dict) -> int:
+        """Run the query on this shard with the shipped clip and keep its result (the previous one
+        is dropped: one query's distances per actor bound its memory)."""
+        from ..query import Query
 
         began = time.perf_counter()
         self.result, self.query_id = None, None
-        q = Query.from_dict(query, source=source)
-        self.result = run_query(self.index, q, clip_features=clip_features)
+        self.result = run_on_shard(self.index, Query.from_dict(query, source=source), payload)
         self.query_id = query_id
-        self.method = q.method
         self.seconds["start"] = time.perf_counter() - began
         return len(self.index.entries)
 
@@ -188,7 +193,7 @@ class ShardActor:
         if self.query_id != query_id or self.result is None:
             return None
         began = time.perf_counter()
-        answer = ranked_rows(self.result, self.method, delta)
+        answer = ranked_rows(self.result, delta)
         self.seconds["answer"] = time.perf_counter() - began
         return answer
 
@@ -212,8 +217,10 @@ class RayLibrary:
     def __init__(self, path, *, retries: int = 1, timeout: float = CALL_TIMEOUT):
         self.ray = import_ray()
         self.catalogue = load_catalogue(path)
-        for shard in self.catalogue.shards:  # a bad shard is named here, before any actor starts
-            load_shard(self.catalogue, shard, verify=False)
+        if not self.catalogue.shards:
+            raise MocapError("the sharded index has no motions", self.catalogue.path)
+        # A bad shard is named here, before any actor starts; the entries find the query clip's shard.
+        self.shards = [load_shard(self.catalogue, shard, verify=False) for shard in self.catalogue.shards]
         self.retries = retries
         self.timeout = timeout
         self._actor_class = self.ray.remote(max_restarts=0, max_task_retries=0)(ShardActor)
@@ -252,14 +259,21 @@ class RayLibrary:
 
     def query(self, query) -> "RayResult":
         """Run a checked ``query.Query`` on every shard; the distances stay on the actors."""
-        from ..motion import load_motion
+        from ..methods import get_method
         from ..query import check_radius_scale
 
+        get_method(query.method, source=query.source)
         check_radius_scale(query.radius_scale, query.method, query.delta,
                            lambda reason: MocapError(reason, path=query.source))
-        # The clip's features once, on the driver, exactly as the one-process run_query reads them.
-        clip = load_motion(query.resolve_clip(self.data_dir)).features
-        self._query = (uuid.uuid4().hex, query.to_dict(), query.source, self.ray.put(clip))
+        # The clip's arrays once, as one process sees them: the rows of the shard holding the clip
+        # (asked of its actor, which has verified them), else read from the clip file here.
+        owner = clip_owner(self.shards, query)
+        if owner is None:
+            payload = clip_payload(self.shards[0], query)
+        else:
+            ref = self.actors[owner].clip_payload.remote(query.to_dict(), query.source)
+            payload = self._get(owner, ref, "clip_payload", (query.to_dict(), query.source))
+        self._query = (uuid.uuid4().hex, query.to_dict(), query.source, self.ray.put(payload))
         self._all("start", *self._query)
         return RayResult(self, self._query[0])
 
@@ -296,7 +310,7 @@ class RayLibrary:
                 break
             ray.kill(self.actors[i])
             self.actors[i] = self._new_actor(self.names[i])
-            if self._query is not None and method != "start":
+            if self._query is not None and method == "answer":
                 ref = self.actors[i].start.remote(*self._query)
                 try:
                     ray.get(ref, timeout=self.timeout)

@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import MocapError
-from ..features import FEATURE_DIM
+from ..frame_arrays import FRAME_ARRAYS
 from ..index import (IndexEntry, IndexError_, LibraryIndex, Progress, _fsync_dir, _fsync_write, _Lock,
                      _row_starts, _run_tasks, _sha1_file, default_index_dir, find_bvh_files,
                      index_settings, load_index, write_index)
@@ -53,7 +53,7 @@ SHARDS_DIR = "shards"
 #: Default shard size: what one query core answers in ~0.3 s (docs/scale.md), 384 MB of float32.
 DEFAULT_SHARD_FRAMES = 4_000_000
 
-#: ``extract(tasks, progress, done, total) -> {rel: (fields, features) | (None, error)}``: reads the
+#: ``extract(tasks, progress, done, total) -> {rel: (fields, {array: rows}) | (None, error)}``: reads the
 #: files of ``tasks`` (``index._extract`` tasks), calling ``progress(done, total, rel)`` per file.
 Extract = Callable[[list, Progress | None, int, int], dict]
 
@@ -173,9 +173,21 @@ def load_shard(catalogue: Catalogue, shard: ShardInfo, *, mmap: bool = True, ver
     return index
 
 
+def _array_names(shards: list[LibraryIndex]) -> list[str]:
+    """The frame arrays every shard holds, in registry order."""
+    names = [n for n in FRAME_ARRAYS if all(s.has_array(n) for s in shards)]
+    return names or ["features"]
+
+
+def _stack(name: str, blocks: list[np.ndarray]) -> np.ndarray:
+    if blocks:
+        return np.concatenate([np.asarray(b, np.float32) for b in blocks])
+    return np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32)
+
+
 def load_sharded(path: str | Path, *, mmap: bool = True, verify: bool = True) -> LibraryIndex:
     """The whole sharded index as one :class:`LibraryIndex` in this process: entries sorted by path as
-    a single-process index has them, features gathered from the shards (read into memory)."""
+    a single-process index has them, every frame array gathered from the shards (read into memory)."""
     catalogue = load_catalogue(path)
     parts = []  # (entry, shard index, entry number)
     shards = [load_shard(catalogue, s, mmap=mmap, verify=verify) for s in catalogue.shards]
@@ -183,9 +195,9 @@ def load_sharded(path: str | Path, *, mmap: bool = True, verify: bool = True) ->
         parts.extend((e, shard, i) for i, e in enumerate(shard.entries))
     parts.sort(key=lambda part: part[0].path)
     entries = [e for e, _, _ in parts]
-    features = (np.concatenate([shard.motion_features(i) for _, shard, i in parts]) if parts
-                else np.empty((0, FEATURE_DIM), np.float32))
-    return LibraryIndex(catalogue.data_dir, catalogue.path, entries, features, _row_starts(entries),
+    arrays = {name: _stack(name, [shard.motion_array(name, i) for _, shard, i in parts])
+              for name in _array_names(shards)}
+    return LibraryIndex(catalogue.data_dir, catalogue.path, entries, arrays, _row_starts(entries),
                         list(catalogue.errors), dict(catalogue.settings))
 
 
@@ -196,9 +208,9 @@ def _local_extract(workers: int | None) -> Extract:
 
 
 def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str]]:
-    """``({rel: (shard name, entry, (frames, 24) features)}, old shard names)`` of the existing
-    catalogue when it is for the same library and settings, else empty. A shard that no longer
-    verifies contributes nothing: its files are read again."""
+    """``({rel: (shard name, entry, {array: (frames, k) rows})}, old shard names)`` of the existing
+    catalogue when it is for the same library and settings (frame arrays included), else empty. A
+    shard that no longer verifies (any of its arrays) contributes nothing: its files are read again."""
     try:
         catalogue = load_catalogue(out)
     except MocapError:
@@ -209,10 +221,12 @@ def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str
     for shard in catalogue.shards:
         try:
             index = load_shard(catalogue, shard)
+            arrays = {name: index.array(name) for name in FRAME_ARRAYS}  # verifies each one
         except MocapError:
             continue
         for i, entry in enumerate(index.entries):
-            old[entry.path] = (shard.name, entry, index.motion_features(i))
+            lo, hi = index.starts[i], index.starts[i + 1]
+            old[entry.path] = (shard.name, entry, {name: a[lo:hi] for name, a in arrays.items()})
     return old, [s.name for s in catalogue.shards]
 
 
@@ -261,16 +275,17 @@ def assign_shards(frames: dict[str, int], previous: dict[str, str], shard_frames
 
 
 def _write_shard(out: Path, name: str, data_dir: Path, settings: dict,
-                 members: list[tuple[IndexEntry, np.ndarray]]) -> ShardInfo:
-    """Write one shard to a fresh folder (atomic: ``write_index``) and describe it for the catalogue."""
+                 members: list[tuple[IndexEntry, dict]]) -> ShardInfo:
+    """Write one shard (entries with their ``{array: rows}``) to a fresh folder (atomic:
+    ``write_index``) and describe it for the catalogue."""
     rel_folder = f"{SHARDS_DIR}/{name}-{uuid.uuid4().hex[:12]}"
     folder = out / rel_folder
     members = sorted(members, key=lambda m: m[0].path)
     entries = [e for e, _ in members]
-    features = np.concatenate([np.asarray(f, np.float32) for _, f in members])
-    write_index(LibraryIndex(data_dir, folder, entries, features, _row_starts(entries), [], settings), folder)
-    return ShardInfo(name, rel_folder, len(entries), int(features.shape[0]),
-                     _sha256_file(folder / "manifest.json"))
+    arrays = {n: _stack(n, [a[n] for _, a in members]) for n in members[0][1]}
+    index = LibraryIndex(data_dir, folder, entries, arrays, _row_starts(entries), [], settings)
+    write_index(index, folder)
+    return ShardInfo(name, rel_folder, len(entries), index.total_frames, _sha256_file(folder / "manifest.json"))
 
 
 def write_catalogue(out: Path, data_dir: Path, settings: dict, shard_frames: int, shards: list[ShardInfo],
@@ -322,7 +337,7 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
     with _Lock(out, lock_timeout):
         old, old_names = _previous(out, data_dir, settings)
         files = find_bvh_files(data_dir, skip=out)
-        members: dict[str, tuple[IndexEntry, np.ndarray]] = {}
+        members: dict[str, tuple[IndexEntry, dict]] = {}
         tasks, errors = [], []
         for path in files:
             rel = path.relative_to(data_dir).as_posix()
@@ -378,8 +393,12 @@ def split_index(index_path: str | Path, out: str | Path | None = None, *,
     with _Lock(out, lock_timeout):
         groups = assign_shards({e.path: e.frames for e in index.entries}, {}, shard_frames, [])
         number = {e.path: i for i, e in enumerate(index.entries)}
+        arrays = {n: index.array(n) for n in index.array_names}  # verified before anything is copied
+
+        def rows(i):
+            return {n: a[index.starts[i]:index.starts[i + 1]] for n, a in arrays.items()}
         shards = [_write_shard(out, name, index.data_dir, index.settings,
-                               [(index.entries[number[r]], index.motion_features(number[r])) for r in rels])
+                               [(index.entries[number[r]], rows(number[r])) for r in rels])
                   for name, rels in groups.items()]
         write_catalogue(out, index.data_dir, index.settings, shard_frames, shards, list(index.errors))
     return load_catalogue(out)
