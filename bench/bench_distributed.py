@@ -83,6 +83,7 @@ def main() -> None:
 
     from mocapsphere_core.distributed.ray_engine import RayCluster, RayLibrary
     from mocapsphere_core.index import load_index
+    from mocapsphere_core.methods import DEFAULT_METHOD
     from mocapsphere_core.query import load_query, run_query
 
     print(f"load average before: {os.getloadavg()}; {os.cpu_count()} CPUs; python {sys.version.split()[0]}")
@@ -120,7 +121,7 @@ def main() -> None:
             library.pids()
             ping.append(time.perf_counter() - t)
         identical = True
-        for method in ("paper", "robust"):
+        for method in ("paper", DEFAULT_METHOD):
             t_single, t_single_re, t_ray, t_ray_re, own, own_re = [], [], [], [], [], []
             for path in QUERIES:
                 q = load_query(path)
