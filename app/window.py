@@ -406,6 +406,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vsync (benchmarks)")
     p.add_argument("--no-restore", action="store_true", help="do not restore the autosaved query")
     p.add_argument("--workers", type=int, help="indexing processes (default: all cores)")
+    p.add_argument("--ray", metavar="ADDR", help="run queries on the Ray cluster at ADDR ('local': start one) over "
+                   "DATA_DIR's sharded index (`mocapsphere index DATA_DIR --engine ray`); needs mocapsphere[ray]")
+    p.add_argument("--ray-index", metavar="DIR", help="with --ray: the sharded index folder (default: DATA_DIR's)")
     return p.parse_args(argv)
 
 
@@ -418,6 +421,18 @@ def main(argv=None) -> int:
         print(f"mocapsphere-browser: --size must be WxH, not {args.size!r}", file=sys.stderr)
         return 2
     state = BrowserState(workers=args.workers)
+    if args.ray:
+        from mocapsphere_core.distributed.ray_engine import browser_query_function, import_ray
+        from mocapsphere_core.distributed.shards import resolve_sharded
+        from mocapsphere_core.errors import MocapError
+
+        try:
+            import_ray()
+            sharded = args.ray_index or resolve_sharded(args.data_dir or ".")
+        except MocapError as exc:
+            print(f"mocapsphere-browser: {exc}", file=sys.stderr)
+            return 2
+        state.core.run_query = browser_query_function(args.ray, sharded)
     if args.no_restore:
         state._restored = True
     actions = []

@@ -134,3 +134,25 @@ def test_damaged_shard_named_before_any_query(indexes, tmp_path):
     manifest.write_bytes(manifest.read_bytes().replace(b'"frames": ', b'"frames":  ', 1))
     with pytest.raises(MocapError, match=f"shard {victim.name}: checksum mismatch"):
         RayLibrary(copy)
+
+
+def test_browser_query_function_gives_the_one_process_matches_and_labels(indexes):
+    """The browser's --ray path: Match objects (entry numbers of the browser's own index, unrounded
+    scores) and per-motion cover labels equal to the one-process result's."""
+    from mocapsphere_core.distributed.ray_engine import browser_query_function
+    from mocapsphere_core.methods import DEFAULT_METHOD
+
+    single, sharded = indexes
+    run = browser_query_function(None, sharded)  # this module's cluster is reused, not shut down
+    for method in ("paper", DEFAULT_METHOD):
+        q = load_query(QUERIES[-1])
+        q.method = method
+        local = run_query(single, q)
+        remote = run(single, q)
+        assert (remote.delta, remote.auto_delta, remote.poses) == (local.delta, local.auto_delta, local.poses)
+        for delta in (None, 1.2 * local.delta):
+            want = local.at_delta(delta)
+            assert remote.at_delta(delta) == want and want
+            for m in want[:3]:
+                assert (remote.labels_for(m.entry, delta) == local.labels_for(m.entry, delta)).all()
+    assert ray.is_initialized()

@@ -185,7 +185,8 @@ class ShardActor:
         self.result = run_on_shard(self.index, Query.from_dict(query, source=source), payload)
         self.query_id = query_id
         self.seconds["start"] = time.perf_counter() - began
-        return len(self.index.entries)
+        r = self.result
+        return {"motions": len(self.index.entries), "delta": r.delta, "auto_delta": r.auto_delta, "poses": r.poses}
 
     def answer(self, query_id: str, delta):
         """``(header, [(rank key, row)])`` of the kept result at ``delta``; None when this actor does
@@ -199,6 +200,20 @@ class ShardActor:
 
     def last_seconds(self) -> dict:
         return dict(self.seconds)
+
+    def matches(self, query_id: str, delta):
+        """``[(rank key, Match fields)]`` of the kept result at ``delta`` (unrounded), or None."""
+        from dataclasses import asdict
+
+        if self.query_id != query_id or self.result is None:
+            return None
+        return [(self.result.sort_key(m), asdict(m)) for m in self.result.at_delta(delta)]
+
+    def labels_for(self, query_id: str, path: str, delta):
+        """``(frames,)`` int16 cover labels of the motion ``path`` at ``delta``, or None."""
+        if self.query_id != query_id or self.result is None:
+            return None
+        return self.result.labels_for(self.index.find(path), delta)
 
     def peak_rss_mb(self) -> float:
         """This worker process's peak resident memory (MiB)."""
@@ -274,8 +289,8 @@ class RayLibrary:
             ref = self.actors[owner].clip_payload.remote(query.to_dict(), query.source)
             payload = self._get(owner, ref, "clip_payload", (query.to_dict(), query.source))
         self._query = (uuid.uuid4().hex, query.to_dict(), query.source, self.ray.put(payload))
-        self._all("start", *self._query)
-        return RayResult(self, self._query[0])
+        summary = self._all("start", *self._query)
+        return RayResult(self, self._query[0], summary[0])
 
     def answer(self, query_id: str, delta) -> dict:
         """The merged JSON result of the kept query at ``delta``."""
@@ -295,7 +310,7 @@ class RayLibrary:
         for attempt in range(self.retries + 1):
             try:
                 value = ray.get(ref, timeout=self.timeout)
-                if value is not None or method != "answer":
+                if value is not None or method not in _KEPT:
                     return value
                 failures.append("lost its kept query")  # a restarted actor: repeat the query
             except ray.exceptions.RayTaskError as exc:
@@ -310,7 +325,7 @@ class RayLibrary:
                 break
             ray.kill(self.actors[i])
             self.actors[i] = self._new_actor(self.names[i])
-            if self._query is not None and method == "answer":
+            if self._query is not None and method in _KEPT:
                 ref = self.actors[i].start.remote(*self._query)
                 try:
                     ray.get(ref, timeout=self.timeout)
@@ -322,14 +337,88 @@ class RayLibrary:
                          f"after {self.retries} retr{'y' if self.retries == 1 else 'ies'}; no result returned")
 
 
+#: Actor methods that read the kept query: a None answer means "repeat the query on this actor".
+_KEPT = ("answer", "matches", "labels_for")
+
+
 class RayResult:
     """A query kept on the actors; ``to_json(delta)`` is one threshold pass per actor plus the merge."""
 
-    def __init__(self, library: RayLibrary, query_id: str):
+    def __init__(self, library: RayLibrary, query_id: str, summary: dict | None = None):
         self.library = library
         self.query_id = query_id
+        summary = summary or {}
+        self.delta = summary.get("delta")
+        self.auto_delta = summary.get("auto_delta")
+        self.poses = summary.get("poses")
 
     def to_json(self, delta=None) -> dict:
         from ..cover import check_delta
 
         return self.library.answer(self.query_id, None if delta is None else check_delta(delta))
+
+
+class BrowserResult(RayResult):
+    """A :class:`RayResult` with the one-process result interface the browser reads: ``at_delta``
+    (``Match`` objects whose ``entry`` numbers are those of the caller's own index of the same
+    library), ``labels_for(entry, delta)``, ``starts``, ``delta``, ``auto_delta``, ``poses``."""
+
+    def __init__(self, library: RayLibrary, query_id: str, summary: dict, index):
+        super().__init__(library, query_id, summary)
+        self.index = index
+        self.starts = index.starts
+        self._entry = {e.path: i for i, e in enumerate(index.entries)}
+        self._owner = {e.path: k for k, shard in enumerate(library.shards) for e in shard.entries}
+
+    def at_delta(self, delta=None):
+        import heapq
+        from operator import itemgetter
+
+        from ..methods import Match
+
+        lib = self.library
+        if lib._query is None or lib._query[0] != self.query_id:
+            raise MocapError("this result belongs to an earlier query: run it again")
+        lists = lib._all("matches", self.query_id, delta)
+        out = []
+        for _, fields in heapq.merge(*lists, key=itemgetter(0)):
+            entry = self._entry.get(fields["file"])
+            if entry is None:
+                raise MocapError(f"{fields['file']} is in the sharded index but not in this library's index: "
+                                 "re-index both", lib.catalogue.path)
+            out.append(Match(**{**fields, "entry": entry}))
+        return out
+
+    def labels_for(self, entry_index: int, delta=None):
+        path = self.index.entries[entry_index].path
+        k = self._owner.get(path)
+        if k is None:
+            raise MocapError(f"{path} is not in the sharded index", self.library.catalogue.path)
+        lib = self.library
+        ref = lib.actors[k].labels_for.remote(self.query_id, path, delta)
+        return lib._get(k, ref, "labels_for", (self.query_id, path, delta))
+
+
+def browser_query_function(address: str | None, sharded_path):
+    """A ``run_query(index, query, clip_features=None)`` for the browser's ``--ray ADDR``: queries go
+    to the actors of the sharded index at ``sharded_path`` on the cluster at ``address`` (``local``:
+    start one here); the cluster connection and the actors live until the process exits."""
+    import atexit
+
+    cluster = RayCluster(None if address in (None, "", "local") else address)
+    state = {}
+
+    def run(index, query, *, clip_features=None):
+        if "library" not in state:
+            cluster.__enter__()
+            atexit.register(cluster.__exit__, None, None, None)
+            state["library"] = RayLibrary(sharded_path)
+            if state["library"].catalogue.data_dir.resolve() != index.data_dir.resolve():
+                raise MocapError(f"the sharded index is of {state['library'].catalogue.data_dir}, "
+                                 f"not of {index.data_dir}", sharded_path)
+        library = state["library"]
+        result = library.query(query)
+        summary = {"delta": result.delta, "auto_delta": result.auto_delta, "poses": result.poses}
+        return BrowserResult(library, result.query_id, summary, index)
+
+    return run
