@@ -65,7 +65,8 @@ def timed_subprocess(argv: list[str]) -> dict:
     if proc.returncode not in (0, 1):
         sys.exit(f"{' '.join(argv)} failed:\n{proc.stderr[-2000:]}")
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"wall_s": wall, "cpu_s": cpu, "out": proc.stdout.strip().splitlines()[-1]}
+    return {"wall_s": wall, "cpu_s": cpu, "out": proc.stdout.strip().splitlines()[-1],
+            "rss_mib": after.ru_maxrss / 1024.0}
 
 
 def median_ms(values) -> float:
@@ -102,9 +103,10 @@ def main() -> None:
                                              "--shard-frames", str(args.shard_frames), "--out", str(sharded_dir),
                                              "--quiet"])
     print(f"\nindex, single process ({args.cpus} workers): {single_build['wall_s']:.1f} s wall, "
-          f"{single_build['cpu_s']:.1f} CPU-s   [{single_build['out']}]")
-    print(f"index, Ray (local cluster on all {os.cpu_count()} CPUs): {ray_build['wall_s']:.1f} s wall, "
-          f"{ray_build['cpu_s']:.1f} CPU-s   [{ray_build['out']}]")
+          f"{single_build['cpu_s']:.1f} CPU-s, peak RSS {single_build['rss_mib']:.0f} MiB   [{single_build['out']}]")
+    print(f"index, Ray (local cluster on all {os.cpu_count()} CPUs): {ray_build['wall_s']:.1f} s wall "
+          f"(the CPU of Ray's workers is not counted: raylet reaps them), peak RSS of the largest process "
+          f"waited for (the driver) {ray_build['rss_mib']:.0f} MiB   [{ray_build['out']}]")
 
     # -- queries --------------------------------------------------------------------------------
     single = load_index(single_dir)
@@ -153,6 +155,28 @@ def main() -> None:
             rows.append((method, t_single, t_ray, own, t_single_re, t_ray_re, own_re))
         actor_rss = library.peak_rss_mb()
         library.close()
+    # One shard alone in this process, shard after shard (no actor shares a core with another):
+    # the per-frame cost of one shard's work, for the scaling model.
+    from mocapsphere_core.distributed.shard_query import LocalShards, clip_owner, clip_payload, ranked_rows, run_on_shard
+    local_shards = LocalShards(sharded_dir)
+    alone = {}
+    for method in ("paper", DEFAULT_METHOD):
+        q = load_query(QUERIES[-1])
+        q.method = method
+        owner = clip_owner(local_shards.shards, q)
+        payload = clip_payload(local_shards.shards[owner or 0], q)
+        t_q, t_r = [], []
+        for shard in local_shards.shards:
+            run_on_shard(shard, q, payload)  # warm
+            t = time.perf_counter()
+            res = run_on_shard(shard, q, payload)
+            ranked_rows(res)
+            t_q.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            ranked_rows(res, res.delta * 1.1)
+            t_r.append(time.perf_counter() - t)
+        alone[method] = (sum(t_q), sum(t_r))
+    del local_shards
     driver_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     shards = len(library.names)
 
@@ -172,13 +196,16 @@ def main() -> None:
     print(f"peak RSS per actor (MiB): {', '.join(f'{m:.0f}' for m in actor_rss)}; driver (also holding the "
           f"single-process results): {driver_rss:.0f} MiB")
     per_m = 1e6 / frames
-    print(f"\nper million frames: index {single_build['cpu_s'] * per_m:.1f} CPU-s single, "
-          f"{ray_build['cpu_s'] * per_m:.1f} CPU-s Ray (driver included)")
+    print(f"\nper million frames: index {single_build['cpu_s'] * per_m:.1f} CPU-s (single process, all workers)")
     shard_frames = frames / shards
     for method, ts, tr, own, tsr, trr, ownr in rows:
         print(f"  {method}: one actor's work per million frames of its shard: query "
               f"{median_ms(own) * 1e6 / shard_frames:.0f} ms, re-threshold {median_ms(ownr) * 1e6 / shard_frames:.0f} ms; "
               f"single process: query {median_ms(ts) * per_m:.0f} ms, re-threshold {median_ms(tsr) * per_m:.0f} ms")
+    for method, (tq, tr) in alone.items():
+        print(f"  {method}: every shard alone in one process, one after another (walk query): query "
+              f"{1000 * tq:.0f} ms = {1000 * tq * per_m:.0f} ms per million frames, re-threshold {1000 * tr:.1f} ms "
+              f"= {1000 * tr * per_m:.1f} ms per million frames")
     print(f"\nload average after: {os.getloadavg()}")
 
 

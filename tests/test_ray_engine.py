@@ -156,3 +156,27 @@ def test_browser_query_function_gives_the_one_process_matches_and_labels(indexes
             for m in want[:3]:
                 assert (remote.labels_for(m.entry, delta) == local.labels_for(m.entry, delta)).all()
     assert ray.is_initialized()
+
+
+def test_ray_incremental_index_rewrites_only_the_changed_shard(cluster, tmp_path, cmu_files):
+    from mocapsphere_core.distributed.ray_engine import build_with_ray
+
+    lib = tmp_path / "lib" / "bvh"
+    lib.mkdir(parents=True)
+    chosen = [f for f in cmu_files if f.name.startswith("02_")][:6]
+    for f in chosen[:-1]:
+        (lib / f.name).symlink_to(f)
+    shutil.copy2(chosen[-1], lib / chosen[-1].name)
+    first = build_with_ray(lib.parent, tmp_path / "sh", shard_frames=3000)
+    single = build_index(lib.parent, tmp_path / "single", workers=1)
+    assert len(first.shards) >= 3
+    assert (load_sharded(tmp_path / "sh").features == single.features).all()
+    info = (lib / chosen[-1].name).stat()
+    os.utime(lib / chosen[-1].name, ns=(info.st_atime_ns, info.st_mtime_ns + 10**9))
+    second = build_with_ray(lib.parent, tmp_path / "sh", shard_frames=3000)
+    changed = [a.name for a, b in zip(first.shards, second.shards) if a.folder != b.folder]
+    assert changed == [first.shards[-1].name]  # the copied file sorts last: the last shard holds it
+    assert sorted(p.name for p in (tmp_path / "sh" / "shards").iterdir()) == \
+        sorted(Path(s.folder).name for s in second.shards)
+    assert (load_sharded(tmp_path / "sh").features == single.features).all()
+    assert ray.is_initialized()  # the module's cluster was reused, not shut down

@@ -18,7 +18,7 @@ from mocapsphere_core.distributed import shards as shards_mod
 from mocapsphere_core.distributed.shards import (CATALOGUE, assign_shards, build_sharded_index, is_sharded,
                                                  load_catalogue, load_sharded, split_index)
 from mocapsphere_core.errors import MocapError
-from mocapsphere_core.index import _run_tasks, build_index
+from mocapsphere_core.index import build_index
 from mocapsphere_core.query import load_query, run_query
 
 REPO = Path(__file__).resolve().parents[1]
@@ -48,11 +48,20 @@ def small_library(tmp_path, cmu_files):
     return lib, chosen
 
 
-def _counting_extract(calls):
-    def run(tasks, progress, done, total):
-        calls.append(sorted(rel for _, rel, _ in tasks))
-        return _run_tasks(tasks, 1, progress, done, total)
-    return run
+class _CountingEngine(shards_mod.LocalEngine):
+    """The local engine, recording which files each run reads and which shards it writes."""
+
+    def __init__(self, calls, written=None):
+        super().__init__(workers=1)
+        self.calls, self.written = calls, written if written is not None else []
+
+    def extract(self, tasks, progress, done, total):
+        self.calls.append(sorted(rel for _, rel, _ in tasks))
+        return super().extract(tasks, progress, done, total)
+
+    def write_shards(self, jobs):
+        self.written.append(sorted(job[1] for job in jobs))
+        return super().write_shards(jobs)
 
 
 def _query_json(index, path=WALK, method=None):
@@ -78,26 +87,27 @@ def test_sharded_build_equals_single_process(tmp_path, small_library):
 def test_incremental_rereads_only_the_changed_file_and_rewrites_its_shard(tmp_path, small_library):
     lib, chosen = small_library
     out = tmp_path / "sharded"
-    calls = []
-    first = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    calls, written = [], []
+    first = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
     assert calls == [sorted(f"bvh/{f.name}" for f in chosen)]
-    again = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
-    assert calls[-1] == [] and again.shards == first.shards  # nothing read, nothing rewritten
+    again = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
+    assert calls[-1] == [] and written[-1] == [] and again.shards == first.shards  # nothing read or written
 
     changed = f"bvh/{chosen[-1].name}"
     stat = (lib / changed).stat()
     os.utime(lib / changed, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
-    third = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    third = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
     assert calls[-1] == [changed]
     owner = next(s.name for s in third.shards
                  if changed in [e.path for e in shards_mod.load_shard(third, s).entries])
+    assert written[-1] == [owner]
     for old, new in zip(first.shards, third.shards):
         assert (old.folder == new.folder) == (old.name != owner), old.name
     # Only the folders the catalogue names remain (the replaced shard's old folder is gone).
     assert sorted(p.name for p in (out / "shards").iterdir()) == sorted(Path(s.folder).name for s in third.shards)
 
     (lib / "bvh" / chosen[0].name).unlink()  # a deleted file drops out of its shard
-    fourth = build_sharded_index(lib, out, shard_frames=3000, extract=_counting_extract(calls))
+    fourth = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
     assert calls[-1] == [] and fourth.motions == len(chosen) - 1
     assert [e.path for e in load_sharded(out).entries] == sorted(f"bvh/{f.name}" for f in chosen[1:])
 

@@ -4,10 +4,12 @@ The only module of the package that imports Ray, and only when called (``--engin
 single-process path never loads it. Without Ray installed every entry point raises one
 ``MocapError`` saying how to install it.
 
-Indexing: the files still to read are cut into batches (``BATCH_FILES`` files, large files first);
-each batch is one Ray task running the one-process reader ``index._extract`` on files read where
-they are (a shared filesystem on a real cluster); the driver assigns the motions to shards and
-writes them (:func:`shards.build_sharded_index`). A task whose worker dies is retried by Ray.
+Indexing (:class:`RayEngine`): the files still to read are cut into batches (``BATCH_FILES`` files,
+large files first); each batch is one Ray task running the one-process reader ``index._extract`` on
+files read where they are (a shared filesystem on a real cluster). Its frame arrays stay in the
+object store; the driver sees only the entries, assigns motions to shards, and one Ray task per
+changed shard writes it (:func:`shards.build_sharded_index` writes the catalogue last). A task
+whose worker dies is retried by Ray, and a lost array object is recomputed from its task.
 
 Queries: :class:`RayLibrary` starts one :class:`ShardActor` per shard. An actor loads its shard
 (memory-mapped, checksums verified against the catalogue) and runs the one-process matcher on it,
@@ -82,52 +84,93 @@ class RayCluster:
 _REMOTE: dict = {}
 
 
-def _remote_extract():
-    """The Ray task reading one batch of files (defined once, on first use)."""
-    if "extract" not in _REMOTE:
+def _remote(kind: str):
+    """The Ray tasks of indexing (defined once, on first use): ``extract`` reads one batch of files and
+    returns ``(per-file metadata, per-file frame arrays)`` as two objects, so the driver fetches only
+    the first; ``write`` writes one shard, fetching its members' arrays from the object store."""
+    if not _REMOTE:
         ray = import_ray()
 
-        @ray.remote(max_retries=3)
+        @ray.remote(num_returns=2, max_retries=3)
         def extract_batch(tasks):
             from ..index import _extract
 
-            return [_extract(task) for task in tasks]
+            items = [_extract(task) for task in tasks]
+            return [(rel, fields, error) for rel, fields, _, error in items], [arrays for _, _, arrays, _ in items]
 
-        _REMOTE["extract"] = extract_batch
-    return _REMOTE["extract"]
+        @ray.remote(max_retries=2)
+        def write_shard_task(out, name, data_dir, settings, members):
+            from .shards import write_shard
+
+            refs = list({src[1] for _, src in members if src[0] == "ray"})
+            fetched = dict(zip(refs, ray.get(refs)))
+            members = [(e, ("arrays", fetched[src[1]][src[2]]) if src[0] == "ray" else src) for e, src in members]
+            return write_shard(out, name, data_dir, settings, members)
+
+        _REMOTE.update(extract=extract_batch, write=write_shard_task)
+    return _REMOTE[kind]
 
 
-def ray_extract(batch_files: int = BATCH_FILES, cluster: RayCluster | None = None):
-    """An executor for :func:`shards.build_sharded_index` running batches of files as Ray tasks;
-    ``cluster`` is entered only when there is a file to read (a no-change run starts no Ray)."""
-    def run(tasks, progress, done, total):
-        ray = import_ray()
+class RayEngine:
+    """The engine of :func:`shards.build_sharded_index` on a Ray cluster: files read by Ray tasks
+    (``batch_files`` per task, large files first), their frame arrays left in the cluster's object
+    store (source ``("ray", ref, position)``) and read there by one shard-writing task per changed
+    shard. The driver holds only the entries. ``cluster`` is entered only when there is work."""
+
+    def __init__(self, cluster: RayCluster | None = None, batch_files: int = BATCH_FILES):
+        self.cluster = cluster
+        self.batch_files = max(1, batch_files)
+
+    def _start(self):
+        if self.cluster is not None:
+            self.cluster.__enter__()
+        return import_ray()
+
+    def extract(self, tasks, progress, done, total) -> dict:
         if not tasks:
             return {}
-        if cluster is not None:
-            cluster.__enter__()
-        remote = _remote_extract()
+        ray = self._start()
+        remote = _remote("extract")
         tasks = sorted(tasks, key=lambda t: -_size(t[0]))  # large files first: no long tail
-        batches = [tasks[i:i + batch_files] for i in range(0, len(tasks), max(1, batch_files))]
-        pending = {remote.remote(batch): batch for batch in batches}
+        pending = {}
+        for i in range(0, len(tasks), self.batch_files):
+            batch = tasks[i:i + self.batch_files]
+            meta, arrays = remote.remote(batch)
+            pending[meta] = (batch, arrays)
         results = {}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
-                batch = pending.pop(ref)
+                batch, arrays = pending.pop(ref)
                 try:
                     items = ray.get(ref)
                 except ray.exceptions.RayError as exc:  # retries spent: these files failed, others go on
-                    reason = f"Ray task failed: {type(exc).__name__}"
-                    items = [(rel, None, None, f"{path}: {reason}") for path, rel, _ in batch]
-                for rel, fields, feats, error in items:
-                    results[rel] = (fields, feats) if error is None else (None, error)
+                    items = [(rel, None, f"{path}: Ray task failed: {type(exc).__name__}") for path, rel, _ in batch]
+                for pos, (rel, fields, error) in enumerate(items):
+                    results[rel] = (fields, ("ray", arrays, pos)) if error is None else (None, error)
                     done += 1
                     if progress is not None:
                         progress(done, total, rel)
         return results
 
-    return run
+    def write_shards(self, jobs: list[tuple]) -> list:
+        if not jobs:
+            return []
+        ray = self._start()
+        remote = _remote("write")
+        refs = [remote.remote(*job) for job in jobs]
+        infos = []
+        for ref, job in zip(refs, jobs):
+            try:
+                infos.append(ray.get(ref))
+            except ray.exceptions.RayTaskError as exc:
+                cause = getattr(exc, "cause", None)
+                reason = cause.reason if isinstance(cause, MocapError) else f"{type(cause).__name__}: {cause}"
+                raise MocapError(f"shard {job[1]}: writing failed: {reason}".splitlines()[0]) from None
+            except ray.exceptions.RayError as exc:
+                raise MocapError(f"shard {job[1]}: writing failed ({type(exc).__name__}); the previous "
+                                 "index is intact") from None
+        return infos
 
 
 def _size(path: str) -> int:
@@ -138,13 +181,14 @@ def _size(path: str) -> int:
 
 
 def build_with_ray(data_dir, out=None, *, address=None, num_cpus=None, **kwargs):
-    """``mocapsphere index DATA --engine ray``: :func:`shards.build_sharded_index` on a Ray cluster."""
+    """``mocapsphere index DATA --engine ray``: :func:`shards.build_sharded_index` on a Ray cluster
+    (started, or connected to, only when a file must be read or a shard written)."""
     from .shards import build_sharded_index
 
     import_ray()  # fail in one line before anything is read when Ray is missing
     cluster = RayCluster(address, num_cpus)
     try:
-        return build_sharded_index(data_dir, out, extract=ray_extract(cluster=cluster), **kwargs)
+        return build_sharded_index(data_dir, out, engine=RayEngine(cluster), **kwargs)
     finally:
         cluster.__exit__(None, None, None)
 

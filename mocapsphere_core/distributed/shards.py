@@ -22,8 +22,12 @@ Incremental: a file stays in the shard it was assigned to; only new or changed f
 again, only shards whose members changed are rewritten, and new files top up the last shard, then
 open new ones of at most ``shard_frames`` frames.
 
-Nothing here imports Ray: the per-file work is passed in as an executor (:data:`Extract`), local
-processes by default, Ray tasks from :mod:`.ray_engine`.
+Nothing here imports Ray: the work is passed in as an engine (:class:`LocalEngine` by default, Ray
+tasks from :mod:`.ray_engine`) with two operations: read files (``extract``) and write shards
+(``write_shards``). A motion's frame arrays reach the shard writer as a *source*: ``("arrays",
+{name: rows})`` in memory, ``("shard", folder, i)`` motion ``i`` of an existing shard folder (read
+by the writer, so an incremental run never moves unchanged data through the driver), or an
+engine's own kind (Ray: an object in the cluster's object store, never fetched by the driver).
 """
 
 from __future__ import annotations
@@ -53,9 +57,8 @@ SHARDS_DIR = "shards"
 #: Default shard size: what one query core answers in ~0.3 s (docs/scale.md), 384 MB of float32.
 DEFAULT_SHARD_FRAMES = 4_000_000
 
-#: ``extract(tasks, progress, done, total) -> {rel: (fields, {array: rows}) | (None, error)}``: reads the
-#: files of ``tasks`` (``index._extract`` tasks), calling ``progress(done, total, rel)`` per file.
-Extract = Callable[[list, Progress | None, int, int], dict]
+#: One motion for a shard writer: its entry and where its frame arrays are (see the module docstring).
+Member = tuple[IndexEntry, tuple]
 
 
 @dataclass
@@ -203,12 +206,26 @@ def load_sharded(path: str | Path, *, mmap: bool = True, verify: bool = True) ->
 
 # -- building ---------------------------------------------------------------------------------------
 
-def _local_extract(workers: int | None) -> Extract:
-    return lambda tasks, progress, done, total: _run_tasks(tasks, workers, progress, done, total)
+class LocalEngine:
+    """Files read by local processes (``index._run_tasks``), shards written by this process."""
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers
+
+    def extract(self, tasks: list, progress: Progress | None, done: int, total: int) -> dict:
+        """``{rel: (entry fields, source) | (None, error)}`` for ``index._extract`` tasks, calling
+        ``progress(done, total, rel)`` per file."""
+        results = _run_tasks(tasks, self.workers, progress, done, total)
+        return {rel: (fields, ("arrays", value) if fields is not None else value)
+                for rel, (fields, value) in results.items()}
+
+    def write_shards(self, jobs: list[tuple]) -> list[ShardInfo]:
+        """Write every ``(out, name, data_dir, settings, members)`` job (:func:`write_shard`)."""
+        return [write_shard(*job) for job in jobs]
 
 
 def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str]]:
-    """``({rel: (shard name, entry, {array: (frames, k) rows})}, old shard names)`` of the existing
+    """``({rel: (shard name, entry, ("shard", folder, i))}, old shard names)`` of the existing
     catalogue when it is for the same library and settings (frame arrays included), else empty. A
     shard that no longer verifies (any of its arrays) contributes nothing: its files are read again."""
     try:
@@ -221,12 +238,13 @@ def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str
     for shard in catalogue.shards:
         try:
             index = load_shard(catalogue, shard)
-            arrays = {name: index.array(name) for name in FRAME_ARRAYS}  # verifies each one
+            for name in FRAME_ARRAYS:
+                index.array(name)  # verifies each one (a shard missing an array is read again)
         except MocapError:
             continue
+        folder = str(catalogue.shard_dir(shard))
         for i, entry in enumerate(index.entries):
-            lo, hi = index.starts[i], index.starts[i + 1]
-            old[entry.path] = (shard.name, entry, {name: a[lo:hi] for name, a in arrays.items()})
+            old[entry.path] = (shard.name, entry, ("shard", folder, i))
     return old, [s.name for s in catalogue.shards]
 
 
@@ -274,13 +292,27 @@ def assign_shards(frames: dict[str, int], previous: dict[str, str], shard_frames
     return {name: sorted(members) for name, members in sorted(groups.items())}
 
 
-def _write_shard(out: Path, name: str, data_dir: Path, settings: dict,
-                 members: list[tuple[IndexEntry, dict]]) -> ShardInfo:
-    """Write one shard (entries with their ``{array: rows}``) to a fresh folder (atomic:
+def _resolve(source: tuple, opened: dict) -> dict:
+    """``{array: rows}`` of one member's source (``arrays`` or ``shard``; engines resolve their own)."""
+    if source[0] == "arrays":
+        return source[1]
+    if source[0] == "shard":
+        _, folder, i = source
+        if folder not in opened:  # verified by the driver under the lock just before
+            opened[folder] = load_index(folder, verify=False)
+        index = opened[folder]
+        return {n: index.motion_array(n, i) for n in index.array_names}
+    raise MocapError(f"unknown frame-array source {source[0]!r}")
+
+
+def write_shard(out: Path, name: str, data_dir: Path, settings: dict, members: list[Member]) -> ShardInfo:
+    """Write one shard (its members' entries and frame arrays) to a fresh folder (atomic:
     ``write_index``) and describe it for the catalogue."""
+    out = Path(out)
     rel_folder = f"{SHARDS_DIR}/{name}-{uuid.uuid4().hex[:12]}"
     folder = out / rel_folder
-    members = sorted(members, key=lambda m: m[0].path)
+    opened: dict = {}
+    members = sorted(((e, _resolve(src, opened)) for e, src in members), key=lambda m: m[0].path)
     entries = [e for e, _ in members]
     arrays = {n: _stack(n, [a[n] for _, a in members]) for n in members[0][1]}
     index = LibraryIndex(data_dir, folder, entries, arrays, _row_starts(entries), [], settings)
@@ -310,7 +342,7 @@ def write_catalogue(out: Path, data_dir: Path, settings: dict, shard_frames: int
 
 
 def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
-                        shard_frames: int = DEFAULT_SHARD_FRAMES, extract: Extract | None = None,
+                        shard_frames: int = DEFAULT_SHARD_FRAMES, engine=None,
                         workers: int | None = None, progress: Progress | None = None,
                         frame_time: float | None = None, include_tpose: bool = False,
                         skeletons: str | Path | None = None, lock_timeout: float = 600.0) -> Catalogue:
@@ -319,7 +351,7 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
     Args:
         out: the sharded index folder; default :func:`default_sharded_dir`.
         shard_frames: most frames per new shard.
-        extract: the executor reading files (:data:`Extract`); default local processes (``workers``).
+        engine: reads files and writes shards (:class:`LocalEngine` of ``workers`` processes by default).
         progress, frame_time, include_tpose, skeletons, lock_timeout: as for ``index.build_index``.
     Returns:
         The new catalogue (failed files in ``errors``; the good ones are indexed).
@@ -332,12 +364,12 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
     out = Path(out) if out is not None else default_sharded_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
     settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons)
-    extract = extract or _local_extract(workers)
+    engine = engine or LocalEngine(workers)
     root = data_dir.resolve()
     with _Lock(out, lock_timeout):
         old, old_names = _previous(out, data_dir, settings)
         files = find_bvh_files(data_dir, skip=out)
-        members: dict[str, tuple[IndexEntry, dict]] = {}
+        members: dict[str, Member] = {}
         tasks, errors = [], []
         for path in files:
             rel = path.relative_to(data_dir).as_posix()
@@ -345,7 +377,7 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
                 members[rel] = old[rel][1:]
             else:
                 tasks.append((str(path), rel, settings))
-        results = extract(tasks, progress, len(members), len(files))
+        results = engine.extract(tasks, progress, len(members), len(files))
         reread = set()
         for _, rel, _ in tasks:
             fields, value = results.get(rel, (None, "not read"))
@@ -359,14 +391,16 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
         groups = assign_shards({rel: m[0].frames for rel, m in members.items()}, previous, shard_frames,
                                old_names)
         kept = _kept_shards(out, old_names)
-        shards = []
+        shards, jobs = {}, []
         for name, rels in groups.items():
             before = {rel for rel, (s, _, _) in old.items() if s == name}
             if name in kept and before == set(rels) and not reread & set(rels):
-                shards.append(kept[name])  # untouched: the same folder, the same checksum
+                shards[name] = kept[name]  # untouched: the same folder, the same checksum
             else:
-                shards.append(_write_shard(out, name, root, settings, [members[r] for r in rels]))
-        del members, old, results
+                jobs.append((out, name, root, settings, [members[r] for r in rels]))
+        shards.update((info.name, info) for info in engine.write_shards(jobs))
+        shards = [shards[name] for name in groups]
+        del members, old, results, jobs
         write_catalogue(out, root, settings, shard_frames, shards, errors)
     return load_catalogue(out)
 
@@ -397,8 +431,8 @@ def split_index(index_path: str | Path, out: str | Path | None = None, *,
 
         def rows(i):
             return {n: a[index.starts[i]:index.starts[i + 1]] for n, a in arrays.items()}
-        shards = [_write_shard(out, name, index.data_dir, index.settings,
-                               [(index.entries[number[r]], rows(number[r])) for r in rels])
+        shards = [write_shard(out, name, index.data_dir, index.settings,
+                              [(index.entries[number[r]], ("arrays", rows(number[r]))) for r in rels])
                   for name, rels in groups.items()]
         write_catalogue(out, index.data_dir, index.settings, shard_frames, shards, list(index.errors))
     return load_catalogue(out)
