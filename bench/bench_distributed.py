@@ -56,17 +56,23 @@ def make_library(work: Path, copies: int) -> Path:
 
 
 def timed_subprocess(argv: list[str]) -> dict:
-    """Run a command; wall seconds and the CPU seconds of it and all its children."""
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
-    start = time.perf_counter()
-    proc = subprocess.run(argv, capture_output=True, text=True)
-    wall = time.perf_counter() - start
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    """Run a command; its wall seconds, and from ``os.wait4`` the CPU seconds and peak RSS of it and
+    the children it reaped (for the Ray command: the driver, not Ray's workers, which raylet reaps)."""
+    import tempfile
+
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen(argv, stdout=out, stderr=err, text=True)
+        _, status, usage = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0)
+        err.seek(0)
+        stdout, stderr = out.read(), err.read()
     if proc.returncode not in (0, 1):
-        sys.exit(f"{' '.join(argv)} failed:\n{proc.stderr[-2000:]}")
-    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return {"wall_s": wall, "cpu_s": cpu, "out": proc.stdout.strip().splitlines()[-1],
-            "rss_mib": after.ru_maxrss / 1024.0}
+        sys.exit(f"{' '.join(argv)} failed:\n{stderr[-2000:]}")
+    return {"wall_s": wall, "cpu_s": usage.ru_utime + usage.ru_stime, "rss_mib": usage.ru_maxrss / 1024.0,
+            "out": stdout.strip().splitlines()[-1]}
 
 
 def median_ms(values) -> float:
@@ -103,10 +109,11 @@ def main() -> None:
                                              "--shard-frames", str(args.shard_frames), "--out", str(sharded_dir),
                                              "--quiet"])
     print(f"\nindex, single process ({args.cpus} workers): {single_build['wall_s']:.1f} s wall, "
-          f"{single_build['cpu_s']:.1f} CPU-s, peak RSS {single_build['rss_mib']:.0f} MiB   [{single_build['out']}]")
+          f"{single_build['cpu_s']:.1f} CPU-s, peak RSS {single_build['rss_mib']:.0f} MiB (largest process)   "
+          f"[{single_build['out']}]")
     print(f"index, Ray (local cluster on all {os.cpu_count()} CPUs): {ray_build['wall_s']:.1f} s wall "
-          f"(the CPU of Ray's workers is not counted: raylet reaps them), peak RSS of the largest process "
-          f"waited for (the driver) {ray_build['rss_mib']:.0f} MiB   [{ray_build['out']}]")
+          f"(Ray's workers' CPU not counted: raylet reaps them), driver peak RSS {ray_build['rss_mib']:.0f} MiB   "
+          f"[{ray_build['out']}]")
 
     # -- queries --------------------------------------------------------------------------------
     single = load_index(single_dir)
