@@ -41,11 +41,13 @@ def cluster():
 
 
 @pytest.fixture(scope="module")
-def indexes(cluster, cmu_dir, tmp_path_factory):
+def indexes(cmu_dir, tmp_path_factory, request):
     """``(single-process index, sharded index folder)`` of the CMU sample; the sharded one built
-    through the CLI with ``--engine ray`` (Ray tasks read the files)."""
+    through the CLI with ``--engine ray`` (Ray tasks read the files). The single-process index is
+    built first: its worker processes fork, which a process holding Ray's threads should not."""
     root = tmp_path_factory.mktemp("ray_indexes")
     single = build_index(cmu_dir, root / "single", workers=2)
+    request.getfixturevalue("cluster")
     assert main(["index", str(cmu_dir), "--engine", "ray", "--shard-frames", str(SHARD_FRAMES),
                  "--out", str(root / "sharded"), "--quiet"]) == 0
     return single, root / "sharded"
