@@ -229,3 +229,16 @@ def test_shard_by_shard_answers_equal_one_process(tmp_path, small_library, cmu_f
             for scale in (None, 0.6, 1.0, 1.7):
                 delta = None if scale is None else scale * local.delta
                 assert json.dumps(shards.to_json(delta)) == json.dumps(local.to_json(delta)), (clip, method, scale)
+
+
+def test_browser_ray_flag_without_ray_says_how_to_install(cmu_dir):
+    script = f"""
+import sys
+sys.modules["ray"] = None  # as if Ray were not installed
+from app.window import main
+sys.exit(main([{str(cmu_dir)!r}, "--ray", "local", "--headless", "--frames", "1"]))
+"""
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1] == \
+        "mocapsphere-browser: the Ray engine needs Ray: pip install 'mocapsphere[ray]'"
