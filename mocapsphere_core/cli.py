@@ -62,14 +62,10 @@ def _notice(message: str) -> None:
 
 
 def _load(args):
-    from .distributed.shards import is_sharded, load_sharded
     from .index import open_index, stale_entries
     from .query import load_query
 
-    if is_sharded(args.index):
-        index = load_sharded(args.index)
-    else:
-        index = open_index(args.index, notice=_notice)  # an old-format index is rebuilt, with one line
+    index = open_index(args.index, notice=_notice)  # an old-format index is rebuilt, with one line
     stale = stale_entries(index)
     if stale:
         print(f"warning: {len(stale)} indexed files changed or vanished since indexing "

@@ -567,7 +567,12 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
 
 def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None, **kwargs) -> LibraryIndex:
     """:func:`load_index`, except that an index of an older format is rebuilt first (same library,
-    same settings), with one line to ``notice``. What the CLI and the app use."""
+    same settings), with one line to ``notice``. What the CLI and the app use. A sharded index
+    (``distributed.shards``: a folder holding ``catalogue.json``) is loaded whole, in this process."""
+    if (Path(path) / "catalogue.json").is_file():
+        from .distributed.shards import load_sharded  # lazy: shards builds on this module
+
+        return load_sharded(path, **kwargs)
     try:
         return load_index(path, **kwargs)
     except OldIndexFormat as exc:

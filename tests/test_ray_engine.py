@@ -104,6 +104,7 @@ def test_killed_actor_is_replaced_and_the_query_repeated(indexes):
     q = load_query(QUERIES[-1])  # walk, the default method
     local = run_query(single, q)
     with RayLibrary(sharded, retries=1) as library:
+        os.kill(library.pids()[0], signal.SIGKILL)  # dies before the query: its start is retried
         remote = library.query(q)
         assert json.dumps(remote.to_json()) == json.dumps(local.to_json())
         pids = library.pids()
