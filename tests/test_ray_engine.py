@@ -183,3 +183,43 @@ def test_ray_incremental_index_rewrites_only_the_changed_shard(cluster, tmp_path
         sorted(Path(s.folder).name for s in second.shards)
     assert (load_sharded(tmp_path / "sh").features == single.features).all()
     assert ray.is_initialized()  # the module's cluster was reused, not shut down
+
+
+def test_shard_failing_its_array_checksum_in_the_actor_is_named(indexes, tmp_path):
+    _, sharded = indexes
+    copy = tmp_path / "copy"
+    shutil.copytree(sharded, copy)
+    victim = load_catalogue(copy).shards[2]
+    matrix = next((copy / victim.folder).glob("features-*.npy"))  # manifest intact: only the actor sees it
+    data = bytearray(matrix.read_bytes())
+    data[-7] ^= 0xFF
+    matrix.write_bytes(bytes(data))
+    with RayLibrary(copy) as library:
+        with pytest.raises(MocapError, match=f"shard {victim.name}: frame array 'features' checksum mismatch"):
+            library.query(load_query(QUERIES[-1]))
+
+
+def test_worker_killed_while_indexing_is_retried(cluster, tmp_path, cmu_files, monkeypatch):
+    """A Ray worker process that dies in the middle of a batch of files: Ray runs the task again
+    and the index is complete and equal to one process's."""
+    from mocapsphere_core.distributed import ray_engine
+
+    lib = tmp_path / "lib" / "bvh"
+    lib.mkdir(parents=True)
+    for f in [f for f in cmu_files if f.name.startswith("02_")][:4]:
+        (lib / f.name).symlink_to(f)
+    real = ray_engine._remote("extract")._function  # the task's plain Python function
+    marker = tmp_path / "killed-once"
+
+    @ray.remote(num_returns=2, max_retries=3)
+    def dying_extract(tasks):
+        if not marker.exists():
+            marker.touch()
+            os._exit(1)  # the worker process dies mid-task, once
+        return real(tasks)
+
+    monkeypatch.setitem(ray_engine._REMOTE, "extract", dying_extract)
+    catalogue = ray_engine.build_with_ray(lib.parent, tmp_path / "sh", shard_frames=3000)
+    assert marker.exists() and catalogue.motions == 4 and not catalogue.errors
+    single = build_index(lib.parent, tmp_path / "single", workers=1)
+    assert (load_sharded(tmp_path / "sh").features == single.features).all()

@@ -364,6 +364,9 @@ class RayLibrary:
                 raise MocapError(f"shard {self.names[i]}: {type(cause).__name__}: {cause}".splitlines()[0]) from None
             except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
                     ray.exceptions.ObjectLostError, ray.exceptions.GetTimeoutError) as exc:
+                created = _creation_error(exc)
+                if created is not None:  # the shard itself is bad: a new actor would fail the same way
+                    raise MocapError(created) from None
                 failures.append(type(exc).__name__)
             if attempt == self.retries:
                 break
@@ -379,6 +382,18 @@ class RayLibrary:
             ref = getattr(self.actors[i], method).remote(*args)
         raise MocapError(f"shard {self.names[i]}: its actor failed ({', '.join(failures)}) "
                          f"after {self.retries} retr{'y' if self.retries == 1 else 'ies'}; no result returned")
+
+
+def _creation_error(exc) -> str | None:
+    """The MocapError message of an actor that died in its constructor (its shard failed to load,
+    e.g. a checksum), from Ray's error text; None for any other death."""
+    text = getattr(exc, "error_msg", None) or str(exc)
+    if "creation task" not in text:
+        return None
+    for line in reversed(text.splitlines()):
+        if "MocapError: " in line:
+            return line.split("MocapError: ", 1)[1].strip()
+    return None
 
 
 #: Actor methods that read the kept query: a None answer means "repeat the query on this actor".
