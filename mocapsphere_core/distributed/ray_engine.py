@@ -282,7 +282,10 @@ class RayLibrary:
         self.shards = [load_shard(self.catalogue, shard, verify=False) for shard in self.catalogue.shards]
         self.retries = retries
         self.timeout = timeout
-        self._actor_class = self.ray.remote(max_restarts=0, max_task_retries=0)(ShardActor)
+        # Replacement is ours (a new actor repeats the query), not Ray's; SPREAD puts the actors on
+        # as many nodes as there are, so the shards' pages and the work are spread too.
+        self._actor_class = self.ray.remote(max_restarts=0, max_task_retries=0,
+                                            scheduling_strategy="SPREAD")(ShardActor)
         self.names = [s.name for s in self.catalogue.shards]
         self.actors = [self._new_actor(n) for n in self.names]
         self._query = None  # (query id, query dict, source, clip features ref) to repeat on a new actor
