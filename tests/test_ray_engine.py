@@ -223,3 +223,15 @@ def test_worker_killed_while_indexing_is_retried(cluster, tmp_path, cmu_files, m
     assert marker.exists() and catalogue.motions == 4 and not catalogue.errors
     single = build_index(lib.parent, tmp_path / "single", workers=1)
     assert (load_sharded(tmp_path / "sh").features == single.features).all()
+
+
+def test_unreachable_cluster_address_fails_in_one_line_without_hanging(indexes):
+    import subprocess
+    import sys
+
+    _, sharded = indexes
+    proc = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(sharded), str(QUERIES[-1]),
+                           "--engine", "ray", "--address", "127.0.0.1:1"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == ["mocapsphere: cannot reach the Ray cluster at 127.0.0.1:1: "
+                                                "Connection refused"]

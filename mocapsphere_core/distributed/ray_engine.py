@@ -62,6 +62,7 @@ class RayCluster:
         if not ray.is_initialized():
             kwargs = dict(log_to_driver=False, include_dashboard=False, logging_level=logging.WARNING)
             if self.address:
+                _check_reachable(self.address)
                 kwargs["address"] = self.address
             else:
                 kwargs["num_cpus"] = self.num_cpus
@@ -77,6 +78,21 @@ class RayCluster:
         if self.owned:
             import_ray().shutdown()
             self.owned = False
+
+
+def _check_reachable(address: str, timeout: float = 5.0) -> None:
+    """A one-line MocapError unless ``host:port`` (or ``ray://host:port``) accepts a TCP connection
+    within ``timeout`` s: Ray itself keeps retrying an unreachable address for minutes."""
+    import socket
+
+    target = address.split("://", 1)[-1]
+    host, _, port = target.rpartition(":")
+    if not host or not port.isdigit():
+        return  # "auto" and other forms: left to Ray
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as exc:
+        raise MocapError(f"cannot reach the Ray cluster at {address}: {exc.strerror or exc}") from None
 
 
 # -- indexing ---------------------------------------------------------------------------------------
