@@ -165,6 +165,10 @@ def test_split_then_query_in_one_process_via_cli(tmp_path, small_library, capsys
         assert main(["query", str(tmp_path / index), str(WALK), "--json"]) == 0
         outputs.append(capsys.readouterr().out)
     assert outputs[0] == outputs[1] and json.loads(outputs[0])["results"]
+    calls, written = [], []  # indexing the library into the split index continues it: nothing read
+    before = load_catalogue(tmp_path / "sh").shards
+    again = build_sharded_index(lib, tmp_path / "sh", shard_frames=2500, engine=_CountingEngine(calls, written))
+    assert calls == [[]] and written == [[]] and again.shards == before
     with pytest.raises(MocapError, match="folder of its own"):
         split_index(tmp_path / "single", tmp_path / "single")
 
