@@ -13,8 +13,9 @@ from dataclasses import dataclass
 from functools import cached_property
 import numpy as np
 
-from ..cover import check_delta
+from ..cover import check_delta, row_norms_sq
 from ..errors import MocapError
+from ..protocols import IndexLike
 from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
 SIMILAR = "similar"
@@ -46,7 +47,7 @@ class QueryClip:
     ``features`` may be given by the caller (the app and evaluate already hold them).
     """
 
-    def __init__(self, index, query, features=None):
+    def __init__(self, index: IndexLike, query, features=None):
         self.query = query
         self.index = index
         self.entry = index.find(query.clip)
@@ -100,6 +101,12 @@ class QueryClip:
         return [arr[np.asarray(f, dtype=np.intp)] for f in self.query.key_poses]
 
 
+def features_row_sq(index) -> np.ndarray:
+    """``(total_frames,)`` float32 ``||f||^2`` of the index's features, computed once per index object
+    (query-independent; the distance kernel adds it after its minimum over centres)."""
+    return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
+
+
 @dataclass
 class _Pass:
     """One delta's threshold pass over the whole index (global rows): ``rows (c,)`` covered rows and
@@ -130,7 +137,7 @@ class CoverResult:
 
     method = ""
 
-    def __init__(self, index, query, poses: int, delta: float, auto_delta: float | None = None):
+    def __init__(self, index: IndexLike, query, poses: int, delta: float, auto_delta: float | None = None):
         self.index = index
         self.query = query
         self.entries = list(index.entries)
@@ -145,8 +152,9 @@ class CoverResult:
 
     # -- what a method provides ---------------------------------------------------------------
 
-    def covered(self, delta: float) -> tuple[np.ndarray, np.ndarray]:
-        """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``."""
+    def covered(self, delta: float) -> tuple:
+        """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``; a method
+        that has gathered their motions already may return ``(rows, labels, motion (c,))``."""
         raise NotImplementedError
 
     def closeness(self, delta: float, rows: np.ndarray, labels: np.ndarray) -> np.ndarray:
@@ -192,8 +200,9 @@ class CoverResult:
     def _pass(self, delta: float) -> _Pass:
         """The one threshold pass at ``delta`` (cached for the last delta)."""
         if self._pass_cache[0] != delta:
-            rows, labels = self.covered(delta)
-            values, rs, re_, motion = simplify_covered(rows, labels, self._row_motion[rows])
+            out = self.covered(delta)
+            rows, labels = out[0], out[1]
+            values, rs, re_, motion = simplify_covered(rows, labels, out[2] if len(out) > 2 else self._row_motion[rows])
             self._pass_cache = (delta, _Pass(rows, labels, values, rs, re_, motion))
         return self._pass_cache[1]
 
