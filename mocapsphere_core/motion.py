@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import BvhMotion, read_bvh
+from .bvh import BvhMotion
 from .errors import MocapError
 from .features import limb_features
 from .kinematics import world_positions
@@ -53,8 +53,9 @@ class Motion:
 
 def load_motion(path: str | Path, *, frame_time: float | None = None,
                 skeletons: Iterable[SkeletonKind] = (), include_tpose: bool = False,
-                positions: bool = True) -> Motion:
-    """Read a BVH file and compute what retrieval and display need.
+                positions: bool = True, asf: str | Path | None = None) -> Motion:
+    """Read a motion file (BVH or AMC, optionally ``.gz``) and compute what retrieval and
+    display need. An AMC becomes an equivalent BVH (:mod:`.asf`); ``asf`` is its ``--asf``.
 
     Args:
         frame_time: seconds per frame overriding the file's (a per-library setting).
@@ -64,7 +65,9 @@ def load_motion(path: str | Path, *, frame_time: float | None = None,
             features need (faster indexing) and leaves ``positions`` holding just those,
             ordered as ``roles.feature_joints()``.
     """
-    bvh = read_bvh(path, frame_time=frame_time)
+    from .readers import read_motion_file  # readers -> asf -> bvh; kept out of import time
+
+    bvh = read_motion_file(path, frame_time=frame_time, asf=asf)[1]
     return motion_from_bvh(bvh, skeletons=skeletons, include_tpose=include_tpose, positions=positions)
 
 
@@ -72,8 +75,7 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
                     include_tpose: bool = False, positions: bool = True) -> Motion:
     """The :class:`Motion` of an already parsed file (see :func:`load_motion`)."""
     path = bvh.path
-    hier = bvh.hierarchy
-    roles = detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path)
+    roles = _roles(bvh, skeletons, path)
     if bvh.num_frames == 0:
         raise MocapError("no frames", path)
     if positions:
@@ -85,3 +87,22 @@ def motion_from_bvh(bvh: BvhMotion, *, skeletons: Iterable[SkeletonKind] = (),
         features = limb_features(world, roles.subset(joints), path)
     first = 1 if roles.synthetic_first_frame and not include_tpose and bvh.num_frames > 1 else 0
     return Motion(path, bvh, roles, world, features, bvh.frame_time, first)
+
+
+def _roles(bvh: BvhMotion, skeletons, path) -> SkeletonRoles:
+    """The table's roles; for the fallback also the rest pose (OFFSETs with position channels
+    from frame 0) and frame 0's world positions (computed only when the table has no entry)."""
+    from .skeleton_detect import rest_offsets
+
+    hier = bvh.hierarchy
+    if not bvh.num_frames:
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=hier.offsets)
+    rest = rest_offsets(hier.offsets, hier.channels, bvh.motion[0])
+    try:
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=rest)
+    except MocapError as first:
+        if not first.reason.startswith("not a human skeleton"):
+            raise
+        one = BvhMotion(bvh.path, hier, bvh.frame_time, bvh.motion[:1])
+        pose = world_positions(one)[0]
+        return detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path, offsets=rest, pose=pose)

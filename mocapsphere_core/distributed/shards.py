@@ -46,6 +46,7 @@ import numpy as np
 
 from ..errors import MocapError
 from ..frame_arrays import FRAME_ARRAYS
+from ..skeletons import load_role_table
 from ..index import (IndexEntry, IndexError_, LibraryIndex, Progress, _fsync_dir, _fsync_write, _Lock,
                      _row_starts, _run_tasks, _sha1_file, default_index_dir, find_bvh_files,
                      index_settings, load_index, write_index)
@@ -345,14 +346,16 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
                         shard_frames: int = DEFAULT_SHARD_FRAMES, engine=None,
                         workers: int | None = None, progress: Progress | None = None,
                         frame_time: float | None = None, include_tpose: bool = False,
-                        skeletons: str | Path | None = None, lock_timeout: float = 600.0) -> Catalogue:
+                        skeletons: str | Path | None = None, fps_table: str | Path | None = None,
+                        asf: str | Path | None = None, lock_timeout: float = 600.0) -> Catalogue:
     """Index every BVH file below ``data_dir`` into shards, re-reading only new or changed files.
 
     Args:
         out: the sharded index folder; default :func:`default_sharded_dir`.
         shard_frames: most frames per new shard.
         engine: reads files and writes shards (:class:`LocalEngine` of ``workers`` processes by default).
-        progress, frame_time, include_tpose, skeletons, lock_timeout: as for ``index.build_index``.
+        progress, frame_time, include_tpose, skeletons, fps_table, asf, lock_timeout: as for
+            ``index.build_index`` (the settings are the same, so a split index continues).
     Returns:
         The new catalogue (failed files in ``errors``; the good ones are indexed).
     """
@@ -363,7 +366,10 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
         raise MocapError(f"--shard-frames must be a positive number of frames, got {shard_frames}")
     out = Path(out) if out is not None else default_sharded_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons)
+    settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons,
+                              fps_table=fps_table, asf=asf)
+    if skeletons:
+        load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     engine = engine or LocalEngine(workers)
     root = data_dir.resolve()
     with _Lock(out, lock_timeout):
