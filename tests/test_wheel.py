@@ -120,5 +120,7 @@ def test_runtime_dependencies_are_what_runtime_code_imports():
                     top = name.split(".")[0]
                     if top not in sys.stdlib_module_names and top not in local:
                         found.add(dist_name.get(top, top))
-    declared = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["dependencies"]
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    # The [ray] extra: imported only lazily, by mocapsphere_core/distributed/ray_engine.py.
+    declared = project["dependencies"] + project["optional-dependencies"]["ray"]
     assert found == {re.split(r"[<>=!~ ]", d)[0].lower() for d in declared}
