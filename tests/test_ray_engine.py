@@ -22,6 +22,7 @@ from mocapsphere_core.distributed.ray_engine import RayCluster, RayLibrary
 from mocapsphere_core.distributed.shards import load_catalogue, load_sharded
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.index import build_index
+from mocapsphere_core.methods import DEFAULT_METHOD, METHODS
 from mocapsphere_core.query import load_query, run_query
 
 REPO = Path(__file__).resolve().parents[1]
@@ -54,8 +55,9 @@ def indexes(cmu_dir, tmp_path_factory, request):
 
 
 def _queries():
+    """Every example query under every registered method (the paper's and the default included)."""
     for path in QUERIES:
-        for method in ("paper", "robust"):
+        for method in sorted(METHODS):
             q = load_query(path)
             q.method = method
             yield q
@@ -143,7 +145,6 @@ def test_browser_query_function_gives_the_one_process_matches_and_labels(indexes
     """The browser's --ray path: Match objects (entry numbers of the browser's own index, unrounded
     scores) and per-motion cover labels equal to the one-process result's."""
     from mocapsphere_core.distributed.ray_engine import browser_query_function
-    from mocapsphere_core.methods import DEFAULT_METHOD
 
     single, sharded = indexes
     run = browser_query_function(None, sharded)  # this module's cluster is reused, not shut down

@@ -19,6 +19,7 @@ from mocapsphere_core.distributed.shards import (CATALOGUE, assign_shards, build
                                                  load_catalogue, load_sharded, split_index)
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.index import build_index
+from mocapsphere_core.methods import METHODS
 from mocapsphere_core.query import load_query, run_query
 
 REPO = Path(__file__).resolve().parents[1]
@@ -80,7 +81,7 @@ def test_sharded_build_equals_single_process(tmp_path, small_library):
     together = load_sharded(tmp_path / "sharded")
     assert [e.path for e in together.entries] == [e.path for e in single.entries]
     assert np.array_equal(together.features, single.features)
-    for method in ("paper", "robust"):
+    for method in sorted(METHODS):  # every registered method: the paper's and the default included
         assert _query_json(together, method=method) == _query_json(single, method=method)
 
 
@@ -215,7 +216,6 @@ def test_shard_by_shard_answers_equal_one_process(tmp_path, small_library, cmu_f
     several deltas, with the library's frame-rate override (the clip's frame time then comes from
     the shard holding it, not from its file), and for a clip from outside the library."""
     from mocapsphere_core.distributed.shard_query import LocalShards
-    from mocapsphere_core.methods import DEFAULT_METHOD
 
     lib, chosen = small_library
     frame_time = None if fps is None else 1.0 / fps
@@ -225,7 +225,7 @@ def test_shard_by_shard_answers_equal_one_process(tmp_path, small_library, cmu_f
     shards = LocalShards(tmp_path / "sharded")
     outside = next(f for f in cmu_files if f.name == "07_05.bvh")  # a walk not in the library
     for clip in ("bvh/02_01.bvh", str(outside)):
-        for method in ("paper", DEFAULT_METHOD):
+        for method in sorted(METHODS):
             q = load_query(WALK)
             q.clip, q.method = clip, method
             local = run_query(single, q)
