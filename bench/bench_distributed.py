@@ -164,7 +164,8 @@ def main() -> None:
         library.close()
     # One shard alone in this process, shard after shard (no actor shares a core with another):
     # the per-frame cost of one shard's work, for the scaling model.
-    from mocapsphere_core.distributed.shard_query import LocalShards, clip_owner, clip_payload, ranked_rows, run_on_shard
+    from mocapsphere_core.distributed.shard_query import (LocalShards, clip_owner, clip_payload, ranked_rows,
+                                                          run_on_shard)
     local_shards = LocalShards(sharded_dir)
     alone = {}
     for method in ("paper", DEFAULT_METHOD):
@@ -207,7 +208,8 @@ def main() -> None:
     shard_frames = frames / shards
     for method, ts, tr, own, tsr, trr, ownr in rows:
         print(f"  {method}: one actor's work per million frames of its shard: query "
-              f"{median_ms(own) * 1e6 / shard_frames:.0f} ms, re-threshold {median_ms(ownr) * 1e6 / shard_frames:.0f} ms; "
+              f"{median_ms(own) * 1e6 / shard_frames:.0f} ms, "
+              f"re-threshold {median_ms(ownr) * 1e6 / shard_frames:.0f} ms; "
               f"single process: query {median_ms(ts) * per_m:.0f} ms, re-threshold {median_ms(tsr) * per_m:.0f} ms")
     for method, (tq, tr) in alone.items():
         print(f"  {method}: every shard alone in one process, one after another (walk query): query "
