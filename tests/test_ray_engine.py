@@ -236,3 +236,18 @@ def test_unreachable_cluster_address_fails_in_one_line_without_hanging(indexes):
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == ["mocapsphere: cannot reach the Ray cluster at 127.0.0.1:1: "
                                                 "Connection refused"]
+
+
+def test_actor_replaced_after_reindexing_never_mixes_versions(indexes, tmp_path):
+    """A session pins the shard versions it opened: when the index is rebuilt under it and an actor
+    must be replaced, the new actor refuses the changed shard instead of answering from it."""
+    _, sharded = indexes
+    copy = tmp_path / "copy"
+    shutil.copytree(sharded, copy)
+    with RayLibrary(copy) as library:
+        remote = library.query(load_query(QUERIES[-1]))
+        victim = library.catalogue.shards[1]
+        shutil.rmtree(copy / victim.folder)  # as a re-index removes a replaced shard's old folder
+        os.kill(library.pids()[1], signal.SIGKILL)
+        with pytest.raises(MocapError, match=f"shard {victim.name}: missing"):
+            remote.to_json()

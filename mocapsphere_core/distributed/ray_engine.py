@@ -26,12 +26,13 @@ import os
 import resource
 import time
 import uuid
+from dataclasses import asdict
 from pathlib import Path
 
 from ..errors import MocapError
 from . import RAY_INSTALL_HINT
 from .shard_query import clip_owner, clip_payload, merge_answers, ranked_rows, run_on_shard
-from .shards import load_catalogue, load_shard
+from .shards import ShardInfo, load_catalogue, load_shard, load_shard_at
 
 #: Files per indexing task: enough to amortise a task's ~ms overhead, small enough to balance.
 BATCH_FILES = 8
@@ -215,13 +216,10 @@ class ShardActor:
     """One shard's state on a Ray worker: the shard index (memory-mapped) and the last query's result
     (its per-frame distances), so a new delta is a threshold pass. Wrapped by ``ray.remote``."""
 
-    def __init__(self, catalogue_path: str, shard_name: str):
-        catalogue = load_catalogue(catalogue_path)
-        shard = next((s for s in catalogue.shards if s.name == shard_name), None)
-        if shard is None:
-            raise MocapError(f"shard {shard_name}: not in the catalogue", catalogue.path)
-        self.name = shard_name
-        self.index = load_shard(catalogue, shard)
+    def __init__(self, root: str, shard: dict):
+        info = ShardInfo(**shard)  # the version the driver opened, checksum included
+        self.name = info.name
+        self.index = load_shard_at(root, info)
         self.query_id = None
         self.result = None
         self.seconds = {}  # method -> seconds of its last call's own work (benchmarks: cluster overhead)
@@ -311,7 +309,8 @@ class RayLibrary:
         return self.catalogue.data_dir
 
     def _new_actor(self, name: str):
-        return self._actor_class.remote(str(self.catalogue.path), name)
+        shard = next(s for s in self.catalogue.shards if s.name == name)
+        return self._actor_class.remote(str(self.catalogue.path), asdict(shard))
 
     def close(self) -> None:
         for actor in self.actors:

@@ -158,7 +158,14 @@ def load_shard(catalogue: Catalogue, shard: ShardInfo, *, mmap: bool = True, ver
         MocapError: ``shard NAME: ...`` when its manifest's checksum differs from the catalogue's,
             or the shard itself is missing, truncated or corrupt.
     """
-    folder = catalogue.shard_dir(shard)
+    return load_shard_at(catalogue.path, shard, mmap=mmap, verify=verify)
+
+
+def load_shard_at(root: str | Path, shard: ShardInfo, *, mmap: bool = True, verify: bool = True) -> LibraryIndex:
+    """:func:`load_shard` given the sharded index folder ``root`` and the shard's description as a
+    catalogue named it (a Ray actor pins the version its driver opened: a shard re-indexed since
+    fails its checksum or is gone, never silently mixed with the others' version)."""
+    folder = Path(root) / shard.folder
     try:
         actual = _sha256_file(folder / "manifest.json")
     except OSError:
