@@ -98,6 +98,11 @@ def test_cli_query_engine_ray_matches_single_process(indexes, capsys):
         want = capsys.readouterr().out
         assert main(["query", str(sharded), str(path), "--json", "--engine", "ray"]) == 0
         assert capsys.readouterr().out == want
+        for delta in ([], ["--delta", "0.9"]):  # the ranked table too, byte for byte
+            assert main(["query", str(single.path), str(path), *delta]) == 0
+            want = capsys.readouterr().out
+            assert main(["query", str(sharded), str(path), "--engine", "ray", *delta]) == 0
+            assert capsys.readouterr().out == want and "similar" in want
         assert ray.is_initialized()  # the CLI reused this cluster and did not shut it down
 
 

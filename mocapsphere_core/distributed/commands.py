@@ -61,24 +61,19 @@ def cmd_index_sharded(args, progress) -> int:
 
 def cmd_query_ray(args) -> int:
     from ..cover import check_delta
-    from ..query import load_query
+    from ..query import format_results_table, load_query
     from .ray_engine import RayCluster, RayLibrary
     from .shards import resolve_sharded
 
     query = load_query(args.query)
     delta = None if args.delta is None else check_delta(args.delta)
     with RayCluster(args.address), RayLibrary(resolve_sharded(args.index)) as library:
-        doc = library.query(query).to_json(delta)
-    if args.json:
-        json.dump(doc, sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        results = doc["results"]
-        print(f"delta {doc['delta']:.4g}: {len(results)} motions retrieved "
-              f"({sum(r['match'] == 'similar' for r in results)} similar) on {len(library.names)} shards")
-        for rank, r in enumerate(results, 1):
-            segs = " ".join(f"{s}-{e}" for s, e in r["segments"])
-            print(f"{rank:>4}  {r['file']}  {r['match']:<12}  {r['score']:6.3f}  {segs}")
+        result = library.query(query)
+        if args.json:
+            json.dump(result.to_json(delta), sys.stdout)
+            sys.stdout.write("\n")
+        else:
+            print(format_results_table(result, delta))
     return 0
 
 

@@ -419,33 +419,33 @@ _KEPT = ("answer", "matches", "labels_for")
 
 
 class RayResult:
-    """A query kept on the actors; ``to_json(delta)`` is one threshold pass per actor plus the merge."""
+    """A query kept on the actors: ``to_json(delta)`` is one threshold pass per actor plus the merge;
+    ``at_delta(delta)`` the merged ``Match`` objects (``entry`` numbered as in the whole library,
+    sorted by path, as ``shards.load_sharded`` and a one-process index number them), so
+    ``query.format_results_table`` prints it as it prints a one-process result."""
 
-    def __init__(self, library: RayLibrary, query_id: str, summary: dict | None = None):
+    def __init__(self, library: RayLibrary, query_id: str, summary: dict | None = None, index=None):
         self.library = library
         self.query_id = query_id
         summary = summary or {}
         self.delta = summary.get("delta")
         self.auto_delta = summary.get("auto_delta")
         self.poses = summary.get("poses")
+        if index is None:  # the whole library's entries, by path
+            self.entries = sorted((e for shard in library.shards for e in shard.entries), key=lambda e: e.path)
+        else:
+            self.entries = list(index.entries)
+        self._entry = {e.path: i for i, e in enumerate(self.entries)}
+
+    def _delta(self, delta) -> float:
+        from ..cover import check_delta
+
+        return self.delta if delta is None else check_delta(delta)
 
     def to_json(self, delta=None) -> dict:
         from ..cover import check_delta
 
         return self.library.answer(self.query_id, None if delta is None else check_delta(delta))
-
-
-class BrowserResult(RayResult):
-    """A :class:`RayResult` with the one-process result interface the browser reads: ``at_delta``
-    (``Match`` objects whose ``entry`` numbers are those of the caller's own index of the same
-    library), ``labels_for(entry, delta)``, ``starts``, ``delta``, ``auto_delta``, ``poses``."""
-
-    def __init__(self, library: RayLibrary, query_id: str, summary: dict, index):
-        super().__init__(library, query_id, summary)
-        self.index = index
-        self.starts = index.starts
-        self._entry = {e.path: i for i, e in enumerate(index.entries)}
-        self._owner = {e.path: k for k, shard in enumerate(library.shards) for e in shard.entries}
 
     def at_delta(self, delta=None):
         import heapq
@@ -465,6 +465,18 @@ class BrowserResult(RayResult):
                                  "re-index both", lib.catalogue.path)
             out.append(Match(**{**fields, "entry": entry}))
         return out
+
+
+class BrowserResult(RayResult):
+    """A :class:`RayResult` with the one-process result interface the browser reads: ``at_delta``
+    (``Match`` objects whose ``entry`` numbers are those of the caller's own index of the same
+    library), ``labels_for(entry, delta)``, ``starts``, ``delta``, ``auto_delta``, ``poses``."""
+
+    def __init__(self, library: RayLibrary, query_id: str, summary: dict, index):
+        super().__init__(library, query_id, summary, index)
+        self.index = index
+        self.starts = index.starts
+        self._owner = {e.path: k for k, shard in enumerate(library.shards) for e in shard.entries}
 
     def labels_for(self, entry_index: int, delta=None):
         path = self.index.entries[entry_index].path
