@@ -67,7 +67,6 @@ def main(argv=None) -> int:
     if args.ray:
         from mocapsphere_core.distributed.ray_engine import browser_query_function, import_ray
         from mocapsphere_core.distributed.shards import resolve_sharded
-        from mocapsphere_core.errors import MocapError
 
         try:
             import_ray()

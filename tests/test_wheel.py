@@ -124,5 +124,6 @@ def test_runtime_dependencies_are_what_runtime_code_imports():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     # Optional extras, imported only where they are used: [video] inside a try, [ray] lazily by
     # mocapsphere_core/distributed/ray_engine.py.
-    declared = project["dependencies"] + project["optional-dependencies"]["video"] + project["optional-dependencies"]["ray"]
+    extras = project["optional-dependencies"]
+    declared = project["dependencies"] + extras["video"] + extras["ray"]
     assert found == {re.split(r"[<>=!~ ]", d)[0].lower() for d in declared}
