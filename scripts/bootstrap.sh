@@ -23,4 +23,4 @@ PYTHON="${PYTHON:-python3}"
 if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
-.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,ray]'
+.venv/bin/python -m pip install -q --disable-pip-version-check -e '.[test,ray,video]'
