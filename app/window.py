@@ -46,6 +46,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--fps-table", help="CSV file,fps of per-file rates (remembered per library)")
     p.add_argument("--skeletons", help="JSON or TOML role table for further skeletons (remembered per library)")
     p.add_argument("--asf", help="ASF skeleton for .amc files (remembered per library)")
+    p.add_argument("--ray", metavar="ADDR", help="run queries on the Ray cluster at ADDR ('local': start one) over "
+                   "DATA_DIR's sharded index (`mocapsphere index DATA_DIR --engine ray`); needs mocapsphere[ray]")
+    p.add_argument("--ray-index", metavar="DIR", help="with --ray: the sharded index folder (default: DATA_DIR's)")
     return p.parse_args(argv)
 
 
@@ -61,6 +64,17 @@ def main(argv=None) -> int:
         print(f"mocapsphere-browser: --ui-scale must be between 0.5 and 4, not {args.ui_scale}", file=sys.stderr)
         return 2
     state = BrowserState(workers=args.workers)
+    if args.ray:
+        from mocapsphere_core.distributed.ray_engine import browser_query_function, import_ray
+        from mocapsphere_core.distributed.shards import resolve_sharded
+
+        try:
+            import_ray()
+            sharded = args.ray_index or resolve_sharded(args.data_dir or ".")
+        except MocapError as exc:
+            print(f"mocapsphere-browser: {exc}", file=sys.stderr)
+            return 2
+        state.core.run_query = browser_query_function(args.ray, sharded)
     if args.no_restore:
         state._restored = state._no_restore = True
     actions = []

@@ -326,6 +326,17 @@ class _Lock:
         self.handle.close()
 
 
+def index_settings(*, frame_time: float | None = None, include_tpose: bool = False,
+                   skeletons: str | Path | None = None, fps_table: str | Path | None = None,
+                   asf: str | Path | None = None) -> dict:
+    """The settings an index is built with (an index is reused only under equal settings)."""
+    return {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
+            "skeletons": str(Path(skeletons).resolve()) if skeletons else None,
+            "arrays": array_signature(),
+            "fps_table": read_fps_table(fps_table) if fps_table else None,
+            "asf": str(Path(asf).resolve()) if asf else None}
+
+
 def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers: int | None = None,
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
@@ -355,11 +366,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         raise MocapError("not a folder", data_dir)
     out = Path(out) if out is not None else default_index_dir(data_dir)
     out.mkdir(parents=True, exist_ok=True)
-    settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
-                "skeletons": str(Path(skeletons).resolve()) if skeletons else None,
-                "arrays": array_signature(),
-                "fps_table": read_fps_table(fps_table) if fps_table else None,
-                "asf": str(Path(asf).resolve()) if asf else None}
+    settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons,
+                              fps_table=fps_table, asf=asf)
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     with _Lock(out, lock_timeout):
@@ -578,7 +586,12 @@ def load_index(path: str | Path, *, mmap: bool = True, verify: bool = True) -> L
 
 def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None, **kwargs) -> LibraryIndex:
     """:func:`load_index`, except that an index of an older format is rebuilt first (same library,
-    same settings), with one line to ``notice``. What the CLI and the app use."""
+    same settings), with one line to ``notice``. What the CLI and the app use. A sharded index
+    (``distributed.shards``: a folder holding ``catalogue.json``) is loaded whole, in this process."""
+    if (Path(path) / "catalogue.json").is_file():
+        from .distributed.shards import load_sharded  # lazy: shards builds on this module
+
+        return load_sharded(path, **kwargs)
     try:
         return load_index(path, **kwargs)
     except OldIndexFormat as exc:
