@@ -37,10 +37,15 @@ def core_imports(path: Path) -> set[str]:
 
 
 MODULES = {module_name(p) for p in CORE.rglob("*.py")}
+# Known and deliberate: `load_index` of a sharded folder hands over to `distributed.shards`, which is
+# built on `index` (a lazy import inside load_index, issue 13). Every other edge must flow one way.
+ALLOWED_BACK_EDGES = {("mocapsphere_core.index", "mocapsphere_core.distributed.shards")}
 
 
 def test_no_import_cycles_in_the_core():
     graph = {module_name(p): core_imports(p) for p in CORE.rglob("*.py")}
+    for a, b in ALLOWED_BACK_EDGES:
+        graph.get(a, set()).discard(b)
     assert "mocapsphere_core.methods" in graph["mocapsphere_core.query"]  # the parse sees imports
     assert "mocapsphere_core.query" in graph["mocapsphere_core.evaluate"]  # ...lazy ones too
     state: dict[str, int] = {}
