@@ -39,9 +39,12 @@ def _progress_printer(stream=sys.stderr):
 
 
 def cmd_index(args) -> int:
+    from .distributed.commands import cmd_index_sharded, wants_shards
     from .index import build_index
     from .index_notes import index_notes
 
+    if wants_shards(args):
+        return cmd_index_sharded(args, None if args.quiet else _progress_printer())
     start = time.perf_counter()
     index = build_index(args.data_dir, args.out, workers=args.workers,
                         progress=None if args.quiet else _progress_printer(), notice=_notice,
@@ -98,6 +101,10 @@ def cmd_query(args) -> int:
     from .cover import check_delta
     from .query import format_results_table, run_query
 
+    if args.engine == "ray":
+        from .distributed.commands import cmd_query_ray
+
+        return cmd_query_ray(args)
     index, load_query = _load(args)
     query = load_query(args.query)
     delta = None if args.delta is None else check_delta(args.delta)
@@ -171,6 +178,8 @@ def _method_names() -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .distributed.commands import add_engine_arguments, add_shard_command
+
     parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -187,6 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fps-table", help="CSV with columns file,fps: per-file frame rates (win over --fps)")
     p.add_argument("--asf", help="ASF skeleton for .amc files whose folder has no SS.asf and not exactly one .asf")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_engine_arguments(p, shard_frames=True)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("skeleton", help="which skeleton each file has and why (or what was missing)")
@@ -205,6 +215,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("query", help="query JSON file")
     p.add_argument("--delta", type=float, default=None, help="cover radius, overriding the query's")
     p.add_argument("--json", action="store_true", help="machine-readable results on stdout")
+    add_engine_arguments(p, shard_frames=False)
     p.set_defaults(func=cmd_query)
 
     p = sub.add_parser("eval", help="precision / recall / F1 of queries, with a delta sweep")
@@ -235,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--first-segment", action="store_true", help="only each result's first segment")
     p.set_defaults(func=cmd_export)
 
+    add_shard_command(sub)
     return parser
 
 

@@ -99,10 +99,6 @@ def snap_rate(fps: float) -> float:
     return best if abs(best - fps) <= SNAP * best else float(round(fps))
 
 
-#: Rows of the neighbour search per block (bounds its memory: 32 x files x 48 float64, 96 MB at 7,840).
-NEIGHBOUR_BLOCK = 32
-
-
 def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors: np.ndarray,
                         fps: list[float]) -> list[dict]:
     """Files whose speeds sit 1.8-6x off their pose neighbours' (see the module docstring).
@@ -118,14 +114,14 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
         return []
     desc = np.asarray(descriptors, np.float64)[known]
     k = min(NEIGHBOURS, len(known) - 1)
-    # Nearest neighbours in row blocks: the full (files, files, 48) difference array took 3 GB at
-    # 2,000 files and ran `mocapsphere index` out of memory at 7,840 (4M frames).
-    near = np.empty((len(known), k), dtype=np.int64)
-    for lo_row in range(0, len(known), NEIGHBOUR_BLOCK):
-        block = np.linalg.norm(desc[lo_row:lo_row + NEIGHBOUR_BLOCK, None] - desc[None], axis=-1)  # (b, files)
-        rows = np.arange(block.shape[0])
-        block[rows, lo_row + rows] = np.inf  # not its own neighbour
-        near[lo_row:lo_row + block.shape[0]] = np.argsort(block, axis=1)[:, :k]
+    # Neighbours by blocks of rows: the (files, files, 48) difference array at once is 23 GB at
+    # 7,840 files (the OOM killer ended a 4M-frame index run); each row's values are unchanged.
+    step = max(1, (1 << 23) // max(1, desc.size))
+    near = np.empty((len(known), k), dtype=np.intp)
+    for a in range(0, len(known), step):  # loop over blocks of files
+        dist = np.linalg.norm(desc[a:a + step, None] - desc[None], axis=-1)
+        dist[np.arange(dist.shape[0]), np.arange(a, a + dist.shape[0])] = np.inf
+        near[a:a + step] = np.argsort(dist, axis=1)[:, :k]
     limb = np.array([speeds[i]["limb"] for i in known])
     root = np.array([speeds[i]["root"] for i in known])
     out = []

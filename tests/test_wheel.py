@@ -122,5 +122,8 @@ def test_runtime_dependencies_are_what_runtime_code_imports():
                     if top not in sys.stdlib_module_names and top not in local:
                         found.add(dist_name.get(top, top))
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
-    declared = project["dependencies"] + project["optional-dependencies"]["video"]
+    # Optional extras, imported only where they are used: [video] inside a try, [ray] lazily by
+    # mocapsphere_core/distributed/ray_engine.py.
+    extras = project["optional-dependencies"]
+    declared = project["dependencies"] + extras["video"] + extras["ray"]
     assert found == {re.split(r"[<>=!~ ]", d)[0].lower() for d in declared}
