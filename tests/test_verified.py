@@ -176,7 +176,7 @@ def test_slider_scale_equals_radius_scale_and_is_recorded(wave_library):
     scaled = Query.from_dict({**q.to_dict(), "radius_scale": 1.5})
     again = run_query(index, scaled, clip_features=feats)
     a, b = again.to_json(), result.to_json(1.5 * result.auto_delta)
-    assert a["results"] == b["results"] and a["verified"] == b["verified"]
+    assert a["results"] == b["results"] and all("verified" in row for row in a["results"])
     assert a["delta"] == pytest.approx(b["delta"]) and a["radii"] == pytest.approx(b["radii"])
     assert again.scale_of() == pytest.approx(1.5)
 

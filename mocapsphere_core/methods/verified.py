@@ -22,7 +22,8 @@ over a descriptor that stage 1 does not see: where the hands are (the ``hands`` 
 :mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; the threshold-free ranking of every file (average precision) puts the
-retrieved files in that order, then the others by their closest frame.
+retrieved files in that order, then the others by their closest frame. Every match is verified, so
+a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
@@ -54,9 +55,6 @@ VERIFY_HZ = 30.0
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
-#: At most this many retrieved motions are verified per query (the best by stage-1 score); the rest
-#: keep their stage-1 order after them, so a query that retrieves half of a huge library stays fast.
-MAX_VERIFIED = 400
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
 
 
@@ -133,21 +131,18 @@ class VerifiedResult(RobustResult):
         self.verified[todo] = best[todo]
 
     def at_delta(self, delta=None):
-        matches = super().at_delta(delta)  # stage-1 order: robust score, then path
-        if matches:
-            entries = np.array([m.entry for m in matches[:MAX_VERIFIED]], np.int64)
-            self._verify(entries)
-            head = sorted(matches[:MAX_VERIFIED], key=lambda m: (self.verified[m.entry], -m.score, m.file))
-            matches = head + matches[MAX_VERIFIED:]
-        return matches
+        """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
+        self._verify(np.flatnonzero(self.match_kinds(delta)))
+        return super().at_delta(delta)
 
-    def json_extra(self, delta):
-        """The robust radii plus ``verified``: ``{file: verified cost}`` of the matches at ``delta``
-        in rank order (lower = closer; the first ``MAX_VERIFIED`` matches)."""
-        extra = super().json_extra(delta)
-        extra["verified"] = {m.file: round(float(self.verified[m.entry]), 6)
-                             for m in self.at_delta(delta) if np.isfinite(self.verified[m.entry])}
-        return extra
+    def sort_key(self, match):
+        """Verified cost (lower first), then robust's score, then path: a function of the motion and
+        the query only, so shard-by-shard answers merge into the one-process order."""
+        return (float(self.verified[match.entry]), -match.score, match.file)
+
+    def json_row(self, match) -> dict:
+        """A result row with the match's ``verified`` cost beside robust's fields."""
+        return {**super().json_row(match), "verified": round(float(self.verified[match.entry]), 6)}
 
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
