@@ -31,6 +31,7 @@ _ASCII_SPACE = re.compile(r"\s+", re.ASCII)
 # Hostile input guards: far beyond any real skeleton, small enough to never exhaust memory.
 MAX_JOINTS = 4096
 MAX_DEPTH = 512
+BINARY_REASON = "binary data (NUL bytes), not a BVH text file"
 
 
 @dataclass(frozen=True)
@@ -133,7 +134,7 @@ def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: f
     if raw.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte-order mark written by some Windows tools
         raw = raw[3:]
     if b"\x00" in raw:
-        raise MocapError("binary data (NUL bytes), not a BVH text file", path)
+        raise MocapError(BINARY_REASON, path)
     if b"\r" in raw:
         raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
     match = re.search(rb"^[ \t]*MOTION[ \t]*$", raw, flags=re.MULTILINE)

@@ -1,8 +1,9 @@
 """``mocapsphere index|query|eval``: the command line over the core package.
 
 Exit status: 0 success, 1 some input failed (for ``index``: some files were skipped, the index
-of the good ones is still written), 2 a bad request (unreadable query, missing index...). Errors
-print as one line ``mocapsphere: path:line: reason``, never a traceback.
+of the good ones is still written; when every file failed the previous index is kept), 2 a bad
+request (bad argument, unreadable query, missing index, full disk...). Errors print as one line
+``mocapsphere: path:line: reason``, never a traceback; names are printed escaped (safe_io.printable).
 """
 
 from __future__ import annotations
@@ -13,7 +14,9 @@ import sys
 import time
 from pathlib import Path
 
+from . import validate
 from .errors import MocapError
+from .safe_io import os_error, printable
 
 
 def _progress_printer(stream=sys.stderr):
@@ -25,7 +28,7 @@ def _progress_printer(stream=sys.stderr):
         if tty:
             width = 30
             filled = int(width * done / max(total, 1))
-            stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {rel[-40:]:<40}")
+            stream.write(f"\r[{'#' * filled}{'.' * (width - filled)}] {done}/{total} {printable(rel)[-40:]:<40}")
             if done == total:
                 stream.write("\n")
             stream.flush()
@@ -38,19 +41,28 @@ def _progress_printer(stream=sys.stderr):
     return show
 
 
+def _print_skipped(errors) -> None:
+    for error in errors:
+        print(f"skipped {printable(error.path)}: {printable(error.error)}", file=sys.stderr)
+
+
 def cmd_index(args) -> int:
-    from .index import build_index
+    from .index import IndexKept, build_index
 
     start = time.perf_counter()
-    index = build_index(args.data_dir, args.out, workers=args.workers,
-                        progress=None if args.quiet else _progress_printer(),
-                        frame_time=(1.0 / args.fps) if args.fps else None,
-                        include_tpose=args.include_tpose, skeletons=args.skeletons)
+    try:
+        index = build_index(args.data_dir, args.out, workers=args.workers,
+                            progress=None if args.quiet else _progress_printer(),
+                            frame_time=(1.0 / args.fps) if args.fps is not None else None,
+                            include_tpose=args.include_tpose, skeletons=args.skeletons)
+    except IndexKept as kept:
+        _print_skipped(kept.errors)
+        print(f"mocapsphere: {kept}", file=sys.stderr)
+        return 1
     seconds = time.perf_counter() - start
-    for error in index.errors:
-        print(f"skipped {error.path}: {error.error}", file=sys.stderr)
+    _print_skipped(index.errors)
     print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
-          f"-> {index.path}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
+          f"-> {printable(index.path)}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
     return 1 if index.errors else 0
 
 
@@ -62,7 +74,7 @@ def _load(args):
     stale = stale_entries(index)
     if stale:
         print(f"warning: {len(stale)} indexed files changed or vanished since indexing "
-              f"(first: {stale[0]}); re-run `mocapsphere index`", file=sys.stderr)
+              f"(first: {printable(stale[0])}); re-run `mocapsphere index`", file=sys.stderr)
     return index, load_query
 
 
@@ -91,6 +103,8 @@ def cmd_eval(args) -> int:
     delta = None if args.delta is None else check_delta(args.delta)
     out_dir = Path(args.out) if args.out else None
     if out_dir is not None:
+        if out_dir.exists() and not out_dir.is_dir():
+            raise MocapError("exists and is not a folder (--out names the folder for sweep CSVs)", out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
     for query_path in args.queries:
         sweep_csv = out_dir / f"{Path(query_path).stem}.sweep.csv" if out_dir else None
@@ -118,44 +132,59 @@ def cmd_loo(args) -> int:
     return 0
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Argument errors as one line with exit status 2, like every other error (usage: --help)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mocapsphere", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _OneLineParser(prog="mocapsphere", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
 
     p = sub.add_parser("index", help="index the BVH files below DATA_DIR (incremental)")
-    p.add_argument("data_dir")
-    p.add_argument("--out", help="index folder (default: a cache folder per library, never inside DATA_DIR)")
-    p.add_argument("--workers", type=int, default=None, help="parallel processes (default: CPU count)")
-    p.add_argument("--fps", type=float, default=None,
+    p.add_argument("data_dir", type=validate.text_arg)
+    p.add_argument("--out", type=validate.text_arg,
+                   help="index folder (default: a cache folder per library, never inside DATA_DIR); "
+                        "must be new, empty, or an index folder")
+    p.add_argument("--workers", type=validate.workers_arg, default=None,
+                   help=f"parallel processes, 1 to {validate.MAX_WORKERS} (default: CPU count)")
+    p.add_argument("--fps", type=validate.fps_arg, default=None,
                    help="frame rate of every file in this library, overriding the files' Frame Time "
                         "(raw amc2bvh output claims 30 fps for 120 Hz CMU data: use --fps 120)")
     p.add_argument("--include-tpose", action="store_true",
                    help="also retrieve frame 0 of cgspeed CMU files (a synthetic T-pose)")
-    p.add_argument("--skeletons", help="a JSON or TOML role table for further skeletons")
+    p.add_argument("--skeletons", type=validate.text_arg, help="a JSON or TOML role table for further skeletons")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("query", help="run a query file against an index")
     p.add_argument("index", help="index folder, or the library folder of a default index")
     p.add_argument("query", help="query JSON file")
-    p.add_argument("--delta", type=float, default=None, help="cover radius, overriding the query's")
+    p.add_argument("--delta", type=validate.delta_arg, default=None, help="cover radius, overriding the query's")
     p.add_argument("--json", action="store_true", help="machine-readable results on stdout")
     p.set_defaults(func=cmd_query)
 
     p = sub.add_parser("eval", help="precision / recall / F1 of queries, with a delta sweep")
     p.add_argument("index")
     p.add_argument("queries", nargs="+", metavar="QUERY.json")
-    p.add_argument("--labels", required=True, help="labels CSV (a 'file' column plus the label column)")
-    p.add_argument("--label-column", default="label", help="column holding the class (CMU: label, Bandai: content)")
-    p.add_argument("--delta", type=float, default=None, help="evaluate at this delta instead of each query's")
+    p.add_argument("--labels", type=validate.text_arg, required=True,
+                   help="labels CSV (a 'file' column plus the label column)")
+    p.add_argument("--label-column", type=validate.text_arg, default="label",
+                   help="column holding the class (CMU: label, Bandai: content)")
+    p.add_argument("--delta", type=validate.delta_arg, default=None,
+                   help="evaluate at this delta instead of each query's")
     p.add_argument("--out", help="folder for the per-query delta-sweep CSV files")
     p.set_defaults(func=cmd_eval)
 
     p = sub.add_parser("loo", help="leave-one-out evaluation: every file of a class with >= 3 files is "
                                    "the query once, key poses suggested automatically")
     p.add_argument("index")
-    p.add_argument("--labels", required=True, help="labels CSV (a 'file' column plus the label column)")
-    p.add_argument("--label-column", default="label", help="column holding the class (CMU: label, Bandai: content)")
+    p.add_argument("--labels", type=validate.text_arg, required=True,
+                   help="labels CSV (a 'file' column plus the label column)")
+    p.add_argument("--label-column", type=validate.text_arg, default="label",
+                   help="column holding the class (CMU: label, Bandai: content)")
     p.add_argument("--method", choices=("robust", "paper"), default=None,
                    help="only this method (default: both, the paper's also at its best delta)")
     p.add_argument("--json", help="write the per-query records here")
@@ -166,6 +195,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    for stream in (sys.stdout, sys.stderr):  # a strict encoding never turns a name into a traceback
+        try:
+            stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError):
+            pass
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
@@ -177,6 +211,12 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # a fault of the machine (full disk, read-only folder) outside a reader
+        print(f"mocapsphere: {os_error(exc)}", file=sys.stderr)
+        return 2
+    except MemoryError:
+        print("mocapsphere: out of memory", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -141,13 +141,10 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
     return out
 
 def check_delta(delta) -> float:
-    """Return ``delta`` as a float, or raise MocapError unless it is a finite positive number."""
-    if isinstance(delta, bool) or not isinstance(delta, (int, float, np.integer, np.floating)):
-        raise MocapError(f"delta must be a number, got {delta!r}")
-    delta = float(delta)
-    if not math.isfinite(delta) or delta <= 0.0:
-        raise MocapError(f"delta must be a finite positive number, got {delta!r}")
-    return delta
+    """Return ``delta`` as a float, or raise MocapError unless it is a positive number finite in
+    float32 (the distances' type: a larger delta would cover the never-covered ``inf`` rows)."""
+    from .validate import positive_float32
+    return positive_float32(delta, "delta")
 
 
 def nearest_pose(distances: np.ndarray, valid_mask=None) -> tuple[np.ndarray, np.ndarray]:

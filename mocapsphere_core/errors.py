@@ -24,7 +24,10 @@ class MocapError(Exception):
         where = self.path or ""
         if self.line is not None:
             where = f"{where}:{self.line}" if where else f"line {self.line}"
-        return f"{where}: {self.reason}" if where else self.reason
+        text = f"{where}: {self.reason}" if where else self.reason
+        # One line, whatever the names in it hold (newlines, undecodable bytes): see safe_io.printable.
+        from .safe_io import printable
+        return printable(text)
 
     def __reduce__(self):
         # Keep the fields when errors cross process boundaries (parallel indexing).

@@ -5,6 +5,8 @@ Layout of an index folder::
     manifest.json          format, version, settings, per-motion rows, errors, checksums
     features-<id>.npy      all motions' features stacked; motion i is rows starts[i]:starts[i+1]
     index.lock             held while a run writes (two runs on one folder take turns)
+    MOCAPSPHERE-INDEX      marks the folder as an index: no run writes into a folder without it
+                           unless the folder is new or empty (see index_folder.py)
 
 Writes are atomic: a new feature file under a fresh name is written and fsynced, then the
 manifest that names it replaces the old one by ``os.replace``. A crash at any point leaves the
@@ -18,7 +20,6 @@ import fcntl
 import hashlib
 import json
 import os
-import stat
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -29,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import parse_bvh
+from . import index_folder, safe_io, validate
+from .bvh import BINARY_REASON, parse_bvh
 from .errors import MocapError
 from .features import FEATURE_DIM
 from .motion import motion_from_bvh
@@ -41,6 +43,8 @@ FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
 BVH_SUFFIXES = (".bvh",)
+BVH_MEMORY_FACTOR = 2.5  # peak memory of reading one file, in multiples of its size (bench_memory.py)
+FEATURES_PATTERN = r"features-[0-9a-f]{1,64}\.npy"
 
 Progress = Callable[[int, int, str], None]
 
@@ -171,11 +175,9 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray 
     """Worker: read one file, return (rel path, entry fields, features, error message)."""
     abs_path, rel, settings = task
     try:
-        info = os.stat(abs_path)
-        if not stat.S_ISREG(info.st_mode):  # a FIFO or device would block or never end
-            raise MocapError("not a regular file", abs_path)
-        with open(abs_path, "rb") as handle:
-            raw = handle.read()
+        # Regular files only, never blocking, refused early when they cannot fit in memory.
+        raw, info = safe_io.read_bytes(abs_path, "BVH file", memory_factor=BVH_MEMORY_FACTOR,
+                                       reject_nul=BINARY_REASON)
         bvh = parse_bvh(raw, abs_path, frame_time=settings.get("frame_time"))
         skeletons = _skeletons(settings.get("skeletons"))
         motion = motion_from_bvh(bvh, skeletons=skeletons,
@@ -211,7 +213,8 @@ class _Lock:
         self.handle = None
 
     def __enter__(self):
-        self.handle = open(self.file, "a+")
+        # Never blocks on a FIFO, never follows a symlink; a folder or FIFO there is a one-line error.
+        self.handle = os.fdopen(safe_io.open_lock_file(self.file), "r+")
         deadline = time.monotonic() + self.timeout
         while True:
             try:
@@ -252,13 +255,18 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     if not data_dir.is_dir():
         raise MocapError("not a folder", data_dir)
     out = Path(out) if out is not None else default_index_dir(data_dir)
-    out.mkdir(parents=True, exist_ok=True)
     settings = {"feature": FEATURE_NAME, "frame_time": frame_time, "include_tpose": bool(include_tpose),
                 "skeletons": str(Path(skeletons).resolve()) if skeletons else None}
+    if frame_time is not None:
+        validate.number(frame_time, "frame time override", 1.0 / validate.FPS_RANGE[1],
+                        1.0 / validate.FPS_RANGE[0])
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
+    index_folder.prepare(out)  # never writes into a folder holding someone else's files
     with _Lock(out, lock_timeout):
-        previous = _load_reusable(out, data_dir, settings)
+        index_folder.clean_temporaries(out)  # of a run that died or failed (a full disk)
+        old = _load_existing(out)
+        previous = _load_reusable(old, data_dir, settings)
         files = find_bvh_files(data_dir, skip=out)
         rels = [f.relative_to(data_dir).as_posix() for f in files]
         reuse: dict[str, tuple[IndexEntry, np.ndarray]] = {}
@@ -288,6 +296,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 continue
             entries.append(entry)
             blocks.append(np.asarray(feats, dtype=np.float32))
+        if errors and not entries and old is not None and len(old.entries):
+            raise IndexKept(f"all {len(errors)} files failed; the previous index of {len(old.entries)} "
+                            f"motions is kept unchanged", out, errors=errors)
         features = np.concatenate(blocks) if blocks else np.empty((0, FEATURE_DIM), np.float32)
         starts = _row_starts(entries)
         index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
@@ -329,7 +340,11 @@ def _sha1_file(path: Path) -> str | None:
     mtime was put back, keeps size and mtime but not the hash (hashing costs far less than parsing)."""
     digest = hashlib.sha1()
     try:
-        with open(path, "rb") as handle:
+        fd, _ = safe_io.open_regular(path)
+    except MocapError:
+        return None
+    try:
+        with os.fdopen(fd, "rb") as handle:
             for block in iter(lambda: handle.read(1 << 20), b""):
                 digest.update(block)
     except OSError:
@@ -344,12 +359,28 @@ def _size(path: str) -> int:
         return 0
 
 
-def _load_reusable(out: Path, data_dir: Path, settings: dict) -> dict[str, tuple[IndexEntry, np.ndarray]]:
-    """Entries of the existing index that may be reused (same settings and library), else {}."""
+class IndexKept(MocapError):
+    """A run in which every file failed: the previous non-empty index was not replaced.
+    ``errors`` lists the files' failures."""
+
+    def __init__(self, reason, path=None, line=None, errors=()):
+        super().__init__(reason, path, line)
+        self.errors = list(errors)
+
+
+def _load_existing(out: Path) -> LibraryIndex | None:
+    """The index already in ``out``, or None when missing or corrupt (then it is rebuilt)."""
     try:
-        old = load_index(out, mmap=True)
+        return load_index(out, mmap=True)
     except MocapError:
-        return {}  # missing or corrupt: rebuild from scratch
+        return None
+
+
+def _load_reusable(old: LibraryIndex | None, data_dir: Path,
+                   settings: dict) -> dict[str, tuple[IndexEntry, np.ndarray]]:
+    """Entries of the existing index that may be reused (same settings and library), else {}."""
+    if old is None:
+        return {}
     if old.settings != settings or old.data_dir != data_dir.resolve():
         return {}
     return {e.path: (e, old.motion_features(i)) for i, e in enumerate(old.entries)}
@@ -364,12 +395,8 @@ def _fsync_write(path: Path, write: Callable) -> None:
 
 def write_index(index: LibraryIndex, out: Path) -> None:
     """Write atomically: features under a new name, then the manifest naming it replaces the old."""
-    out.mkdir(parents=True, exist_ok=True)
     name = f"features-{uuid.uuid4().hex[:12]}.npy"
-    tmp = out / (name + ".tmp")
     features = np.ascontiguousarray(index.features, dtype=np.float32)
-    _fsync_write(tmp, lambda h: np.save(h, features, allow_pickle=False))
-    os.replace(tmp, out / name)
     body = {
         "format": INDEX_FORMAT,
         "version": INDEX_VERSION,
@@ -384,10 +411,24 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     }
     text = json.dumps(body, indent=1)
     manifest = {"manifest_sha256": hashlib.sha256(text.encode()).hexdigest(), **body}
-    tmp = out / (MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
-    _fsync_write(tmp, lambda h: h.write(json.dumps(manifest, indent=1).encode()))
-    os.replace(tmp, out / MANIFEST)
-    _fsync_dir(out)
+    manifest_bytes = json.dumps(manifest, indent=1).encode()
+    needed = features.nbytes + 128 + 2 * len(manifest_bytes)
+    index_folder.ensure_space(out, needed)  # refuse before writing a byte
+    tmp_features = out / (name + ".tmp")
+    tmp_manifest = out / (MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
+    try:
+        _fsync_write(tmp_features, lambda h: np.save(h, features, allow_pickle=False))
+        os.replace(tmp_features, out / name)
+        _fsync_write(tmp_manifest, lambda h: h.write(manifest_bytes))
+        os.replace(tmp_manifest, out / MANIFEST)
+        _fsync_dir(out)
+    except OSError as exc:
+        # The old manifest still names the old matrix: drop what this write made, keep that.
+        for made in (tmp_features, tmp_manifest):
+            index_folder.remove_quietly(made)
+        if not _names(out / MANIFEST, name):
+            index_folder.remove_quietly(out / name)
+        raise index_folder.write_failure(exc, out, needed) from None
     # Older matrices nobody names any more, and temporary files of runs killed mid-write
     # (the caller holds the lock, so no other run is writing them).
     for stale in [*out.glob("features-*.npy*"), *out.glob(MANIFEST + ".*.tmp")]:
@@ -396,6 +437,15 @@ def write_index(index: LibraryIndex, out: Path) -> None:
                 stale.unlink()
             except OSError:
                 pass
+
+
+def _names(manifest: Path, features_file: str) -> bool:
+    """Whether the manifest on disk names ``features_file`` (then that file must stay)."""
+    try:
+        raw, _ = safe_io.read_bytes(manifest, "manifest", safe_io.MANIFEST_LIMIT)
+    except MocapError:
+        return False
+    return f'"features_file": "{features_file}"'.encode() in raw
 
 
 def _fsync_dir(folder: Path) -> None:
@@ -439,11 +489,16 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
         folder = default_index_dir(folder)
     manifest_path = folder / MANIFEST
     try:
-        raw = manifest_path.read_bytes()
-    except OSError:
+        raw, _ = safe_io.read_bytes(manifest_path, "manifest", safe_io.MANIFEST_LIMIT)
+    except MocapError as exc:
+        if os.path.lexists(manifest_path):
+            raise MocapError(f"{exc.reason}: rebuild the index", manifest_path) from None
         raise MocapError("no index here (run `mocapsphere index DATA_DIR` first)", manifest_path) from None
     try:
-        manifest = json.loads(raw)
+        manifest = safe_io.parse_json(raw, manifest_path)
+    except MocapError as exc:
+        raise MocapError(f"corrupt manifest ({exc.reason}): rebuild the index", manifest_path) from None
+    try:
         if not isinstance(manifest, dict):
             raise TypeError("manifest is not a JSON object")
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
@@ -454,6 +509,9 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
                              f"{INDEX_VERSION}): rebuild it", manifest_path)
         if hashlib.sha256(json.dumps(body, indent=1).encode()).hexdigest() != manifest["manifest_sha256"]:
             raise MocapError("manifest checksum mismatch (corrupt index): rebuild it", manifest_path)
+        # A checksum proves integrity, not validity: every field's type and range.
+        validate.manifest_v1(manifest, manifest_path, feature_dim=FEATURE_DIM,
+                             features_pattern=FEATURES_PATTERN)
         entries = [IndexEntry(**m) for m in manifest["motions"]]
         errors = [IndexError_(**e) for e in manifest["errors"]]
         features_path = folder / manifest["features_file"]
@@ -463,9 +521,12 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
     if not features_path.exists() and (folder / MANIFEST).read_bytes() != raw:
         raise _Superseded()
     try:
-        features = np.load(features_path, mmap_mode="r" if mmap else None, allow_pickle=False)
+        features = safe_io.load_npy(features_path, mmap=mmap, what="feature matrix")
+    except MocapError as exc:
+        raise MocapError(f"{exc.reason}: rebuild the index", features_path) from None
     except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
-        raise MocapError(f"cannot read feature matrix ({exc}): rebuild the index", features_path) from None
+        raise MocapError(f"cannot read feature matrix ({safe_io.os_reason(exc)}): rebuild the index",
+                         features_path) from None
     if features.shape != shape or features.dtype != np.float32 or (shape and shape[1] != FEATURE_DIM):
         raise MocapError(f"feature matrix is {features.shape} {features.dtype}, manifest says {shape}",
                          features_path)

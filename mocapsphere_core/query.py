@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -30,6 +29,8 @@ import numpy as np
 
 from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_distances
 from .errors import MocapError
+from .safe_io import load_json, probe_file
+from .validate import positive_float32
 from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "radius_scale", "name", "frame_range")
@@ -41,6 +42,8 @@ DEFAULT_METHOD = "robust"  # "paper" is the paper's method, exactly
 # query carries no scale, and FALLBACK_DELTA (a radius in the 24-D unit-bone-vector space) is used.
 DEFAULT_DELTA_FRACTION = 0.5
 FALLBACK_DELTA = 0.6
+
+RADIUS_SCALE_MAX = 1e37
 
 SIMILAR = "similar"
 MAIN_SIMILAR = "main_similar"
@@ -125,11 +128,7 @@ class Query:
 
         delta = d.get("delta")
         if delta is not None:
-            if isinstance(delta, bool) or not isinstance(delta, numbers.Real):
-                raise fail(f"'delta' must be a number, got {_short(delta)}")
-            if not math.isfinite(delta) or delta <= 0:
-                raise fail(f"'delta' must be a finite positive number, got {_short(delta)}")
-            delta = float(delta)
+            delta = positive_float32(delta, "'delta'", fail)
 
         method = d.get("method", DEFAULT_METHOD)
         if not isinstance(method, str) or method not in MATCHERS:
@@ -175,11 +174,13 @@ class Query:
                 candidates.append(Path(data_dir) / clip)
             if self.source is not None:
                 candidates.append(Path(self.source).parent / clip)
+        problems = []
         for c in candidates:
-            if c.is_file():
+            problem = probe_file(c)  # never raises: a name too long or a symlink loop is a reason
+            if problem is None:
                 return c
-        looked = ", ".join(str(c) for c in candidates) or str(clip)
-        raise self._error(f"clip '{self.clip}' not found (looked at {looked})")
+            problems.append(f"{c}: {problem}")
+        raise self._error(f"clip {_short(self.clip)} not found ({'; '.join(problems)})")
 
     def check_frames(self, frames: int) -> None:
         """Raise a MocapError naming the query file unless every frame lies in the clip's 0..frames-1."""
@@ -199,10 +200,8 @@ def check_radius_scale(scale, method, delta, fail=MocapError):
     a finite positive number, or is given with method "paper" or together with ``delta``."""
     if scale is None:
         return None
-    if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
-        raise fail(f"'radius_scale' must be a number, got {_short(scale)}")
-    if not math.isfinite(scale) or scale <= 0:
-        raise fail(f"'radius_scale' must be a finite positive number, got {_short(scale)}")
+    # Radii are at most 2*sqrt(8) (unit limb vectors): the bound keeps scale x radius finite in float32.
+    scale = positive_float32(scale, "'radius_scale'", fail, hi=RADIUS_SCALE_MAX)
     if method != "robust":
         raise fail(f"'radius_scale' is only for method \"robust\", not {_short(method)}")
     if delta is not None:
@@ -211,16 +210,9 @@ def check_radius_scale(scale, method, delta, fail=MocapError):
 
 
 def load_query(path) -> Query:
-    """Read and check a query JSON file; every problem is a one-line MocapError naming the file."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MocapError(f"cannot read query: {exc.__class__.__name__}: {exc}".replace("\n", " "), path=path)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MocapError(f"malformed JSON: {exc.msg} (column {exc.colno})", path=path, line=exc.lineno)
-    return Query.from_dict(data, source=path)
+    """Read and check a query JSON file; every problem is a one-line MocapError naming the file
+    (a FIFO, a device, a huge or deeply nested file included: see :mod:`safe_io`)."""
+    return Query.from_dict(load_json(path, "query"), source=path)
 
 
 def save_query(query: Query, path) -> None:

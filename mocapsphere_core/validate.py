@@ -1,0 +1,273 @@
+"""The one validation layer: values that passed parsing (and checksums) checked for type and range.
+
+A checksum proves a manifest is the one written, not that what was written is sane; a query file can
+be valid JSON and still carry ``1e308`` for a radius. Every check here raises a one-line
+:class:`MocapError` that names the field, what was expected (with the valid range) and what came.
+
+- numbers: :func:`positive_float32` (delta, radius_scale: finite in float32, where the distances
+  live), :func:`integer`, :func:`number`;
+- command-line arguments: argparse ``type=`` functions (:func:`fps_arg`, :func:`delta_arg`,
+  :func:`workers_arg`, :func:`text_arg`), so a bad value stops the run before anything is read;
+- records: :func:`check_record` against a table of field checkers; :func:`manifest_v1` is the
+  index manifest's table (extend :data:`MANIFEST_FIELDS` / :data:`MOTION_FIELDS` for new fields).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import numbers
+import re
+from collections.abc import Callable, Mapping
+
+import numpy as np
+
+from .errors import MocapError
+
+FLOAT32_MAX = float(np.finfo(np.float32).max)     # 3.4028235e+38
+FLOAT32_TINY = float(np.finfo(np.float32).tiny)   # 1.1754944e-38, smallest normal float32
+MAX_FRAMES = 1 << 40        # per motion and per index: far beyond any library (2M frames = 1.4 GB of text)
+FPS_RANGE = (1e-3, 1e6)
+MAX_WORKERS = 256
+
+Fail = Callable[[str], Exception]
+
+
+def _short(value) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _is_real(value) -> bool:
+    return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, bool)
+
+
+def positive_float32(value, what: str, fail: Fail = MocapError, hi: float = FLOAT32_MAX) -> float:
+    """``value`` as a float: a number from the smallest normal float32 to ``hi`` (default the largest
+    float32). Larger values overflow the float32 distances (every score NaN, every frame covered)."""
+    if not _is_real(value):
+        raise fail(f"{what} must be a number, got {_short(value)}")
+    value = float(value)
+    if not (math.isfinite(value) and FLOAT32_TINY <= value <= hi):
+        raise fail(f"{what} must be a positive number from {FLOAT32_TINY:.3g} to {hi:.3g} "
+                   f"(finite in float32), got {_short(value)}")
+    return value
+
+
+def number(value, what: str, lo: float, hi: float, fail: Fail = MocapError) -> float:
+    """``value`` as a float in ``[lo, hi]`` (finite)."""
+    if not _is_real(value) or not math.isfinite(float(value)) or not lo <= float(value) <= hi:
+        raise fail(f"{what} must be a number from {lo:g} to {hi:g}, got {_short(value)}")
+    return float(value)
+
+
+def integer(value, what: str, lo: int, hi: int, fail: Fail = MocapError) -> int:
+    """``value`` as an int in ``[lo, hi]`` (bools are not integers here)."""
+    if not _is_int(value) or not lo <= int(value) <= hi:
+        raise fail(f"{what} must be an integer from {lo} to {hi}, got {_short(value)}")
+    return int(value)
+
+
+# --- command-line arguments ----------------------------------------------------------------------
+
+def _arg_number(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a number") from None
+
+
+def _arg_fail(reason: str) -> argparse.ArgumentTypeError:
+    return argparse.ArgumentTypeError(reason)
+
+
+def fps_arg(text: str) -> float:
+    """``--fps``: frames per second in :data:`FPS_RANGE` (0, negative, nan and inf refused)."""
+    return number(_arg_number(text), "frames per second", *FPS_RANGE, fail=_arg_fail)
+
+
+def delta_arg(text: str) -> float:
+    """``--delta``: see :func:`positive_float32`."""
+    return positive_float32(_arg_number(text), "delta", fail=_arg_fail)
+
+
+def workers_arg(text: str) -> int:
+    """``--workers``: 1 to :data:`MAX_WORKERS` processes."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a whole number") from None
+    return integer(value, "workers", 1, MAX_WORKERS, fail=_arg_fail)
+
+
+def text_arg(text: str) -> str:
+    """A non-empty argument without NUL bytes (a file name or column name)."""
+    if not text or "\x00" in text:
+        raise argparse.ArgumentTypeError(f"must be a non-empty name without NUL bytes, got {text[:40]!r}")
+    return text
+
+
+# --- records ---------------------------------------------------------------------------------------
+
+Check = Callable[[object], str | None]   # value -> what is wrong, or None
+
+
+def is_int(lo: int, hi: int) -> Check:
+    return lambda v: None if _is_int(v) and lo <= v <= hi else f"must be an integer from {lo} to {hi}"
+
+
+def is_positive_finite(v) -> str | None:
+    return None if _is_real(v) and math.isfinite(v) and v > 0 else "must be a finite positive number"
+
+
+def is_str(v) -> str | None:
+    return None if isinstance(v, str) and "\x00" not in v else "must be a string"
+
+
+def is_nonempty_str(v) -> str | None:
+    return None if isinstance(v, str) and v and "\x00" not in v else "must be a non-empty string"
+
+
+def is_optional(check: Check) -> Check:
+    return lambda v: None if v is None else check(v)
+
+
+def is_bool(v) -> str | None:
+    return None if isinstance(v, bool) else "must be true or false"
+
+
+def is_hex(length: int) -> Check:
+    pattern = re.compile(f"[0-9a-f]{{{length}}}")
+    return lambda v: None if isinstance(v, str) and pattern.fullmatch(v) else f"must be {length} hex digits"
+
+
+def is_matching(pattern: str, meaning: str) -> Check:
+    compiled = re.compile(pattern)
+    return lambda v: None if isinstance(v, str) and compiled.fullmatch(v) else f"must be {meaning}"
+
+
+def is_relative_path(v) -> str | None:
+    """A POSIX path below a folder: not absolute, no ``..``, no empty or NUL parts."""
+    if not isinstance(v, str) or not v or "\x00" in v:
+        return "must be a non-empty path string"
+    parts = v.split("/")
+    if v.startswith("/") or any(p in ("", "..") for p in parts):
+        return "must be a relative path inside the library (no leading '/', no '..')"
+    return None
+
+
+def is_absolute_path(v) -> str | None:
+    if not isinstance(v, str) or not v.startswith("/") or "\x00" in v:
+        return "must be an absolute path string"
+    return None
+
+
+def is_shape(columns: int) -> Check:
+    def check(v):
+        if (isinstance(v, list) and len(v) == 2 and all(_is_int(x) for x in v)
+                and 0 <= v[0] <= MAX_FRAMES and v[1] == columns):
+            return None
+        return f"must be [rows, {columns}] with 0 <= rows <= {MAX_FRAMES}"
+    return check
+
+
+def is_json_scalar(v) -> str | None:
+    return None if v is None or isinstance(v, (str, bool, int, float)) else "must be a plain value"
+
+
+def check_record(record, fields: Mapping[str, Check], where: str, fail: Fail, *,
+                 optional: tuple[str, ...] = (), extra: Check | None = None) -> dict:
+    """Check a JSON object against ``fields`` (name -> checker): missing and unknown keys and every
+    failing value are reported as ``where.name: reason, got value``. ``extra`` checks unknown keys'
+    values instead of refusing them."""
+    if not isinstance(record, dict):
+        raise fail(f"{where} must be a JSON object, got {_short(record)}")
+    for name in fields:
+        if name not in record and name not in optional:
+            raise fail(f"{where}: missing field {name!r}")
+    for name, value in record.items():
+        check = fields.get(name, extra)
+        if check is None:
+            raise fail(f"{where}: unknown field {_short(name)}")
+        problem = check(value)
+        if problem:
+            raise fail(f"{where}.{name} {problem}, got {_short(value)}")
+    return record
+
+
+# --- the index manifest, version 1 ---------------------------------------------------------------
+
+MOTION_FIELDS: dict[str, Check] = {
+    "path": is_relative_path,
+    "frames": is_int(1, MAX_FRAMES),
+    "frame_time": is_positive_finite,
+    "skeleton": is_nonempty_str,
+    "first_frame": is_int(0, MAX_FRAMES),
+    "size": is_int(0, (1 << 63) - 1),
+    "mtime_ns": is_int(-(1 << 63), (1 << 63) - 1),
+    "sha1": is_hex(40),
+}
+ERROR_FIELDS: dict[str, Check] = {"path": is_str, "error": is_str}
+SETTINGS_FIELDS: dict[str, Check] = {
+    "feature": is_nonempty_str,
+    "frame_time": is_optional(is_positive_finite),
+    "include_tpose": is_bool,
+    "skeletons": is_optional(is_nonempty_str),
+}
+
+
+def _list_of(check_item: Callable[[object, str], None]) -> Check:
+    def check(v):
+        if not isinstance(v, list):
+            return "must be a list"
+        for i, item in enumerate(v):
+            check_item(item, i)
+        return None
+    return check
+
+
+def manifest_v1(manifest: dict, path, *, feature_dim: int, features_pattern: str) -> dict:
+    """Check every field of a version-1 manifest whose checksum has passed; returns it.
+
+    Raises:
+        MocapError: ``invalid manifest: motions[3].frames must be an integer from 1 to ..., got -5:
+            rebuild the index`` (naming the manifest file).
+    """
+    def fail(reason: str) -> MocapError:
+        return MocapError(f"invalid manifest: {reason}: rebuild the index", path)
+
+    def motion(item, i):
+        check_record(item, MOTION_FIELDS, f"motions[{i}]", fail)
+        if item["first_frame"] >= item["frames"]:
+            raise fail(f"motions[{i}].first_frame {item['first_frame']} is not below frames {item['frames']}")
+
+    def error(item, i):
+        check_record(item, ERROR_FIELDS, f"errors[{i}]", fail)
+
+    def settings(v):
+        check_record(v, SETTINGS_FIELDS, "settings", fail, optional=tuple(SETTINGS_FIELDS),
+                     extra=is_json_scalar)
+        return None
+
+    fields: dict[str, Check] = {
+        "manifest_sha256": is_hex(64),
+        "format": is_nonempty_str,
+        "version": is_int(0, 1 << 31),
+        "data_dir": is_absolute_path,
+        "settings": settings,
+        "features_file": is_matching(features_pattern, "a features-<hex>.npy file name"),
+        "features_shape": is_shape(feature_dim),
+        "features_sha256": is_hex(64),
+        "motions": _list_of(motion),
+        "errors": _list_of(error),
+        "written": is_str,
+    }
+    check_record(manifest, fields, "manifest", fail, optional=("written",))
+    total = sum(m["frames"] for m in manifest["motions"])
+    if total > MAX_FRAMES:
+        raise fail(f"{total} frames in all (at most {MAX_FRAMES})")
+    return manifest
