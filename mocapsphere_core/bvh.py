@@ -12,16 +12,15 @@ scientific notation, no final newline, several ROOTs (each becomes a root with p
 from __future__ import annotations
 
 import io
-import os
 import re
-import stat
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from .errors import MocapError
+from .safe_io import check_memory, read_bytes
 
 CHANNEL_NAMES = ("Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation")
 _CHANNEL_LOOKUP = {name.lower(): name for name in CHANNEL_NAMES}
@@ -32,6 +31,9 @@ _ASCII_SPACE = re.compile(r"\s+", re.ASCII)
 MAX_JOINTS = 4096
 MAX_DEPTH = 512
 BINARY_REASON = "binary data (NUL bytes), not a BVH text file"
+BLOCK_BYTES = 16 << 20  # frame lines parsed per block: bounded temporaries, whatever the file's length
+PARSE_MEMORY_FACTOR = 2.5  # read_bvh's peak memory in multiples of the file's size (text + float64 array)
+_CR = re.compile(rb"\r\n?")
 
 
 @dataclass(frozen=True)
@@ -103,40 +105,64 @@ def read_bvh(path: str | Path, *, frame_time: float | None = None,
         allow_truncated: keep the complete frames of a file with fewer frame lines than
             ``Frames:`` (with a warning) instead of raising. Missing frames are never filled in.
     """
-    path = Path(path)
-    try:
-        # O_NONBLOCK: opening a FIFO must not wait for a writer; fstat then refuses it (a FIFO or
-        # device would block or never end), checked on the open handle so nothing can swap it.
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except IsADirectoryError:
-        raise MocapError("is a directory, not a BVH file", path) from None
-    except OSError as exc:
-        raise MocapError(f"cannot read file: {exc.strerror or exc}", path) from None
-    mode = os.fstat(fd).st_mode
-    if not stat.S_ISREG(mode):
-        os.close(fd)
-        if stat.S_ISDIR(mode):
-            raise MocapError("is a directory, not a BVH file", path)
-        raise MocapError("not a regular file (FIFO, socket or device)", path)
-    with os.fdopen(fd, "rb") as handle:
-        try:
-            raw = handle.read()
-        except OSError as exc:
-            raise MocapError(f"cannot read file: {exc.strerror or exc}", path) from None
+    # safe_io: a FIFO or device is refused without blocking; a file that cannot fit in memory is
+    # refused before it is read; NUL bytes stop the read at the first block holding one.
+    raw, _ = read_bytes(path, "BVH file", memory_factor=PARSE_MEMORY_FACTOR, reject_nul=BINARY_REASON)
     return parse_bvh(raw, path, frame_time=frame_time, allow_truncated=allow_truncated)
 
 
 def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: float | None = None,
               allow_truncated: bool = False) -> BvhMotion:
     """Parse BVH text (or bytes). See :func:`read_bvh` for the options."""
+    header = parse_header(data, path, frame_time=frame_time)
+    check_memory(header.rows * header.hierarchy.num_channels * 8, header.path,
+                 f"the motion array ({header.rows} frames x {header.hierarchy.num_channels} channels)")
+    motion = np.empty((header.rows, header.hierarchy.num_channels))
+    for first, block in iter_motion_blocks(header):
+        motion[first:first + len(block)] = block
+    check_frame_count(header, allow_truncated)
+    return BvhMotion(path=header.path, hierarchy=header.hierarchy, frame_time=header.frame_time,
+                     motion=motion)
+
+
+@dataclass(frozen=True)
+class BvhHeader:
+    """A BVH file split into what is parsed at once and what is parsed in frame blocks.
+
+    Attributes:
+        raw: the file's bytes (line ends normalised to LF); frame lines are ``raw[start:end]``.
+        rows: frame lines in ``raw[start:end]`` (0 when there are none).
+        declared: the ``Frames:`` value.
+        first_line: 1-based line number of the first frame line.
+    """
+
+    path: str
+    raw: bytes | bytearray
+    hierarchy: Hierarchy
+    frame_time: float
+    declared: int
+    declared_line: int
+    start: int
+    end: int
+    rows: int
+    first_line: int
+
+
+def parse_header(data: str | bytes | bytearray, path: str | Path = "<string>", *,
+                 frame_time: float | None = None) -> BvhHeader:
+    """The HIERARCHY, ``Frames:`` and ``Frame Time:`` of BVH text, and where its frame lines are.
+
+    No copy of the frame lines is made (LF files): blocks are parsed later by :func:`iter_motion_blocks`."""
     path = str(path)
-    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    raw = data.encode("utf-8") if isinstance(data, str) else data
+    if not isinstance(raw, (bytes, bytearray)):
+        raw = bytes(raw)
     if raw.startswith(b"\xef\xbb\xbf"):  # UTF-8 byte-order mark written by some Windows tools
         raw = raw[3:]
     if b"\x00" in raw:
         raise MocapError(BINARY_REASON, path)
     if b"\r" in raw:
-        raw = raw.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
+        raw = _CR.sub(b"\n", raw)
     match = re.search(rb"^[ \t]*MOTION[ \t]*$", raw, flags=re.MULTILINE)
     if match is None:
         if not raw.strip():
@@ -151,13 +177,130 @@ def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: f
     header_lines = text.split("\n")
     hierarchy = _parse_hierarchy(header_lines, path)
     motion_line = len(header_lines)  # 1-based line number of "MOTION"
-    file_time, motion = _parse_motion(raw[match.end():], motion_line, hierarchy.num_channels,
-                                      path, allow_truncated)
+    header = _motion_header(raw, match.end(), motion_line, hierarchy, path)
     if frame_time is not None:
         if not (np.isfinite(frame_time) and frame_time > 0):
             raise MocapError(f"frame time override must be a positive number, got {frame_time!r}", path)
-        file_time = float(frame_time)
-    return BvhMotion(path=path, hierarchy=hierarchy, frame_time=file_time, motion=motion)
+        header = replace(header, frame_time=float(frame_time))
+    return header
+
+
+def _motion_header(raw, pos: int, motion_line: int, hierarchy: Hierarchy, path: str) -> BvhHeader:
+    """Parse ``Frames:`` and ``Frame Time:`` after the MOTION keyword (at ``raw[pos]``, line
+    ``motion_line``) and locate the frame lines."""
+    line = motion_line
+    fields = {}
+    for label in ("frames", "frame time"):
+        text = ""
+        while not text:  # the rest of the MOTION line, then blank lines, are skipped
+            end = raw.find(b"\n", pos)
+            if end < 0:
+                if pos >= len(raw):
+                    raise MocapError(f"missing '{label.title()}:' line", path, line)
+                end = len(raw)
+            text = bytes(raw[pos:min(end, pos + 4096)]).decode("utf-8", "replace").strip()
+            if not text:
+                pos, line = end + 1, line + 1
+        key, _, value = text.partition(":")
+        if key.strip().lower() != label:
+            raise MocapError(f"expected '{label.title()}:', found {text[:40]!r}", path, line)
+        fields[label] = (value.strip(), line)
+        pos, line = end + 1, line + 1
+
+    frames_text, frames_line = fields["frames"]
+    if not re.fullmatch(r"\d{1,18}", frames_text):
+        raise MocapError(f"Frames: {frames_text[:40]!r} is not a whole number", path, frames_line)
+    declared = int(frames_text)
+    time_text, time_line = fields["frame time"]
+    frame_time = _parse_float(time_text, path, time_line, "Frame Time")
+    if frame_time <= 0:
+        raise MocapError(f"Frame Time must be positive, got {time_text!r}", path, time_line)
+
+    # Frame lines: trailing whitespace dropped; leading blank lines skipped and counted, so errors
+    # name the right line. Offsets only: the frame data is never copied whole.
+    end = _rstrip_end(raw, pos)
+    first_line = line
+    while True:
+        at = pos
+        while at < end and raw[at] in b" \t":
+            at += 1
+        if at < end and raw[at] == 10:  # a blank line
+            pos, first_line = at + 1, first_line + 1
+            continue
+        break
+    if hierarchy.num_channels == 0:
+        raise MocapError("the skeleton has no channels", path, motion_line)
+    rows = raw.count(b"\n", pos, end) + 1 if end > pos else 0
+    return BvhHeader(path, raw, hierarchy, frame_time, declared, frames_line, pos, end, rows, first_line)
+
+
+def _rstrip_end(raw, start: int) -> int:
+    """The end of ``raw[start:]`` once trailing whitespace is dropped (looked at in small pieces)."""
+    end = len(raw)
+    while end > start:
+        piece = raw[max(start, end - 4096):end]
+        kept = len(piece.rstrip())
+        end -= len(piece) - kept
+        if kept:
+            break
+    return end
+
+
+def iter_motion_blocks(header: BvhHeader, block_bytes: int = BLOCK_BYTES):
+    """Parse the frame lines in blocks of about ``block_bytes``: yields ``(first_row, (n, channels)
+    float64)`` in order. Every block is checked like the whole (only text bytes, row lengths, finite
+    values), with errors naming the file's line."""
+    raw, path, channels = header.raw, header.path, header.hierarchy.num_channels
+    pos, line, row = header.start, header.first_line, 0
+    while pos < header.end:
+        cut = raw.find(b"\n", min(pos + block_bytes, header.end), header.end)
+        cut = header.end if cut < 0 else cut
+        block = _parse_rows(bytes(raw[pos:cut]), line, channels, path)
+        yield row, block
+        row += len(block)
+        line += len(block)
+        pos = cut + 1
+
+
+def check_frame_count(header: BvhHeader, allow_truncated: bool = False) -> None:
+    """Compare the frame lines with ``Frames:`` (more: error; fewer: error, or a warning when
+    ``allow_truncated``; missing frames are never filled in)."""
+    rows, declared, path = header.rows, header.declared, header.path
+    if rows > declared:
+        raise MocapError(f"{rows - declared} frame lines beyond Frames: {declared}", path,
+                         header.first_line + declared)
+    if rows < declared:
+        if not allow_truncated:
+            raise MocapError(f"truncated: Frames: {declared} but only {rows} frame lines", path,
+                             header.first_line + rows)
+        warnings.warn(f"{path}: truncated, keeping {rows} of {declared} frames", stacklevel=3)
+
+
+def _parse_rows(data: bytes, first_line: int, num_channels: int, path: str) -> np.ndarray:
+    """``(rows, channels)`` float64 of frame lines ``data`` (no trailing newline; line ``first_line``)."""
+    rows = data.count(b"\n") + 1
+    # loadtxt decodes as Latin-1 and takes bytes such as 0xA0, 0x85 or 0x1C for spaces, so
+    # binary junk or invalid UTF-8 could pass as separators: frame data must be plain text.
+    junk = data.translate(None, _TEXT_BYTES)  # what is left once text bytes are deleted (C speed)
+    if junk:
+        at = data.find(junk[:1])
+        line = first_line + data.count(b"\n", 0, at)
+        raise MocapError(f"byte 0x{junk[0]:02x} in frame data (not a number or space)", path, line)
+    # loadtxt's C reader parses and checks every row's length in one pass (about 1.7x faster
+    # than fromstring alone, bit-identical values). It skips blank lines, so the shape check
+    # against the newline count also catches those; any failure is located by _find_bad_row.
+    try:
+        motion = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2)
+    except ValueError:
+        motion = None
+    if motion is None or motion.shape != (rows, num_channels):
+        bad, reason = _find_bad_row(data.decode("utf-8", "replace"), num_channels)
+        raise MocapError(reason, path, first_line + bad)
+    finite = np.isfinite(motion).all(axis=1)
+    if not finite.all():
+        bad = int(np.argmin(finite))
+        raise MocapError("frame has a NaN or infinite value", path, first_line + bad)
+    return motion
 
 
 def _parse_float(token: str, path: str, line: int, what: str) -> float:
@@ -303,89 +446,6 @@ def _parse_hierarchy(lines: list[str], path: str) -> Hierarchy:
         channels=tuple(c if c is not None else () for c in channels),
         end_sites=ends,
     )
-
-
-def _parse_motion(block: bytes, motion_line: int, num_channels: int, path: str,
-                  allow_truncated: bool) -> tuple[float, np.ndarray]:
-    """Parse ``Frames:``, ``Frame Time:`` and the frame lines after the MOTION keyword.
-
-    ``block`` is the file's bytes right after ``MOTION`` (line ``motion_line``).
-    Returns the frame time and the ``(frames, channels)`` float64 array.
-    """
-    pos = 0
-    line = motion_line
-    fields = {}
-    for label in ("frames", "frame time"):
-        text = ""
-        while not text:  # the rest of the MOTION line, then blank lines, are skipped
-            end = block.find(b"\n", pos)
-            if end < 0:
-                if pos >= len(block):
-                    raise MocapError(f"missing '{label.title()}:' line", path, line)
-                end = len(block)
-            text = block[pos:end].decode("utf-8", "replace").strip()
-            if not text:
-                pos, line = end + 1, line + 1
-        key, _, value = text.partition(":")
-        if key.strip().lower() != label:
-            raise MocapError(f"expected '{label.title()}:', found {text[:40]!r}", path, line)
-        fields[label] = (value.strip(), line)
-        pos, line = end + 1, line + 1
-
-    frames_text, frames_line = fields["frames"]
-    if not re.fullmatch(r"\d{1,18}", frames_text):
-        raise MocapError(f"Frames: {frames_text[:40]!r} is not a whole number", path, frames_line)
-    declared = int(frames_text)
-    time_text, time_line = fields["frame time"]
-    frame_time = _parse_float(time_text, path, time_line, "Frame Time")
-    if frame_time <= 0:
-        raise MocapError(f"Frame Time must be positive, got {time_text!r}", path, time_line)
-
-    first_data_line = line
-    data = block[pos:].rstrip()
-    # rstrip keeps leading blank lines: count them so errors name the right line.
-    stripped = data.lstrip(b" \t")
-    while stripped.startswith(b"\n"):
-        data = stripped[1:]
-        first_data_line += 1
-        stripped = data.lstrip(b" \t")
-    if num_channels == 0:
-        raise MocapError("the skeleton has no channels", path, motion_line)
-    if not data:
-        rows = 0
-        motion = np.empty((0, num_channels))
-    else:
-        rows = data.count(b"\n") + 1
-        # loadtxt decodes as Latin-1 and takes bytes such as 0xA0, 0x85 or 0x1C for spaces, so
-        # binary junk or invalid UTF-8 could pass as separators: frame data must be plain text.
-        junk = data.translate(None, _TEXT_BYTES)  # what is left once text bytes are deleted (C speed)
-        if junk:
-            at = data.find(junk[:1])
-            line = first_data_line + data.count(b"\n", 0, at)
-            raise MocapError(f"byte 0x{junk[0]:02x} in frame data (not a number or space)", path, line)
-        # loadtxt's C reader parses and checks every row's length in one pass (about 1.7x faster
-        # than fromstring alone, bit-identical values). It skips blank lines, so the shape check
-        # against the newline count also catches those; any failure is located by _find_bad_row.
-        try:
-            motion = np.loadtxt(io.BytesIO(data), dtype=np.float64, comments=None, ndmin=2)
-        except ValueError:
-            motion = None
-        if motion is None or motion.shape != (rows, num_channels):
-            bad, reason = _find_bad_row(data.decode("utf-8", "replace"), num_channels)
-            raise MocapError(reason, path, first_data_line + bad)
-    finite = np.isfinite(motion).all(axis=1)
-    if not finite.all():
-        bad = int(np.argmin(finite))
-        raise MocapError("frame has a NaN or infinite value", path, first_data_line + bad)
-    if rows > declared:
-        raise MocapError(f"{rows - declared} frame lines beyond Frames: {declared}", path,
-                         first_data_line + declared)
-    if rows < declared:
-        if not allow_truncated:
-            raise MocapError(f"truncated: Frames: {declared} but only {rows} frame lines", path,
-                             first_data_line + rows)
-        warnings.warn(f"{path}: truncated, keeping {rows} of {declared} frames", stacklevel=3)
-    return frame_time, np.ascontiguousarray(motion)
 
 
 def _find_bad_row(data: str, num_channels: int) -> tuple[int, str]:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -217,6 +218,12 @@ def main(argv: list[str] | None = None) -> int:
     except MemoryError:
         print("mocapsphere: out of memory", file=sys.stderr)
         return 2
+    except Exception as exc:  # noqa: BLE001 - a bug: one line, exit 3; the traceback on request
+        if os.environ.get("MOCAPSPHERE_DEBUG"):
+            raise
+        print(f"mocapsphere: internal error: {type(exc).__name__}: {printable(exc)} "
+              f"(MOCAPSPHERE_DEBUG=1 shows the traceback; please report it)", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":

@@ -8,11 +8,13 @@ precision is 0 (not undefined), with nothing relevant the recall is 0, and F1 is
 from __future__ import annotations
 
 import csv
+import io
 from pathlib import Path, PurePosixPath
 
 import numpy as np
 
 from .errors import MocapError
+from .safe_io import CSV_LIMIT, printable, read_text
 
 SWEEP_DTYPE = np.dtype([("delta", np.float64), ("precision", np.float64), ("recall", np.float64),
                         ("f1", np.float64), ("tp", np.int64), ("fp", np.int64), ("fn", np.int64)])
@@ -24,8 +26,10 @@ def read_labels(path, column: str = "label") -> dict[str, str]:
     CMU's file has ``file,subject,trial,description,label`` (use ``column="label"``); Bandai's has
     ``file,content,style,take`` (use ``column="content"``). Rows with an empty label are skipped.
     """
+    # Through safe_io: a FIFO or device is refused without blocking, the size is capped.
+    text = read_text(path, "labels", CSV_LIMIT)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
+        with io.StringIO(text, newline="") as fh:
             reader = csv.DictReader(fh)
             fields = reader.fieldnames or []
             for need in ("file", column):
@@ -37,8 +41,6 @@ def read_labels(path, column: str = "label") -> dict[str, str]:
                 name, label = (row.get("file") or "").strip(), (row.get(column) or "").strip()
                 if name and label:
                     labels[name] = label
-    except OSError as exc:
-        raise MocapError(f"cannot read labels: {exc}", path=path)
     except (csv.Error, UnicodeDecodeError) as exc:
         raise MocapError(f"malformed labels CSV: {exc}", path=path)
     return labels
@@ -183,7 +185,7 @@ def evaluate_query_file(index, query_path, labels: dict[str, str], *, delta=None
         write_sweep_csv(rows, sweep_csv)
     name = query.name or Path(query_path).stem
     stats.update(query=str(query_path), label=label, delta=used, sweep=rows, best=best_delta(rows),
-                 report=evaluation_report(f"{name} [{label}] at delta {used:.4g}", stats, rows))
+                 report=evaluation_report(printable(f"{name} [{label}] at delta {used:.4g}"), stats, rows))
     return stats
 
 
@@ -267,7 +269,7 @@ def loo_table(records: list[dict], columns=LOO_COLUMNS, exclude_from_mean=("othe
             means[k].append(v.mean())
             if c not in exclude_from_mean:
                 means_wo[k].append(v.mean())
-        lines.append(f"| {c} | {len(rs)} | " + " | ".join(cells) + " |")
+        lines.append(f"| {printable(c)} | {len(rs)} | " + " | ".join(cells) + " |")
     lines.append("| **mean over classes** | " + str(len(records)) + " | "
                  + " | ".join(f"**{np.mean(means[k]):.3f}**" for k, _ in columns) + " |")
     if any(c in exclude_from_mean for c in classes):

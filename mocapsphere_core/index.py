@@ -31,10 +31,10 @@ from pathlib import Path
 import numpy as np
 
 from . import index_folder, safe_io, validate
-from .bvh import BINARY_REASON, parse_bvh
+from .bvh import BINARY_REASON
+from .clipfeatures import MEMORY_FACTOR, features_from_bytes
 from .errors import MocapError
 from .features import FEATURE_DIM
-from .motion import motion_from_bvh
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
@@ -43,7 +43,6 @@ FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
 BVH_SUFFIXES = (".bvh",)
-BVH_MEMORY_FACTOR = 2.5  # peak memory of reading one file, in multiples of its size (bench_memory.py)
 FEATURES_PATTERN = r"features-[0-9a-f]{1,64}\.npy"
 
 Progress = Callable[[int, int, str], None]
@@ -175,20 +174,22 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, np.ndarray 
     """Worker: read one file, return (rel path, entry fields, features, error message)."""
     abs_path, rel, settings = task
     try:
-        # Regular files only, never blocking, refused early when they cannot fit in memory.
-        raw, info = safe_io.read_bytes(abs_path, "BVH file", memory_factor=BVH_MEMORY_FACTOR,
+        # Regular files only, never blocking, refused early when they cannot fit in memory; parsed
+        # and turned into features in frame blocks (clipfeatures.py: peak ~1.2x the file's size).
+        raw, info = safe_io.read_bytes(abs_path, "BVH file", memory_factor=MEMORY_FACTOR,
                                        reject_nul=BINARY_REASON)
-        bvh = parse_bvh(raw, abs_path, frame_time=settings.get("frame_time"))
-        skeletons = _skeletons(settings.get("skeletons"))
-        motion = motion_from_bvh(bvh, skeletons=skeletons,
-                                 include_tpose=bool(settings.get("include_tpose")), positions=False)
-        fields = dict(path=rel, frames=motion.num_frames, frame_time=motion.frame_time,
-                      skeleton=motion.roles.kind, first_frame=motion.first_frame,
-                      size=info.st_size, mtime_ns=info.st_mtime_ns,
-                      sha1=hashlib.sha1(raw).hexdigest())
-        return rel, fields, motion.features, None
+        sha1 = hashlib.sha1(raw).hexdigest()
+        clip = features_from_bytes(raw, abs_path, frame_time=settings.get("frame_time"),
+                                   skeletons=_skeletons(settings.get("skeletons")),
+                                   include_tpose=bool(settings.get("include_tpose")))
+        fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
+                      skeleton=clip.skeleton, first_frame=clip.first_frame,
+                      size=info.st_size, mtime_ns=info.st_mtime_ns, sha1=sha1)
+        return rel, fields, clip.features, None
     except MocapError as exc:
         return rel, None, None, str(exc)
+    except MemoryError:
+        return rel, None, None, f"{abs_path}: out of memory while reading it"
     except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
         return rel, None, None, f"{abs_path}: {type(exc).__name__}: {exc}"
 
@@ -265,8 +266,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     index_folder.prepare(out)  # never writes into a folder holding someone else's files
     with _Lock(out, lock_timeout):
         index_folder.clean_temporaries(out)  # of a run that died or failed (a full disk)
-        old = _load_existing(out)
-        previous = _load_reusable(old, data_dir, settings)
+        existing = _load_existing(out)
+        previous = _load_reusable(existing, data_dir, settings)
         files = find_bvh_files(data_dir, skip=out)
         rels = [f.relative_to(data_dir).as_posix() for f in files]
         reuse: dict[str, tuple[IndexEntry, np.ndarray]] = {}
@@ -296,9 +297,16 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 continue
             entries.append(entry)
             blocks.append(np.asarray(feats, dtype=np.float32))
-        if errors and not entries and old is not None and len(old.entries):
-            raise IndexKept(f"all {len(errors)} files failed; the previous index of {len(old.entries)} "
+        if errors and not entries and existing is not None and len(existing.entries):
+            raise IndexKept(f"all {len(errors)} files failed; the previous index of {len(existing.entries)} "
                             f"motions is kept unchanged", out, errors=errors)
+        if (existing is not None and len(reuse) == len(entries) and entries == existing.entries
+                and errors == existing.errors and existing.settings == settings):
+            # Nothing changed: writing again would only need room for a second copy (a full disk).
+            # Matrices nobody names (a run that died after its manifest was in place) still go.
+            del blocks, reuse, previous, existing
+            _remove_unnamed(out, _named_features(out / MANIFEST))
+            return load_index(out)
         features = np.concatenate(blocks) if blocks else np.empty((0, FEATURE_DIM), np.float32)
         starts = _row_starts(entries)
         index = LibraryIndex(data_dir.resolve(), out, entries, features, starts, errors, settings)
@@ -413,10 +421,10 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     manifest = {"manifest_sha256": hashlib.sha256(text.encode()).hexdigest(), **body}
     manifest_bytes = json.dumps(manifest, indent=1).encode()
     needed = features.nbytes + 128 + 2 * len(manifest_bytes)
-    index_folder.ensure_space(out, needed)  # refuse before writing a byte
     tmp_features = out / (name + ".tmp")
     tmp_manifest = out / (MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
     try:
+        index_folder.ensure_space(out, needed)  # refuse before writing a byte
         _fsync_write(tmp_features, lambda h: np.save(h, features, allow_pickle=False))
         os.replace(tmp_features, out / name)
         _fsync_write(tmp_manifest, lambda h: h.write(manifest_bytes))
@@ -426,26 +434,31 @@ def write_index(index: LibraryIndex, out: Path) -> None:
         # The old manifest still names the old matrix: drop what this write made, keep that.
         for made in (tmp_features, tmp_manifest):
             index_folder.remove_quietly(made)
-        if not _names(out / MANIFEST, name):
+        if _named_features(out / MANIFEST) != name:
             index_folder.remove_quietly(out / name)
         raise index_folder.write_failure(exc, out, needed) from None
-    # Older matrices nobody names any more, and temporary files of runs killed mid-write
-    # (the caller holds the lock, so no other run is writing them).
+    except MocapError as exc:  # from ensure_space, before anything was written
+        raise MocapError(f"{exc.reason}; the previous index is unchanged", exc.path) from None
+    _remove_unnamed(out, name)
+
+
+def _remove_unnamed(out: Path, name: str | None) -> None:
+    """Older matrices nobody names any more, and temporary files of runs killed mid-write
+    (the caller holds the lock, so no other run is writing them)."""
+    if name is None:
+        return
     for stale in [*out.glob("features-*.npy*"), *out.glob(MANIFEST + ".*.tmp")]:
         if stale.name != name:
-            try:
-                stale.unlink()
-            except OSError:
-                pass
+            index_folder.remove_quietly(stale)
 
 
-def _names(manifest: Path, features_file: str) -> bool:
-    """Whether the manifest on disk names ``features_file`` (then that file must stay)."""
+def _named_features(manifest: Path) -> str | None:
+    """The feature file the manifest on disk names (None when unreadable: then nothing is removed)."""
     try:
-        raw, _ = safe_io.read_bytes(manifest, "manifest", safe_io.MANIFEST_LIMIT)
-    except MocapError:
-        return False
-    return f'"features_file": "{features_file}"'.encode() in raw
+        name = safe_io.load_json(manifest, "manifest", safe_io.MANIFEST_LIMIT).get("features_file")
+    except (MocapError, AttributeError):
+        return None
+    return name if isinstance(name, str) else None
 
 
 def _fsync_dir(folder: Path) -> None:

@@ -118,4 +118,5 @@ def ensure_space(out: Path, needed: int) -> None:
 
 def write_failure(exc: OSError, path: Path, needed: int) -> MocapError:
     """A failed write as a one-line error ("no space left on /mnt (needed ~N MB, ...)")."""
-    return os_error(exc, path, "cannot write the index", needed=needed)
+    error = os_error(exc, path, "cannot write the index", needed=needed)
+    return MocapError(f"{error.reason}; the previous index is unchanged", error.path)

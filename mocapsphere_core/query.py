@@ -29,7 +29,7 @@ import numpy as np
 
 from .cover import check_delta, labels_from_nearest, nearest_pose, nearest_pose_distances
 from .errors import MocapError
-from .safe_io import load_json, probe_file
+from .safe_io import load_json, printable, probe_file
 from .validate import positive_float32
 from .sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
 
@@ -481,8 +481,8 @@ def run_query(index, query: Query, *, clip_features=None) -> QueryResult:
     check_radius_scale(getattr(query, "radius_scale", None), query.method, query.delta,
                        lambda reason: MocapError(reason, path=query.source))
     if clip_features is None:
-        from .motion import load_motion  # lazy: motion.py sits on the heavier parsing floor
-        clip_features = load_motion(query.resolve_clip(getattr(index, "data_dir", None))).features
+        from .clipfeatures import clip_features_for  # lazy: the heavier parsing floor; blockwise
+        clip_features = clip_features_for(query.resolve_clip(getattr(index, "data_dir", None)))
     return MATCHERS[query.method](index, query, query_centres(query, clip_features),
                                   clip_features=clip_features)
 
@@ -494,9 +494,11 @@ def format_results_table(result: QueryResult, delta=None, limit: int | None = No
     lines = [f"delta {delta:.4g}: {len(matches)} of {len(result.entries)} motions retrieved "
              f"({sum(m.match == SIMILAR for m in matches)} similar)"]
     if matches:
-        width = max(len(m.file) for m in matches)
+        shown = matches[:limit] if limit else matches
+        names = [printable(m.file) for m in shown]  # escaped: a name never breaks or fakes a line
+        width = max(len(n) for n in names)
         lines.append(f"{'rank':>4}  {'file':<{width}}  {'match':<12}  {'score':>6}  segments")
-        for r, m in enumerate(matches[:limit] if limit else matches, 1):
+        for r, (m, name) in enumerate(zip(shown, names), 1):
             segs = " ".join(f"{s}-{e}" for s, e in m.segments)
-            lines.append(f"{r:>4}  {m.file:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
+            lines.append(f"{r:>4}  {name:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
     return "\n".join(lines)

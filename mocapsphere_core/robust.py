@@ -111,9 +111,9 @@ def _clip_frames(index, query, clip_features) -> tuple[np.ndarray, float, int]:
         feats = clip_features if clip_features is not None else index.features[index.starts[i]:index.starts[i + 1]]
         return (np.asarray(feats, np.float32), float(getattr(e, "frame_time", 1 / 30) or 1 / 30),
                 int(getattr(e, "first_frame", 0) or 0))
-    from .motion import load_motion
+    from .clipfeatures import read_clip_features  # blockwise: features only, bounded memory
 
-    m = load_motion(query.resolve_clip(getattr(index, "data_dir", None)), positions=False)
+    m = read_clip_features(query.resolve_clip(getattr(index, "data_dir", None)))
     feats = m.features if clip_features is None else clip_features
     return np.asarray(feats, np.float32), float(m.frame_time), int(m.first_frame)
 

@@ -12,7 +12,6 @@ lower-back bone (``Spine``), the hip axis between the upper-leg joints.
 
 from __future__ import annotations
 
-import json
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -21,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MocapError
+from .safe_io import parse_json, read_text  # one reader: no FIFO hang, size cap, depth limit
 
 #: Order of the eight limb vectors in the 24-D feature (3 values each).
 LIMB_ORDER = (
@@ -165,15 +165,16 @@ def load_role_table(path: str | Path) -> tuple[SkeletonKind, ...]:
     Every role in :data:`JOINT_ROLES` is required.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-        data = tomllib.loads(text) if path.suffix.lower() == ".toml" else json.loads(text)
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MocapError(f"cannot read skeleton table: {exc}", path) from None
-    except json.JSONDecodeError as exc:
-        raise MocapError(f"invalid JSON: {exc.msg}", path, exc.lineno) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise MocapError(f"invalid TOML: {exc}", path) from None
+    text = read_text(path, "skeleton table")
+    if path.suffix.lower() == ".toml":
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise MocapError(f"invalid TOML: {exc}", path) from None
+        except (RecursionError, ValueError) as exc:  # tomllib recurses per nesting level
+            raise MocapError(f"invalid TOML: {type(exc).__name__} (nested too deep?)", path) from None
+    else:
+        data = parse_json(text, path)
     table = data.get("skeletons") if isinstance(data, dict) else None
     if not isinstance(table, dict) or not table:
         raise MocapError("expected a 'skeletons' table of skeleton kinds", path)

@@ -156,9 +156,6 @@ def test_real_cmu_walk_query(tmp_path):
 
 
 def test_evaluate_query_file(tmp_path, monkeypatch):
-    import sys
-    import types
-
     from mocapsphere_core.evaluate import evaluate_query_file
 
     f = [feats(v) for v in LIBRARY.values()]
@@ -166,9 +163,9 @@ def test_evaluate_query_file(tmp_path, monkeypatch):
     (tmp_path / "bvh" / "a1.bvh").write_text("x")
     index = FakeIndex(tmp_path, [FakeEntry(p, len(x)) for p, x in zip(LIBRARY, f)], np.concatenate(f),
                       np.concatenate([[0], np.cumsum([len(x) for x in f])]).astype(np.int64))
-    fake = types.ModuleType("mocapsphere_core.motion")
-    fake.load_motion = lambda path: types.SimpleNamespace(features=CLIP, first_frame=0)
-    monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
+    import mocapsphere_core.clipfeatures as clipfeatures
+
+    monkeypatch.setattr(clipfeatures, "clip_features_for", lambda path: CLIP)
     qpath = tmp_path / "walk.json"
     qpath.write_text('{"clip": "bvh/a1.bvh", "key_poses": [[1], [2], [3]], "delta": 0.5, "method": "paper"}')
     out = evaluate_query_file(index, qpath, LABELS, sweep_csv=tmp_path / "walk.csv")

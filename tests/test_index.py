@@ -170,14 +170,14 @@ def test_mixed_folder_indexes_good_and_reports_every_broken(library, tmp_path):
 def test_a_reader_bug_on_one_file_does_not_stop_the_run(library, tmp_path, monkeypatch):
     import mocapsphere_core.index as index_module
 
-    real = index_module.parse_bvh
+    real = index_module.features_from_bytes
 
     def buggy(raw, path, **kwargs):
         if path.endswith("b.bvh"):
             raise IndexError("list index out of range")
         return real(raw, path, **kwargs)
 
-    monkeypatch.setattr(index_module, "parse_bvh", buggy)
+    monkeypatch.setattr(index_module, "features_from_bytes", buggy)
     index = build_index(library, tmp_path / "idx", workers=1)
     assert [e.path for e in index.entries] == ["a.bvh", "sub/c.BVH"]
     assert [e.path for e in index.errors] == ["b.bvh"] and "IndexError" in index.errors[0].error

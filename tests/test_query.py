@@ -165,9 +165,9 @@ def test_clip_resolution_and_loading(tmp_path, monkeypatch):
     (data / "bvh" / "in_data.bvh").write_text("x")
     (qdir / "beside.bvh").write_text("x")
     loaded = []
-    fake = types.ModuleType("mocapsphere_core.motion")
-    fake.load_motion = lambda path: loaded.append(Path(path)) or types.SimpleNamespace(features=CLIP, first_frame=0)
-    monkeypatch.setitem(sys.modules, "mocapsphere_core.motion", fake)
+    import mocapsphere_core.clipfeatures as clipfeatures
+
+    monkeypatch.setattr(clipfeatures, "clip_features_for", lambda path: loaded.append(Path(path)) or CLIP)
     index = make_index({"bvh/in_data.bvh": motion_from_labels([1, 2, 3, 4])}, data_dir=data)
     for clip, where in (("bvh/in_data.bvh", data / "bvh" / "in_data.bvh"), ("beside.bvh", qdir / "beside.bvh"),
                         (str(data / "bvh" / "in_data.bvh"), data / "bvh" / "in_data.bvh")):

@@ -109,14 +109,14 @@ def test_user_kinds_come_before_builtin(tmp_path):
     ('{"skeletons": {"r": 3}}', "table of roles"),
     ('{"skeletons": {"r": ' + json.dumps({**RIG_ROLES, "elbow": "x"}) + '}}', "unknown keys"),
     ('{"skeletons": {"r": ' + json.dumps({**RIG_ROLES, "signature": "spine"}) + '}}', "signature"),
-    ('{"skeletons":\n {"r": ,}}', "invalid JSON"),
+    ('{"skeletons":\n {"r": ,}}', "malformed JSON"),
 ])
 def test_bad_json_tables(tmp_path, content, words):
     path = syn.write_file(tmp_path / "t.json", content)
     with pytest.raises(MocapError, match=words) as info:
         load_role_table(path)
     assert info.value.path == str(path)
-    if words == "invalid JSON":
+    if words == "malformed JSON":
         assert info.value.line == 2
 
 

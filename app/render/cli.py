@@ -170,6 +170,50 @@ def cmd_play(a) -> None:
     print(f"wrote {out}: {len(images)} frames")
 
 
+ANIMATION_SUFFIXES = (".gif", ".png", ".apng")
+
+
+def _image_suffixes() -> set[str]:
+    """File suffixes Pillow can write (asked from Pillow itself, so the check and the save agree)."""
+    from PIL import Image
+
+    Image.init()
+    return {ext for ext, fmt in Image.registered_extensions().items() if fmt in Image.SAVE}
+
+
+_SHOWN_FIRST = (".png", ".gif", ".apng", ".jpg", ".bmp", ".tif", ".webp")
+
+
+def check_out(path: str, what: str, suffixes, folder_ok: bool = False) -> None:
+    """Refuse an output path that cannot be written, before anything is read or rendered."""
+    from mocapsphere_core.errors import MocapError
+
+    out = Path(path)
+    listed = [x for x in _SHOWN_FIRST if x in suffixes]
+    shown = ", ".join(listed) + (", ..." if len(suffixes) > len(listed) else "")
+    if out.is_dir():
+        if folder_ok:
+            return
+        raise MocapError(f"{what} is a folder; give a file name ending in {shown}", path)
+    if folder_ok and not out.suffix:
+        return  # a new folder for numbered PNGs
+    if out.suffix.lower() not in suffixes:
+        raise MocapError(f"{what}: cannot write {out.suffix or 'a file without a suffix'!r} files "
+                         f"(use {shown})", path)
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise MocapError(f"{what}: folder {parent} does not exist", path)
+
+
+def _check_outputs(a) -> None:
+    if a.command in ("frame", "strip", "sheet"):
+        check_out(a.out, "--out", _image_suffixes())
+    if a.command == "sheet" and a.gif:
+        check_out(a.gif, "--gif", set(ANIMATION_SUFFIXES))
+    if a.command == "play":
+        check_out(a.out, "--out", set(ANIMATION_SUFFIXES), folder_ok=True)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="mocapsphere-render", description="Headless stick-figure renders (EGL).")
     sub = p.add_subparsers(dest="command", required=True)
@@ -227,6 +271,7 @@ def main(argv=None) -> int:
     from mocapsphere_core.errors import MocapError
 
     try:
+        _check_outputs(args)
         args.run(args)
     except (MocapError, ShaderError) as exc:
         print(f"mocapsphere-render: error: {exc}", file=sys.stderr)
