@@ -31,7 +31,7 @@ _ASCII_SPACE = re.compile(r"\s+", re.ASCII)
 MAX_JOINTS = 4096
 MAX_DEPTH = 512
 BINARY_REASON = "binary data (NUL bytes), not a BVH text file"
-BLOCK_BYTES = 16 << 20  # frame lines parsed per block: bounded temporaries, whatever the file's length
+BLOCK_BYTES = 4 << 20  # frame lines parsed per block: bounded temporaries, whatever the file's length
 PARSE_MEMORY_FACTOR = 2.5  # read_bvh's peak memory in multiples of the file's size (text + float64 array)
 _CR = re.compile(rb"\r\n?")
 
