@@ -1,10 +1,13 @@
-"""A motion's retrieval features without its whole motion array: BVH -> ``(frames, 24)`` float32.
+"""What indexing and a query clip need of a BVH file, without its whole motion array.
 
-Indexing and query clips need only the features, so the frame lines are parsed, put through forward
-kinematics (only the joints the features use) and turned into features one block of about
-``bvh.BLOCK_BYTES`` at a time. Peak memory is the file's bytes, the ``(frames, 24)`` float32 result
-(0.13x a CMU file's size) and one block's temporaries, instead of the float64 motion array, world
-rotations and positions of every frame at once (5.9x the file for a 2M-frame file; bench_memory.py).
+The frame lines are parsed, put through forward kinematics (only the joints the features use) and
+turned into features one block of about ``bvh.BLOCK_BYTES`` at a time. What is kept for the whole
+motion: the file's bytes, the ``(frames, 24)`` float32 features (0.13x a CMU file's size) and the
+feature joints' ``(frames, j, 3)`` float64 positions (0.5x; the frame arrays of
+``frame_arrays.py`` compute from them, some over time); not the float64 motion array, nor world
+rotations and positions of every joint and frame at once (5.9x the file for a 2M-frame file
+before; see bench_memory.py). The full motion array is parsed only if a frame array asks for
+every joint (``FrameSource.positions()``).
 
 The result equals ``motion_from_bvh(parse_bvh(...), positions=False)``: FK is per frame, and the
 zero-length tolerance uses the same sampled body size. Errors are the same too, and come in the
@@ -25,26 +28,64 @@ from .errors import MocapError
 from .features import FEATURE_DIM, body_size, limb_features, size_sample_step
 from .kinematics import world_positions
 from .safe_io import check_memory, read_bytes
-from .skeletons import SkeletonKind, detect_roles
+from .skeletons import SkeletonKind, SkeletonRoles, detect_roles
 
-# Peak memory of reading one file for its features, in multiples of its size: the bytes, a CRLF
-# copy when line ends need normalising, the features, a block (bench_memory.py measures ~1.2x for LF).
-MEMORY_FACTOR = 2.3
+# A file is refused (one line naming its size) when this many times its size cannot fit in the memory
+# available: the bytes, the feature-joint positions (~0.5x) and features (0.13x), a block's
+# temporaries; bench_memory.py measures the peak.
+MEMORY_FACTOR = 2.0
+
+
+class _LazyMotion:
+    """A ``BvhMotion`` stand-in whose ``(frames, channels)`` motion array is parsed on first use."""
+
+    def __init__(self, header: BvhHeader):
+        self.path, self.hierarchy, self.frame_time = header.path, header.hierarchy, header.frame_time
+        self._header, self._motion = header, None
+
+    @property
+    def num_frames(self) -> int:
+        return self._header.rows
+
+    @property
+    def motion(self) -> np.ndarray:
+        if self._motion is None:
+            motion = np.empty((self._header.rows, self.hierarchy.num_channels))
+            for first, block in iter_motion_blocks(self._header):
+                motion[first:first + len(block)] = block
+            self._motion = motion
+        return self._motion
 
 
 @dataclass
 class ClipFeatures:
-    """``features (frames, 24)`` float32 of one file, with what an index entry records about it."""
+    """One file's features and feature-joint positions, with what an index entry records about it.
+
+    Attributes:
+        features: ``(frames, 24)`` float32.
+        feature_positions: ``(frames, j, 3)`` float64 world positions of ``roles.feature_joints()``.
+        bvh: the parsed header; its ``motion`` is parsed only when asked for.
+    """
 
     path: str
     features: np.ndarray
     frame_time: float
     skeleton: str
     first_frame: int
+    feature_positions: np.ndarray
+    roles: SkeletonRoles
+    bvh: object
 
     @property
     def num_frames(self) -> int:
         return int(self.features.shape[0])
+
+    def frame_source(self):
+        """The ``frame_arrays.FrameSource`` every registered frame array is computed from."""
+        from .frame_arrays import FrameSource
+
+        return FrameSource(self.path, self.bvh, self.roles, float(self.frame_time), int(self.first_frame),
+                           self.features, self.feature_positions, self.roles.subset(self.roles.feature_joints()))
 
 
 def _sample_lines(header: BvhHeader, rows: np.ndarray, block_bytes: int) -> bytes:
@@ -82,8 +123,11 @@ def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time:
         roles, later = None, exc  # reported once the frame lines have been checked
     else:
         later = None
-    check_memory(header.rows * FEATURE_DIM * 4, path, f"the features of {header.rows} frames")
+    joint_count = len(joints) if roles is not None else 0
+    check_memory(header.rows * (FEATURE_DIM * 4 + joint_count * 24), path,
+                 f"the features of {header.rows} frames")
     features = np.empty((header.rows, FEATURE_DIM), np.float32)
+    kept = np.empty((header.rows, joint_count, 3))
 
     def block_motion(block):
         return BvhMotion(path, hier, header.frame_time, block)
@@ -102,6 +146,7 @@ def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time:
             continue  # only checking the remaining frame lines
         try:
             positions = world_positions(block_motion(block), joints)
+            kept[first:first + len(block)] = positions
             block_size = size if size is not None else body_size(positions)
             features[first:first + len(block)] = limb_features(positions, sub_roles, path,
                                                                size=block_size, frame0=first)
@@ -113,7 +158,7 @@ def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time:
     if header.rows == 0:
         raise MocapError("no frames", path)
     first = 1 if roles.synthetic_first_frame and not include_tpose and header.rows > 1 else 0
-    return ClipFeatures(path, features, header.frame_time, roles.kind, first)
+    return ClipFeatures(path, features, header.frame_time, roles.kind, first, kept, roles, _LazyMotion(header))
 
 
 def read_clip_features(path: str | Path, *, frame_time: float | None = None,

@@ -197,3 +197,169 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
     delta = check_delta(delta)
     best, mind = nearest_pose(distances, valid_mask)
     return labels_from_nearest(best, mind, delta)
+
+
+# -- the per-row minimum over poses, without the (n, p) matrix ------------------------------------
+
+def _find_openblas_local():
+    """OpenBLAS's ``openblas_set_num_threads_local`` from numpy's own BLAS (None when not found):
+    the matrix products below run one BLAS thread each, the parallelism is ours (see cover.py
+    SINGLE_THREAD_PRODUCT for why BLAS threads hurt on these thin products)."""
+    import ctypes
+    import glob
+
+    folder = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), "numpy.libs")
+    for path in glob.glob(os.path.join(folder, "libscipy_openblas*.so*")) + glob.glob(
+            os.path.join(folder, "libopenblas*.so*")):
+        try:
+            fn = ctypes.CDLL(path).openblas_set_num_threads_local
+        except (OSError, AttributeError):
+            continue
+        fn.restype = ctypes.c_int
+        fn.argtypes = [ctypes.c_int]
+        return fn
+    return None
+
+
+_BLAS_LOCAL = _find_openblas_local()
+#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block and its
+#: (block, centres) product stay in the L2 cache.
+MIN_BLOCK_ROWS = 4096
+
+
+def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
+    """``(n,)`` float32 ``||f||^2`` of every row, by the same per-row sum the distance kernels use
+    (so the distances are bit-identical to computing it per block). A query-independent table: keep
+    it with the index (``index.derived``)."""
+    n = features.shape[0]
+    out = np.empty(n, dtype=np.float32)
+    for a in range(0, n, block_rows):  # loop over blocks, not frames
+        block = np.asarray(features[a:a + block_rows], dtype=np.float32)
+        out[a:a + block.shape[0]] = np.einsum("ij,ij->i", block, block)
+    return out
+
+
+def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None,
+                 block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
+
+    Args:
+        features: ``(n, d)`` float32 rows (a memmap is read block by block).
+        centres: per pose ``(m_k, d + e)`` centres (``e`` = total columns of ``extra``).
+        scales: optional ``(p,)`` positive per-pose divisors: pose ``k``'s distance counts as
+            ``d_k / scales[k]`` (the robust method's relative distance ``d / r``).
+        extra: ``(array (n, e_i), weights (e_i,))`` pairs appended to each row as ``weights * array``
+            (motion channels beside the limb features), never materialised for the whole library.
+        row_sq: optional ``(n,)`` float32 squared norm of each full row (features and weighted
+            extra columns, :func:`row_norms_sq`): a per-index table that saves one pass per query.
+        valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
+    Returns:
+        ``(best (n,) int16 1-based pose, value (n,) float32)``: ``value = min_k d_k / s_k`` and
+        ``best`` its pose, ties to the lower pose number. Without ``scales`` and ``extra`` these are
+        bit-identical to ``nearest_pose(nearest_pose_distances(features, centres), valid)``: the same
+        float32 operations per element, only laid out as ``(centres, rows)`` so that every minimum is
+        a reduction over rows (the old ``(rows, p)`` layout spent most of a 4M-frame query in
+        ``argmin`` along its short last axis).
+    """
+    n, d = features.shape
+    widths = [np.asarray(a).shape[1] for a, _ in extra]
+    dim = d + sum(widths)
+    stack, offsets = _as_centre_stack(centres, dim)
+    p, m = len(offsets), stack.shape[0]
+    counts = np.diff(np.append(offsets, m))
+    widest = int(counts.max())
+    # Centre-major rows: row j*p + k of the product is pose k's centre j (a pose with fewer centres
+    # repeats its first one, which never changes a min), so each pose's minimum over its centres is
+    # widest - 1 elementwise minimums of contiguous (p, b) row groups. Used unless the padding would
+    # double the product; otherwise each pose's rows are reduced on their own.
+    padded = widest * p <= 2 * m
+    if padded:
+        slots = offsets[None, :] + np.minimum(np.arange(widest)[:, None], counts[None, :] - 1)  # (widest, p)
+        stack = stack[slots.ravel()]
+    rows_total = stack.shape[0]
+    bounds = list(offsets) + [m]
+    neg2_t = -2.0 * stack.T  # (D, M)
+    # The extra columns' weights go into the centres' side of the product (w*x . c = x . w*c), so a
+    # block is the plain rows side by side.
+    col_weights = np.concatenate([np.ones(d, np.float32)] + [np.asarray(w, np.float32) for _, w in extra])
+    neg2_t = np.ascontiguousarray(neg2_t * col_weights[:, None], dtype=np.float32)
+    csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
+    if scales is not None:
+        scales = np.asarray(scales, dtype=np.float32)
+        if scales.shape != (p,) or not np.all(scales > 0):
+            raise MocapError(f"scales must be {p} positive numbers, got {scales!r}")
+        scale_col = scales[:, None]
+    sq_weights = [np.asarray(w, dtype=np.float32) ** 2 for _, w in extra]
+    if block_rows is None:
+        block_rows = MIN_BLOCK_ROWS if _BLAS_LOCAL is not None else max(
+            _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * rows_total) // _MIN_BLOCK * _MIN_BLOCK)
+    best = np.empty(n, dtype=np.int16)
+    value = np.empty(n, dtype=np.float32)
+
+    def work(lo: int, hi: int) -> None:
+        if _BLAS_LOCAL is not None:
+            _BLAS_LOCAL(1)
+        part = np.empty((rows_total, block_rows), dtype=np.float32)
+        landing = np.empty((block_rows, rows_total), dtype=np.float32)
+        own = np.empty((p, block_rows), dtype=np.float32)
+        flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
+        wide = np.empty((block_rows, dim), dtype=np.float32) if extra else None
+        for a in range(lo, hi, block_rows):  # loop over blocks, not frames
+            b = min(a + block_rows, hi) - a
+            block = np.asarray(features[a:a + b], dtype=np.float32)
+            if extra:
+                parts = [np.asarray(x[a:a + b], np.float32) for x, _ in extra]
+                if row_sq is None:
+                    sq = np.einsum("ij,ij->i", block, block)
+                    for x, w2 in zip(parts, sq_weights):
+                        sq = sq + x * x @ w2
+                block = np.concatenate([block] + parts, axis=1, out=wide[:b])
+            if row_sq is not None:
+                sq = row_sq[a:a + b]
+            elif not extra:
+                sq = np.einsum("ij,ij->i", block, block)
+            # (b, M) = -2 a.c: BLAS runs this orientation at full vector width (the (M, b) one fills
+            # only M of its lanes); one transposed copy then makes every reduction a pass over rows.
+            np.matmul(block, neg2_t, out=landing[:b])
+            prod = part[:, :b]
+            np.add(landing[:b].T, csq, out=prod)  # the transposed copy and the + ||c||^2 in one pass
+            if padded:
+                dist = prod[:p]
+                for j in range(1, widest):  # loop over centres per pose
+                    np.minimum(dist, prod[j * p:(j + 1) * p], out=dist)
+            else:
+                dist = own[:, :b]
+                for k in range(p):  # loop over poses: a reduction over that pose's rows
+                    np.min(prod[bounds[k]:bounds[k + 1]], axis=0, out=dist[k])
+            dist += sq  # ||a||^2 is the same for all centres, so it is added after the min
+            np.maximum(dist, 0.0, out=dist)
+            np.sqrt(dist, out=dist)
+            if scales is not None:
+                dist /= scale_col
+            # Prefix minimums in place (row k = min over poses 1..k+1): the last row is the minimum,
+            # and the first pose reaching it (ties: the lower pose) is 1 + the number of prefixes
+            # still above it. Whole-row passes only; no argmin along the short pose axis.
+            for k in range(1, p):  # loop over poses
+                np.minimum(dist[k - 1], dist[k], out=dist[k])
+            value[a:a + b] = dist[p - 1]
+            pose = best[a:a + b]
+            if p == 1:
+                pose[:] = 1
+            else:
+                above = flags[:p - 1, :b]
+                np.greater(dist[:p - 1], dist[p - 1], out=above)
+                np.sum(above, axis=0, dtype=np.int16, out=pose)
+                pose += 1
+
+    threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
+    if threads <= 1:
+        work(0, n)
+    else:
+        chunk = max(block_rows, n // (threads * 4)) // block_rows * block_rows
+        spans = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
+        with ThreadPoolExecutor(threads) as pool:
+            for _ in pool.map(lambda span: work(*span), spans):  # re-raises a worker's error
+                pass
+    if valid is not None:
+        value[~np.asarray(valid, dtype=bool)] = np.inf
+    return best, value

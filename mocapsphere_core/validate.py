@@ -8,8 +8,8 @@ be valid JSON and still carry ``1e308`` for a radius. Every check here raises a 
   live), :func:`integer`, :func:`number`;
 - command-line arguments: argparse ``type=`` functions (:func:`fps_arg`, :func:`delta_arg`,
   :func:`workers_arg`, :func:`text_arg`), so a bad value stops the run before anything is read;
-- records: :func:`check_record` against a table of field checkers; :func:`manifest_v1` is the
-  index manifest's table (extend :data:`MANIFEST_FIELDS` / :data:`MOTION_FIELDS` for new fields).
+- records: :func:`check_record` against a table of field checkers; :func:`manifest` checks an
+  index manifest (extend :data:`MOTION_FIELDS` / :data:`SETTINGS_FIELDS` for new fields).
 """
 
 from __future__ import annotations
@@ -199,7 +199,7 @@ def check_record(record, fields: Mapping[str, Check], where: str, fail: Fail, *,
     return record
 
 
-# --- the index manifest, version 1 ---------------------------------------------------------------
+# --- the index manifest ------------------------------------------------------------------------------
 
 MOTION_FIELDS: dict[str, Check] = {
     "path": is_relative_path,
@@ -220,7 +220,22 @@ SETTINGS_FIELDS: dict[str, Check] = {
 }
 
 
-def _list_of(check_item: Callable[[object, str], None]) -> Check:
+def is_json(v, depth: int = 0) -> str | None:
+    """Any JSON value (fields this build does not interpret: checked for shape only)."""
+    if depth > 16:
+        return "is nested too deep"
+    if v is None or isinstance(v, (str, bool, int)):
+        return None
+    if isinstance(v, float):
+        return None if math.isfinite(v) else "must be finite"
+    if isinstance(v, list):
+        return next((p for p in (is_json(x, depth + 1) for x in v) if p), None)
+    if isinstance(v, dict):
+        return next((p for p in (is_json(x, depth + 1) for x in v.values()) if p), None)
+    return "must be a JSON value"
+
+
+def _list_of(check_item: Callable[[object, int], None]) -> Check:
     def check(v):
         if not isinstance(v, list):
             return "must be a list"
@@ -230,8 +245,19 @@ def _list_of(check_item: Callable[[object, str], None]) -> Check:
     return check
 
 
-def manifest_v1(manifest: dict, path, *, feature_dim: int, features_pattern: str) -> dict:
-    """Check every field of a version-1 manifest whose checksum has passed; returns it.
+def short(value) -> str:
+    """A value's repr cut to one short line, for messages."""
+    return _short(value)
+
+
+def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: tuple[str, ...],
+             feature_dim: int, array_file: str) -> dict:
+    """Check every field of an index manifest whose checksum has passed; returns it.
+
+    ``motion_fields`` / ``error_fields``: the fields of the entry records this build reads
+    (``IndexEntry``, ``IndexError_``); those in :data:`MOTION_FIELDS` / :data:`ERROR_FIELDS` are
+    checked for type and range, the others for being JSON, and any other key is refused.
+    Top-level and settings keys this build does not know are accepted as JSON values.
 
     Raises:
         MocapError: ``invalid manifest: motions[3].frames must be an integer from 1 to ..., got -5:
@@ -240,17 +266,40 @@ def manifest_v1(manifest: dict, path, *, feature_dim: int, features_pattern: str
     def fail(reason: str) -> MocapError:
         return MocapError(f"invalid manifest: {reason}: rebuild the index", path)
 
+    motion_checks = {k: MOTION_FIELDS.get(k, is_json) for k in motion_fields}
+    error_checks = {k: ERROR_FIELDS.get(k, is_json) for k in error_fields}
+    motion_optional = tuple(k for k in motion_fields if k not in MOTION_FIELDS)
+
     def motion(item, i):
-        check_record(item, MOTION_FIELDS, f"motions[{i}]", fail)
+        check_record(item, motion_checks, f"motions[{i}]", fail, optional=motion_optional)
         if item["first_frame"] >= item["frames"]:
             raise fail(f"motions[{i}].first_frame {item['first_frame']} is not below frames {item['frames']}")
 
     def error(item, i):
-        check_record(item, ERROR_FIELDS, f"errors[{i}]", fail)
+        check_record(item, error_checks, f"errors[{i}]", fail)
 
     def settings(v):
-        check_record(v, SETTINGS_FIELDS, "settings", fail, optional=tuple(SETTINGS_FIELDS),
-                     extra=is_json_scalar)
+        check_record(v, SETTINGS_FIELDS, "settings", fail, optional=tuple(SETTINGS_FIELDS), extra=is_json)
+        return None
+
+    array_checks: dict[str, Check] = {
+        "file": is_matching(array_file, "an <array>-<hex>.npy file name in the index folder"),
+        "shape": lambda v: (None if isinstance(v, list) and len(v) == 2 and all(_is_int(x) for x in v)
+                            and 0 <= v[0] <= MAX_FRAMES and 1 <= v[1] <= 1 << 16
+                            else f"must be [rows, columns] with 0 <= rows <= {MAX_FRAMES}"),
+        "sha256": is_hex(64),
+        "version": is_optional(is_int(0, 1 << 31)),
+        "columns": is_optional(lambda v: None if isinstance(v, list) and all(isinstance(c, str) for c in v)
+                               else "must be a list of column names"),
+    }
+
+    def arrays(v):
+        if not isinstance(v, dict) or "features" not in v:
+            return "must be an object naming at least the 'features' array"
+        for name, spec in v.items():
+            check_record(spec, array_checks, f"arrays.{name}", fail)
+        if v["features"]["shape"][1] != feature_dim:
+            return f"must give 'features' {feature_dim} columns"
         return None
 
     fields: dict[str, Check] = {
@@ -259,15 +308,16 @@ def manifest_v1(manifest: dict, path, *, feature_dim: int, features_pattern: str
         "version": is_int(0, 1 << 31),
         "data_dir": is_absolute_path,
         "settings": settings,
-        "features_file": is_matching(features_pattern, "a features-<hex>.npy file name"),
-        "features_shape": is_shape(feature_dim),
-        "features_sha256": is_hex(64),
+        "arrays": arrays,
         "motions": _list_of(motion),
         "errors": _list_of(error),
         "written": is_str,
     }
-    check_record(manifest, fields, "manifest", fail, optional=("written",))
-    total = sum(m["frames"] for m in manifest["motions"])
+    check_record(body, fields, "manifest", fail, optional=("written",), extra=is_json)
+    total = sum(m["frames"] for m in body["motions"])
     if total > MAX_FRAMES:
         raise fail(f"{total} frames in all (at most {MAX_FRAMES})")
-    return manifest
+    for name, spec in body["arrays"].items():
+        if spec["shape"][0] != total:
+            raise fail(f"arrays.{name}.shape has {spec['shape'][0]} rows, the motions {total} frames")
+    return body

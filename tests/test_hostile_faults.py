@@ -354,11 +354,14 @@ EDITS = {
     "frames 1e30": lambda b: b["motions"][0].update(frames=10 ** 30),
     "string frames": lambda b: b["motions"][0].update(frames="8"),
     "null frames": lambda b: b["motions"][0].update(frames=None),
-    "1-D shape": lambda b: b.update(features_shape=[24]),
+    "1-D shape": lambda b: b["arrays"]["features"].update(shape=[24]),
+    "channels shape rows": lambda b: b["arrays"]["channels"].update(shape=[3, 4]),
+    "arrays a list": lambda b: b.update(arrays=[1]),
     "integer path": lambda b: b["motions"][0].update(path=7),
     "integer data_dir": lambda b: b.update(data_dir=3),
     "path escape": lambda b: b["motions"][0].update(path="../../etc/passwd"),
-    "features file elsewhere": lambda b: b.update(features_file="/etc/passwd"),
+    "features file elsewhere": lambda b: b["arrays"]["features"].update(file="/etc/passwd"),
+    "huge version": lambda b: b["arrays"]["features"].update(version=10 ** 30),
     "motions not a list": lambda b: b.update(motions={"a": 1}),
     "settings a list": lambda b: b.update(settings=[1]),
     "first_frame too big": lambda b: b["motions"][0].update(first_frame=99),
@@ -455,7 +458,14 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
         assert np.array_equal(clip.features, whole.features)
         assert (clip.first_frame, clip.skeleton, clip.frame_time) == (whole.first_frame, whole.roles.kind,
                                                                       whole.frame_time)
-    bad = raw.replace(b"\n", b"\nx\n", 1)[:0] + raw[:-40] + b" oops\n"  # a bad last line, many blocks
+    from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_motion
+
+    expected = compute_frame_arrays(source_from_motion(whole))  # every registered frame array
+    got = compute_frame_arrays(features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source())
+    assert expected.keys() == got.keys() and all(np.array_equal(expected[k], got[k]) for k in expected)
+    source = features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source()
+    assert np.array_equal(source.positions(), motion_from_bvh(parse_bvh(raw, "long.bvh")).positions)
+    bad = raw[:-40] + b" oops\n"  # a bad last line, many blocks
     with pytest.raises(MocapError) as whole_err:
         parse_bvh(bad, "long.bvh")
     with pytest.raises(MocapError) as block_err:
