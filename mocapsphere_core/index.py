@@ -696,7 +696,7 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
     starts = _row_starts(entries)
     arrays = {}
     for name, (file, shape, sha) in specs.items():
-        if not file.exists() and (folder / MANIFEST).read_bytes() != raw:
+        if not file.exists() and _read_or_none(folder / MANIFEST) != raw:
             raise _Superseded()
         if file.parent != folder or not re.fullmatch(ARRAY_FILE, file.name):
             raise MocapError(f"manifest names an odd array file {file.name!r}: rebuild the index", manifest_path)
@@ -717,6 +717,13 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
                          manifest["settings"])
     index.array("features")  # verified now: every method reads it
     return index
+
+
+def _read_or_none(path: Path) -> bytearray | None:
+    try:
+        return safe_io.read_bytes(path, "manifest", safe_io.MANIFEST_LIMIT)[0]
+    except MocapError:
+        return None
 
 
 def _fields(cls) -> tuple[str, ...]:
