@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .bvh import (BINARY_REASON, BLOCK_BYTES, BvhHeader, BvhMotion, _parse_rows, check_frame_count,
-                  iter_motion_blocks, parse_header)
+from .bvh import (BINARY_REASON, BLOCK_BYTES, PARSE_MEMORY_FACTOR, BvhHeader, BvhMotion, _parse_rows,
+                  check_frame_count, iter_motion_blocks, parse_header)
 from .errors import MocapError
 from .features import FEATURE_DIM, body_size, limb_features, size_sample_step
 from .kinematics import world_positions
@@ -37,21 +37,31 @@ MEMORY_FACTOR = 2.0
 
 
 class _LazyMotion:
-    """A ``BvhMotion`` stand-in whose ``(frames, channels)`` motion array is parsed on first use."""
+    """A ``BvhMotion`` stand-in whose ``(frames, channels)`` motion array is parsed on first use:
+    from the bytes when kept, else by reading the file again (the bytes, 1x the file's size, are
+    then freed before the frame arrays are computed)."""
 
-    def __init__(self, header: BvhHeader):
+    def __init__(self, header: BvhHeader, keep_bytes: bool, frame_time: float | None):
         self.path, self.hierarchy, self.frame_time = header.path, header.hierarchy, header.frame_time
-        self._header, self._motion = header, None
+        self._rows, self._override, self._motion = header.rows, frame_time, None
+        self._header = header if keep_bytes else None
 
     @property
     def num_frames(self) -> int:
-        return self._header.rows
+        return self._rows
 
     @property
     def motion(self) -> np.ndarray:
         if self._motion is None:
-            motion = np.empty((self._header.rows, self.hierarchy.num_channels))
-            for first, block in iter_motion_blocks(self._header):
+            header = self._header
+            if header is None:
+                raw, _ = read_bytes(self.path, "BVH file", memory_factor=PARSE_MEMORY_FACTOR,
+                                    reject_nul=BINARY_REASON)
+                header = parse_header(raw, self.path, frame_time=self._override)
+                if header.rows != self._rows:
+                    raise MocapError("the file changed while it was being read", self.path)
+            motion = np.empty((header.rows, self.hierarchy.num_channels))
+            for first, block in iter_motion_blocks(header):
                 motion[first:first + len(block)] = block
             self._motion = motion
         return self._motion
@@ -107,8 +117,11 @@ def _sample_lines(header: BvhHeader, rows: np.ndarray, block_bytes: int) -> byte
 
 def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time: float | None = None,
                         skeletons: Iterable[SkeletonKind] = (), include_tpose: bool = False,
-                        block_bytes: int = BLOCK_BYTES) -> ClipFeatures:
+                        block_bytes: int = BLOCK_BYTES, keep_bytes: bool = True) -> ClipFeatures:
     """Features of BVH text, parsed and computed in frame blocks (see the module docstring).
+
+    ``keep_bytes=False``: the result does not hold on to ``raw`` (a caller that drops its own
+    reference frees it); a frame array asking for every joint then reads the file ``path`` again.
 
     Raises:
         MocapError: as :func:`bvh.parse_bvh` then :func:`motion.motion_from_bvh` would.
@@ -158,7 +171,8 @@ def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time:
     if header.rows == 0:
         raise MocapError("no frames", path)
     first = 1 if roles.synthetic_first_frame and not include_tpose and header.rows > 1 else 0
-    return ClipFeatures(path, features, header.frame_time, roles.kind, first, kept, roles, _LazyMotion(header))
+    return ClipFeatures(path, features, header.frame_time, roles.kind, first, kept, roles,
+                        _LazyMotion(header, keep_bytes, frame_time))
 
 
 def read_clip_features(path: str | Path, *, frame_time: float | None = None,
@@ -167,7 +181,7 @@ def read_clip_features(path: str | Path, *, frame_time: float | None = None,
     device, a file that cannot fit in memory or binary data refused before parsing)."""
     raw, _ = read_bytes(path, "BVH file", memory_factor=MEMORY_FACTOR, reject_nul=BINARY_REASON)
     return features_from_bytes(raw, path, frame_time=frame_time, skeletons=skeletons,
-                               include_tpose=include_tpose)
+                               include_tpose=include_tpose, keep_bytes=False)
 
 
 def clip_features_for(path: str | Path) -> np.ndarray:

@@ -273,7 +273,8 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
         sha1 = hashlib.sha1(raw).hexdigest()
         clip = features_from_bytes(raw, abs_path, frame_time=settings.get("frame_time"),
                                    skeletons=_skeletons(settings.get("skeletons")),
-                                   include_tpose=bool(settings.get("include_tpose")))
+                                   include_tpose=bool(settings.get("include_tpose")), keep_bytes=False)
+        del raw  # 1x the file's size, no longer needed by the frame arrays
         arrays = compute_frame_arrays(clip.frame_source())
         fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
                       skeleton=clip.skeleton, first_frame=clip.first_frame,

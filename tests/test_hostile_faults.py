@@ -464,7 +464,11 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
     got = compute_frame_arrays(features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source())
     assert expected.keys() == got.keys() and all(np.array_equal(expected[k], got[k]) for k in expected)
     source = features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source()
-    assert np.array_equal(source.positions(), motion_from_bvh(parse_bvh(raw, "long.bvh")).positions)
+    all_positions = motion_from_bvh(parse_bvh(raw, "long.bvh")).positions
+    assert np.array_equal(source.positions(), all_positions)
+    from mocapsphere_core.clipfeatures import read_clip_features  # bytes dropped: read again on demand
+
+    assert np.array_equal(read_clip_features(tmp_path / "long.bvh").frame_source().positions(), all_positions)
     bad = raw[:-40] + b" oops\n"  # a bad last line, many blocks
     with pytest.raises(MocapError) as whole_err:
         parse_bvh(bad, "long.bvh")
