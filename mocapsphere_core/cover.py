@@ -8,7 +8,6 @@ after that is one threshold pass.
 
 from __future__ import annotations
 
-import math
 import os
 from concurrent.futures import ThreadPoolExecutor
 
