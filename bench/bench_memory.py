@@ -8,8 +8,8 @@ the shared CMU file 02_01.bvh, its frame lines repeated until ``--frames`` frame
 runs in a fresh subprocess and reports its peak RSS (``ru_maxrss`` from ``os.wait4``) beside the file's size:
 
 - index: ``build_index(LIB, OUT, workers=1)`` (one worker, so the peak is the one file's);
-- query clip: the query clip's features (``run_query``'s clip path: ``clip_features_for``, or on old
-  code ``load_motion(...).features``).
+- query clip: what a query reads of a clip outside the index: ``frame_arrays.file_frame_arrays``
+  (every frame array), or on code before it ``load_motion(...).features``.
 """
 
 from __future__ import annotations
@@ -86,10 +86,10 @@ def main() -> None:
         assert len(i.entries) == 1, i.errors
     """)
     query_code = textwrap.dedent(f"""
-        try:
-            from mocapsphere_core.clipfeatures import clip_features_for as f
-            feats = f({str(big)!r})
-        except ImportError:
+        try:  # what a query does with a clip outside the index: every frame array of the clip
+            from mocapsphere_core.frame_arrays import file_frame_arrays
+            feats = file_frame_arrays({str(big)!r})[1]["features"]
+        except ImportError:  # older code: features only
             from mocapsphere_core.motion import load_motion
             feats = load_motion({str(big)!r}).features
         assert len(feats) == {args.frames}

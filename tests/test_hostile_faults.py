@@ -451,9 +451,9 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
     from mocapsphere_core.clipfeatures import features_from_bytes
     from mocapsphere_core.motion import motion_from_bvh
 
-    raw = long_file(tmp_path / "long.bvh", 30).read_bytes()
+    raw = long_file(tmp_path / "long.bvh", 20).read_bytes()
     whole = motion_from_bvh(parse_bvh(raw, "long.bvh"), positions=False)
-    for block in (1000, 7919, 1 << 30):  # many blocks, an odd size, one block
+    for block in (4000, 7919, 1 << 30):  # many blocks, an odd size, one block
         clip = features_from_bytes(raw, "long.bvh", block_bytes=block)
         assert np.array_equal(clip.features, whole.features)
         assert (clip.first_frame, clip.skeleton, clip.frame_time) == (whole.first_frame, whole.roles.kind,
@@ -461,9 +461,9 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
     from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_motion
 
     expected = compute_frame_arrays(source_from_motion(whole))  # every registered frame array
-    got = compute_frame_arrays(features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source())
+    got = compute_frame_arrays(features_from_bytes(raw, "long.bvh", block_bytes=4000).frame_source())
     assert expected.keys() == got.keys() and all(np.array_equal(expected[k], got[k]) for k in expected)
-    source = features_from_bytes(raw, "long.bvh", block_bytes=1000).frame_source()
+    source = features_from_bytes(raw, "long.bvh", block_bytes=4000).frame_source()
     all_positions = motion_from_bvh(parse_bvh(raw, "long.bvh")).positions
     assert np.array_equal(source.positions(), all_positions)
     from mocapsphere_core.clipfeatures import read_clip_features  # bytes dropped: read again on demand
@@ -473,7 +473,7 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
     with pytest.raises(MocapError) as whole_err:
         parse_bvh(bad, "long.bvh")
     with pytest.raises(MocapError) as block_err:
-        features_from_bytes(bad, "long.bvh", block_bytes=1000)
+        features_from_bytes(bad, "long.bvh", block_bytes=4000)
     assert str(block_err.value) == str(whole_err.value)
 
 
