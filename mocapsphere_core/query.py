@@ -30,6 +30,7 @@ import numpy as np
 from .errors import MocapError
 from .methods import DEFAULT_METHOD, MAIN_SIMILAR, METHODS, SIMILAR, CoverResult, Match, QueryClip, get_method
 from .methods.paper import PaperResult
+from .protocols import IndexLike
 from .radii import DEFAULT_DELTA_FRACTION, FALLBACK_DELTA, default_delta
 from .safe_io import load_json, printable, probe_file
 from .validate import positive_float32
@@ -232,7 +233,7 @@ def query_centres(query: Query, clip_features) -> list[np.ndarray]:
     return [clip_features[np.asarray(f, dtype=np.intp)] for f in query.key_poses]
 
 
-def run_query(index, query: Query, *, clip_features=None) -> CoverResult:
+def run_query(index: IndexLike, query: Query, *, clip_features=None) -> CoverResult:
     """Run ``query`` over ``index`` with its method (``query.method``, looked up in the registry).
 
     Args:
