@@ -12,6 +12,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from mocapsphere_core.safe_io import printable
+
 from .shaders import ShaderError
 
 QUERY_COLOR = (0.22, 0.24, 0.30)   # the query's tile: dark slate, unlike any result colour
@@ -117,7 +119,7 @@ def cmd_sheet(a) -> None:
         try:
             tr = _track(data_dir / m.file, color_index=i)
         except MocapError as exc:  # one unreadable file must not sink the sheet
-            print(f"mocapsphere-render: skipping {m.file}: {exc}", file=sys.stderr)
+            print(f"mocapsphere-render: skipping {printable(m.file)}: {exc}", file=sys.stderr)
             continue
         label = m.match.replace("_", " ")
         more = f" (+{len(m.segments) - 1})" if len(m.segments) > 1 else ""
@@ -131,13 +133,13 @@ def cmd_sheet(a) -> None:
         print("mocapsphere-render: the query retrieved no motions; the sheet shows the query only", file=sys.stderr)
     cols = a.cols or (3 if len(tiles) > 4 else 2 if len(tiles) > 1 else 1)
     render_sheet(tiles, tile_size=a.tile, cols=cols, poses=a.poses, title=title, samples=a.samples).save(a.out)
-    print(f"wrote {a.out}: {len(tiles)} tiles")
+    print(f"wrote {printable(a.out)}: {len(tiles)} tiles")
     if a.gif:
         from .headless import render_playback, save_animation
 
         tracks = [t.track for t in tiles[:9]]   # each loops its matched segment
         save_animation(render_playback(tracks, a.seconds, a.fps, a.gif_size, samples=a.samples), a.gif, a.fps)
-        print(f"wrote {a.gif}")
+        print(f"wrote {printable(a.gif)}")
 
 
 def cmd_play(a) -> None:
@@ -167,7 +169,7 @@ def cmd_play(a) -> None:
         out.mkdir(parents=True, exist_ok=True)
         for i, img in enumerate(images):
             img.save(out / f"frame_{i:04d}.png")
-    print(f"wrote {out}: {len(images)} frames")
+    print(f"wrote {printable(out)}: {len(images)} frames")
 
 
 ANIMATION_SUFFIXES = (".gif", ".png", ".apng")
@@ -276,8 +278,10 @@ def main(argv=None) -> int:
     except (MocapError, ShaderError) as exc:
         print(f"mocapsphere-render: error: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:
-        print(f"mocapsphere-render: error: {exc}", file=sys.stderr)
+    except OSError as exc:  # one line naming the case (no space left on ..., read-only file system)
+        from mocapsphere_core.safe_io import os_error
+
+        print(f"mocapsphere-render: error: {os_error(exc)}", file=sys.stderr)
         return 2
     return 0
 
