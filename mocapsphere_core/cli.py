@@ -20,8 +20,10 @@ from .errors import MocapError
 from .safe_io import os_error, printable
 
 
-def _progress_printer(stream=sys.stderr):
-    """A progress bar on a terminal, sparse lines otherwise (CI logs)."""
+def _progress_printer(stream=None):
+    """A progress bar on a terminal, sparse lines otherwise (CI logs). ``stream``: default the
+    current ``sys.stderr`` (looked up now, not at import, so a redirected stderr is honoured)."""
+    stream = sys.stderr if stream is None else stream
     tty = stream.isatty()
     state = {"last": -1}
 
