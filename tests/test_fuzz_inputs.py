@@ -86,7 +86,7 @@ OUTCOMES: collections.Counter = collections.Counter()  # (first word of argv, rc
 def check_outcome(rc: int, err: str, argv=()) -> None:
     """The promise: exit 0, exit 1 with per-file skip lines, or exit 2 with one error line."""
     OUTCOMES[(str(argv[0]) if argv else "?", rc)] += 1
-    lines = err.strip().splitlines()
+    lines = [line for line in err.strip().splitlines() if not line.startswith("indexed ")]  # progress
     where = f"argv {list(map(str, argv))!r}: rc {rc}, stderr {err[-800:]!r}"
     assert "Traceback" not in err and "internal error" not in err, where
     assert rc in (0, 1, 2), where
