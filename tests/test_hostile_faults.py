@@ -518,3 +518,27 @@ def test_16_files_that_cannot_fit_are_refused_with_their_size(tmp_path):
     q = tmp_path / "q.json"
     q.write_text(json.dumps({"clip": "huge.bvh", "key_poses": [[1]]}))
     one_line_error(*cli("query", tmp_path / "idx", q)[::2], "42.9 GB", "memory")
+
+
+def test_16_arrays_that_cannot_fit_are_refused_before_allocation(tmp_path, monkeypatch):
+    """The memory check also guards what a file's frames need (the motion array, the features),
+    naming the sizes: here the memory available is made tiny."""
+    import mocapsphere_core.safe_io as safe_io
+    from mocapsphere_core.bvh import read_bvh
+    from mocapsphere_core.clipfeatures import read_clip_features
+
+    path = humanoid_file(tmp_path / "a.bvh", frames=50)
+    monkeypatch.setattr(safe_io, "available_memory", lambda: 4000)
+    with pytest.raises(MocapError, match=r"needs ~.* of memory, only 4.0 KB is available") as err:
+        read_bvh(path)
+    assert str(path) in str(err.value)
+    with pytest.raises(MocapError, match="of memory"):
+        read_clip_features(path)
+    # Compact text ("0 0 0 ..."): 2 bytes per value become 8 in the float64 motion array, so the file
+    # fits where its array does not: that check names the frames and channels.
+    root = syn.humanoid("cmu_cgspeed_mb")
+    compact = syn.write_file(tmp_path / "compact.bvh", syn.write_bvh(root, syn.tpose_motion(root, 2000),
+                                                                     number_format="%d"))
+    monkeypatch.setattr(safe_io, "available_memory", lambda: compact.stat().st_size * 3)
+    with pytest.raises(MocapError, match=r"the motion array \(2000 frames x \d+ channels\) needs"):
+        read_bvh(compact)
