@@ -16,6 +16,8 @@ same order (parse errors and frame-count errors before skeleton and feature erro
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,7 +30,8 @@ from .errors import MocapError
 from .features import FEATURE_DIM, body_size, limb_features, size_sample_step
 from .kinematics import world_positions
 from .safe_io import check_memory, read_bytes
-from .skeletons import SkeletonKind, SkeletonRoles, detect_roles
+from .motion import _roles as motion_roles  # the one roles rule (table, then names and topology)
+from .skeletons import SkeletonKind, SkeletonRoles
 
 # A file is refused (one line naming its size) when this many times its size cannot fit in the memory
 # available: the bytes, the feature-joint positions (~0.5x) and features (0.13x), a block's
@@ -55,9 +58,10 @@ class _LazyMotion:
         if self._motion is None:
             header = self._header
             if header is None:
-                raw, _ = read_bytes(self.path, "BVH file", memory_factor=PARSE_MEMORY_FACTOR,
-                                    reject_nul=BINARY_REASON)
-                header = parse_header(raw, self.path, frame_time=self._override)
+                from .readers import decompressed
+
+                raw, _ = read_bytes(self.path, "motion file", memory_factor=PARSE_MEMORY_FACTOR)
+                header = parse_header(decompressed(raw, self.path), self.path, frame_time=self._override)
                 if header.rows != self._rows:
                     raise MocapError("the file changed while it was being read", self.path)
             motion = np.empty((header.rows, self.hierarchy.num_channels))
@@ -128,60 +132,100 @@ def features_from_bytes(raw: bytes | bytearray, path: str | Path, *, frame_time:
     """
     header = parse_header(raw, path, frame_time=frame_time)
     hier, path = header.hierarchy, header.path
-    try:
-        roles = detect_roles(hier.names, hier.parents, extra=tuple(skeletons), path=path)
-        joints = roles.feature_joints()
-        sub_roles = roles.subset(joints)
-    except MocapError as exc:
-        roles, later = None, exc  # reported once the frame lines have been checked
-    else:
-        later = None
-    joint_count = len(joints) if roles is not None else 0
-    check_memory(header.rows * (FEATURE_DIM * 4 + joint_count * 24), path,
-                 f"the features of {header.rows} frames")
-    features = np.empty((header.rows, FEATURE_DIM), np.float32)
-    kept = np.empty((header.rows, joint_count, 3))
 
     def block_motion(block):
         return BvhMotion(path, hier, header.frame_time, block)
 
-    size = None
-    if roles is not None and header.end - header.start > block_bytes:
-        # Several blocks: the tolerance's body size from the frames body_size samples in the whole.
-        rows = np.arange(0, header.rows, size_sample_step(header.rows))
+    state: dict = {}  # roles, joints, sub_roles, features, kept, size; "later": a deferred error
+
+    def start(first_rows: np.ndarray) -> None:
+        """Roles from the hierarchy and frame 0 (motion.py's one rule), then the whole-motion arrays."""
         try:
-            sample = _parse_rows(_sample_lines(header, rows, block_bytes), 1, hier.num_channels, path)
-            size = body_size(world_positions(block_motion(sample), joints), sampled=True)
-        except MocapError:
-            size = None  # a malformed line: the block loop below reports it with its line number
+            roles = motion_roles(block_motion(first_rows), skeletons, path)
+        except MocapError as exc:
+            state["later"] = exc  # reported once the frame lines have been checked
+            return
+        joints = roles.feature_joints()
+        check_memory(header.rows * (FEATURE_DIM * 4 + len(joints) * 24), path,
+                     f"the features of {header.rows} frames")
+        state.update(roles=roles, joints=joints, sub_roles=roles.subset(joints),
+                     features=np.empty((header.rows, FEATURE_DIM), np.float32),
+                     kept=np.empty((header.rows, len(joints), 3)), size=None)
+        if header.end - header.start > block_bytes:
+            # Several blocks: the tolerance's body size from the frames body_size samples in the whole.
+            rows = np.arange(0, header.rows, size_sample_step(header.rows))
+            try:
+                sample = _parse_rows(_sample_lines(header, rows, block_bytes), 1, hier.num_channels, path)
+                state["size"] = body_size(world_positions(block_motion(sample), joints), sampled=True)
+            except MocapError:
+                pass  # a malformed line: the block loop reports it with its line number
+
+    if header.rows == 0:
+        start(np.empty((0, hier.num_channels)))
     for first, block in iter_motion_blocks(header, block_bytes):
-        if roles is None or later is not None:
+        if first == 0:
+            start(block[:1])
+        if "later" in state:
             continue  # only checking the remaining frame lines
         try:
-            positions = world_positions(block_motion(block), joints)
-            kept[first:first + len(block)] = positions
-            block_size = size if size is not None else body_size(positions)
-            features[first:first + len(block)] = limb_features(positions, sub_roles, path,
-                                                               size=block_size, frame0=first)
+            positions = world_positions(block_motion(block), state["joints"])
+            state["kept"][first:first + len(block)] = positions
+            size = state["size"] if state["size"] is not None else body_size(positions)
+            state["features"][first:first + len(block)] = limb_features(positions, state["sub_roles"], path,
+                                                                        size=size, frame0=first)
         except MocapError as exc:
-            later = exc
+            state["later"] = exc
     check_frame_count(header)
-    if later is not None:
-        raise later
+    if "later" in state:
+        raise state["later"]
     if header.rows == 0:
         raise MocapError("no frames", path)
+    roles = state["roles"]
     first = 1 if roles.synthetic_first_frame and not include_tpose and header.rows > 1 else 0
-    return ClipFeatures(path, features, header.frame_time, roles.kind, first, kept, roles,
+    return ClipFeatures(path, state["features"], header.frame_time, roles.kind, first, state["kept"], roles,
                         _LazyMotion(header, keep_bytes, frame_time))
+
+
+def read_motion_clip(path: str | Path, *, frame_time: float | None = None,
+                     skeletons: Iterable[SkeletonKind] = (), include_tpose: bool = False,
+                     asf: str | Path | None = None) -> tuple[ClipFeatures, str, os.stat_result]:
+    """One motion file of any supported format as a :class:`ClipFeatures`, with the SHA-1 of its
+    bytes as stored and their ``fstat``: what the indexer records.
+
+    ``.bvh`` and ``.bvh.gz`` (and names of no known format, tried as BVH) are read through
+    :func:`safe_io.read_bytes` (a FIFO, a device, a file that cannot fit in memory or binary data
+    refused before parsing; a ``.gz`` inflated with the cap of ``readers.decompressed``) and
+    computed in frame blocks; ``.amc`` goes through ``readers.read_motion_file`` (its ASF) and
+    :func:`motion.motion_from_bvh` (AMC files are small: one capture take).
+    """
+    from .discover import motion_format
+    from .readers import decompressed
+
+    if motion_format(path) == "amc":
+        from .motion import motion_from_bvh
+        from .readers import read_motion_file
+
+        raw, bvh = read_motion_file(path, frame_time=frame_time, asf=asf)
+        info = os.stat(path)
+        motion = motion_from_bvh(bvh, skeletons=skeletons, include_tpose=include_tpose, positions=False)
+        clip = ClipFeatures(str(path), motion.features, motion.frame_time, motion.roles.kind, motion.first_frame,
+                            motion.positions, motion.roles, motion.bvh)
+        return clip, hashlib.sha1(raw).hexdigest(), info
+    gz = str(path).lower().endswith(".gz")
+    raw, info = read_bytes(path, "motion file", memory_factor=MEMORY_FACTOR,
+                           reject_nul=None if gz else BINARY_REASON)
+    sha1 = hashlib.sha1(raw).hexdigest()
+    data = decompressed(raw, path)
+    del raw  # the caller keeps no reference: the bytes are freed once the blocks are parsed
+    clip = features_from_bytes(data, path, frame_time=frame_time, skeletons=skeletons,
+                               include_tpose=include_tpose, keep_bytes=False)
+    return clip, sha1, info
 
 
 def read_clip_features(path: str | Path, *, frame_time: float | None = None,
                        skeletons: Iterable[SkeletonKind] = (), include_tpose: bool = False) -> ClipFeatures:
-    """:func:`features_from_bytes` of a file read through :func:`safe_io.read_bytes` (a FIFO, a
-    device, a file that cannot fit in memory or binary data refused before parsing)."""
-    raw, _ = read_bytes(path, "BVH file", memory_factor=MEMORY_FACTOR, reject_nul=BINARY_REASON)
-    return features_from_bytes(raw, path, frame_time=frame_time, skeletons=skeletons,
-                               include_tpose=include_tpose, keep_bytes=False)
+    """:func:`read_motion_clip` without the hash: a query clip outside the index."""
+    return read_motion_clip(path, frame_time=frame_time, skeletons=skeletons, include_tpose=include_tpose)[0]
 
 
 def clip_features_for(path: str | Path) -> np.ndarray:

@@ -47,7 +47,7 @@ def printable(text) -> str:
     line and paragraph separators become ``\\n``, ``\\t``, ``\\xNN`` or ``\\uNNNN``. Printable text,
     backslashes included, is unchanged, so ``printable(printable(s)) == printable(s)``.
     """
-    if isinstance(text, bytes):
+    if isinstance(text, (bytes, bytearray)):
         text = text.decode("utf-8", "surrogateescape")
     text = os.fspath(text) if isinstance(text, os.PathLike) else str(text)
     if text.isprintable():  # the common case, at C speed

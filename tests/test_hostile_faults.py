@@ -328,10 +328,17 @@ def test_8_render_out_checked_before_rendering(lib, tmp_path, out, words):
 def test_9_broken_and_looping_symlinks_are_named(lib, tmp_path):
     os.symlink("nowhere.bvh", lib / "broken.bvh")
     os.symlink("loop.bvh", lib / "loop.bvh")
-    rc, _, err = cli("index", lib, "--out", tmp_path / "idx", "--quiet")
-    assert rc == 1 and "Traceback" not in err and "Errno" not in err
-    assert "broken.bvh" in err and "broken symlink (points to nowhere.bvh" in err
-    assert "loop.bvh" in err and "symlink loop" in err
+    rc, out, err = cli("index", lib, "--out", tmp_path / "idx", "--quiet")
+    assert rc == 0 and "Traceback" not in err + out and "Errno" not in err + out
+    # Discovery counts them in the summary (issue 10), each under its own reason.
+    assert "1 broken symlink: target missing (e.g. broken.bvh)" in out
+    assert "1 looping symlink: the link leads back to itself (e.g. loop.bvh)" in out
+    # Read directly (a query clip, or a link that breaks between discovery and reading), the
+    # reader names them too.
+    from mocapsphere_core.clipfeatures import read_clip_features
+
+    with pytest.raises(MocapError, match=r"broken symlink \(points to nowhere.bvh"):
+        read_clip_features(lib / "broken.bvh")
     q = tmp_path / "ql.json"
     q.write_text(json.dumps({"clip": "loop.bvh", "key_poses": [[1]]}))
     one_line_error(*cli("query", tmp_path / "idx", q)[::2], "symlink loop")
