@@ -50,9 +50,12 @@ def _print_skipped(errors) -> None:
 
 
 def cmd_index(args) -> int:
+    from .distributed.commands import cmd_index_sharded, wants_shards
     from .index import IndexKept, build_index
     from .index_notes import index_notes
 
+    if wants_shards(args):
+        return cmd_index_sharded(args, None if args.quiet else _progress_printer())
     start = time.perf_counter()
     try:
         index = build_index(args.data_dir, args.out, workers=args.workers,
@@ -113,6 +116,10 @@ def cmd_query(args) -> int:
     from .cover import check_delta
     from .query import format_results_table, run_query
 
+    if args.engine == "ray":
+        from .distributed.commands import cmd_query_ray
+
+        return cmd_query_ray(args)
     index, load_query = _load(args)
     query = load_query(args.query)
     delta = None if args.delta is None else check_delta(args.delta)
@@ -171,6 +178,23 @@ class _OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {printable(message)} (see {self.prog} --help)\n")
 
 
+def cmd_export(args) -> int:
+    from .cover import check_delta
+    from .export_bvh import export_segments, library_loader
+    from .query import run_query
+
+    index, load_query = _load(args)
+    query = load_query(args.query)
+    delta = None if args.delta is None else check_delta(args.delta)
+    result = run_query(index, query)
+    settings = getattr(index, "settings", {}) or {}
+    load = library_loader(index.data_dir, frame_time=settings.get("frame_time"),
+                          skeletons=settings.get("skeletons") or (), include_tpose=bool(settings.get("include_tpose")))
+    paths = export_segments(result.at_delta(delta), load, args.bvh, all_segments=not args.first_segment)
+    print(f"{len(paths)} segments written to {Path(args.bvh).resolve()} (list: segments.csv)")
+    return 0
+
+
 def _method_names() -> list[str]:
     from .methods import METHODS
 
@@ -178,6 +202,8 @@ def _method_names() -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from .distributed.commands import add_engine_arguments, add_shard_command
+
     parser = _OneLineParser(prog="mocapsphere", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_OneLineParser)
 
@@ -199,6 +225,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--asf", type=validate.text_arg,
                    help="ASF skeleton for .amc files whose folder has no SS.asf and not exactly one .asf")
     p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_engine_arguments(p, shard_frames=True)
     p.set_defaults(func=cmd_index)
 
     p = sub.add_parser("skeleton", help="which skeleton each file has and why (or what was missing)")
@@ -217,6 +244,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("query", help="query JSON file")
     p.add_argument("--delta", type=validate.delta_arg, default=None, help="cover radius, overriding the query's")
     p.add_argument("--json", action="store_true", help="machine-readable results on stdout")
+    add_engine_arguments(p, shard_frames=False)
     p.set_defaults(func=cmd_query)
 
     p = sub.add_parser("eval", help="precision / recall / F1 of queries, with a delta sweep")
@@ -244,6 +272,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress output")
     p.set_defaults(func=cmd_loo)
 
+    p = sub.add_parser("export", help="write the matched segments of a query as trimmed BVH files")
+    p.add_argument("index")
+    p.add_argument("query")
+    p.add_argument("--bvh", required=True, metavar="DIR", help="new or empty folder for the BVH files")
+    p.add_argument("--delta", type=validate.delta_arg, default=None, help="threshold (default: the query's)")
+    p.add_argument("--first-segment", action="store_true", help="only each result's first segment")
+    p.set_defaults(func=cmd_export)
+
+    add_shard_command(sub)
     return parser
 
 

@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from imgui_bundle import imgui
 
-SHORTCUTS = """space      play / pause
-left/right step one frame (shift: ten)
-home/end   start / end of the query range
-[ / ]      set query range start / end
-K          mark the current frame as a new key pose
-E          mark it as another example of the last pose
-enter      run the query
-- / =      delta down / up
-G          clip view / side by side
-pgup/pgdn  previous / next page of results
-ctrl+S     save the query    ctrl+O  open a folder"""
+from app.panels import files
+
+SHORTCUTS = [  # (keys, what): the help window's table (F1)
+    ("space", "play / pause"),
+    ("left / right", "step one frame (shift: ten)"),
+    ("home / end", "start / end of the query range"),
+    ("[ / ]", "set the query range start / end"),
+    ("shift+drag", "on the timeline: select the query range"),
+    ("K", "mark the current frame as a new key pose"),
+    ("E", "mark it as another example of the last pose"),
+    ("enter", "run the query"),
+    ("- / =", "threshold (delta or radius x) down / up by 3%"),
+    ("G", "clip view / side by side"),
+    ("pgup / pgdn", "previous / next page of results"),
+    ("drag / wheel", "in the 3D view: orbit / zoom (right drag: pan)"),
+    ("ctrl+Z", "undo the last query change (Edit menu)"),
+    ("ctrl+shift+Z, ctrl+Y", "redo"),
+    ("ctrl+O", "open a folder (or drop one on the window)"),
+    ("ctrl+S / ctrl+L", "save / load the query"),
+    ("F12", "screenshot into the output folder"),
+    ("F1", "this help (again, or escape: close it)"),
+    ("ctrl+Q", "quit"),
+]
 
 
 def handle(ui, state) -> None:
@@ -42,6 +52,10 @@ def handle(ui, state) -> None:
         s.set_selection(s.clock.frame, s.selection[1] if s.selection else s.clock.frames - 1)
     if pressed(K.right_bracket, False) and s.motion is not None:
         s.set_selection(s.selection[0] if s.selection else 0, s.clock.frame)
+    if ctrl and pressed(K.z, False):
+        (s.redo if shift else s.undo)()
+    if ctrl and pressed(K.y, False):
+        s.redo()
     if pressed(K.k, False) and not ctrl:
         s.mark_new_pose()
     if pressed(K.e, False) and not ctrl and s.key_poses:
@@ -59,12 +73,17 @@ def handle(ui, state) -> None:
     if pressed(K.page_up):
         s.page(-1)
     if pressed(K.f1, False):
-        ui.show_help = True
+        ui.show_help = not ui.show_help
+    if pressed(K.escape, False):  # closes the help and any open menu (a prompt handles its own)
+        ui.show_help = False
+        imgui.internal.close_popups_except_modals()
     if pressed(K.f12, False):
-        ui.request_screenshot = str(Path.cwd() / "screenshot.png")
-    if ctrl and pressed(K.s, False) and s.key_poses:
-        ui.prompt("Save query", str(Path.cwd() / "query.json"), s.save_query)
+        files.screenshot(ui, s, ask=False)
+    if ctrl and pressed(K.s, False):
+        files.save_query(ui, s)
+    if ctrl and pressed(K.l, False):
+        files.load_query(ui, s)
     if ctrl and pressed(K.o, False):
-        ui.prompt("Open folder", str(s.data_dir or Path.cwd()), s.open_library)
+        files.open_folder(ui, s)
     if ctrl and pressed(K.q, False):
         ui.quit = True

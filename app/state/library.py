@@ -5,38 +5,30 @@ Indexing runs on a thread; :meth:`~app.state.browser.BrowserState.update` picks 
 
 from __future__ import annotations
 
-import csv
 import os
 import threading
 import time
 import traceback
 from pathlib import Path
 
-from app.state.messages import describe
+from app.state.messages import USER_ERRORS, describe
+from mocapsphere_core.errors import MocapError
+from mocapsphere_core.evaluate import read_labels
+from app.state.recent import remember_folder
+from app.state.text import shown
 
 
 def read_labels_csv(path: Path) -> dict[str, str]:
     """``file -> label`` from a labels CSV: the core's reader (``label`` column, else Bandai's ``content``)."""
     try:
-        from mocapsphere_core.evaluate import read_labels
-    except ImportError:  # pragma: no cover - core not importable
-        read_labels = None
-    if read_labels is not None:
-        try:
-            return read_labels(path, "label")
-        except Exception:
-            return read_labels(path, "content")
-    out: dict[str, str] = {}
-    with open(path, newline="", encoding="utf-8") as fh:
-        for row in csv.DictReader(fh):
-            f, lab = (row.get("file") or "").strip(), (row.get("label") or "").strip()
-            if f and lab:
-                out[Path(f).name] = lab
-    return out
+        return read_labels(path, "label")
+    except MocapError:  # no 'label' column: Bandai's 'content'
+        return read_labels(path, "content")
 
 
 class LibraryActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``data_dir``, ``index``, ``indexing``, ``progress``, ``labels``, ``filter_text``."""
+    """Mixin of :class:`~app.state.browser.BrowserState`: ``data_dir``, ``index``, ``indexing``,
+    ``progress``, ``labels``, ``filter_text``."""
 
     def open_library(self, data_dir: str | Path, *, wait: bool = False, options: dict | None = None) -> None:
         """Index ``data_dir`` in the background (cached, incremental); the UI keeps running.
@@ -53,16 +45,15 @@ class LibraryActions:
         if self.indexing:
             self.warn("indexing already running; wait for it to finish")
             return
+        self._forget_library()
         self.index_options = dict(remembered_options(d) if options is None else options)
         remember_library(d, self.index_options)
         self.data_dir = d.resolve()
-        self.labels = {}
-        self._entry_labels = None
         for cand in (d / "labels.csv", d.parent / "labels.csv"):
             if cand.is_file():
                 try:
                     self.labels = read_labels_csv(cand)
-                except Exception as exc:
+                except USER_ERRORS as exc:
                     self.warn(f"{cand}: labels not read: {describe(exc)}")
                 break
         self.indexing = True
@@ -72,7 +63,7 @@ class LibraryActions:
                 idx = self.core.build_index(self.data_dir, None, workers=self.workers, progress=self._on_progress,
                                             **self.index_options)
                 self._index_done.put(("ok", idx))
-            except Exception as exc:
+            except Exception as exc:  # noqa: BLE001 - the worker thread reports every failure, never dies silently
                 self._index_done.put(("error", f"{d}: indexing failed: {describe(exc)}"))
                 traceback.print_exc()
 
@@ -80,6 +71,25 @@ class LibraryActions:
         self._index_thread.start()
         if wait:
             self.wait_index()
+
+    def _forget_library(self) -> None:
+        """Drop everything that belonged to the open folder: its index, clip, query, results, history."""
+        if self.key_poses:
+            self.autosave(force=True)  # the old folder's query stays restorable when it is opened again
+        self.index, self.data_dir, self.labels = None, None, {}
+        self._entry_labels = self._entry_names = self._filtered = None
+        self._pending_select = self._pending_path = None
+        self.selected, self.motion, self.selection, self.query_range = None, None, None, None
+        self.clock.reset(0, self.clock.frame_time)
+        self.key_poses, self.query_entry, self.query_clip = [], None, None
+        self.result, self.rows, self.pr_curve, self.result_selected = None, [], None, None
+        self.robust_delta = self._auto_delta = self._paper_delta = None
+        self.radius_scale = 1.0
+        self._labels_cache.clear()
+        self.grid_page, self.view_mode = 0, "clip"
+        self.history.clear()
+        self._dirty = False
+        self._restored = self._no_restore  # a folder opened again gets its autosaved query back
 
     def _on_progress(self, *args, **kwargs) -> None:
         """Progress callback of ``build_index``: accepts (done, total[, path]) or a progress object."""
@@ -94,7 +104,7 @@ class LibraryActions:
             else:
                 done, total = int(kwargs.get("done", 0)), int(kwargs.get("total", 0))
             self.progress = (done, total)
-        except Exception:
+        except (TypeError, ValueError, AttributeError):  # an odd progress call is not worth a message
             pass
 
     def wait_index(self, timeout: float = 600.0) -> None:
@@ -108,7 +118,14 @@ class LibraryActions:
         self.index = idx
         self._labels_cache.clear()
         n_err = len(getattr(idx, "errors", []) or [])
-        self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}" + (f", {n_err} failed" if n_err else ""))
+        if not idx.entries and not n_err:
+            self.warn(f"{self.data_dir}: no motion files found in this folder or below it "
+                      "(MocapSphere reads .bvh, .amc and their .gz; open another folder with File > Open folder)")
+        elif not idx.entries:
+            self.error(f"{self.data_dir}: none of its {n_err} files could be read; the Library lists why")
+        else:
+            failed = f", {n_err} failed (the Library lists why)" if n_err else ""
+            self.info(f"indexed {len(idx.entries)} motions from {self.data_dir}{failed}")
         try:  # files not read (by reason) and frame-rate contradictions, as `mocapsphere index` prints them
             from mocapsphere_core.index_notes import index_notes
 
@@ -116,6 +133,11 @@ class LibraryActions:
                 (self.warn if level == "warning" else self.info)(text)
         except Exception as exc:  # noqa: BLE001 - a fake or older index object: the notes are optional
             self.warn(f"index notes unavailable: {describe(exc)}")
+        remember_folder(self.data_dir)
+        if not self._restored:
+            self._restored = True
+            self.restore_autosave()
+        # then what the user asked for while indexing ran (it wins over the autosave's clip)
         if self._pending_select is not None:
             e, f = self._pending_select
             self._pending_select = None
@@ -123,9 +145,6 @@ class LibraryActions:
         if self._pending_path is not None:
             path, self._pending_path = self._pending_path, None
             self.select_path(path)
-        if not self._restored:
-            self._restored = True
-            self.restore_autosave()
 
     def entry_label(self, i: int) -> str | None:
         """The label of entry ``i`` (index entry's own, else the labels CSV by path or base name)."""
@@ -146,7 +165,7 @@ class LibraryActions:
             prefix = os.path.commonprefix(stems) if len(stems) > 1 else ""
             cut = max(prefix.rfind("_"), prefix.rfind("-"))
             prefix = prefix[:cut + 1] if cut >= 3 else ""
-            cache = self._entry_names = (self.index, [st[len(prefix):] or st for st in stems])
+            cache = self._entry_names = (self.index, [shown(st[len(prefix):] or st) for st in stems])
         return cache[1][i]
 
     def entry_abs(self, i: int) -> str:
