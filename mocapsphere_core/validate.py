@@ -210,6 +210,9 @@ MOTION_FIELDS: dict[str, Check] = {
     "size": is_int(0, (1 << 63) - 1),
     "mtime_ns": is_int(-(1 << 63), (1 << 63) - 1),
     "sha1": is_hex(40),
+    "speeds": is_optional(lambda v: None if isinstance(v, dict) and all(
+        isinstance(k, str) and _is_real(x) and math.isfinite(x) for k, x in v.items())
+        else "must be an object of finite numbers"),
 }
 ERROR_FIELDS: dict[str, Check] = {"path": is_str, "error": is_str}
 SETTINGS_FIELDS: dict[str, Check] = {
@@ -217,7 +220,12 @@ SETTINGS_FIELDS: dict[str, Check] = {
     "frame_time": is_optional(is_positive_finite),
     "include_tpose": is_bool,
     "skeletons": is_optional(is_nonempty_str),
+    "fps_table": is_optional(lambda v: None if isinstance(v, dict) and all(
+        isinstance(k, str) and _is_real(x) and math.isfinite(x) and 0 < x <= FPS_RANGE[1] for k, x in v.items())
+        else "must be an object of file -> frames per second"),
+    "asf": is_optional(is_nonempty_str),
 }
+SKIPPED_FIELDS: dict[str, Check] = {"what": is_str, "reason": is_str, "count": is_int(0, 1 << 62), "example": is_str}
 
 
 def is_json(v, depth: int = 0) -> str | None:
@@ -278,6 +286,13 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
     def error(item, i):
         check_record(item, error_checks, f"errors[{i}]", fail)
 
+    def skipped(v):
+        if not isinstance(v, list):
+            return "must be a list"
+        for i, item in enumerate(v):
+            check_record(item, SKIPPED_FIELDS, f"skipped[{i}]", fail)
+        return None
+
     def settings(v):
         check_record(v, SETTINGS_FIELDS, "settings", fail, optional=tuple(SETTINGS_FIELDS), extra=is_json)
         return None
@@ -312,8 +327,9 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
         "motions": _list_of(motion),
         "errors": _list_of(error),
         "written": is_str,
+        "skipped": skipped,
     }
-    check_record(body, fields, "manifest", fail, optional=("written",), extra=is_json)
+    check_record(body, fields, "manifest", fail, optional=("written", "skipped"), extra=is_json)
     total = sum(m["frames"] for m in body["motions"])
     if total > MAX_FRAMES:
         raise fail(f"{total} frames in all (at most {MAX_FRAMES})")

@@ -373,6 +373,10 @@ EDITS = {
     "settings a list": lambda b: b.update(settings=[1]),
     "first_frame too big": lambda b: b["motions"][0].update(first_frame=99),
     "unknown motion field": lambda b: b["motions"][0].update(extra=1),
+    "skipped a bool": lambda b: b.update(skipped=True),
+    "skipped rows of strings": lambda b: b.update(skipped=["x"]),
+    "fps_table a bool": lambda b: b["settings"].update(fps_table=True),
+    "speeds a list": lambda b: b["motions"][0].update(speeds=[1, 2]),
 }
 
 
