@@ -94,12 +94,6 @@ class ClipFeatures:
     def num_frames(self) -> int:
         return int(self.features.shape[0])
 
-    def frame_source(self):
-        """The ``frame_arrays.FrameSource`` every registered frame array is computed from."""
-        from .frame_arrays import FrameSource
-
-        return FrameSource(self.path, self.bvh, self.roles, float(self.frame_time), int(self.first_frame),
-                           self.features, self.feature_positions, self.roles.subset(self.roles.feature_joints()))
 
 
 def _sample_lines(header: BvhHeader, rows: np.ndarray, block_bytes: int) -> bytes:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .printable import printable
+
 
 class MocapError(Exception):
     """A problem with an input file or a request.
@@ -25,8 +27,7 @@ class MocapError(Exception):
         if self.line is not None:
             where = f"{where}:{self.line}" if where else f"line {self.line}"
         text = f"{where}: {self.reason}" if where else self.reason
-        # One line, whatever the names in it hold (newlines, undecodable bytes): see safe_io.printable.
-        from .safe_io import printable
+        # One line, whatever the names in it hold (newlines, undecodable bytes).
         return printable(text)
 
     def __reduce__(self):

@@ -140,13 +140,21 @@ def source_from_motion(motion) -> FrameSource:
                        motion.roles.subset(joints), full)
 
 
+def source_from_clip(clip) -> FrameSource:
+    """The :class:`FrameSource` of a ``clipfeatures.ClipFeatures`` (features and feature-joint
+    positions computed in frame blocks; every joint's positions only when a spec asks)."""
+    joints = clip.roles.feature_joints()
+    return FrameSource(str(clip.path), clip.bvh, clip.roles, float(clip.frame_time), int(clip.first_frame),
+                       clip.features, clip.feature_positions, clip.roles.subset(joints))
+
+
 def file_frame_arrays(path, *, frame_time: float | None = None, names=None) -> tuple[object, dict]:
     """``(clip, {name: (frames, k)})`` of one file outside any index (a query clip); ``clip`` is a
     ``clipfeatures.ClipFeatures`` (``frame_time``, ``first_frame``, ``features``)."""
     from .clipfeatures import read_clip_features  # blockwise: bounded memory, safe_io reading
 
     clip = read_clip_features(path, frame_time=frame_time)
-    return clip, compute_frame_arrays(clip.frame_source(), names)
+    return clip, compute_frame_arrays(source_from_clip(clip), names)
 
 
 # -- the built-in arrays ---------------------------------------------------------------------------

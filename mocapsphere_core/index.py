@@ -44,7 +44,7 @@ from .clipfeatures import read_motion_clip
 from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
-from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays
+from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_clip
 from .framerate import frame_time_for, motion_speeds, read_fps_table
 from .skeletons import SkeletonKind, load_role_table
 
@@ -270,7 +270,7 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
                                             skeletons=_skeletons(settings.get("skeletons")),
                                             include_tpose=bool(settings.get("include_tpose")),
                                             asf=settings.get("asf"))
-        source = clip.frame_source()
+        source = source_from_clip(clip)
         arrays = compute_frame_arrays(source)
         fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
                       skeleton=clip.skeleton, first_frame=clip.first_frame,

@@ -22,12 +22,12 @@ import json
 import os
 import re
 import stat
-import unicodedata
 from pathlib import Path
 
 import numpy as np
 
 from .errors import MocapError
+from .printable import printable  # noqa: F401 - re-exported: safe_io.printable is the documented name
 
 JSON_LIMIT = 64 << 20          # query files, skeleton tables: real ones are a few KB
 MANIFEST_LIMIT = 1 << 30       # a manifest names every motion: ~250 bytes each
@@ -36,38 +36,6 @@ JSON_MAX_DEPTH = 64            # real files nest 4 deep
 JSON_MAX_DIGITS = 40           # beyond any frame number or size; Python refuses > 4300 anyway
 NAME_MAX = 255                 # bytes per path component (ext4, xfs, tmpfs, btrfs)
 _READ_BLOCK = 64 << 20
-
-
-# --- printing names ------------------------------------------------------------------------------
-
-def printable(text) -> str:
-    """``text`` (str, bytes or path) safe to print on one line of any UTF-8 stream.
-
-    Undecodable bytes (file names arrive as surrogate escapes) become ``\\xNN``; control characters,
-    line and paragraph separators become ``\\n``, ``\\t``, ``\\xNN`` or ``\\uNNNN``. Printable text,
-    backslashes included, is unchanged, so ``printable(printable(s)) == printable(s)``.
-    """
-    if isinstance(text, (bytes, bytearray)):
-        text = text.decode("utf-8", "surrogateescape")
-    text = os.fspath(text) if isinstance(text, os.PathLike) else str(text)
-    if text.isprintable():  # the common case, at C speed
-        return text
-    out = []
-    for ch in text:
-        code = ord(ch)
-        if 0xDC80 <= code <= 0xDCFF:  # surrogateescape of a raw byte
-            out.append(f"\\x{code - 0xDC00:02x}")
-        elif ch.isprintable() or ch == " ":
-            out.append(ch)
-        elif ch in "\n\r\t":
-            out.append({"\n": "\\n", "\r": "\\r", "\t": "\\t"}[ch])
-        elif code < 0x100:
-            out.append(f"\\x{code:02x}")
-        elif unicodedata.category(ch) in ("Zs",):  # odd spaces stay spaces
-            out.append(ch)
-        else:
-            out.append(f"\\u{code:04x}" if code < 0x10000 else f"\\U{code:08x}")
-    return "".join(out)
 
 
 # --- diagnosing OSErrors ---------------------------------------------------------------------------

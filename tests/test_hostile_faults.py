@@ -469,17 +469,17 @@ def test_16_blockwise_features_equal_the_whole_file_path(tmp_path):
         assert np.array_equal(clip.features, whole.features)
         assert (clip.first_frame, clip.skeleton, clip.frame_time) == (whole.first_frame, whole.roles.kind,
                                                                       whole.frame_time)
-    from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_motion
+    from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_clip, source_from_motion
 
     expected = compute_frame_arrays(source_from_motion(whole))  # every registered frame array
-    got = compute_frame_arrays(features_from_bytes(raw, "long.bvh", block_bytes=4000).frame_source())
+    got = compute_frame_arrays(source_from_clip(features_from_bytes(raw, "long.bvh", block_bytes=4000)))
     assert expected.keys() == got.keys() and all(np.array_equal(expected[k], got[k]) for k in expected)
-    source = features_from_bytes(raw, "long.bvh", block_bytes=4000).frame_source()
+    source = source_from_clip(features_from_bytes(raw, "long.bvh", block_bytes=4000))
     all_positions = motion_from_bvh(parse_bvh(raw, "long.bvh")).positions
     assert np.array_equal(source.positions(), all_positions)
     from mocapsphere_core.clipfeatures import read_clip_features  # bytes dropped: read again on demand
 
-    assert np.array_equal(read_clip_features(tmp_path / "long.bvh").frame_source().positions(), all_positions)
+    assert np.array_equal(source_from_clip(read_clip_features(tmp_path / "long.bvh")).positions(), all_positions)
     bad = raw[:-40] + b" oops\n"  # a bad last line, many blocks
     with pytest.raises(MocapError) as whole_err:
         parse_bvh(bad, "long.bvh")
