@@ -8,6 +8,7 @@ supported``, ``1 symlink to a folder: not followed``) that the index summary pri
 
 from __future__ import annotations
 
+import errno
 import os
 from collections import Counter
 from dataclasses import dataclass, field
@@ -87,6 +88,14 @@ def _singular(what: str) -> str:
     return what
 
 
+def _is_loop(path: Path) -> bool:
+    try:
+        os.stat(path)
+    except OSError as exc:
+        return exc.errno == errno.ELOOP
+    return False
+
+
 def find_motion_files(data_dir: str | Path, skip: Path | None = None) -> Discovery:
     """Motion files below ``data_dir`` (recursive, sorted), and the count of everything else.
 
@@ -118,7 +127,10 @@ def find_motion_files(data_dir: str | Path, skip: Path | None = None) -> Discove
                 found.skip("hidden files", "not read", rel)
             elif motion_format(name):
                 if full.is_symlink() and not full.exists():
-                    found.skip("broken symlinks", "target missing", rel)
+                    if _is_loop(full):
+                        found.skip("looping symlinks", "the link leads back to itself", rel)
+                    else:
+                        found.skip("broken symlinks", "target missing", rel)
                 else:
                     found.files.append(full)
             elif low.endswith(COMPANION_SUFFIXES):

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from .printable import printable
+
 
 class MocapError(Exception):
     """A problem with an input file or a request.
@@ -24,7 +26,9 @@ class MocapError(Exception):
         where = self.path or ""
         if self.line is not None:
             where = f"{where}:{self.line}" if where else f"line {self.line}"
-        return f"{where}: {self.reason}" if where else self.reason
+        text = f"{where}: {self.reason}" if where else self.reason
+        # One line, whatever the names in it hold (newlines, undecodable bytes).
+        return printable(text)
 
     def __reduce__(self):
         # Keep the fields when errors cross process boundaries (parallel indexing).

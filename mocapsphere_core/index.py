@@ -8,6 +8,8 @@ Layout of an index folder::
                            ``channels`` (N, 4), ...): all motions stacked, motion i is rows
                            starts[i]:starts[i+1]
     index.lock             held while a run writes (two runs on one folder take turns)
+    MOCAPSPHERE-INDEX      marks the folder as an index: no run writes into a folder without it
+                           unless the folder is new or empty (index_folder.py)
 
 Every per-frame quantity a method reads is computed here, at index time, from the joint positions
 the indexer already has, so a query never reads a library BVH file. Writes are atomic: the arrays
@@ -27,7 +29,6 @@ import hashlib
 import json
 import os
 import re
-import stat
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -38,13 +39,13 @@ from pathlib import Path
 
 import numpy as np
 
+from . import index_folder, safe_io, validate
+from .clipfeatures import read_motion_clip
 from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
-from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_motion
+from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_clip
 from .framerate import frame_time_for, motion_speeds, read_fps_table
-from .motion import motion_from_bvh
-from .readers import read_motion_file
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
@@ -52,6 +53,7 @@ INDEX_VERSION = 2
 FEATURE_NAME = "paper-limbs-24"  # what the columns mean: 8 unit limb vectors in the body frame
 MANIFEST = "manifest.json"
 LOCK = "index.lock"
+ARRAY_FILE = r"[a-z][a-z0-9_]*-[0-9a-f]+\.npy"
 
 Progress = Callable[[int, int, str], None]
 
@@ -158,6 +160,10 @@ class LibraryIndex:
     def has_array(self, name: str) -> bool:
         return name in self._arrays
 
+    def array_files(self) -> list[str]:
+        """File names of the stored arrays (empty for an in-memory index)."""
+        return [a.path.name for a in self._arrays.values() if isinstance(a, _StoredArray)]
+
     def array(self, name: str) -> np.ndarray:
         """``(total_frames, k)`` float32 frame array ``name`` (checksum verified on first use).
 
@@ -258,34 +264,34 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
     """Worker: read one file, return (rel path, entry fields, {array name: (frames, k)}, error message)."""
     abs_path, rel, settings = task
     try:
-        info = os.stat(abs_path)
-        if not stat.S_ISREG(info.st_mode):  # a FIFO or device would block or never end
-            raise MocapError("not a regular file", abs_path)
-        raw, bvh = read_motion_file(abs_path, frame_time=frame_time_for(rel, settings), asf=settings.get("asf"))
-        skeletons = _skeletons(settings.get("skeletons"))
-        motion = motion_from_bvh(bvh, skeletons=skeletons,
-                                 include_tpose=bool(settings.get("include_tpose")), positions=False)
-        arrays = compute_frame_arrays(source_from_motion(motion))
-        fields = dict(path=rel, frames=motion.num_frames, frame_time=motion.frame_time,
-                      skeleton=motion.roles.kind, first_frame=motion.first_frame,
-                      size=info.st_size, mtime_ns=info.st_mtime_ns,
-                      sha1=hashlib.sha1(raw).hexdigest(), speeds=_speeds(motion))
+        # Regular files only, never blocking, refused early when they cannot fit in memory; BVH
+        # parsed and turned into features in frame blocks (clipfeatures.py: peak well under 2x the file).
+        clip, sha1, info = read_motion_clip(abs_path, frame_time=frame_time_for(rel, settings),
+                                            skeletons=_skeletons(settings.get("skeletons")),
+                                            include_tpose=bool(settings.get("include_tpose")),
+                                            asf=settings.get("asf"))
+        source = source_from_clip(clip)
+        arrays = compute_frame_arrays(source)
+        fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
+                      skeleton=clip.skeleton, first_frame=clip.first_frame,
+                      size=info.st_size, mtime_ns=info.st_mtime_ns, sha1=sha1, speeds=_speeds(source))
         return rel, fields, arrays, None
     except MocapError as exc:
         return rel, None, None, str(exc)
+    except MemoryError:
+        return rel, None, None, f"{abs_path}: out of memory while reading it"
     except Exception as exc:  # noqa: BLE001 - unreadable file, or a reader bug: report, go on
         return rel, None, None, f"{abs_path}: {type(exc).__name__}: {exc}"
 
 
-def _speeds(motion) -> dict:
-    """Limb and root speeds of a motion loaded with ``positions=False`` (feature joints only)."""
-    roles = motion.roles.subset(motion.roles.feature_joints())
-    pos = motion.positions[motion.first_frame:]
-    j = roles.joints
+def _speeds(src) -> dict:
+    """Limb and root speeds of a motion from its ``frame_arrays.FrameSource`` (feature joints only)."""
+    pos = src.feature_positions[src.first_frame:]
+    j = src.feature_roles.joints
     leg = (np.linalg.norm(pos[:, j["hip_left"]] - pos[:, j["knee_left"]], axis=1)
            + np.linalg.norm(pos[:, j["knee_left"]] - pos[:, j["ankle_left"]], axis=1))
-    return motion_speeds(motion.features[motion.first_frame:], pos[:, j["root"]],
-                         float(np.median(leg)) if len(leg) else 0.0, motion.frame_time)
+    return motion_speeds(src.features[src.first_frame:], pos[:, j["root"]],
+                         float(np.median(leg)) if len(leg) else 0.0, src.frame_time)
 
 
 _SKELETON_CACHE: dict[str, tuple[SkeletonKind, ...]] = {}
@@ -308,7 +314,8 @@ class _Lock:
         self.handle = None
 
     def __enter__(self):
-        self.handle = open(self.file, "a+")
+        # Never blocks on a FIFO, never follows a symlink; a folder or FIFO there is a one-line error.
+        self.handle = os.fdopen(safe_io.open_lock_file(self.file), "r+")
         deadline = time.monotonic() + self.timeout
         while True:
             try:
@@ -365,13 +372,18 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     if not data_dir.is_dir():
         raise MocapError("not a folder", data_dir)
     out = Path(out) if out is not None else default_index_dir(data_dir)
-    out.mkdir(parents=True, exist_ok=True)
     settings = index_settings(frame_time=frame_time, include_tpose=include_tpose, skeletons=skeletons,
                               fps_table=fps_table, asf=asf)
+    if frame_time is not None:
+        validate.number(frame_time, "frame time override", 1.0 / validate.FPS_RANGE[1],
+                        1.0 / validate.FPS_RANGE[0])
     if skeletons:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
+    index_folder.prepare(out)  # never writes into a folder holding someone else's files
     with _Lock(out, lock_timeout):
-        previous = _load_reusable(out, data_dir, settings, notice)
+        index_folder.clean_temporaries(out)  # of a run that died or failed (a full disk)
+        existing, existing_motions = _load_existing(out, notice)
+        previous = _load_reusable(existing, data_dir, settings)
         discovery = find_motion_files(data_dir, skip=out)
         files = discovery.files
         rels = [f.relative_to(data_dir).as_posix() for f in files]
@@ -403,6 +415,18 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             entries.append(entry)
             for name in FRAME_ARRAYS:
                 blocks[name].append(np.asarray(arrays[name], dtype=np.float32))
+        if errors and not entries and existing_motions:
+            raise IndexKept(f"all {len(errors)} files failed; the previous index of {existing_motions} "
+                            f"motions is kept unchanged", out, errors=errors)
+        if (existing is not None and len(reuse) == len(entries) and entries == existing.entries
+                and errors == existing.errors and existing.settings == settings):
+            # Nothing changed: writing again would only need room for a second copy (a full disk).
+            # Files nobody names (a run that died after its manifest was in place) still go.
+            keep = {MANIFEST, LOCK, *existing.array_files()}
+            del blocks, reuse, previous, existing
+            for stale in _stale_names(out, keep):
+                index_folder.remove_quietly(stale)
+            return load_index(out)
         stacked = {name: (np.concatenate(b) if b else np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32))
                    for name, b in blocks.items()}
         starts = _row_starts(entries)
@@ -446,7 +470,11 @@ def _sha1_file(path: Path) -> str | None:
     mtime was put back, keeps size and mtime but not the hash (hashing costs far less than parsing)."""
     digest = hashlib.sha1()
     try:
-        with open(path, "rb") as handle:
+        fd, _ = safe_io.open_regular(path)
+    except MocapError:
+        return None
+    try:
+        with os.fdopen(fd, "rb") as handle:
             for block in iter(lambda: handle.read(1 << 20), b""):
                 digest.update(block)
     except OSError:
@@ -461,20 +489,39 @@ def _size(path: str) -> int:
         return 0
 
 
-def _load_reusable(out: Path, data_dir: Path, settings: dict, notice=None) -> dict[str, tuple[IndexEntry, dict]]:
-    """Entries of the existing index that may be reused (same settings, arrays and library), else {}.
-    Every array is verified here (a corrupt one means: read every file again)."""
+class IndexKept(MocapError):
+    """A run in which every file failed: the previous non-empty index was not replaced.
+    ``errors`` lists the files' failures."""
+
+    def __init__(self, reason, path=None, line=None, errors=()):
+        super().__init__(reason, path, line)
+        self.errors = list(errors)
+
+
+def _load_existing(out: Path, notice=None) -> tuple[LibraryIndex | None, int]:
+    """The index already in ``out`` (None when missing, corrupt or of an older format: then it is
+    rebuilt) and how many motions it holds (also for an older format, which must not be lost)."""
     try:
         old = load_index(out, mmap=True)
-        if old.settings != settings or old.data_dir != data_dir.resolve():
-            return {}
-        arrays = {name: old.array(name) for name in FRAME_ARRAYS}
     except OldIndexFormat as exc:
         if notice is not None:
             notice(f"{exc.path}: index format v{exc.version}; rebuilding it as format v{INDEX_VERSION}")
-        return {}
+        motions = exc.manifest.get("motions")
+        return None, len(motions) if isinstance(motions, list) else 0
     except MocapError:
-        return {}  # missing or corrupt: rebuild from scratch
+        return None, 0  # missing or corrupt: rebuild from scratch
+    return old, len(old.entries)
+
+
+def _load_reusable(old: LibraryIndex | None, data_dir: Path, settings: dict) -> dict[str, tuple[IndexEntry, dict]]:
+    """Entries of the existing index that may be reused (same settings, arrays and library), else {}.
+    Every array is verified here (a corrupt one means: read every file again)."""
+    if old is None or old.settings != settings or old.data_dir != data_dir.resolve():
+        return {}
+    try:
+        arrays = {name: old.array(name) for name in FRAME_ARRAYS}
+    except MocapError:
+        return {}  # corrupt: rebuild from scratch
     return {e.path: (e, {name: a[old.starts[i]:old.starts[i + 1]] for name, a in arrays.items()})
             for i, e in enumerate(old.entries)}
 
@@ -495,13 +542,41 @@ def _stale_names(out: Path, keep: set[str]) -> list[Path]:
 
 def write_index(index: LibraryIndex, out: Path) -> None:
     """Write atomically: every frame array under a new name, then the manifest naming them replaces
-    the old one. A failure at any step removes that step's temporary file before raising."""
-    out.mkdir(parents=True, exist_ok=True)
+    the old one. A failure at any step removes what this write made before raising; a full disk
+    is refused before the first byte when the free space is known to be too small."""
     run = uuid.uuid4().hex[:12]
+    datas = {name: np.ascontiguousarray(index.array(name), dtype=np.float32) for name in index.array_names}
+    needed = sum(d.nbytes + 128 for d in datas.values()) + 512 * (len(index.entries) + len(index.errors) + 8)
+    made: list[Path] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)  # callers other than build_index (shards) rely on it
+        index_folder.ensure_space(out, needed)
+        _write_arrays_and_manifest(index, out, run, datas, made)
+    except OSError as exc:
+        # The old manifest still names the old arrays: drop what this write made, keep those.
+        named = _named_files(out / MANIFEST)
+        for path in made:
+            if path.name not in named:
+                index_folder.remove_quietly(path)
+        raise index_folder.write_failure(exc, out, needed) from None
+    except MocapError as exc:  # from ensure_space, before anything was written
+        raise MocapError(f"{exc.reason}; the previous index is unchanged", exc.path) from None
+
+
+def _named_files(manifest: Path) -> set[str]:
+    """The array files the manifest on disk names (empty when unreadable)."""
+    try:
+        arrays = safe_io.load_json(manifest, "manifest", safe_io.MANIFEST_LIMIT).get("arrays")
+        return {a["file"] for a in arrays.values() if isinstance(a.get("file"), str)}
+    except (MocapError, AttributeError, TypeError, KeyError):
+        return set()
+
+
+def _write_arrays_and_manifest(index: LibraryIndex, out: Path, run: str, datas: dict, made: list) -> None:
     arrays: dict[str, dict] = {}
-    for name in index.array_names:
-        data = np.ascontiguousarray(index.array(name), dtype=np.float32)
+    for name, data in datas.items():
         file = f"{name}-{run}.npy"
+        made.append(out / file)
         _atomic_write(out / file, lambda h, d=data: np.save(h, d, allow_pickle=False))
         spec = FRAME_ARRAYS.get(name)
         arrays[name] = {"file": file, "shape": list(data.shape), "sha256": _sha256_array(data),
@@ -524,10 +599,7 @@ def write_index(index: LibraryIndex, out: Path) -> None:
                   tmp_name=MANIFEST + f".{uuid.uuid4().hex[:8]}.tmp")
     _fsync_dir(out)
     for stale in _stale_names(out, {MANIFEST, LOCK, *(a["file"] for a in arrays.values())}):
-        try:
-            stale.unlink()
-        except OSError:
-            pass
+        index_folder.remove_quietly(stale)
 
 
 def _atomic_write(final: Path, write: Callable, tmp_name: str | None = None) -> None:
@@ -619,11 +691,16 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
         folder = default_index_dir(folder)
     manifest_path = folder / MANIFEST
     try:
-        raw = manifest_path.read_bytes()
-    except OSError:
+        raw, _ = safe_io.read_bytes(manifest_path, "manifest", safe_io.MANIFEST_LIMIT)
+    except MocapError as exc:
+        if os.path.lexists(manifest_path):
+            raise MocapError(f"{exc.reason}: rebuild the index", manifest_path) from None
         raise MocapError("no index here (run `mocapsphere index DATA_DIR` first)", manifest_path) from None
     try:
-        manifest = json.loads(raw)
+        manifest = safe_io.parse_json(raw, manifest_path)
+    except MocapError as exc:
+        raise MocapError(f"corrupt manifest ({exc.reason}): rebuild the index", manifest_path) from None
+    try:
         if not isinstance(manifest, dict):
             raise TypeError("manifest is not a JSON object")
         body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
@@ -634,8 +711,11 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
         if isinstance(manifest.get("version"), int) and manifest["version"] < INDEX_VERSION:
             raise OldIndexFormat(manifest_path, manifest["version"], manifest)
         if manifest.get("version") != INDEX_VERSION:
-            raise MocapError(f"index version {manifest.get('version')} (this build reads "
+            raise MocapError(f"index version {validate.short(manifest.get('version'))} (this build reads "
                              f"{INDEX_VERSION}): rebuild it", manifest_path)
+        # A checksum proves integrity, not validity: every field's type and range.
+        validate.manifest(manifest, manifest_path, motion_fields=_fields(IndexEntry),
+                          error_fields=_fields(IndexError_), feature_dim=FEATURE_DIM, array_file=ARRAY_FILE)
         entries = [IndexEntry(**m) for m in manifest["motions"]]
         errors = [IndexError_(**e) for e in manifest["errors"]]
         specs = {name: (folder / a["file"], tuple(a["shape"]), a["sha256"]) for name, a in manifest["arrays"].items()}
@@ -646,14 +726,17 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
     starts = _row_starts(entries)
     arrays = {}
     for name, (file, shape, sha) in specs.items():
-        if not file.exists() and (folder / MANIFEST).read_bytes() != raw:
+        if not file.exists() and _read_or_none(folder / MANIFEST) != raw:
             raise _Superseded()
-        if file.parent != folder or not re.match(r"^[a-z][a-z0-9_]*-[0-9a-f]+\.npy$", file.name):
+        if file.parent != folder or not re.fullmatch(ARRAY_FILE, file.name):
             raise MocapError(f"manifest names an odd array file {file.name!r}: rebuild the index", manifest_path)
         try:
-            data = np.load(file, mmap_mode="r" if mmap else None, allow_pickle=False)
+            data = safe_io.load_npy(file, mmap=mmap, what=f"frame array '{name}'")
+        except MocapError as exc:  # a FIFO, a device, a broken symlink...
+            raise MocapError(f"{exc.reason}: rebuild the index", file) from None
         except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty (truncated) file
-            raise MocapError(f"cannot read frame array '{name}' ({exc}): rebuild the index", file) from None
+            raise MocapError(f"cannot read frame array '{name}' ({safe_io.os_reason(exc)}): rebuild the index",
+                             file) from None
         if data.shape != shape or data.dtype != np.float32 or len(shape) != 2 or shape[0] != int(starts[-1]):
             raise MocapError(f"frame array '{name}' is {data.shape} {data.dtype}, manifest says {shape} "
                              f"({int(starts[-1])} frames)", file)
@@ -664,6 +747,19 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
                          manifest["settings"], manifest.get("skipped", []))
     index.array("features")  # verified now: every method reads it
     return index
+
+
+def _read_or_none(path: Path) -> bytearray | None:
+    try:
+        return safe_io.read_bytes(path, "manifest", safe_io.MANIFEST_LIMIT)[0]
+    except MocapError:
+        return None
+
+
+def _fields(cls) -> tuple[str, ...]:
+    from dataclasses import fields
+
+    return tuple(f.name for f in fields(cls))
 
 
 def stale_entries(index: LibraryIndex) -> list[str]:

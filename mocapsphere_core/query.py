@@ -22,8 +22,6 @@ for methods whose slider scales their automatic thresholds (``Method.slider == "
 from __future__ import annotations
 
 import json
-import math
-import numbers
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -34,9 +32,12 @@ from .methods import DEFAULT_METHOD, MAIN_SIMILAR, METHODS, SIMILAR, CoverResult
 from .methods.paper import PaperResult
 from .protocols import IndexLike
 from .radii import DEFAULT_DELTA_FRACTION, FALLBACK_DELTA, default_delta
+from .safe_io import load_json, printable, probe_file
+from .validate import positive_float32
 
 QUERY_FIELDS = ("clip", "key_poses", "delta", "method", "radius_scale", "name", "frame_range")
 REQUIRED_FIELDS = ("clip", "key_poses")
+RADIUS_SCALE_MAX = 1e37
 QueryResult = PaperResult  # the paper method's result (the name older callers import)
 MATCHERS = METHODS  # method name -> methods.Method (the registry)
 __all__ = ["Query", "load_query", "save_query", "run_query", "query_centres", "format_results_table",
@@ -123,11 +124,7 @@ class Query:
 
         delta = d.get("delta")
         if delta is not None:
-            if isinstance(delta, bool) or not isinstance(delta, numbers.Real):
-                raise fail(f"'delta' must be a number, got {_short(delta)}")
-            if not math.isfinite(delta) or delta <= 0:
-                raise fail(f"'delta' must be a finite positive number, got {_short(delta)}")
-            delta = float(delta)
+            delta = positive_float32(delta, "'delta'", fail)
 
         method = d.get("method", DEFAULT_METHOD)
         if not isinstance(method, str) or method not in METHODS:
@@ -173,11 +170,13 @@ class Query:
                 candidates.append(Path(data_dir) / clip)
             if self.source is not None:
                 candidates.append(Path(self.source).parent / clip)
+        problems = []
         for c in candidates:
-            if c.is_file():
+            problem = probe_file(c)  # never raises: a name too long or a symlink loop is a reason
+            if problem is None:
                 return c
-        looked = ", ".join(str(c) for c in candidates) or str(clip)
-        raise self._error(f"clip '{self.clip}' not found (looked at {looked})")
+            problems.append(f"{c}: {problem}")
+        raise self._error(f"clip {_short(self.clip)} not found ({'; '.join(problems)})")
 
     def check_frames(self, frames: int) -> None:
         """Raise a MocapError naming the query file unless every frame lies in the clip's 0..frames-1."""
@@ -198,10 +197,8 @@ def check_radius_scale(scale, method, delta, fail=MocapError):
     together with ``delta``."""
     if scale is None:
         return None
-    if isinstance(scale, bool) or not isinstance(scale, numbers.Real):
-        raise fail(f"'radius_scale' must be a number, got {_short(scale)}")
-    if not math.isfinite(scale) or scale <= 0:
-        raise fail(f"'radius_scale' must be a finite positive number, got {_short(scale)}")
+    # Radii are at most 2*sqrt(8) (unit limb vectors): the bound keeps scale x radius finite in float32.
+    scale = positive_float32(scale, "'radius_scale'", fail, hi=RADIUS_SCALE_MAX)
     if method not in METHODS or METHODS[method].slider != "scale":
         scaled = sorted(n for n, m in METHODS.items() if m.slider == "scale")
         raise fail(f"'radius_scale' is only for method(s) {', '.join(scaled)}, not {_short(method)}")
@@ -211,16 +208,9 @@ def check_radius_scale(scale, method, delta, fail=MocapError):
 
 
 def load_query(path) -> Query:
-    """Read and check a query JSON file; every problem is a one-line MocapError naming the file."""
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MocapError(f"cannot read query: {exc.__class__.__name__}: {exc}".replace("\n", " "), path=path)
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MocapError(f"malformed JSON: {exc.msg} (column {exc.colno})", path=path, line=exc.lineno)
-    return Query.from_dict(data, source=path)
+    """Read and check a query JSON file; every problem is a one-line MocapError naming the file
+    (a FIFO, a device, a huge or deeply nested file included: see :mod:`safe_io`)."""
+    return Query.from_dict(load_json(path, "query"), source=path)
 
 
 def save_query(query: Query, path) -> None:
@@ -267,9 +257,11 @@ def format_results_table(result: CoverResult, delta=None, limit: int | None = No
     lines = [f"delta {delta:.4g}: {len(matches)} of {len(result.entries)} motions retrieved "
              f"({sum(m.match == SIMILAR for m in matches)} similar)"]
     if matches:
-        width = max(len(m.file) for m in matches)
+        shown = matches[:limit] if limit else matches
+        names = [printable(m.file) for m in shown]  # escaped: a name never breaks or fakes a line
+        width = max(len(n) for n in names)
         lines.append(f"{'rank':>4}  {'file':<{width}}  {'match':<12}  {'score':>6}  segments")
-        for r, m in enumerate(matches[:limit] if limit else matches, 1):
+        for r, (m, name) in enumerate(zip(shown, names), 1):
             segs = " ".join(f"{s}-{e}" for s, e in m.segments)
-            lines.append(f"{r:>4}  {m.file:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
+            lines.append(f"{r:>4}  {name:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
     return "\n".join(lines)

@@ -7,8 +7,6 @@ format comes from the name (:func:`.discover.motion_format`). AMC files find the
 
 from __future__ import annotations
 
-import os
-import stat
 import zlib
 from pathlib import Path
 
@@ -22,25 +20,12 @@ MAX_DECOMPRESSED = 1 << 30
 
 
 def read_file_bytes(path: str | Path) -> bytes:
-    """The file's bytes as stored (no decompression); FIFOs, devices and folders are refused
-    without blocking."""
-    path = Path(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except IsADirectoryError:
-        raise MocapError("is a directory, not a motion file", path) from None
-    except OSError as exc:
-        raise MocapError(f"cannot read file: {exc.strerror or exc}", path) from None
-    mode = os.fstat(fd).st_mode
-    if not stat.S_ISREG(mode):
-        os.close(fd)
-        raise MocapError("is a directory, not a motion file" if stat.S_ISDIR(mode)
-                         else "not a regular file (FIFO, socket or device)", path)
-    with os.fdopen(fd, "rb") as handle:
-        try:
-            return handle.read()
-        except OSError as exc:
-            raise MocapError(f"cannot read file: {exc.strerror or exc}", path) from None
+    """The file's bytes as stored (no decompression), through ``safe_io.read_bytes``: FIFOs,
+    devices and folders are refused without blocking, a file that cannot fit in memory before
+    it is read."""
+    from .safe_io import read_bytes
+
+    return read_bytes(path, "motion file", memory_factor=2.0)[0]
 
 
 def decompressed(raw: bytes, path: str | Path) -> bytes:
@@ -96,7 +81,7 @@ def load_asf(path: str | Path) -> AsfSkeleton:
         raise MocapError(f"cannot read skeleton: {exc.strerror or exc}", path) from None
     key = (str(path.resolve()), info.st_size, info.st_mtime_ns)
     if key not in _ASF_CACHE:
-        _ASF_CACHE[key] = parse_asf(decompressed(read_file_bytes(path), path), path)
+        _ASF_CACHE[key] = parse_asf(bytes(decompressed(read_file_bytes(path), path)), path)
     return _ASF_CACHE[key]
 
 
@@ -115,7 +100,7 @@ def read_motion_file(path: str | Path, *, frame_time: float | None = None,
     data = decompressed(raw, path)
     if fmt == "amc":
         skeleton = load_asf(find_asf(path, asf))
-        return raw, read_asf_amc(data, skeleton, str(path), frame_time=frame_time)
+        return raw, read_asf_amc(bytes(data), skeleton, str(path), frame_time=frame_time)  # AMC: small
     if fmt == "bvh" or fmt is None:  # unknown names are tried as BVH (a query's clip, say)
         return raw, parse_bvh(data, path, frame_time=frame_time, allow_truncated=allow_truncated)
     raise MocapError(f"format {fmt!r} not supported", path)

@@ -17,6 +17,7 @@ from mocapsphere_core import index as index_module
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.frame_arrays import FRAME_ARRAYS, FrameArraySpec, register_frame_array
 from mocapsphere_core.index import LOCK, MANIFEST, OldIndexFormat, build_index, load_index
+from mocapsphere_core.index_folder import MARKER
 from mocapsphere_core.methods import DEFAULT_METHOD, get_method
 from mocapsphere_core.motion import load_motion
 
@@ -106,7 +107,7 @@ def test_three_queries_in_new_processes_read_no_library_file_and_leave_nothing(l
     assert outputs[0] == outputs[1] == outputs[2] and outputs[0]["results"]
     assert outputs[0]["results"][0]["file"] == "m1.bvh" and len(clip.features) == 45
     names, _ = manifest_names(out)
-    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK} | names)
+    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK, MARKER} | names)
     assert not list(tmp_path.glob("cache/**/*.tmp*"))
 
 
@@ -160,7 +161,7 @@ def test_a_v1_index_is_recognised_and_rebuilt_with_one_line(library, tmp_path):
         f"mocapsphere: {out / MANIFEST}: index format v1; rebuilding it as format v2"]
     names, manifest = manifest_names(out)
     assert manifest["version"] == 2
-    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK} | names)
+    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK, MARKER} | names)
     # `mocapsphere index` over a v1 folder says the same, and reads every file again.
     _write_v1(library, out)
     read = []
@@ -184,15 +185,16 @@ def test_a_failed_write_leaves_no_temporary_file(library, tmp_path, monkeypatch)
         return real_save(handle, array, **kwargs)
 
     monkeypatch.setattr(index_module.np, "save", failing_save)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises(MocapError, match="disk full; the previous index is unchanged"):  # one line
         build_index(library, out, workers=1)
     monkeypatch.undo()
     after = sorted(p.name for p in out.iterdir())
     assert not [n for n in after if n.endswith(".tmp")]
+    assert sorted(after) == sorted({MANIFEST, LOCK, MARKER} | manifest_names(out)[0])  # no orphan either
     assert len(load_index(out).entries) == 4  # the previous index, intact
     build_index(library, out, workers=1)  # the next run removes the orphaned array file
     names, _ = manifest_names(out)
-    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK} | names)
+    assert sorted(p.name for p in out.iterdir()) == sorted({MANIFEST, LOCK, MARKER} | names)
 
 
 def test_a_corrupt_secondary_array_is_detected_on_use_and_rebuilt(library, tmp_path):
