@@ -80,18 +80,10 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
     Returns:
         ``(frames, 4)`` float32 columns :data:`CHANNEL_NAMES`.
     """
-    from .features import body_frames
+    from .features import body_frames, leg_length
 
     _, axes = body_frames(positions, roles)
-    j = roles.joints
-    legs = []
-    for side in ("left", "right"):
-        upper = np.linalg.norm(positions[:, j[f"knee_{side}"]] - positions[:, j[f"hip_{side}"]], axis=-1)
-        lower = np.linalg.norm(positions[:, j[f"ankle_{side}"]] - positions[:, j[f"knee_{side}"]], axis=-1)
-        legs.append(upper + lower)
-    leg = float(np.median(np.concatenate(legs)))
-    if not leg > 0:
-        raise MocapError("zero leg length: cannot normalise root speed")
+    leg = leg_length(positions, roles, "root speed")
     span = max(1, int(round(SMOOTH_SECONDS / 2 / frame_time)))
     root = positions[:, roles.root]
     vel = _central_difference(root, span, frame_time)  # (frames, 3)

@@ -114,7 +114,7 @@ def _load(args):
 
 def cmd_query(args) -> int:
     from .cover import check_delta
-    from .query import format_results_table, run_query
+    from .query import print_result, run_query
 
     if args.engine == "ray":
         from .distributed.commands import cmd_query_ray
@@ -124,11 +124,7 @@ def cmd_query(args) -> int:
     query = load_query(args.query)
     delta = None if args.delta is None else check_delta(args.delta)
     result = run_query(index, query)
-    if args.json:
-        json.dump(result.to_json(delta), sys.stdout)
-        sys.stdout.write("\n")
-    else:
-        print(format_results_table(result, delta))
+    print_result(result, delta, as_json=args.json)
     return 0
 
 

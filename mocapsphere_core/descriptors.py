@@ -18,29 +18,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import MocapError
-from .features import body_frames
+from .features import body_frames, leg_length
 
 HANDS_COLUMNS = ("left.x", "left.y", "left.z", "right.x", "right.y", "right.z")
 HANDS_VERSION = 1
-
-
-def leg_length(positions: np.ndarray, roles) -> float:
-    """Median over frames of upper + lower leg, both legs: the skeleton's length unit.
-
-    Args:
-        positions: ``(frames, joints, 3)`` world positions indexed like ``roles``.
-    """
-    j = roles.joints
-    legs = []
-    for side in ("left", "right"):
-        upper = np.linalg.norm(positions[:, j[f"knee_{side}"]] - positions[:, j[f"hip_{side}"]], axis=-1)
-        lower = np.linalg.norm(positions[:, j[f"ankle_{side}"]] - positions[:, j[f"knee_{side}"]], axis=-1)
-        legs.append(upper + lower)
-    leg = float(np.median(np.concatenate(legs)))
-    if not leg > 0:
-        raise MocapError("zero leg length: cannot normalise hand positions")
-    return leg
 
 
 def hand_positions(positions: np.ndarray, roles, path: str | None = None) -> np.ndarray:
@@ -56,5 +37,5 @@ def hand_positions(positions: np.ndarray, roles, path: str | None = None) -> np.
     origin, axes = body_frames(positions, roles, path)
     j = roles.joints
     wrists = positions[:, [j["wrist_left"], j["wrist_right"]]] - origin[:, None, :]  # (frames, 2, 3)
-    local = np.einsum("fij,fwj->fwi", axes, wrists) / leg_length(positions, roles)
+    local = np.einsum("fij,fwj->fwi", axes, wrists) / leg_length(positions, roles, "hand positions")
     return np.ascontiguousarray(local.reshape(len(positions), 6), dtype=np.float32)

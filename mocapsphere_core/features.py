@@ -96,3 +96,22 @@ def limb_features(positions: np.ndarray, roles: SkeletonRoles, path: str | None 
         raise MocapError(f"zero-length limb {LIMB_ORDER[limb]} in frame {frame0 + int(frame)}", path)
     local = np.einsum("fij,fbj->fbi", axes, bones / lengths[..., None])
     return np.ascontiguousarray(local.reshape(len(positions), FEATURE_DIM), dtype=np.float32)
+
+
+def leg_length(positions: np.ndarray, roles, purpose: str) -> float:
+    """Median over frames of upper + lower leg, both legs: the skeleton's length unit.
+
+    Args:
+        positions: ``(frames, joints, 3)`` world positions indexed like ``roles``.
+        purpose: what the length normalises, for the error message.
+    """
+    j = roles.joints
+    legs = []
+    for side in ("left", "right"):
+        upper = np.linalg.norm(positions[:, j[f"knee_{side}"]] - positions[:, j[f"hip_{side}"]], axis=-1)
+        lower = np.linalg.norm(positions[:, j[f"ankle_{side}"]] - positions[:, j[f"knee_{side}"]], axis=-1)
+        legs.append(upper + lower)
+    leg = float(np.median(np.concatenate(legs)))
+    if not leg > 0:
+        raise MocapError(f"zero leg length: cannot normalise {purpose}")
+    return leg

@@ -22,6 +22,7 @@ for methods whose slider scales their automatic thresholds (``Method.slider == "
 from __future__ import annotations
 
 import json
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -265,3 +266,12 @@ def format_results_table(result: CoverResult, delta=None, limit: int | None = No
             segs = " ".join(f"{s}-{e}" for s, e in m.segments)
             lines.append(f"{r:>4}  {name:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
     return "\n".join(lines)
+
+
+def print_result(result, delta, *, as_json: bool) -> None:
+    """Print a query result as the `query --json` schema or as the ranked table (one engine or another)."""
+    if as_json:
+        json.dump(result.to_json(delta), sys.stdout)
+        sys.stdout.write("\n")
+    else:
+        print(format_results_table(result, delta))

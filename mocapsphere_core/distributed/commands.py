@@ -7,7 +7,6 @@ alone: shards built by local processes), ``mocapsphere query INDEX Q.json --engi
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 
@@ -61,7 +60,7 @@ def cmd_index_sharded(args, progress) -> int:
 
 def cmd_query_ray(args) -> int:
     from ..cover import check_delta
-    from ..query import format_results_table, load_query
+    from ..query import load_query, print_result
     from .ray_engine import RayCluster, RayLibrary
     from .shards import resolve_sharded
 
@@ -69,11 +68,7 @@ def cmd_query_ray(args) -> int:
     delta = None if args.delta is None else check_delta(args.delta)
     with RayCluster(args.address), RayLibrary(resolve_sharded(args.index)) as library:
         result = library.query(query)
-        if args.json:
-            json.dump(result.to_json(delta), sys.stdout)
-            sys.stdout.write("\n")
-        else:
-            print(format_results_table(result, delta))
+        print_result(result, delta, as_json=args.json)
     return 0
 
 
