@@ -252,19 +252,24 @@ def run_query(index: IndexLike, query: Query, *, clip_features=None) -> CoverRes
 
 
 def format_results_table(result: CoverResult, delta=None, limit: int | None = None) -> str:
-    """A plain-text ranked table of the matches at ``delta`` for the CLI."""
+    """A plain-text ranked table of the matches at ``delta`` for the CLI, built from the rows of
+    ``result.to_json`` (so it is the same on every engine), with any method-specific row field (such
+    as ``verified``, the cost a method ranks by) as a column of its own."""
     delta = result._delta(delta)
-    matches = result.at_delta(delta)
-    lines = [f"delta {delta:.4g}: {len(matches)} of {len(result.entries)} motions retrieved "
-             f"({sum(m.match == SIMILAR for m in matches)} similar)"]
-    if matches:
-        shown = matches[:limit] if limit else matches
-        names = [printable(m.file) for m in shown]  # escaped: a name never breaks or fakes a line
+    rows = result.to_json(delta)["results"]
+    lines = [f"delta {delta:.4g}: {len(rows)} of {len(result.entries)} motions retrieved "
+             f"({sum(r['match'] == SIMILAR for r in rows)} similar)"]
+    if rows:
+        shown = rows[:limit] if limit else rows
+        names = [printable(r["file"]) for r in shown]  # escaped: a name never breaks or fakes a line
         width = max(len(n) for n in names)
-        lines.append(f"{'rank':>4}  {'file':<{width}}  {'match':<12}  {'score':>6}  segments")
-        for r, (m, name) in enumerate(zip(shown, names), 1):
-            segs = " ".join(f"{s}-{e}" for s, e in m.segments)
-            lines.append(f"{r:>4}  {name:<{width}}  {m.match:<12}  {m.score:6.3f}  {segs}")
+        extra = [k for k in shown[0] if k not in ("file", "match", "score", "segments")]
+        head = "".join(f"  {k:>8}" for k in extra)
+        lines.append(f"{'rank':>4}  {'file':<{width}}  {'match':<12}  {'score':>6}{head}  segments")
+        for n, (r, name) in enumerate(zip(shown, names), 1):
+            segs = " ".join(f"{s}-{e}" for s, e in r["segments"])
+            cols = "".join(f"  {r[k]:8.4f}" if isinstance(r[k], float) else f"  {r[k]!s:>8}" for k in extra)
+            lines.append(f"{n:>4}  {name:<{width}}  {r['match']:<12}  {r['score']:6.3f}{cols}  {segs}")
     return "\n".join(lines)
 
 
