@@ -100,6 +100,16 @@ class QueryClip:
         self.query.check_frames(arr.shape[0])
         return [arr[np.asarray(f, dtype=np.intp)] for f in self.query.key_poses]
 
+    def feature_centres(self, index) -> list[np.ndarray]:
+        """:meth:`centres` of the 24-D features, checked against ``index.features`` ``(N, 24)``:
+        every method compares the two, and a mismatch is the query file's error."""
+        centres = self.centres("features")
+        feats = index.features
+        if feats.ndim != 2 or feats.shape[1] != centres[0].shape[1]:
+            raise MocapError(f"index features have shape {feats.shape}, clip features have "
+                             f"{centres[0].shape[1]} columns", path=self.query.source)
+        return centres
+
 
 def features_row_sq(index) -> np.ndarray:
     """``(total_frames,)`` float32 ``||f||^2`` of the index's features, computed once per index object

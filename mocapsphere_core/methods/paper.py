@@ -9,7 +9,6 @@ from __future__ import annotations
 import numpy as np
 
 from ..cover import nearest_pose_distances, pose_minimum
-from ..errors import MocapError
 from ..radii import default_delta
 from ..protocols import IndexLike
 from .base import CoverResult, QueryClip, features_row_sq, invalid_rows
@@ -53,11 +52,8 @@ class PaperResult(CoverResult):
 
 def run(index: IndexLike, query, clip: QueryClip) -> PaperResult:
     """The paper's hyper-sphere cover matcher (it needs only the centres, not the whole clip)."""
-    centres = clip.centres("features")
+    centres = clip.feature_centres(index)
     features = index.features
-    if features.ndim != 2 or features.shape[1] != centres[0].shape[1]:
-        raise MocapError(f"index features have shape {features.shape}, clip features have "
-                         f"{centres[0].shape[1]} columns", path=query.source)
     nearest, min_distance = pose_minimum(features, centres, row_sq=features_row_sq(index),
                                          invalid=invalid_rows(index))
     auto = default_delta(centres)

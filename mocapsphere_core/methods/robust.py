@@ -30,7 +30,6 @@ import numpy as np
 
 from ..channels import weight_vector
 from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms_sq
-from ..errors import MocapError
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
 from ..protocols import IndexLike
@@ -231,11 +230,8 @@ def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> Rob
     """The robust matcher over ``index`` for ``query`` and its ``clip`` (a ``base.QueryClip``).
     ``weights``: the motion channels' weights (default ``channels.DEFAULT_WEIGHTS``)."""
     w = weight_vector(weights)
-    centres = clip.centres("features")
+    centres = clip.feature_centres(index)
     feats = index.features
-    if feats.ndim != 2 or feats.shape[1] != centres[0].shape[1]:
-        raise MocapError(f"index features have shape {feats.shape}, clip features have "
-                         f"{centres[0].shape[1]} columns", path=query.source)
     clip_rows = np.asarray(clip.features, np.float32)
     extra, clip_extra = (), ()
     if w.any():

@@ -147,11 +147,8 @@ class VerifiedResult(RobustResult):
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     """The verified method over ``index`` for ``query`` and its ``clip`` (see the module docstring)."""
-    centres = clip.centres("features")
+    centres = clip.feature_centres(index)
     feats = index.features
-    if feats.ndim != 2 or feats.shape[1] != centres[0].shape[1]:
-        raise MocapError(f"index features have shape {feats.shape}, clip features have "
-                         f"{centres[0].shape[1]} columns", path=query.source)
     ch = clip.array("channels")
     n_clip = len(ch)
     lo, hi = query.frame_range if query.frame_range is not None else (clip.first_frame, n_clip - 1)
