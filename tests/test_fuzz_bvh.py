@@ -28,16 +28,15 @@ import os
 import random
 import re
 import resource
-import signal
 import time
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import synthetic as syn
+from alarm import Hang, deadline
 from mocapsphere_core.bvh import parse_bvh, read_bvh
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.motion import motion_from_bvh
@@ -48,25 +47,6 @@ CASE_SECONDS = 5.0          # a case slower than this counts as a hang
 MEMORY_GROWTH_MB = 400      # peak RSS growth allowed over a whole fuzz run
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 PATH = "fuzz.bvh"
-
-
-class Hang(Exception):
-    pass
-
-
-@contextmanager
-def deadline(seconds: float):
-    """Raise :class:`Hang` in the main thread after ``seconds`` (SIGALRM interrupts blocking calls)."""
-    def on_alarm(signum, frame):
-        raise Hang(f"no result after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 # --- seeds -------------------------------------------------------------------------------------

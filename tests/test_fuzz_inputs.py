@@ -27,7 +27,6 @@ import io
 import json
 import os
 import shutil
-import signal
 import warnings
 from pathlib import Path
 
@@ -37,6 +36,7 @@ from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
 import synthetic as syn
+from alarm import deadline
 from mocapsphere_core.cli import main
 from mocapsphere_core.index import MANIFEST, build_index
 
@@ -47,24 +47,6 @@ FUZZ = settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize
                 suppress_health_check=list(HealthCheck))
 QUERY = {"clip": "a.bvh", "key_poses": [[1], [3], [5]], "method": "paper", "delta": 0.5}
 LABELS = "file,label\na.bvh,walk\nb.bvh,walk\nc.bvh,run\n"
-
-
-class Hang(Exception):
-    pass
-
-
-@contextlib.contextmanager
-def deadline(seconds: float):
-    def on_alarm(signum, frame):
-        raise Hang(f"no result after {seconds} s")
-
-    previous = signal.signal(signal.SIGALRM, on_alarm)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
-    try:
-        yield
-    finally:
-        signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
 
 
 def run_cli(*argv) -> tuple[int, str, str]:
