@@ -52,8 +52,7 @@ class Host:
         self.pending_screenshot: str | None = None
         self.drop_callback: Callable | None = None  # the GLFW host's registered drop callback
         self._last_autosave = 0.0
-        self._sheet_wait = 0
-        self._video_wait = 0
+        self._announced: set[str] = set()  # slow outputs whose "rendering..." frame has been drawn
 
     # -- the frame, the same in both hosts ------------------------------------------------------
 
@@ -101,26 +100,28 @@ class Host:
         if ui.request_screenshot:
             path, ui.request_screenshot = ui.request_screenshot, None
             self._save(read_screen(), path, "screenshot")
-        if ui.request_contact_sheet:
-            if self._sheet_wait == 0:  # first draw one frame that says so (the dialog is gone by then)
-                s.info(f"rendering the contact sheet of {min(len(s.rows), SHEET_LIMIT)} results...")
-                self._sheet_wait = 1
-            else:
-                self._sheet_wait = 0
-                path, ui.request_contact_sheet = ui.request_contact_sheet, None
-                self._contact_sheet(path)
-        if ui.request_grid_video:
-            if self._video_wait == 0:
-                s.info(f"rendering the grid video ({len(s.grid_rows())} results, 4 s)...")
-                self._video_wait = 1
-            else:
-                self._video_wait = 0
-                path, ui.request_grid_video = ui.request_grid_video, None
-                self._grid_video(path)
+        self._slow_output("request_contact_sheet", self._contact_sheet,
+                          lambda: f"rendering the contact sheet of {min(len(s.rows), SHEET_LIMIT)} results...")
+        self._slow_output("request_grid_video", self._grid_video,
+                          lambda: f"rendering the grid video ({len(s.grid_rows())} results, 4 s)...")
         now = time.monotonic()
         if now - self._last_autosave > AUTOSAVE_EVERY_S:
             self._last_autosave = now
             s.autosave()
+
+    def _slow_output(self, request: str, make: Callable[[str], None], notice: Callable[[], str]) -> None:
+        """A slow output asked for by ``ui.<request>`` (its path): one frame first says it is coming
+        (the dialog that asked is gone by then), the next frame makes it."""
+        path = getattr(self.ui, request)
+        if not path:
+            return
+        if request not in self._announced:
+            self.state.info(notice())
+            self._announced.add(request)
+            return
+        self._announced.discard(request)
+        setattr(self.ui, request, None)
+        make(path)
 
     def _contact_sheet(self, path: str) -> None:
         from app.render.sheet import browser_contact_sheet
