@@ -13,6 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from . import blas
 from .errors import MocapError
 
 # Rows per block, at most: bounds the (block, centres) temporaries to a few MiB whatever the library size.
@@ -200,27 +201,6 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
 
 # -- the per-row minimum over poses, without the (n, p) matrix ------------------------------------
 
-def _find_openblas_local():
-    """OpenBLAS's ``openblas_set_num_threads_local`` from numpy's own BLAS (None when not found):
-    the matrix products below run one BLAS thread each, the parallelism is ours (see cover.py
-    SINGLE_THREAD_PRODUCT for why BLAS threads hurt on these thin products)."""
-    import ctypes
-    import glob
-
-    folder = os.path.join(os.path.dirname(os.path.dirname(np.__file__)), "numpy.libs")
-    for path in glob.glob(os.path.join(folder, "libscipy_openblas*.so*")) + glob.glob(
-            os.path.join(folder, "libopenblas*.so*")):
-        try:
-            fn = ctypes.CDLL(path).openblas_set_num_threads_local
-        except (OSError, AttributeError):
-            continue
-        fn.restype = ctypes.c_int
-        fn.argtypes = [ctypes.c_int]
-        return fn
-    return None
-
-
-_BLAS_LOCAL = _find_openblas_local()
 #: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block and its
 #: (block, centres) product stay in the L2 cache.
 MIN_BLOCK_ROWS = 4096
@@ -296,14 +276,13 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         scale_col = scales[:, None]
     sq_weights = [np.asarray(w, dtype=np.float32) ** 2 for _, w in extra]
     if block_rows is None:
-        block_rows = MIN_BLOCK_ROWS if _BLAS_LOCAL is not None else max(
+        block_rows = MIN_BLOCK_ROWS if blas.AVAILABLE else max(
             _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * rows_total) // _MIN_BLOCK * _MIN_BLOCK)
     best = np.empty(n, dtype=np.int16)
     value = np.empty(n, dtype=np.float32)
 
     def work(lo: int, hi: int) -> None:
-        if _BLAS_LOCAL is not None:
-            _BLAS_LOCAL(1)
+        blas.set_one_thread()
         part = np.empty((rows_total, block_rows), dtype=np.float32)
         landing = np.empty((block_rows, rows_total), dtype=np.float32)
         own = np.empty((p, block_rows), dtype=np.float32)

@@ -18,23 +18,55 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import blas
 from .errors import MocapError
 
-#: Rows of the (template, library) cost matrix computed at once, bounding memory: with a 60-frame
-#: template a block of 2**16 rows is 15 MB of float32.
-BLOCK_ROWS = 1 << 16
+#: Entries of the (template, library) cost matrix computed at once: 4 MB of float32, so a block's
+#: costs and the recursion's rows stay in the L2 cache. Measured (60-frame template, 400k rows, one
+#: core): 82 ms in blocks of 2**20 entries, 171 ms in blocks of 2**16 columns (15 MB), 120 ms in
+#: blocks of 2**17 entries (the per-step numpy calls then dominate).
+BLOCK_ELEMENTS = 1 << 20
+#: Columns per block at most (the overlap of ``2 m`` columns is paid once per block).
+BLOCK_ROWS = 1 << 17
+#: Rows of ``inf`` cost laid before every motion: the longest step moves 2 rows, so 2 such rows
+#: keep every path inside one motion with no per-step test of "same motion" (measured at 4M frames:
+#: the two ``np.where`` masks and their ``inf`` fills were half of the recursion's passes).
+PAD = 2
 
 
-def _costs(template: np.ndarray, rows: np.ndarray, weights: np.ndarray | None) -> np.ndarray:
-    """``(m, n)`` float32 Euclidean distances between template frames and rows, times ``weights`` (m,)."""
-    t2 = np.einsum("ij,ij->i", template, template)[:, None]
-    r2 = np.einsum("ij,ij->i", rows, rows)[None, :]
-    c = t2 + r2 - 2.0 * (template @ rows.T)
+def _costs(neg2_template: np.ndarray, t2: np.ndarray, rows: np.ndarray, weights: np.ndarray | None,
+           buffers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``(m, n)`` float32 Euclidean distances between template frames and rows, times ``weights`` (m,).
+
+    ``||t||^2 + ||r||^2 - 2 t.r`` with ``neg2_template = -2 t`` ``(m, d)`` and ``t2 = ||t||^2`` ``(m,)``
+    given once per call (scaling by -2 is exact, so the sum is bit-identical to subtracting
+    ``2 t.r``), written into two reused flat ``buffers`` of at least ``m n`` floats: fresh 4 MB
+    temporaries per block cost a page fault per page."""
+    m, n = len(neg2_template), len(rows)
+    c = buffers[0][:m * n].reshape(m, n)
+    prod = buffers[1][:m * n].reshape(m, n)
+    np.add(t2[:, None], np.einsum("ij,ij->i", rows, rows)[None, :], out=c)
+    np.matmul(neg2_template, rows.T, out=prod)
+    c += prod
     np.maximum(c, 0.0, out=c)
     np.sqrt(c, out=c)
     if weights is not None:
         c *= weights[:, None]
     return c
+
+
+def _padded(rows: np.ndarray, motion: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rows with :data:`PAD` zero rows before every motion: ``(padded (n + PAD * runs, d),
+    position (n,) of each row in it, pad_rows (PAD * runs,))``. A motion is a run of equal ``motion``."""
+    n = len(rows)
+    new_run = np.ones(n, dtype=np.int64)
+    new_run[1:] = motion[1:] != motion[:-1]
+    position = np.arange(n, dtype=np.int64) + PAD * np.cumsum(new_run)
+    padded = np.zeros((n + PAD * int(new_run.sum()), rows.shape[1]), dtype=np.float32)
+    padded[position] = rows
+    first = position[np.flatnonzero(new_run)]  # each motion's first row; its pads lie just before it
+    pad_rows = (first[:, None] - np.arange(PAD, 0, -1)[None, :]).ravel()
+    return padded, position, pad_rows
 
 
 def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray:
@@ -63,37 +95,44 @@ def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray
             raise MocapError(f"dtw: frame_weights must be {len(q)} positive numbers")
         w = w / w.mean()
     n, m = len(x), len(q)
-    out = np.empty(n, dtype=np.float32)
+    if n == 0:
+        return np.zeros(0, dtype=np.float32)
+    padded, position, pad_rows = _padded(x, motion)
+    total = len(padded)
+    out = np.empty(total, dtype=np.float32)
     # Blocks overlap by 2 m rows (the longest path), so every path ending in a block is complete.
     reach = 2 * m
-    for lo in range(0, n, BLOCK_ROWS):
-        a = max(0, lo - reach)
-        hi = min(n, lo + BLOCK_ROWS)
-        out[lo:hi] = _dtw_block(q, x[a:hi], motion[a:hi], w)[lo - a:]
-    return out / np.float32(m)
+    cols = min(BLOCK_ROWS, max(reach, BLOCK_ELEMENTS // m))
+    neg2, t2 = np.float32(-2.0) * q, np.einsum("ij,ij->i", q, q)
+    width = min(total, cols + reach)
+    buffers = (np.empty(m * width, np.float32), np.empty(m * width, np.float32))
+    lines = np.empty((4, width), np.float32)
+    with blas.one_thread():  # a thin (m, d) x (d, n) product: BLAS threads only spin (blas.py)
+        for lo in range(0, total, cols):
+            a = max(0, lo - reach)
+            hi = min(total, lo + cols)
+            c = _costs(neg2, t2, padded[a:hi], w, buffers)
+            pads = pad_rows[(pad_rows >= a) & (pad_rows < hi)] - a
+            c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
+            out[lo:hi] = _dtw_block(c, lines)[lo - a:]
+    return out[position] / np.float32(m)
 
 
-def _dtw_block(q, x, motion, w) -> np.ndarray:
-    """:func:`subsequence_dtw` (summed, not averaged) over one block of rows."""
-    c = _costs(q, x, w)  # (m, n)
-    n = x.shape[0]
-    inf = np.float32(np.inf)
-    same1 = np.zeros(n, dtype=bool)  # row j-1 belongs to row j's motion
-    same1[1:] = motion[1:] == motion[:-1]
-    same2 = np.zeros(n, dtype=bool)
-    same2[2:] = motion[2:] == motion[:-2]
-    prev2 = None
-    prev = c[0].copy()  # a path may start at any row: free start
-    step = np.empty(n, dtype=np.float32)
-    for i in range(1, len(q)):  # loop over TEMPLATE frames; each line is vectorised over all rows
-        best = np.full(n, inf, dtype=np.float32)
-        best[1:] = np.where(same1[1:], prev[:-1], inf)                       # (1, 1) from (i-1, j-1)
-        step[:] = inf
-        step[2:] = np.where(same2[2:], prev[:-2], inf)                       # (1, 2) from (i-1, j-2)
-        np.minimum(best, step, out=best)
-        if prev2 is not None:                                                # (2, 1) from (i-2, j-1)
-            step[:] = inf
-            step[1:] = np.where(same1[1:], prev2[:-1] + c[i - 1, 1:], inf)
-            np.minimum(best, step, out=best)
-        prev2, prev = prev, c[i] + best
+def _dtw_block(c: np.ndarray, lines: np.ndarray) -> np.ndarray:
+    """The recursion over one block's ``(m, n)`` costs: ``(n,)`` summed cost of the best path of all
+    ``m`` template frames ending at each column (a view into ``lines``, ``(4, >= n)`` scratch).
+    Columns 0 and 1 are never a path's end (a block starts with pad rows or inside the overlap that
+    only feeds later columns)."""
+    m, n = c.shape
+    prev2, prev, cur, step = (line[:n] for line in lines)
+    prev[:] = c[0]  # a path may start at any row: free start
+    cur[:2] = np.inf
+    for i in range(1, m):  # loop over TEMPLATE frames; each line is vectorised over all rows
+        np.minimum(prev[1:-1], prev[:-2], out=cur[2:])                  # (1, 1) and (1, 2) steps
+        if i >= 2:                                                      # (2, 1) from (i-2, j-1),
+            np.add(prev2[1:-1], c[i - 1, 2:], out=step[2:])             # paying the skipped frame
+            np.minimum(cur[2:], step[2:], out=cur[2:])
+        cur += c[i]
+        prev2, prev, cur = prev, cur, prev2
+        cur[:2] = np.inf
     return prev
