@@ -95,7 +95,7 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
 
         def work(lo: int, hi: int) -> None:
             for a in range(lo, hi, block_rows):  # loop over blocks, not frames
-                block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
+                block = np.ascontiguousarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
                 best = out[a:a + block.shape[0]]
                 if widest == 1:  # one centre per pose: the product is written straight into out
                     np.matmul(block, neg2_t, out=best)  # (b, p) = -2 a.c
@@ -118,7 +118,7 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
         def work(lo: int, hi: int) -> None:
             scratch = np.empty((p, block_rows), dtype=np.float32)
             for a in range(lo, hi, block_rows):  # loop over blocks, not frames
-                block = np.asarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
+                block = np.ascontiguousarray(features[a:min(a + block_rows, hi)], dtype=np.float32)
                 best = scratch[:, :block.shape[0]]
                 part = neg2 @ block.T  # (M, b) = -2 c.a
                 part += stack_sq_col
@@ -201,21 +201,49 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
 
 # -- the per-row minimum over poses, without the (n, p) matrix ------------------------------------
 
-#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block and its
-#: (block, centres) product stay in the L2 cache.
-MIN_BLOCK_ROWS = 4096
+#: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block's columns
+#: and its (centres, block) product stay in the L2 cache (measured best of 2048-32768 at 4M frames).
+MIN_BLOCK_ROWS = 8192
 
 
 def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
     """``(n,)`` float32 ``||f||^2`` of every row, by the same per-row sum the distance kernels use
     (so the distances are bit-identical to computing it per block). A query-independent table: keep
-    it with the index (``index.derived``)."""
+    it with the index (``index.derived``). Each block is summed in row-major order, whatever the
+    array's layout (einsum's float32 sums depend on the memory order: measured, not identical)."""
     n = features.shape[0]
     out = np.empty(n, dtype=np.float32)
     for a in range(0, n, block_rows):  # loop over blocks, not frames
-        block = np.asarray(features[a:a + block_rows], dtype=np.float32)
+        block = np.ascontiguousarray(features[a:a + block_rows], dtype=np.float32)
         out[a:a + block.shape[0]] = np.einsum("ij,ij->i", block, block)
     return out
+
+
+class _Columns:
+    """One ``(n, k)`` float32 source of :func:`pose_minimum` read as ``(k, b)`` blocks of its columns.
+
+    A column-major array (the index's ``features`` and ``channels``, see ``layout.COLUMN_MAJOR``) gives
+    them as views; any other array is copied block by block into ``buffer`` (a query clip's rows)."""
+
+    def __init__(self, array, block_rows: int):
+        arr = np.asarray(array)  # a plain view of a memmap: slicing it skips memmap.__getitem__
+        self.rows = arr
+        # Columns usable as they are: float32 with each column's rows adjacent (a column-major array,
+        # or rows of one); BLAS takes the column stride as its leading dimension.
+        self.columns = arr.T if arr.dtype == np.float32 and arr.ndim == 2 and arr.strides[0] == 4 else None
+        self.buffer = None if self.columns is not None else np.empty((arr.shape[1], block_rows), np.float32)
+
+    def block(self, a: int, b: int) -> np.ndarray:
+        """``(k, b)`` columns of rows ``a .. a + b``."""
+        if self.columns is not None:
+            return self.columns[:, a:a + b]
+        out = self.buffer[:, :b]
+        np.copyto(out, self.rows[a:a + b].T, casting="unsafe")
+        return out
+
+    def row_block(self, a: int, b: int) -> np.ndarray:
+        """``(b, k)`` C-contiguous rows (for the row sums, whose float32 rounding depends on layout)."""
+        return np.ascontiguousarray(self.rows[a:a + b], dtype=np.float32)
 
 
 def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None, invalid=None,
@@ -223,7 +251,7 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
     """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
 
     Args:
-        features: ``(n, d)`` float32 rows (a memmap is read block by block).
+        features: ``(n, d)`` float32 rows (a memmap is read block by block; column-major is fastest).
         centres: per pose ``(m_k, d + e)`` centres (``e`` = total columns of ``extra``).
         scales: optional ``(p,)`` positive per-pose divisors: pose ``k``'s distance counts as
             ``d_k / scales[k]`` (the robust method's relative distance ``d / r``).
@@ -238,9 +266,13 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         ``(best (n,) int16 1-based pose, value (n,) float32)``: ``value = min_k d_k / s_k`` and
         ``best`` its pose, ties to the lower pose number. Without ``scales`` and ``extra`` these are
         bit-identical to ``nearest_pose(nearest_pose_distances(features, centres), valid)``: the same
-        float32 operations per element, only laid out as ``(centres, rows)`` so that every minimum is
-        a reduction over rows (the old ``(rows, p)`` layout spent most of a 4M-frame query in
-        ``argmin`` along its short last axis).
+        float32 operations per element, laid out as ``(centres, rows)`` so that every minimum is a
+        pass over contiguous rows.
+
+    The product ``(M, D) @ (D, b)`` reads the block's COLUMNS: on a column-major library they are
+    contiguous and BLAS runs the block at full vector width with the output already centre-major
+    (measured at 4M frames, one core: 6-9 ms per million rows, against 11-14 ms for the row-major
+    ``(b, D) @ (D, M)`` plus ~2.5 ms for its transposed copy; the two give bit-identical products).
     """
     n, d = features.shape
     widths = [np.asarray(a).shape[1] for a, _ in extra]
@@ -259,15 +291,13 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
         stack = stack[slots.ravel()]
     rows_total = stack.shape[0]
     bounds = list(offsets) + [m]
-    neg2_t = -2.0 * stack.T  # (D, M)
-    # The extra columns' weights go into the centres' side of the product (w*x . c = x . w*c), so a
-    # block is the plain rows side by side.
+    # -2 c, with the extra columns' weights folded in (w*x . c = x . w*c): a block is the plain rows.
     col_weights = np.concatenate([np.ones(d, np.float32)] + [np.asarray(w, np.float32) for _, w in extra])
-    neg2_t = np.ascontiguousarray(neg2_t * col_weights[:, None], dtype=np.float32)
-    # Per source its rows of the product's right operand: the features' and each extra array's own
+    neg2 = np.ascontiguousarray(-2.0 * stack * col_weights[None, :], dtype=np.float32)  # (M, D)
+    # Per source its columns of the product's left operand: the features' and each extra array's own
     # product, summed (two thin products cost less than copying the rows side by side).
     cuts = np.cumsum([0, d] + widths)
-    operands = [np.ascontiguousarray(neg2_t[cuts[i]:cuts[i + 1]]) for i in range(len(cuts) - 1)]
+    operands = [np.ascontiguousarray(neg2[:, cuts[i]:cuts[i + 1]]) for i in range(len(cuts) - 1)]
     csq = np.einsum("ij,ij->i", stack, stack)[:, None]  # (M, 1)
     if scales is not None:
         scales = np.asarray(scales, dtype=np.float32)
@@ -282,30 +312,30 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
     value = np.empty(n, dtype=np.float32)
 
     def work(lo: int, hi: int) -> None:
-        blas.set_one_thread()
+        sources = [_Columns(features, block_rows)] + [_Columns(x, block_rows) for x, _ in extra]
         part = np.empty((rows_total, block_rows), dtype=np.float32)
-        landing = np.empty((block_rows, rows_total), dtype=np.float32)
+        spare = np.empty((rows_total, block_rows), dtype=np.float32) if extra else None
         own = np.empty((p, block_rows), dtype=np.float32)
         flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
-        spare = np.empty((block_rows, rows_total), dtype=np.float32) if extra else None
         for a in range(lo, hi, block_rows):  # loop over blocks, not frames
             b = min(a + block_rows, hi) - a
-            block = np.asarray(features[a:a + b], dtype=np.float32)
-            parts = [np.asarray(x[a:a + b], np.float32) for x, _ in extra]
             if row_sq is not None:
                 sq = row_sq[a:a + b]
             else:
-                sq = np.einsum("ij,ij->i", block, block)
-                for x, w2 in zip(parts, sq_weights):
+                sq = np.einsum("ij,ij->i", *(2 * [sources[0].row_block(a, b)]))
+                for src, w2 in zip(sources[1:], sq_weights):
+                    x = src.row_block(a, b)
                     sq = sq + x * x @ w2
-            # (b, M) = -2 a.c: BLAS runs this orientation at full vector width (the (M, b) one fills
-            # only M of its lanes); one transposed copy then makes every reduction a pass over rows.
-            np.matmul(block, operands[0], out=landing[:b])
-            for x, operand in zip(parts, operands[1:]):
-                np.matmul(x, operand, out=spare[:b])
-                landing[:b] += spare[:b]
             prod = part[:, :b]
-            np.add(landing[:b].T, csq, out=prod)  # the transposed copy and the + ||c||^2 in one pass
+            for i, (src, operand) in enumerate(zip(sources, operands)):
+                target = prod if i == 0 else spare[:, :b]
+                if rows_total == 1:  # one centre: BLAS takes a vector product, whose rounding
+                    np.matmul(src.row_block(a, b), operand[0], out=target[0])  # follows the rows
+                else:
+                    np.matmul(operand, src.block(a, b), out=target)  # (M, b) = -2 c.a
+                if i:
+                    prod += target
+            prod += csq
             if padded:
                 dist = prod[:p]
                 for j in range(1, widest):  # loop over centres per pose
@@ -319,29 +349,35 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             np.sqrt(dist, out=dist)
             if scales is not None:
                 dist /= scale_col
-            # Prefix minimums in place (row k = min over poses 1..k+1): the last row is the minimum,
-            # and the first pose reaching it (ties: the lower pose) is 1 + the number of prefixes
-            # still above it. Whole-row passes only; no argmin along the short pose axis.
+            # Prefix minimums (row k = min over poses 1..k+1), the last one written straight into the
+            # output: the first pose reaching the minimum (ties: the lower pose) is 1 + the number of
+            # prefixes still above it. Whole-row passes only; no argmin along the short pose axis.
+            out = value[a:a + b]
+            if p == 1:
+                out[:] = dist[0]
             for k in range(1, p):  # loop over poses
-                np.minimum(dist[k - 1], dist[k], out=dist[k])
-            value[a:a + b] = dist[p - 1]
+                np.minimum(dist[k - 1], dist[k], out=out if k == p - 1 else dist[k])
             pose = best[a:a + b]
             if p == 1:
                 pose[:] = 1
             else:
                 above = flags[:p - 1, :b]
-                np.greater(dist[:p - 1], dist[p - 1], out=above)
+                np.greater(dist[:p - 1], out, out=above)
                 np.sum(above, axis=0, dtype=np.int16, out=pose)
                 pose += 1
 
+    def work_one_blas_thread(span) -> None:
+        with blas.one_thread():
+            work(*span)
+
     threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
     if threads <= 1:
-        work(0, n)
+        work_one_blas_thread((0, n))
     else:
         chunk = max(block_rows, n // (threads * 4)) // block_rows * block_rows
         spans = [(lo, min(lo + chunk, n)) for lo in range(0, n, chunk)]
         with ThreadPoolExecutor(threads) as pool:
-            for _ in pool.map(lambda span: work(*span), spans):  # re-raises a worker's error
+            for _ in pool.map(work_one_blas_thread, spans):  # re-raises a worker's error
                 pass
     if valid is not None:
         value[~np.asarray(valid, dtype=bool)] = np.inf

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import index_folder, safe_io, validate
+from . import index_folder, layout, safe_io, validate
 from .clipfeatures import read_motion_clip
 from .discover import find_motion_files
 from .errors import MocapError
@@ -132,7 +132,9 @@ class LibraryIndex:
         self.data_dir = Path(data_dir)
         self.path = None if path is None else Path(path)
         self.entries = entries
-        self._arrays = dict(arrays)
+        # In-memory arrays take the stored layout (layout.py), so every index computes alike.
+        self._arrays = {name: a if isinstance(a, _StoredArray) else layout.in_layout(name, a)
+                        for name, a in arrays.items()}
         self.starts = np.asarray(starts, dtype=np.int64)
         self.errors = list(errors or [])
         self.settings = dict(settings or {})
@@ -419,7 +421,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             raise IndexKept(f"all {len(errors)} files failed; the previous index of {existing_motions} "
                             f"motions is kept unchanged", out, errors=errors)
         if (existing is not None and len(reuse) == len(entries) and entries == existing.entries
-                and errors == existing.errors and existing.settings == settings):
+                and errors == existing.errors and existing.settings == settings
+                and all(layout.has_layout(n, a.data) for n, a in existing._arrays.items())):
             # Nothing changed: writing again would only need room for a second copy (a full disk).
             # Files nobody names (a run that died after its manifest was in place) still go.
             keep = {MANIFEST, LOCK, *existing.array_files()}
@@ -427,8 +430,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             for stale in _stale_names(out, keep):
                 index_folder.remove_quietly(stale)
             return load_index(out)
-        stacked = {name: (np.concatenate(b) if b else np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32))
-                   for name, b in blocks.items()}
+        stacked = {name: layout.stack(name, b, len(FRAME_ARRAYS[name].columns)) for name, b in blocks.items()}
         starts = _row_starts(entries)
         index = LibraryIndex(data_dir.resolve(), out, entries, stacked, starts, errors, settings,
                              discovery.records())
@@ -545,7 +547,7 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     the old one. A failure at any step removes what this write made before raising; a full disk
     is refused before the first byte when the free space is known to be too small."""
     run = uuid.uuid4().hex[:12]
-    datas = {name: np.ascontiguousarray(index.array(name), dtype=np.float32) for name in index.array_names}
+    datas = {name: layout.in_layout(name, index.array(name)) for name in index.array_names}
     needed = sum(d.nbytes + 128 for d in datas.values()) + 512 * (len(index.entries) + len(index.errors) + 8)
     made: list[Path] = []
     try:
@@ -625,7 +627,7 @@ def _fsync_dir(folder: Path) -> None:
 def _sha256_array(array: np.ndarray) -> str:
     if array.size == 0:  # memoryview cannot cast an empty (0, 24) view
         return hashlib.sha256(b"").hexdigest()
-    return hashlib.sha256(memoryview(np.ascontiguousarray(array)).cast("B")).hexdigest()
+    return hashlib.sha256(layout.storage_bytes(array)).hexdigest()  # the bytes in file order
 
 
 class OldIndexFormat(MocapError):
@@ -790,14 +792,14 @@ def index_from_features(blocks: Iterable[tuple[str, np.ndarray, float, int]], da
         feats = np.asarray(feats, dtype=np.float32)
         entries.append(IndexEntry(path, len(feats), float(frame_time), skeleton, int(first), 0, 0, ""))
         mats.append(feats)
-    stacked = {"features": np.concatenate(mats) if mats else np.empty((0, FEATURE_DIM), np.float32)}
+    stacked = {"features": layout.stack("features", mats, FEATURE_DIM)}
     for name, parts in (arrays or {}).items():
         parts = [np.asarray(p, dtype=np.float32) for p in parts]
         if [len(p) for p in parts] != [len(m) for m in mats]:
             raise MocapError(f"frame array '{name}' blocks have {[len(p) for p in parts]} frames, the "
                              f"features {[len(m) for m in mats]}")
         width = len(FRAME_ARRAYS[name].columns) if name in FRAME_ARRAYS else (parts[0].shape[1] if parts else 0)
-        stacked[name] = np.concatenate(parts) if parts else np.empty((0, width), np.float32)
+        stacked[name] = layout.stack(name, parts, width)
     return LibraryIndex(Path(data_dir).resolve(), None, entries, stacked, _row_starts(entries))
 
 

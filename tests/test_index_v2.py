@@ -14,6 +14,7 @@ import pytest
 
 import synthetic as syn
 from mocapsphere_core import index as index_module
+from mocapsphere_core import layout
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.frame_arrays import FRAME_ARRAYS, FrameArraySpec, register_frame_array
 from mocapsphere_core.index import LOCK, MANIFEST, OldIndexFormat, build_index, load_index
@@ -74,7 +75,10 @@ def test_every_frame_array_is_stored_checksummed_and_equals_the_files(library, t
         data = np.load(out / info["file"], allow_pickle=False)
         assert data.dtype == np.float32 and list(data.shape) == info["shape"]
         assert info["columns"] == list(FRAME_ARRAYS[name].columns) and info["version"] == FRAME_ARRAYS[name].version
-        assert hashlib.sha256(data.tobytes()).hexdigest() == info["sha256"]
+        # Checksummed as stored: features and channels column-major (layout.py), the rest row-major.
+        assert layout.has_layout(name, data) and data.flags.f_contiguous == (name in layout.COLUMN_MAJOR)
+        stored = data.T if name in layout.COLUMN_MAJOR else data
+        assert hashlib.sha256(stored.tobytes()).hexdigest() == info["sha256"]
         assert isinstance(index.array(name), np.memmap)
     # The stored rows are what the file gives when read on its own.
     from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_motion
