@@ -246,8 +246,22 @@ class _Columns:
         return np.ascontiguousarray(self.rows[a:a + b], dtype=np.float32)
 
 
-def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid=None, invalid=None,
-                 block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def _weighted_sq(columns: np.ndarray, w_col: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``(b,)`` ``sum_j (w_j x_j)^2`` of a ``(e, b)`` block of columns, summed pairwise
+    (``(t0 + t1) + (t2 + t3)`` for the 4 channels: the float32 order of einsum's row sum, so it is
+    bit-identical to ``row_norms_sq(x * w)``; measured on the 4M-frame library). ``out``: ``(e, b)``
+    scratch, overwritten."""
+    np.multiply(columns, w_col, out=out)
+    out *= out
+    rows = [out[j] for j in range(out.shape[0])]
+    while len(rows) > 1:  # loop over the tree's levels (2 for 4 columns)
+        pairs = [np.add(rows[j], rows[j + 1], out=rows[j]) for j in range(0, len(rows) - 1, 2)]
+        rows = pairs + ([rows[-1]] if len(rows) % 2 else [])
+    return rows[0]
+
+
+def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, feature_sq=None, valid=None,
+                 invalid=None, block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
 
     Args:
@@ -259,6 +273,10 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             (motion channels beside the limb features), never materialised for the whole library.
         row_sq: optional ``(n,)`` float32 squared norm of each full row (features and weighted
             extra columns, :func:`row_norms_sq`): a per-index table that saves one pass per query.
+        feature_sq: instead of ``row_sq``, ``(n,)`` ``||f||^2`` of the feature columns only (the
+            per-index table); each block then adds its extra columns' weighted squares, so weights
+            that change with every query need no ``(n,)`` table of their own (bit-identical to
+            ``feature_sq + row_norms_sq(x * w)``).
         valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
         invalid: optional int array of the rows that get ``inf`` (the same, when they are few and
             known in advance: a per-index table saves a pass over the mask).
@@ -310,9 +328,11 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             _MIN_BLOCK, SINGLE_THREAD_PRODUCT // max(1, dim * rows_total) // _MIN_BLOCK * _MIN_BLOCK)
     best = np.empty(n, dtype=np.int16)
     value = np.empty(n, dtype=np.float32)
+    extra_w = [np.asarray(w, np.float32)[:, None] for _, w in extra]  # (e_i, 1)
 
     def work(lo: int, hi: int) -> None:
         sources = [_Columns(features, block_rows)] + [_Columns(x, block_rows) for x, _ in extra]
+        squares = [np.empty((e, block_rows), np.float32) for e in widths] if feature_sq is not None else []
         part = np.empty((rows_total, block_rows), dtype=np.float32)
         spare = np.empty((rows_total, block_rows), dtype=np.float32) if extra else None
         own = np.empty((p, block_rows), dtype=np.float32)
@@ -321,6 +341,10 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, valid
             b = min(a + block_rows, hi) - a
             if row_sq is not None:
                 sq = row_sq[a:a + b]
+            elif feature_sq is not None:
+                sq = feature_sq[a:a + b]
+                for src, w_col, buf in zip(sources[1:], extra_w, squares):
+                    sq = sq + _weighted_sq(src.block(a, b), w_col, buf[:, :b])
             else:
                 sq = np.einsum("ij,ij->i", *(2 * [sources[0].row_block(a, b)]))
                 for src, w2 in zip(sources[1:], sq_weights):

@@ -16,6 +16,8 @@ templates of different lengths and in the units of the rows.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from . import blas
@@ -55,18 +57,38 @@ def _costs(neg2_template: np.ndarray, t2: np.ndarray, rows: np.ndarray, weights:
     return c
 
 
-def _padded(rows: np.ndarray, motion: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The rows with :data:`PAD` zero rows before every motion: ``(padded (n + PAD * runs, d),
-    position (n,) of each row in it, pad_rows (PAD * runs,))``. A motion is a run of equal ``motion``."""
-    n = len(rows)
-    new_run = np.ones(n, dtype=np.int64)
+@dataclass(frozen=True)
+class Layout:
+    """Rows laid out for :func:`laid_out_dtw`: :data:`PAD` rows before every motion.
+
+    Attributes:
+        source: ``(total,)`` int64, for each laid-out row the input row it holds (a pad row holds its
+            motion's first row: any value does, its costs are set to ``inf``).
+        position: ``(n,)`` int64, where each input row lies in the layout.
+        pad_rows: ``(PAD * motions,)`` int64 laid-out rows that are pads.
+        run_starts: ``(motions,)`` int64 first laid-out row (a pad) of each motion.
+    """
+
+    source: np.ndarray
+    position: np.ndarray
+    pad_rows: np.ndarray
+    run_starts: np.ndarray
+
+
+def motion_layout(motion: np.ndarray) -> Layout:
+    """The :class:`Layout` of rows whose ``(n,)`` ``motion`` labels come in runs (one run per motion)."""
+    motion = np.asarray(motion)
+    n = len(motion)
+    new_run = np.ones(n, dtype=bool)
     new_run[1:] = motion[1:] != motion[:-1]
+    first = np.flatnonzero(new_run)  # each run's first input row
     position = np.arange(n, dtype=np.int64) + PAD * np.cumsum(new_run)
-    padded = np.zeros((n + PAD * int(new_run.sum()), rows.shape[1]), dtype=np.float32)
-    padded[position] = rows
-    first = position[np.flatnonzero(new_run)]  # each motion's first row; its pads lie just before it
-    pad_rows = (first[:, None] - np.arange(PAD, 0, -1)[None, :]).ravel()
-    return padded, position, pad_rows
+    run_starts = position[first] - PAD
+    pad_rows = (run_starts[:, None] + np.arange(PAD)[None, :]).ravel()
+    source = np.empty(n + PAD * len(first), dtype=np.int64)
+    source[position] = np.arange(n)
+    source[pad_rows] = np.repeat(first, PAD)
+    return Layout(source, position, pad_rows, run_starts)
 
 
 def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray:
@@ -81,25 +103,34 @@ def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray
         ``(n,)`` float32: the mean per-template-frame distance of the best path of the whole template
         ending at that row (``inf`` where no path fits, e.g. too few rows of the motion before it).
     """
-    q = np.ascontiguousarray(template, dtype=np.float32)
-    x = np.ascontiguousarray(rows, dtype=np.float32)
+    x = np.asarray(rows)
     motion = np.asarray(motion)
-    if q.ndim != 2 or x.ndim != 2 or q.shape[1] != x.shape[1] or len(q) == 0:
-        raise MocapError(f"dtw: template {q.shape} and rows {x.shape} must be (m >= 1, d) and (n, d)")
+    if x.ndim != 2:
+        raise MocapError(f"dtw: rows {x.shape} must be (n, d)")
     if motion.shape != (len(x),):
         raise MocapError(f"dtw: motion has shape {motion.shape}, expected ({len(x)},)")
+    layout = motion_layout(motion)
+    return laid_out_dtw(template, x[layout.source], layout.pad_rows, frame_weights=frame_weights)[layout.position]
+
+
+def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None) -> np.ndarray:
+    """:func:`subsequence_dtw` over rows already laid out (:func:`motion_layout`): ``padded``
+    ``(total, d)`` with the :data:`PAD` rows before each motion at ``pad_rows``. Returns ``(total,)``
+    float32, ``inf`` on the pads. A caller that gathers its rows itself gathers them once, laid out."""
+    q = np.ascontiguousarray(template, dtype=np.float32)
+    padded = np.ascontiguousarray(padded, dtype=np.float32)
+    if q.ndim != 2 or padded.ndim != 2 or q.shape[1] != padded.shape[1] or len(q) == 0:
+        raise MocapError(f"dtw: template {q.shape} and rows {padded.shape} must be (m >= 1, d) and (n, d)")
     w = None
     if frame_weights is not None:
         w = np.asarray(frame_weights, dtype=np.float32)
         if w.shape != (len(q),) or not np.all(w > 0):
             raise MocapError(f"dtw: frame_weights must be {len(q)} positive numbers")
         w = w / w.mean()
-    n, m = len(x), len(q)
-    if n == 0:
-        return np.zeros(0, dtype=np.float32)
-    padded, position, pad_rows = _padded(x, motion)
-    total = len(padded)
+    total, m = len(padded), len(q)
     out = np.empty(total, dtype=np.float32)
+    if total == 0:
+        return out
     # Blocks overlap by 2 m rows (the longest path), so every path ending in a block is complete.
     reach = 2 * m
     cols = min(BLOCK_ROWS, max(reach, BLOCK_ELEMENTS // m))
@@ -115,7 +146,8 @@ def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray
             pads = pad_rows[(pad_rows >= a) & (pad_rows < hi)] - a
             c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
             out[lo:hi] = _dtw_block(c, lines)[lo - a:]
-    return out[position] / np.float32(m)
+    out /= np.float32(m)
+    return out
 
 
 def _dtw_block(c: np.ndarray, lines: np.ndarray) -> np.ndarray:

@@ -24,8 +24,6 @@ changes, each rule aimed at a measured failure of the paper's method:
 
 from __future__ import annotations
 
-from functools import cached_property
-
 import numpy as np
 
 from ..channels import weight_vector
@@ -133,35 +131,12 @@ class RobustResult(CoverResult):
     def _limit(self, delta: float) -> np.float32:
         return np.float32(delta / self.delta)
 
-    @cached_property
-    def _same_stretch(self) -> np.ndarray:
-        """``(total_frames,)`` bool, threshold-free: True where a row has the previous row's nearest
-        pose and motion (a covered run can only continue there)."""
-        n = self.nearest.size
-        out = np.zeros(n, dtype=bool)
-        if n:
-            out[1:] = (self.nearest[1:] == self.nearest[:-1]) & (self._row_motion[1:] == self._row_motion[:-1])
-        return out
-
     def covered(self, delta):
-        # Rule 2 from whole-index masks (one byte per row): runs start where a covered row follows an
-        # uncovered one or a new pose stretch, and end before the next start; the short runs' rows
-        # are then dropped from the covered rows.
-        n = self.relative.size
-        mask = np.zeros(n + 1, dtype=bool)
-        np.less_equal(self.relative, self._limit(delta), out=mask[:n])
-        # cont[i]: row i continues row i-1's run (both covered, same pose stretch); cont[n] is False.
-        cont = np.zeros(n + 1, dtype=bool)
-        np.logical_and(mask[1:n], mask[:n - 1], out=cont[1:n])
-        cont[1:n] &= self._same_stretch[1:]
-        first = np.flatnonzero(mask[:n] > cont[:n])  # covered and not continuing: a run starts
-        last = np.flatnonzero(mask[:n] > cont[1:])  # covered and the next row does not continue it
-        length = last - first + 1
-        short = length < self._min_run[self._row_motion[first]]
-        rows = np.flatnonzero(mask[:n])  # the runs' rows, in run order
-        if short.any():
-            rows = rows[np.repeat(~short, length)]
-        return rows, self.nearest[rows], self._row_motion[rows]
+        # Rule 2 on the covered rows only (at 4M frames a fraction of the rows; the whole-index masks
+        # for run starts and ends it replaces were most of a re-threshold). Runs break where rows,
+        # nearest pose or motion change, exactly as over the masks.
+        rows = np.flatnonzero(self.relative <= self._limit(delta))
+        return drop_short_runs(rows, self.nearest[rows], self._row_motion[rows], self._min_run)
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))

@@ -34,12 +34,12 @@ from __future__ import annotations
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
-from ..cover import check_delta, pose_minimum, row_norms_sq
-from ..dtw import subsequence_dtw
+from ..cover import check_delta, pose_minimum
+from ..dtw import laid_out_dtw, motion_layout
 from ..errors import MocapError
 from ..protocols import IndexLike
 from ..radii import auto_radii
-from .base import QueryClip, features_row_sq
+from .base import QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 
@@ -116,19 +116,29 @@ class VerifiedResult(RobustResult):
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
-        ft = self.index.frame_times()
-        hands, channels = self.index.array("hands"), self.index.array("channels")
-        rows = [np.arange(self.starts[i] + self.entries[i].first_frame, self.starts[i + 1], stride_for(ft[i]))
-                for i in todo.tolist()]
-        motion = np.repeat(todo, [len(r) for r in rows])
-        rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
+        rows, motion = self._verify_rows(todo)
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w), motion)
-        best = np.full(len(self.entries), np.inf)
-        np.minimum.at(best, motion, cost.astype(np.float64))
-        self.verified[todo] = best[todo]
+        # Gathered once, straight into the DTW's layout (pad rows before each motion).
+        layout = motion_layout(motion)
+        laid = rows[layout.source]
+        descriptor = _verify_columns(self.index.array("hands")[laid], self.index.array("channels")[laid],
+                                     self.verify_w)
+        cost = laid_out_dtw(self.template, descriptor, layout.pad_rows)  # (total,), inf on the pads
+        best = np.minimum.reduceat(cost, layout.run_starts).astype(np.float64)  # one run per motion
+        self.verified[todo] = np.inf  # motions with no row to verify
+        self.verified[motion[layout.source[layout.run_starts]]] = best  # a run's pads hold its first row
+
+    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(rows (n,) int64, motion (n,))``: the library rows verified for ``motions`` (from each one's
+        ``first_frame``, strided to about ``VERIFY_HZ``), motion by motion, and the motion of each."""
+        lo = self.starts[motions] + np.array([self.entries[i].first_frame for i in motions.tolist()], np.int64)
+        hi = self.starts[motions + 1]
+        step = np.array([stride_for(t) for t in self.index.frame_times()[motions]], np.int64)
+        count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
+        offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+        return np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count)
 
     def at_delta(self, delta=None):
         """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
@@ -162,12 +172,10 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     radii = np.full(len(centres), float(query.delta)) if query.delta is not None else \
         auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
-    valid, _ = index.row_tables()
-    lib_channels = index.array("channels")
-    row_sq = index.derived(("verified_row_sq", tuple(w.tolist())),
-                           lambda: features_row_sq(index) + row_norms_sq(lib_channels * w[None, :]))
-    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=((lib_channels, w),), valid=valid,
-                                     row_sq=row_sq)
+    # The weights change with every query: the channels' part of ||row||^2 is summed per block
+    # (a (total_frames,) table per weight vector was 16 MB and 75 ms each at 4M frames).
+    nearest, relative = pose_minimum(feats, centres, scales=radii, extra=((index.array("channels"), w),),
+                                     invalid=invalid_rows(index), feature_sq=features_row_sq(index))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
         clip_rows = np.asarray(clip.features, np.float32)
