@@ -216,10 +216,13 @@ class LibraryIndex:
         cost ~30 ms at 4M frames, more than a threshold pass)."""
         if self._tables is None:
             counts = np.diff(self.starts)
-            first = np.array([e.first_frame for e in self.entries], dtype=np.int64)
-            local = np.arange(self.total_frames, dtype=np.int64) - np.repeat(self.starts[:-1], counts)
-            self._tables = (local >= np.repeat(first, counts),
-                            np.repeat(np.arange(len(self.entries), dtype=np.int32), counts))
+            first = np.minimum(np.array([e.first_frame for e in self.entries], dtype=np.int64), counts)
+            # Only the few rows before each first_frame are listed (no (total_frames,) int64 temporaries:
+            # at 4M frames they were 100 MB of a query process's peak memory).
+            before = np.arange(int(first.sum()), dtype=np.int64) - np.repeat(np.cumsum(first) - first, first)
+            valid = np.ones(self.total_frames, dtype=bool)
+            valid[np.repeat(self.starts[:-1], first) + before] = False
+            self._tables = (valid, np.repeat(np.arange(len(self.entries), dtype=np.int32), counts))
         return self._tables
 
     def derived(self, key, compute: Callable[[], object]):

@@ -121,8 +121,8 @@ class RobustResult(CoverResult):
         self.clip_nearest, self.clip_relative = clip_nearest, clip_relative
         self._clip_min_run = int(min_run_frames(clip_frame_time))
         self._min_run = index.derived("robust_min_run", lambda: min_run_frames(index.frame_times()))
-        self._valid_count = index.derived(
-            "valid_count", lambda: np.bincount(self._row_motion, weights=self._valid, minlength=len(self.entries)))
+        self._valid_count = index.derived("valid_count", lambda: np.diff(self.starts) - np.minimum(
+            np.array([e.first_frame for e in self.entries], np.int64), np.diff(self.starts)))
 
     def radii_at(self, delta=None) -> np.ndarray:
         """``(p,)`` the per-pose radii at scale ``delta`` (proportional to the automatic ones)."""
