@@ -630,7 +630,10 @@ def _fsync_dir(folder: Path) -> None:
 def _sha256_array(array: np.ndarray) -> str:
     if array.size == 0:  # memoryview cannot cast an empty (0, 24) view
         return hashlib.sha256(b"").hexdigest()
-    return hashlib.sha256(layout.storage_bytes(array)).hexdigest()  # the bytes in file order
+    digest = hashlib.sha256()
+    for chunk in layout.row_major_chunks(array):  # row-major bytes whatever the layout
+        digest.update(chunk)
+    return digest.hexdigest()
 
 
 class OldIndexFormat(MocapError):

@@ -7,9 +7,10 @@ handful of centres (:func:`cover.pose_minimum`). Read as columns, each block's p
 lands centre-major, the layout the minimums need. Measured at 4M frames on one core: 6-9 ms per
 million rows against 11-14 ms (plus ~2.5 ms for a transposed copy) for the row-major product, with
 bit-identical results. A motion's rows (``motion_array``) are then a strided view, which no method
-minds. The ``.npy`` header records the order, so ``np.load`` maps either kind; an index written
-row-major (before this layout) still loads and gives the same answers, only slower, and
-``mocapsphere index`` rewrites it column-major.
+minds. The ``.npy`` header records the order, so ``np.load`` maps either kind, and checksums are over
+the rows in row-major order whatever the layout: an index written row-major (before this layout)
+still loads and gives the same answers, only slower (``mocapsphere index`` rewrites it
+column-major), and older code reads a column-major index.
 """
 
 from __future__ import annotations
@@ -49,10 +50,13 @@ def stack(name: str, blocks: Iterable[np.ndarray], width: int) -> np.ndarray:
     return out
 
 
-def storage_bytes(array: np.ndarray) -> memoryview:
-    """The bytes of a contiguous array in its own memory order (what ``np.save`` writes to disk)."""
+def row_major_chunks(array: np.ndarray, rows: int = 65536):
+    """The bytes of ``array`` in row-major order, a block of ``rows`` rows at a time (no whole-array
+    copy of a column-major array). Checksums are taken over these, whatever the stored layout, so a
+    column-major index and a row-major one of the same rows have the same checksums (and code that
+    hashes ``np.ascontiguousarray(array)`` reads either)."""
     if array.flags.c_contiguous:
-        return memoryview(array).cast("B")
-    if array.flags.f_contiguous:
-        return memoryview(array.T).cast("B")
-    return memoryview(np.ascontiguousarray(array)).cast("B")
+        yield memoryview(array).cast("B")
+        return
+    for a in range(0, array.shape[0], rows):  # loop over row blocks, not rows
+        yield memoryview(np.ascontiguousarray(array[a:a + rows])).cast("B")

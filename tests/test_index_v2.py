@@ -75,10 +75,10 @@ def test_every_frame_array_is_stored_checksummed_and_equals_the_files(library, t
         data = np.load(out / info["file"], allow_pickle=False)
         assert data.dtype == np.float32 and list(data.shape) == info["shape"]
         assert info["columns"] == list(FRAME_ARRAYS[name].columns) and info["version"] == FRAME_ARRAYS[name].version
-        # Checksummed as stored: features and channels column-major (layout.py), the rest row-major.
+        # Stored column-major for features and channels (layout.py), row-major for the rest; the
+        # checksum is over the rows in row-major order either way.
         assert layout.has_layout(name, data) and data.flags.f_contiguous == (name in layout.COLUMN_MAJOR)
-        stored = data.T if name in layout.COLUMN_MAJOR else data
-        assert hashlib.sha256(stored.tobytes()).hexdigest() == info["sha256"]
+        assert hashlib.sha256(data.tobytes()).hexdigest() == info["sha256"]
         assert isinstance(index.array(name), np.memmap)
     # The stored rows are what the file gives when read on its own.
     from mocapsphere_core.frame_arrays import compute_frame_arrays, source_from_motion
@@ -87,6 +87,33 @@ def test_every_frame_array_is_stored_checksummed_and_equals_the_files(library, t
     own = compute_frame_arrays(source_from_motion(load_motion(library / "m2.bvh", positions=False)))
     for name in FRAME_ARRAYS:
         np.testing.assert_array_equal(index.motion_array(name, i), own[name])
+
+
+def test_a_row_major_index_reads_the_same_and_is_rewritten_column_major(library, tmp_path, monkeypatch):
+    """An index written before the column-major layout (every array row-major) loads with the same
+    checksums and gives byte-identical answers; `index` then rewrites it column-major, same rows."""
+    out = tmp_path / "idx"
+    new = build_index(library, out, workers=1)
+    q = {"clip": "m1.bvh", "key_poses": [[5], [15], [25]]}
+    from mocapsphere_core.query import Query, run_query
+
+    want = {m: run_query(new, Query.from_dict({**q, "method": m})).to_json() for m in ("paper", DEFAULT_METHOD)}
+    checksums = {n: a["sha256"] for n, a in manifest_names(out)[1]["arrays"].items()}
+    with monkeypatch.context() as patch:  # write it the old way: every array row-major
+        patch.setattr(layout, "COLUMN_MAJOR", frozenset())
+        index_module.write_index(index_module.LibraryIndex(new.data_dir, out, new.entries, {
+            n: np.ascontiguousarray(new.array(n)) for n in new.array_names}, new.starts, new.errors,
+            new.settings, new.skipped), out)
+    old = load_index(out)
+    assert not old.features.flags.f_contiguous and old.features.flags.c_contiguous
+    assert {n: a["sha256"] for n, a in manifest_names(out)[1]["arrays"].items()} == checksums
+    for m, expected in want.items():
+        assert run_query(old, Query.from_dict({**q, "method": m})).to_json() == expected
+    again = build_index(library, out, workers=1)  # nothing changed but the layout: rewritten
+    assert again.features.flags.f_contiguous and again.array("channels").flags.f_contiguous
+    assert not again.array("hands").flags.f_contiguous
+    assert {n: a["sha256"] for n, a in manifest_names(out)[1]["arrays"].items()} == checksums
+    np.testing.assert_array_equal(again.features, old.features)
 
 
 def test_three_queries_in_new_processes_read_no_library_file_and_leave_nothing(library, tmp_path):
