@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import layout
 from ..errors import MocapError
 from ..frame_arrays import FRAME_ARRAYS
 from ..skeletons import load_role_table
@@ -190,9 +191,9 @@ def _array_names(shards: list[LibraryIndex]) -> list[str]:
 
 
 def _stack(name: str, blocks: list[np.ndarray]) -> np.ndarray:
-    if blocks:
-        return np.concatenate([np.asarray(b, np.float32) for b in blocks])
-    return np.empty((0, len(FRAME_ARRAYS[name].columns)), np.float32)
+    # Straight into the stored layout (column-major features and channels): one copy, not two.
+    width = blocks[0].shape[1] if blocks else len(FRAME_ARRAYS[name].columns)
+    return layout.stack(name, blocks, width)
 
 
 def load_sharded(path: str | Path, *, mmap: bool = True, verify: bool = True) -> LibraryIndex:
