@@ -24,6 +24,8 @@ changes, each rule aimed at a measured failure of the paper's method:
 
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from ..channels import weight_vector
@@ -131,12 +133,30 @@ class RobustResult(CoverResult):
     def _limit(self, delta: float) -> np.float32:
         return np.float32(delta / self.delta)
 
+    @cached_property
+    def _new_stretch(self) -> np.ndarray:
+        """``(total_frames,)`` bool, threshold-free: True where a row's nearest pose or motion differs
+        from the previous row's (a covered run cannot continue there)."""
+        out = np.ones(self.nearest.size, dtype=bool)
+        np.not_equal(self.nearest[1:], self.nearest[:-1], out=out[1:])
+        out[1:] |= self._row_motion[1:] != self._row_motion[:-1]
+        return out
+
     def covered(self, delta):
-        # Rule 2 on the covered rows only (at 4M frames a fraction of the rows; the whole-index masks
-        # for run starts and ends it replaces were most of a re-threshold). Runs break where rows,
-        # nearest pose or motion change, exactly as over the masks.
+        # Rule 2 on the covered rows only (at 4M frames 1-30% of the rows; the whole-index masks for
+        # run starts and ends it replaces were most of a re-threshold): a run breaks at a gap in the
+        # rows or a new pose stretch, and runs shorter than their motion's minimum are dropped.
         rows = np.flatnonzero(self.relative <= self._limit(delta))
-        return drop_short_runs(rows, self.nearest[rows], self._row_motion[rows], self._min_run)
+        if rows.size:
+            brk = self._new_stretch[rows]
+            brk[0] = True
+            brk[1:] |= rows[1:] - rows[:-1] != 1
+            first = np.flatnonzero(brk)
+            length = np.diff(np.append(first, rows.size))
+            short = length < self._min_run[self._row_motion[rows[first]]]
+            if short.any():
+                rows = rows[np.repeat(~short, length)]
+        return rows, self.nearest[rows], self._row_motion[rows]
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
