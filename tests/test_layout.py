@@ -1,0 +1,74 @@
+"""Column-major frame arrays (layout.py), the cover kernel on either layout, and BLAS kept to one
+thread (blas.py): every answer bit-identical whatever the memory order."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from mocapsphere_core import blas, cover, layout
+from mocapsphere_core.index import index_from_features
+
+
+def _rows(n=5000, d=24, seed=0):
+    return np.random.default_rng(seed).normal(size=(n, d)).astype(np.float32)
+
+
+def test_stack_writes_the_stored_layout_with_the_same_rows():
+    blocks = [_rows(7, 24, 1), _rows(0, 24, 2), _rows(12, 24, 3)]
+    features = layout.stack("features", blocks, 24)
+    hands = layout.stack("hands", [b[:, :6] for b in blocks], 6)
+    assert features.flags.f_contiguous and not features.flags.c_contiguous
+    assert hands.flags.c_contiguous and not hands.flags.f_contiguous
+    np.testing.assert_array_equal(features, np.concatenate(blocks))
+    assert layout.stack("channels", [], 4).shape == (0, 4)
+
+
+def test_checksum_bytes_are_row_major_whatever_the_layout():
+    a = _rows(300, 24)
+    f = np.asfortranarray(a)
+    chunks = b"".join(bytes(c) for c in layout.row_major_chunks(f, rows=64))
+    assert chunks == a.tobytes()
+    assert hashlib.sha256(chunks).hexdigest() == hashlib.sha256(a.tobytes()).hexdigest()
+
+
+def test_an_in_memory_index_takes_the_stored_layout():
+    idx = index_from_features([("a.bvh", _rows(40), 1 / 30, 0), ("b.bvh", _rows(20, seed=5), 1 / 30, 0)],
+                              arrays={"channels": [_rows(40, 4), _rows(20, 4, 6)]})
+    assert idx.features.flags.f_contiguous and idx.array("channels").flags.f_contiguous
+    np.testing.assert_array_equal(idx.motion_features(1), _rows(20, seed=5))
+
+
+@pytest.mark.parametrize("centres_per_pose", [1, 2, 3])
+def test_pose_minimum_is_bit_identical_on_either_layout_and_dtype(centres_per_pose):
+    rng = np.random.default_rng(centres_per_pose)
+    x, ch = _rows(), _rows(5000, 4, 9)
+    w = np.float32([1.0, 6.0, 6.0, 0.5])
+    centres = [rng.normal(size=(centres_per_pose, 28)).astype(np.float32) for _ in range(4)]
+    scales = np.float32([1.0, 1.3, 0.8, 2.0])
+    table = cover.row_norms_sq(x) + cover.row_norms_sq(ch * w[None, :])
+    want = cover.pose_minimum(x, centres, scales=scales, extra=((ch, w),), row_sq=table, block_rows=512)
+    for xs, cs in ((np.asfortranarray(x), np.asfortranarray(ch)), (x.astype(np.float64), ch[:, ::1])):
+        got = cover.pose_minimum(xs, centres, scales=scales, extra=((cs, w),), row_sq=table, block_rows=512)
+        assert all(np.array_equal(a, b) for a, b in zip(want, got))
+        # the channels' part of ||row||^2 summed per block equals the table, bit for bit
+        got = cover.pose_minimum(xs, centres, scales=scales, extra=((cs, w),), feature_sq=cover.row_norms_sq(x),
+                                 block_rows=512)
+        assert all(np.array_equal(a, b) for a, b in zip(want, got))
+    # one centre in all: BLAS takes a vector product, whose rounding follows the rows
+    one = [centres[0][:1, :24]]
+    assert all(np.array_equal(a, b) for a, b in zip(cover.pose_minimum(x, one), cover.pose_minimum(
+        np.asfortranarray(x), one)))
+
+
+@pytest.mark.skipif(not blas.AVAILABLE, reason="numpy's OpenBLAS has no per-thread setting")
+def test_one_blas_thread_inside_the_block_and_the_previous_count_after_it():
+    previous = blas._LOCAL(2)
+    try:
+        with blas.one_thread():
+            assert blas._LOCAL(1) == 1  # returns the count in force: one
+        assert blas._LOCAL(2) == 2  # restored
+    finally:
+        blas._LOCAL(previous)
