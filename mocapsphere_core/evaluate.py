@@ -211,8 +211,10 @@ def loo_query(index, entry: int, method: str, poses: int | None = None):
     from .suggest import DEFAULT_POSES, suggest_key_poses
 
     e = index.entries[entry]
-    feats = np.asarray(index.features[index.starts[entry]:index.starts[entry + 1]])
-    s = suggest_key_poses(feats, e.frame_time, poses=poses or DEFAULT_POSES, first_frame=e.first_frame)
+    lo, hi = index.starts[entry], index.starts[entry + 1]
+    feats = np.asarray(index.features[lo:hi])
+    s = suggest_key_poses(feats, e.frame_time, poses=poses or DEFAULT_POSES, first_frame=e.first_frame,
+                          channels=np.asarray(index.array("channels")[lo:hi]))
     return Query(clip=str(e.path), key_poses=s.key_poses, method=method, frame_range=s.window), feats
 
 

@@ -8,7 +8,11 @@ repeated motion (a walk) marks each pose in every cycle. :func:`suggest_key_pose
    tells whether the clip repeats (``D(L)/D_ref <= CYCLIC_RATIO``) and its period (the first lag near the
    best). Lags in seconds make this frame-rate independent.
 2. **Window.** Cyclic: the one-period window ``[s, s+L)`` whose frames best repeat one period later (the
-   steadiest cycle, away from starts and stops). Otherwise the whole range.
+   steadiest cycle, away from starts and stops). Otherwise the whole range. A cyclic clip whose heading
+   changes by a quarter turn or so over the range (``heading.turns``: a walk that turns a corner; needs
+   the clip's ``channels``) keeps its poses from the steadiest cycle but reports the whole range as its
+   window: the body frame removes facing, so the steadiest cycle of a turning walk is a straight one and
+   the turn, which is what the clip is about, would be left out of the query.
 3. **Poses.** The window is cut into ``p`` parts of equal pose change (arc length of the feature
    curve, so a still start or end counts little) and each part gives its medoid, the frame nearest the
    part's mean pose: representative poses, in temporal order, covering the motion's phases. Poses closer
@@ -27,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MocapError
+from .heading import heading_change, turns
 from .radii import auto_radii, default_delta  # noqa: F401  (auto_radii: re-exported, the app and tests use it here)
 
 MIN_PERIOD_S = 0.4
@@ -44,7 +49,8 @@ class Suggestion:
 
     ``key_poses[k]``: the clip frames marked as pose k+1 (its first frame is the pose's frame in the
     window; the others are the same pose in other cycles and its neighbours); ``window``: ``(start, end)``
-    inclusive frames the poses were picked from; ``period``: frames per cycle, or None when not cyclic.
+    inclusive frames of the query (the steadiest cycle the poses were picked from, or the whole range of
+    a clip that turns); ``period``: frames per cycle, or None when not cyclic.
     """
 
     key_poses: list[list[int]]
@@ -127,7 +133,7 @@ def _phase_medoids(f: np.ndarray, p: int, frame_time: float) -> list[int]:
 
 
 def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES, frame_range=None,
-                      first_frame: int = 0) -> Suggestion:
+                      first_frame: int = 0, channels=None) -> Suggestion:
     """Suggest ``poses`` key poses of a clip (see the module docstring for the rule).
 
     Args:
@@ -136,6 +142,8 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
         poses: how many key poses (fewer come back when the range holds fewer distinct poses).
         frame_range: ``(start, end)`` inclusive frames to pick from (default: the whole clip).
         first_frame: frames before it are never used (a synthetic T-pose).
+        channels: optional ``(frames, 4)`` root channels of the clip (``channels.py``); with them a
+            cyclic clip that turns reports the whole range as its window (module docstring, rule 2).
     """
     features = np.asarray(features, np.float64)
     if features.ndim != 2 or len(features) == 0:
@@ -163,6 +171,8 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
     np.fill_diagonal(others, np.inf)
     bound = 0.5 * others.min(1) if len(picks) > 1 else np.full(1, np.inf)
     nb = max(1, int(round(NEIGHBOUR_S / frame_time)))
+    if period is not None and channels is not None and turns(heading_change(channels, frame_time, lo, hi)):
+        window = (0, len(f) - 1)
     key_poses = []
     for k, t0 in enumerate(picks):
         frames = [t0]

@@ -2,7 +2,8 @@
 index cache so no test writes to ~/.cache.
 
 Fixtures: ``shared_data`` (``../shared/data``), ``cmu_dir``, ``bandai_dir`` (each skips with a clear
-reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``tmp_cache``.
+reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``bandai2`` (an index of
+``bandai2`` built once per session in a temporary folder, and its ``content`` labels), ``tmp_cache``.
 """
 
 from __future__ import annotations
@@ -64,3 +65,14 @@ def cmu_files(cmu_dir) -> list[Path]:
 @pytest.fixture(scope="session")
 def bandai_files(bandai_dir) -> list[Path]:
     return _bvh_files(bandai_dir)
+
+
+@pytest.fixture(scope="session")
+def bandai2(shared_data, tmp_path_factory):
+    """``(index, labels)``: ``bandai2`` indexed once into a temporary folder, ``content`` labels."""
+    from mocapsphere_core.evaluate import read_labels
+    from mocapsphere_core.index import build_index
+
+    folder = _need(shared_data / "bandai2")
+    index = build_index(folder, tmp_path_factory.mktemp("bandai2-index"), workers=1)
+    return index, read_labels(folder / "labels.csv", "content")

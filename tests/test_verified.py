@@ -197,22 +197,6 @@ def test_features_unchanged_by_the_new_array(wave_library):
 
 # -- real data: leave-one-out queries with a known outcome ------------------------------------------
 
-from pathlib import Path  # noqa: E402
-
-SHARED = Path(__file__).resolve().parents[1].parent / "shared" / "data"
-
-
-@pytest.fixture(scope="module")
-def bandai2(tmp_path_factory):
-    from mocapsphere_core.evaluate import read_labels
-    from mocapsphere_core.index import build_index
-
-    if not (SHARED / "bandai2" / "labels.csv").is_file():
-        pytest.skip("shared data not present")
-    index = build_index(SHARED / "bandai2", tmp_path_factory.mktemp("bandai2-index"), workers=1)
-    return index, read_labels(SHARED / "bandai2" / "labels.csv", "content")
-
-
 def test_real_left_hand_wave_finds_every_left_wave_and_no_right_hand_gesture(bandai2):
     from mocapsphere_core.evaluate import label_of
 

@@ -25,6 +25,15 @@ the query come first; the threshold-free ranking of every file (average precisio
 retrieved files in that order, then the others by their closest frame. Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
+**Heading check** (:mod:`..heading`), for a query that travels in one direction
+(``TRAVEL_SPEED``, direction factor at least ``HEADING_CONSISTENCY``) and turns over its frame range
+by a change of direction (``heading.turns``: 45-180 degrees, e.g. a walk turning a corner): each
+library row's heading change over the query's duration is compared with the query's, as
+``mismatch = |change - query change| / max(|query change|, 90 degrees)``; the verified cost of a path
+ending there gains ``HEADING_WEIGHT * mismatch``, and a match whose best path is off by more than
+``HEADING_TOLERANCE`` is dropped. The body frame removes facing, so without it a walk turning left, one
+turning right and a straight walk have the same poses.
+
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
 """
@@ -37,6 +46,7 @@ from ..channels import CHANNEL_NAMES, weight_vector
 from ..cover import check_delta, pose_minimum, row_norms_sq
 from ..dtw import subsequence_dtw
 from ..errors import MocapError
+from ..heading import TURN, heading_change, trailing_change, turns
 from ..protocols import IndexLike
 from ..radii import auto_radii
 from .base import QueryClip, features_row_sq
@@ -56,6 +66,15 @@ VERIFY_HZ = 30.0
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
+#: Heading check (module docstring). Measured on the three sets, LOO, F1 / mAP: bandai2 0.499 / 0.618 ->
+#: 0.603 / 0.706 (walk-turn-left and -right F1 0.48 -> 1.00), cmu 0.619 / 0.729 -> 0.616 / 0.728 (walk
+#: 0.82 -> 0.81: a CMU walk that drifts 48 degrees), bandai1 unchanged (no clip there turns). Weight 2
+#: gave the same, 0.5 bandai2 mAP 0.678; the consistency gate keeps it off CMU's dances, which travel
+#: about in changing directions (without it cmu F1 0.600).
+HEADING_CONSISTENCY = 0.5
+HEADING_WEIGHT = 1.0
+HEADING_TOLERANCE = 0.5
+HEADING_UNIT = np.radians(90.0)
 
 
 def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
@@ -105,10 +124,12 @@ class VerifiedResult(RobustResult):
 
     method = NAME
 
-    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, **kwargs):
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, heading=None, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
+        self.heading = heading  # (query's heading change in radians, its duration in s), or None
         self.verified = np.full(len(self.entries), np.nan)
+        self.heading_mismatch = np.zeros(len(self.entries))
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
@@ -125,10 +146,42 @@ class VerifiedResult(RobustResult):
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w), motion)
+        cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w),
+                               motion).astype(np.float64)
+        mismatch = self._heading_mismatch(channels, rows, motion, ft)
+        if mismatch is not None:
+            cost += HEADING_WEIGHT * mismatch
         best = np.full(len(self.entries), np.inf)
-        np.minimum.at(best, motion, cost.astype(np.float64))
+        np.minimum.at(best, motion, cost)
         self.verified[todo] = best[todo]
+        if mismatch is not None:
+            # The mismatch of each motion's best path end (the first row of the lowest cost).
+            order = np.lexsort((np.arange(len(cost)), cost, motion))
+            first = order[np.r_[True, motion[order][1:] != motion[order][:-1]]]
+            self.heading_mismatch[motion[first]] = mismatch[first]
+
+    def _heading_mismatch(self, channels, rows, motion, ft) -> np.ndarray | None:
+        """``(n,)`` heading mismatch of each verified row (module docstring), or None without a check."""
+        if self.heading is None:
+            return None
+        change, duration = self.heading
+        step = ft[motion] * np.array([stride_for(t) for t in ft], np.float64)[motion]  # seconds per row
+        span = np.maximum(1, np.round(duration / step)).astype(np.int64)
+        lib = trailing_change(channels[rows, TURN], step, motion, span)
+        return np.abs(lib - change) / max(abs(change), HEADING_UNIT)
+
+    def filter_matches(self, delta, kinds, segs):
+        """Robust's rules, then (with a heading check) drop matches whose best path turns differently."""
+        kinds, segs = super().filter_matches(delta, kinds, segs)
+        if self.heading is None or not kinds.any():
+            return kinds, segs
+        self._verify(np.flatnonzero(kinds))
+        drop = (kinds > 0) & (self.heading_mismatch > HEADING_TOLERANCE)
+        if drop.any():
+            kinds = np.where(drop, 0, kinds).astype(np.int8)
+            keep = ~drop[segs[0]]
+            segs = tuple(x[keep] for x in segs)
+        return kinds, segs
 
     def at_delta(self, delta=None):
         """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
@@ -179,7 +232,19 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw)
+                          template=template, verify_w=vw, heading=query_heading(ch, (lo, hi), clip.frame_time, w))
+
+
+def query_heading(channels: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray):
+    """``(heading change in radians, duration in s)`` of the query's ``frame_range`` when the heading
+    check applies (it travels, in one direction, and turns: module docstring), else None."""
+    lo, hi = frame_range
+    travels = float(np.asarray(channels[lo:hi + 1, CHANNEL_NAMES.index("speed")], np.float64).mean()) >= TRAVEL_SPEED
+    consistent = stage1[_DIRECTION[0]] / weight_vector(None)[_DIRECTION[0]] >= HEADING_CONSISTENCY
+    change = heading_change(channels, frame_time, lo, hi)
+    if not (travels and consistent and turns(change)):
+        return None
+    return change, (hi - lo + 1) * float(frame_time)
 
 
 METHOD = register_method(Method(
