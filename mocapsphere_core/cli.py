@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import validate
 from .errors import MocapError
-from .safe_io import os_error, printable
+from .safe_io import os_error, printable, write_output
 
 
 def _progress_printer(stream=None):
@@ -163,7 +163,7 @@ def cmd_loo(args) -> int:
           f"best delta; AP = average precision of the ranking of every file: matches in rank order, then the "
           f"rest by their closest frame)")
     if args.json:
-        Path(args.json).write_text(json.dumps(records, indent=1) + "\n", encoding="utf-8")
+        write_output(args.json, json.dumps(records, indent=1) + "\n", "leave-one-out JSON")
     return 0
 
 

@@ -141,12 +141,15 @@ def best_delta(rows: np.ndarray) -> np.void:
 
 def write_sweep_csv(rows: np.ndarray, path) -> None:
     """Write a sweep as CSV with a header ``delta,precision,recall,f1,tp,fp,fn``."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(SWEEP_DTYPE.names)
-        for r in rows:
-            w.writerow([f"{r['delta']:.6g}", f"{r['precision']:.6f}", f"{r['recall']:.6f}",
-                        f"{r['f1']:.6f}", int(r["tp"]), int(r["fp"]), int(r["fn"])])
+    from .safe_io import write_output
+
+    buf = io.StringIO(newline="")
+    w = csv.writer(buf)
+    w.writerow(SWEEP_DTYPE.names)
+    for r in rows:
+        w.writerow([f"{r['delta']:.6g}", f"{r['precision']:.6f}", f"{r['recall']:.6f}",
+                    f"{r['f1']:.6f}", int(r["tp"]), int(r["fp"]), int(r["fn"])])
+    write_output(path, buf.getvalue(), "sweep CSV")
 
 
 def evaluation_report(name: str, stats: dict, rows: np.ndarray | None = None) -> str:

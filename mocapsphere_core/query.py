@@ -216,7 +216,9 @@ def load_query(path) -> Query:
 
 def save_query(query: Query, path) -> None:
     """Write ``query`` as JSON (the schema above)."""
-    Path(path).write_text(json.dumps(query.to_dict(), indent=2) + "\n", encoding="utf-8")
+    from .safe_io import write_output
+
+    write_output(path, json.dumps(query.to_dict(), indent=2) + "\n", "query file")
 
 
 def valid_rows(index) -> np.ndarray:

@@ -9,6 +9,9 @@ from a different call site doing its own ``open``. Here:
 - :func:`read_bytes` / :func:`read_text` / :func:`load_json` cap the size read;
 - :func:`load_json` refuses nesting deeper than a limit *before* parsing (no ``RecursionError``)
   and integers with more digits than a limit (Python's int-string limit is a ``ValueError``);
+- :func:`write_output` writes a user-named output (``--json``, sweep CSVs, query files) through a
+  temporary and a rename, after refusing a target that is not a regular file (writing into a FIFO
+  blocks until a reader appears; into a device or folder makes no sense);
 - :func:`os_reason` turns an ``OSError`` into a short reason ("broken symlink", "symlink loop",
   "file name too long", "no space left on /mnt (needed ~12 MB)", "read-only file system");
 - :func:`printable` escapes undecodable bytes and control characters in any printed name, so a
@@ -139,6 +142,42 @@ def probe_file(path: str | Path) -> str | None:
     if not stat.S_ISREG(info.st_mode):
         return f"is {_kind(info.st_mode)}, not a regular file"
     return None
+
+
+# --- writing ------------------------------------------------------------------------------------
+
+def write_output(path: str | Path, data: str | bytes, what: str = "output file") -> None:
+    """Write ``data`` (text as UTF-8) to ``path``: refused unless ``path`` is missing or a regular file
+    (through symlinks), written to a temporary beside it and renamed over it, so no reader ever sees
+    half a file and a failed write leaves the previous file and no temporary.
+
+    Raises:
+        MocapError: ``"cannot write <what>: is a FIFO, not a regular file"``, "no such file or folder"
+        (the folder is missing), "no space left on ...", "permission denied", ...
+    """
+    check_name(path)
+    path = Path(path)
+    try:
+        target = Path(os.path.realpath(path)) if os.path.islink(path) else path
+        info = os.stat(target)
+    except FileNotFoundError:
+        info = None
+    except (OSError, ValueError) as exc:
+        raise os_error(exc, path, f"cannot write {what}") from None
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise MocapError(f"cannot write {what}: is {_kind(info.st_mode)}, not a regular file", path)
+    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "xb") as handle:
+            handle.write(raw)
+        os.replace(tmp, target)
+    except OSError as exc:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
+        raise os_error(exc, path, f"cannot write {what}", needed=len(raw)) from None
 
 
 # --- opening and reading ------------------------------------------------------------------------

@@ -142,6 +142,29 @@ def test_3_fifo_or_device_anywhere_is_refused_without_blocking(built, tmp_path):
         one_line_error(rc, err, word)
 
 
+def test_3_outputs_into_a_fifo_or_device_are_refused_and_a_good_output_is_whole(built, tmp_path):
+    lib, out, _ = built
+    labels = tmp_path / "labels.csv"
+    labels.write_text("file,label\na.bvh,x\nb.bvh,x\nc.bvh,x\n")
+    fifo = tmp_path / "out.json"
+    os.mkfifo(fifo)
+    rc, _, err = cli("loo", out, "--labels", labels, "--quiet", "--json", fifo, timeout=20)
+    one_line_error(rc, err, "cannot write leave-one-out JSON", "FIFO")
+    sweeps = tmp_path / "sweeps"
+    sweeps.mkdir()
+    os.mkfifo(sweeps / "q.sweep.csv")
+    rc, _, err = cli("eval", out, tmp_path / "q.json", "--labels", labels, "--out", sweeps, timeout=20)
+    one_line_error(rc, err, "cannot write sweep CSV", "FIFO")
+    rc, _, err = cli("loo", out, "--labels", labels, "--quiet", "--json", "/dev/full", timeout=20)
+    one_line_error(rc, err, "device")
+    good = tmp_path / "loo.json"
+    good.write_text("old")
+    rc, _, err = cli("loo", out, "--labels", labels, "--quiet", "--json", good, timeout=60)
+    assert rc == 0, err
+    assert len(json.loads(good.read_text())) == 3
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no temporary left
+
+
 @pytest.mark.parametrize("which", ["manifest", "features"])
 def test_3_fifo_in_place_of_index_files(built, tmp_path, which):
     lib, out, _ = built
