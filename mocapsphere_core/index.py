@@ -46,6 +46,7 @@ from .errors import MocapError
 from .features import FEATURE_DIM
 from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_clip
 from .framerate import frame_time_for, motion_speeds, read_fps_table
+from .readers import find_asf
 from .skeletons import SkeletonKind, load_role_table
 
 INDEX_FORMAT = "mocapsphere-index"
@@ -80,6 +81,9 @@ class IndexEntry:
     mtime_ns: int
     sha1: str
     speeds: dict | None = None  # framerate.motion_speeds: limb rad/s, root body heights/s
+    # The skeleton file an AMC motion was read with ({path, size, mtime_ns, sha1}): an edited .asf
+    # changes every one of its motions, so reuse checks it like the motion file itself.
+    companion: dict | None = None
 
     @property
     def duration(self) -> float:
@@ -274,7 +278,8 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
         arrays = compute_frame_arrays(source)
         fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
                       skeleton=clip.skeleton, first_frame=clip.first_frame,
-                      size=info.st_size, mtime_ns=info.st_mtime_ns, sha1=sha1, speeds=_speeds(source))
+                      size=info.st_size, mtime_ns=info.st_mtime_ns, sha1=sha1, speeds=_speeds(source),
+                      companion=_companion(abs_path, settings))
         return rel, fields, arrays, None
     except MocapError as exc:
         return rel, None, None, str(exc)
@@ -397,7 +402,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 except OSError:
                     info = None
                 if (info is not None and info.st_size == old[0].size and info.st_mtime_ns == old[0].mtime_ns
-                        and _sha1_file(path) == old[0].sha1):
+                        and _sha1_file(path) == old[0].sha1 and _companion(path, settings) == old[0].companion):
                     reuse[rel] = old
                     continue
             tasks.append((str(path), rel, settings))
@@ -463,6 +468,21 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
         for item in pool.map(_extract, tasks, chunksize=max(1, len(tasks) // (workers * 8))):
             record(item)
     return results
+
+
+def _companion(path, settings: dict) -> dict | None:
+    """``{path, size, mtime_ns, sha1}`` of the ``.asf`` an AMC file is read with (None for other files,
+    or when none is found: reading the motion then fails and says why)."""
+    name = str(path).lower()
+    if not name.endswith((".amc", ".amc.gz")):
+        return None
+    try:
+        asf = find_asf(path, settings.get("asf"))
+        info = asf.stat()
+    except (MocapError, OSError):
+        return None
+    return {"path": str(asf.resolve()), "size": info.st_size, "mtime_ns": info.st_mtime_ns,
+            "sha1": _sha1_file(asf) or "0" * 40}
 
 
 def _sha1_file(path: Path) -> str | None:

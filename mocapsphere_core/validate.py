@@ -213,7 +213,15 @@ MOTION_FIELDS: dict[str, Check] = {
     "speeds": is_optional(lambda v: None if isinstance(v, dict) and all(
         isinstance(k, str) and _is_real(x) and math.isfinite(x) for k, x in v.items())
         else "must be an object of finite numbers"),
+    "companion": is_optional(lambda v: None if isinstance(v, dict) and set(v) == {"path", "size", "mtime_ns", "sha1"}
+                             and isinstance(v["path"], str) and v["path"]
+                             and is_int(0, (1 << 63) - 1)(v["size"]) is None
+                             and is_int(-(1 << 63), (1 << 63) - 1)(v["mtime_ns"]) is None
+                             and is_hex(40)(v["sha1"]) is None
+                             else "must be an object {path, size, mtime_ns, sha1}"),
 }
+#: Motion fields an older manifest of the same version may lack (added since; absent = unknown).
+OPTIONAL_MOTION_FIELDS = ("companion",)
 ERROR_FIELDS: dict[str, Check] = {"path": is_str, "error": is_str}
 SETTINGS_FIELDS: dict[str, Check] = {
     "feature": is_nonempty_str,
@@ -276,7 +284,7 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
 
     motion_checks = {k: MOTION_FIELDS.get(k, is_json) for k in motion_fields}
     error_checks = {k: ERROR_FIELDS.get(k, is_json) for k in error_fields}
-    motion_optional = tuple(k for k in motion_fields if k not in MOTION_FIELDS)
+    motion_optional = tuple(k for k in motion_fields if k not in MOTION_FIELDS or k in OPTIONAL_MOTION_FIELDS)
 
     def motion(item, i):
         check_record(item, motion_checks, f"motions[{i}]", fail, optional=motion_optional)

@@ -316,3 +316,32 @@ def test_gzip_bomb_is_capped(tmp_path, monkeypatch):
     bomb.write_bytes(gzip.compress(b"HIERARCHY\n" + b" " * (4 << 20)))
     with pytest.raises(MocapError, match="decompresses to more than 1 MiB"):
         read_motion_file(bomb)
+
+
+def test_an_edited_asf_re_reads_its_amc_files_and_an_unchanged_one_does_not(tmp_path, monkeypatch):
+    if not SHARED.is_dir():
+        pytest.skip("no ../shared/data/asf-amc")
+    import mocapsphere_core.index as index_module
+
+    lib = tmp_path / "lib"
+    lib.mkdir()
+    shutil.copy(SHARED / "11.asf", lib / "11.asf")
+    shutil.copy(SHARED / "11_01.amc", lib / "11_01.amc")
+    read: list[str] = []
+    real = index_module._extract
+    monkeypatch.setattr(index_module, "_extract", lambda task: (read.append(task[1]), real(task))[1])
+    first = build_index(lib, tmp_path / "idx", workers=1)
+    companion = first.entries[0].companion
+    assert read == ["11_01.amc"] and companion["path"] == str((lib / "11.asf").resolve())
+    build_index(lib, tmp_path / "idx", workers=1)  # nothing changed: reused
+    assert read == ["11_01.amc"]
+    # Turn one thigh bone's direction in the skeleton: the motion's features change, so it is re-read.
+    text = (lib / "11.asf").read_text()
+    start = text.index("name lfemur")
+    at = text.index("direction", start)
+    end = text.index("\n", at)
+    (lib / "11.asf").write_text(text[:at] + "direction 0.3 -0.9 0.3" + text[end:])
+    again = build_index(lib, tmp_path / "idx", workers=1)
+    assert read == ["11_01.amc", "11_01.amc"]
+    assert again.entries[0].companion["sha1"] != companion["sha1"]
+    assert not np.array_equal(again.motion_features(0), first.motion_features(0))
