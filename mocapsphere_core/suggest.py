@@ -9,7 +9,7 @@ repeated motion (a walk) marks each pose in every cycle. :func:`suggest_key_pose
    best). Lags in seconds make this frame-rate independent.
 2. **Window.** Cyclic: the one-period window ``[s, s+L)`` whose frames best repeat one period later (the
    steadiest cycle, away from starts and stops). Otherwise the whole range. A cyclic clip whose heading
-   changes by a quarter turn or so over the range (``heading.turns``: a walk that turns a corner; needs
+   changes by a quarter turn or so over the range (``root_checks.turns``: a walk that turns a corner; needs
    the clip's ``channels``) keeps its poses from the steadiest cycle but reports the whole range as its
    window: the body frame removes facing, so the steadiest cycle of a turning walk is a straight one and
    the turn, which is what the clip is about, would be left out of the query.
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MocapError
-from .heading import heading_change, turns
+from .root_checks import heading_change, turns
 from .radii import auto_radii, default_delta  # noqa: F401  (auto_radii: re-exported, the app and tests use it here)
 
 MIN_PERIOD_S = 0.4

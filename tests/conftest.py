@@ -2,8 +2,9 @@
 index cache so no test writes to ~/.cache.
 
 Fixtures: ``shared_data`` (``../shared/data``), ``cmu_dir``, ``bandai_dir`` (each skips with a clear
-reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``bandai2`` (an index of
-``bandai2`` built once per session in a temporary folder, and its ``content`` labels), ``tmp_cache``.
+reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``bandai1`` / ``bandai2``
+(an index of the set built once per session in a temporary folder, and its ``content`` labels),
+``tmp_cache``.
 """
 
 from __future__ import annotations
@@ -67,12 +68,22 @@ def bandai_files(bandai_dir) -> list[Path]:
     return _bvh_files(bandai_dir)
 
 
-@pytest.fixture(scope="session")
-def bandai2(shared_data, tmp_path_factory):
-    """``(index, labels)``: ``bandai2`` indexed once into a temporary folder, ``content`` labels."""
+def _indexed(shared_data, tmp_path_factory, name):
     from mocapsphere_core.evaluate import read_labels
     from mocapsphere_core.index import build_index
 
-    folder = _need(shared_data / "bandai2")
-    index = build_index(folder, tmp_path_factory.mktemp("bandai2-index"), workers=1)
+    folder = _need(shared_data / name)
+    index = build_index(folder, tmp_path_factory.mktemp(f"{name}-index"), workers=1)
     return index, read_labels(folder / "labels.csv", "content")
+
+
+@pytest.fixture(scope="session")
+def bandai1(shared_data, tmp_path_factory):
+    """``(index, labels)``: ``bandai1`` indexed once into a temporary folder, ``content`` labels."""
+    return _indexed(shared_data, tmp_path_factory, "bandai1")
+
+
+@pytest.fixture(scope="session")
+def bandai2(shared_data, tmp_path_factory):
+    """``(index, labels)``: ``bandai2`` indexed once into a temporary folder, ``content`` labels."""
+    return _indexed(shared_data, tmp_path_factory, "bandai2")

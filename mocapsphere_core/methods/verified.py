@@ -25,14 +25,17 @@ the query come first; the threshold-free ranking of every file (average precisio
 retrieved files in that order, then the others by their closest frame. Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
-**Heading check** (:mod:`..heading`), for a query that travels in one direction
-(``TRAVEL_SPEED``, direction factor at least ``HEADING_CONSISTENCY``) and turns over its frame range
-by a change of direction (``heading.turns``: 45-180 degrees, e.g. a walk turning a corner): each
-library row's heading change over the query's duration is compared with the query's, as
-``mismatch = |change - query change| / max(|query change|, 90 degrees)``; the verified cost of a path
-ending there gains ``HEADING_WEIGHT * mismatch``, and a match whose best path is off by more than
-``HEADING_TOLERANCE`` is dropped. The body frame removes facing, so without it a walk turning left, one
-turning right and a straight walk have the same poses.
+**Root checks** (:mod:`..root_checks`), for a query that travels in one direction (mean speed at
+least ``TRAVEL_SPEED``, direction factor at least ``CHECK_CONSISTENCY``): the verification also
+compares, over the query's duration, what the body frame removes, at every library row a path ends on:
+
+* *which way it travels*: the angle between the query's mean travel direction and the row's
+  (``root_checks.trailing_direction``); the cost gains ``DIRECTION_WEIGHT * angle / 45 degrees`` and a
+  match whose best path is off by more than ``DIRECTION_TOLERANCE`` is dropped (a walk, a walk
+  diagonally to the left and one to the right have the same poses);
+* *how far it turns*, when the query turns (``root_checks.turns``: 45-180 degrees, a walk turning a
+  corner): ``|change - query change| / max(|query change|, 90 degrees)``; the cost gains
+  ``HEADING_WEIGHT`` times it and a match off by more than ``HEADING_TOLERANCE`` is dropped.
 
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
@@ -40,13 +43,16 @@ does not depend on the slider and is computed once per motion, the first time it
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
 from ..cover import check_delta, pose_minimum, row_norms_sq
 from ..dtw import subsequence_dtw
 from ..errors import MocapError
-from ..heading import TURN, heading_change, trailing_change, turns
+from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
+                           trailing_heading_change, travel_direction, turns)
 from ..protocols import IndexLike
 from ..radii import auto_radii
 from .base import QueryClip, features_row_sq
@@ -66,15 +72,21 @@ VERIFY_HZ = 30.0
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
-#: Heading check (module docstring). Measured on the three sets, LOO, F1 / mAP: bandai2 0.499 / 0.618 ->
-#: 0.603 / 0.706 (walk-turn-left and -right F1 0.48 -> 1.00), cmu 0.619 / 0.729 -> 0.616 / 0.728 (walk
-#: 0.82 -> 0.81: a CMU walk that drifts 48 degrees), bandai1 unchanged (no clip there turns). Weight 2
-#: gave the same, 0.5 bandai2 mAP 0.678; the consistency gate keeps it off CMU's dances, which travel
-#: about in changing directions (without it cmu F1 0.600).
-HEADING_CONSISTENCY = 0.5
+#: Root checks (module docstring). Measured on the three sets, LOO, mean F1 / mAP, cmu / bandai1 /
+#: bandai2: none 0.619 / 0.729, 0.591 / 0.697, 0.499 / 0.618; heading only 0.616 / 0.728, 0.591 / 0.697,
+#: 0.603 / 0.726 (walk-turn-left and -right F1 0.48 -> 1.00; cmu walk 0.82 -> 0.81, one CMU walk drifts
+#: 48 degrees); both (shipped): see docs/quality.md. The consistency gate keeps them off CMU's dances,
+#: which travel about in changing directions (heading check without it: cmu F1 0.600). Heading weight 2
+#: gave the same as 1, 0.5 bandai2 mAP 0.678. Direction tolerance 15 / 20 degrees: bandai1 F1 0.628 /
+#: 0.619, cmu 0.610 / 0.614 (dribble, whose direction differs take to take, loses); without the
+#: tolerance (weight only) bandai1 F1 stays 0.591 and mAP 0.710.
+CHECK_CONSISTENCY = 0.5
 HEADING_WEIGHT = 1.0
 HEADING_TOLERANCE = 0.5
 HEADING_UNIT = np.radians(90.0)
+DIRECTION_WEIGHT = 1.0
+DIRECTION_TOLERANCE = np.radians(20.0)
+DIRECTION_UNIT = np.radians(45.0)
 
 
 def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
@@ -124,16 +136,17 @@ class VerifiedResult(RobustResult):
 
     method = NAME
 
-    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, heading=None, **kwargs):
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: RootChecks | None = None,
+                 **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
-        self.heading = heading  # (query's heading change in radians, its duration in s), or None
+        self.checks = checks  # None: the query does not travel in one direction (no root checks)
         self.verified = np.full(len(self.entries), np.nan)
-        self.heading_mismatch = np.zeros(len(self.entries))
+        self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a root check
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
-        DTW over their rows, strided to about ``VERIFY_HZ``."""
+        DTW over their rows, strided to about ``VERIFY_HZ``, plus the root checks' penalties."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
@@ -148,35 +161,26 @@ class VerifiedResult(RobustResult):
             return
         cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w),
                                motion).astype(np.float64)
-        mismatch = self._heading_mismatch(channels, rows, motion, ft)
-        if mismatch is not None:
-            cost += HEADING_WEIGHT * mismatch
+        off = None
+        if self.checks is not None:
+            penalty, off = self.checks.compare(np.asarray(channels[rows], np.float64), motion, ft, stride_for)
+            cost += penalty
         best = np.full(len(self.entries), np.inf)
         np.minimum.at(best, motion, cost)
         self.verified[todo] = best[todo]
-        if mismatch is not None:
-            # The mismatch of each motion's best path end (the first row of the lowest cost).
+        if off is not None:
+            # Each motion's best path end: the first row of its lowest cost.
             order = np.lexsort((np.arange(len(cost)), cost, motion))
             first = order[np.r_[True, motion[order][1:] != motion[order][:-1]]]
-            self.heading_mismatch[motion[first]] = mismatch[first]
-
-    def _heading_mismatch(self, channels, rows, motion, ft) -> np.ndarray | None:
-        """``(n,)`` heading mismatch of each verified row (module docstring), or None without a check."""
-        if self.heading is None:
-            return None
-        change, duration = self.heading
-        step = ft[motion] * np.array([stride_for(t) for t in ft], np.float64)[motion]  # seconds per row
-        span = np.maximum(1, np.round(duration / step)).astype(np.int64)
-        lib = trailing_change(channels[rows, TURN], step, motion, span)
-        return np.abs(lib - change) / max(abs(change), HEADING_UNIT)
+            self.off_course[motion[first]] = off[first]
 
     def filter_matches(self, delta, kinds, segs):
-        """Robust's rules, then (with a heading check) drop matches whose best path turns differently."""
+        """Robust's rules, then (with root checks) drop the matches whose best path is off course."""
         kinds, segs = super().filter_matches(delta, kinds, segs)
-        if self.heading is None or not kinds.any():
+        if self.checks is None or not kinds.any():
             return kinds, segs
         self._verify(np.flatnonzero(kinds))
-        drop = (kinds > 0) & (self.heading_mismatch > HEADING_TOLERANCE)
+        drop = (kinds > 0) & self.off_course
         if drop.any():
             kinds = np.where(drop, 0, kinds).astype(np.int8)
             keep = ~drop[segs[0]]
@@ -232,19 +236,53 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw, heading=query_heading(ch, (lo, hi), clip.frame_time, w))
+                          template=template, verify_w=vw, checks=query_checks(ch, (lo, hi), clip.frame_time, w))
 
 
-def query_heading(channels: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray):
-    """``(heading change in radians, duration in s)`` of the query's ``frame_range`` when the heading
-    check applies (it travels, in one direction, and turns: module docstring), else None."""
+@dataclass(frozen=True)
+class RootChecks:
+    """The query's root motion over its frame range, for the root checks (module docstring).
+
+    Attributes:
+        duration: seconds of the query's frame range (the window every library row is compared over).
+        direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left).
+        heading: its heading change (radians) when it turns (``root_checks.turns``), else None.
+    """
+
+    duration: float
+    direction: float
+    heading: float | None
+
+    def compare(self, channels: np.ndarray, motion: np.ndarray, frame_times: np.ndarray, stride) -> tuple:
+        """``(penalty (n,), off (n,) bool)`` of library rows ``channels (n, 4)`` (motions laid end to end,
+        every ``stride(frame_time)``-th row): the cost a path ending at each row gains, and whether it
+        fails a check."""
+        strides = np.array([stride(t) for t in frame_times], np.float64)
+        step = (frame_times * strides)[motion]  # seconds per row
+        span = np.maximum(1, np.round(self.duration / step)).astype(np.int64)
+        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span), self.direction)
+        penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
+        off = angle > DIRECTION_TOLERANCE
+        if self.heading is not None:
+            change = trailing_heading_change(channels[:, TURN], step, motion, span)
+            mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
+            penalty = penalty + HEADING_WEIGHT * mismatch
+            off |= mismatch > HEADING_TOLERANCE
+        return penalty, off
+
+
+def query_checks(channels: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray) -> RootChecks | None:
+    """The :class:`RootChecks` of the query's ``frame_range`` (inclusive rows of its ``(frames, 4)``
+    channels) when it travels in one direction (mean speed >= ``TRAVEL_SPEED``, direction factor of
+    ``stage1`` = :func:`query_weights` >= ``CHECK_CONSISTENCY``), else None."""
     lo, hi = frame_range
-    travels = float(np.asarray(channels[lo:hi + 1, CHANNEL_NAMES.index("speed")], np.float64).mean()) >= TRAVEL_SPEED
-    consistent = stage1[_DIRECTION[0]] / weight_vector(None)[_DIRECTION[0]] >= HEADING_CONSISTENCY
-    change = heading_change(channels, frame_time, lo, hi)
-    if not (travels and consistent and turns(change)):
+    travels = float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) >= TRAVEL_SPEED
+    consistent = stage1[_DIRECTION[0]] / weight_vector(None)[_DIRECTION[0]] >= CHECK_CONSISTENCY
+    if not (travels and consistent):
         return None
-    return change, (hi - lo + 1) * float(frame_time)
+    change = heading_change(channels, frame_time, lo, hi)
+    return RootChecks(duration=(hi - lo + 1) * float(frame_time), direction=travel_direction(channels, lo, hi),
+                      heading=change if turns(change) else None)
 
 
 METHOD = register_method(Method(

@@ -1,0 +1,96 @@
+"""What the body frame removes, compared over a query's duration: how far the body turns (heading
+change) and which way it travels (direction in the body's own floor frame). From the root channels
+(``channels.py``: ``speed``, ``ahead``, ``aside``, ``turn``), no file read.
+
+The paper's body frame removes position and facing by design, so a walk that turns a corner, a
+straight walk and a walk that drifts diagonally to the left have the same limb poses. The channels
+put that back per frame, but per frame they are noisy (the gait sways the pelvis, so ``aside`` and
+``turn`` oscillate within every step); over the query's whole duration they are not. The verified
+method (``methods/verified.py``) compares these window totals of the query with the same totals over
+the library rows a verified path ends on.
+
+Measured on the shared sets (over each whole file): straight walks of ``bandai2`` turn -4 to +14
+degrees, its turning walks +73 to +103 (left) and -83 to -106 (right); CMU's dances and climbs spin by
+100-1,400 degrees in either sense, take to take, which is why a spin (more than ``TURN_MAX``) is not
+treated as a change of direction. ``bandai1``'s walks travel within 5 degrees of straight ahead (median
+``aside`` -0.05..0.10), its walk-left and walk-right 12-35 degrees to the side (``aside`` +0.20..0.62,
+-0.54..-0.23), 10-90 % of the files per class.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .channels import CHANNEL_NAMES
+
+SPEED, AHEAD, ASIDE, TURN = (CHANNEL_NAMES.index(c) for c in ("speed", "ahead", "aside", "turn"))
+#: A clip turns (changes direction) when its heading changes by at least this much (radians)...
+TURN_MIN = np.radians(45.0)
+#: ...and at most this much: beyond a half turn it spins (dances, climbs), and how far differs take to take.
+TURN_MAX = np.radians(180.0)
+
+
+def heading_change(channels: np.ndarray, frame_time: float, lo: int = 0, hi: int | None = None) -> float:
+    """Total heading change (radians, positive = to the left) over rows ``lo..hi`` (inclusive) of one
+    motion's ``(frames, 4)`` channels: the integral of the ``turn`` channel."""
+    hi = len(channels) - 1 if hi is None else hi
+    if hi < lo:
+        return 0.0
+    return float(np.asarray(channels[lo:hi + 1, TURN], np.float64).sum() * float(frame_time))
+
+
+def turns(change: float) -> bool:
+    """Whether a heading change of ``change`` radians is a change of direction (see ``TURN_MIN/MAX``)."""
+    return bool(TURN_MIN <= abs(change) <= TURN_MAX)
+
+
+def travel_direction(channels: np.ndarray, lo: int = 0, hi: int | None = None) -> float:
+    """Mean travel direction over rows ``lo..hi`` of one motion's channels, as an angle in the body's
+    floor frame (radians: 0 straight ahead, +pi/2 to the left, pi backwards)."""
+    hi = len(channels) - 1 if hi is None else hi
+    part = np.asarray(channels[lo:hi + 1], np.float64)
+    return float(np.arctan2(part[:, ASIDE].mean(), part[:, AHEAD].mean())) if len(part) else 0.0
+
+
+def _window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(back, count)`` per row: the first row of its trailing window of ``span`` rows (clipped at its
+    motion's first row) and how many rows the window holds."""
+    n = len(motion)
+    first = np.ones(n, dtype=bool)
+    first[1:] = motion[1:] != motion[:-1]
+    start = np.maximum.accumulate(np.where(first, np.arange(n), 0))  # first row of each row's motion
+    j = np.arange(n)
+    back = np.maximum(j + 1 - np.asarray(span, np.int64), start)
+    return back, j + 1 - back
+
+
+def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.
+
+    Args:
+        values: ``(n,)`` per-row values, motions laid end to end (rows of one motion adjacent).
+        motion: ``(n,)`` motion of each row.
+        span: ``(n,)`` int rows to look back per row (``>= 1``), e.g. the query's duration in rows.
+    Returns:
+        ``(n,)`` float64 (fewer rows are summed at a motion's start).
+    """
+    csum = np.concatenate([[0.0], np.cumsum(np.asarray(values, np.float64))])  # csum[j + 1] = sum(values[:j + 1])
+    back, _ = _window(motion, span)
+    return csum[np.arange(len(motion)) + 1] - csum[back]
+
+
+def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """``(n,)`` radians: heading change over the ``span`` rows ending at each row (``turn`` in rad/s,
+    ``step`` the seconds each row stands for: frame time x stride)."""
+    return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span)
+
+
+def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+    """``(n,)`` radians: mean travel direction (:func:`travel_direction`) over the ``span`` rows ending
+    at each row."""
+    return np.arctan2(trailing_sum(aside, motion, span), trailing_sum(ahead, motion, span))
+
+
+def angle_between(a: np.ndarray, b: float) -> np.ndarray:
+    """``|a - b|`` wrapped to ``[0, pi]`` (radians)."""
+    return np.abs(np.angle(np.exp(1j * (np.asarray(a, np.float64) - float(b)))))

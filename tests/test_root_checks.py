@@ -1,0 +1,141 @@
+"""Root checks (``root_checks.py``): heading change and travel direction over a window, the
+turning-clip window of the suggestion, and the verified method's checks: unit tests with known
+answers, then the real turning walks of bandai2 and the diagonal walks of bandai1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mocapsphere_core.methods.verified import RootChecks
+from mocapsphere_core.root_checks import (AHEAD, ASIDE, TURN, angle_between, heading_change, trailing_direction,
+                                          trailing_heading_change, trailing_sum, travel_direction, turns)
+from mocapsphere_core.suggest import suggest_key_poses
+from test_suggest import cyclic_curve
+
+
+def channels_turning(frames, frame_time, total_deg, start=0.5, end=0.8):
+    """(frames, 4) channels of a walk at 1 leg/s forwards that turns ``total_deg`` degrees, evenly,
+    between fractions ``start`` and ``end`` of the clip."""
+    ch = np.zeros((frames, 4), np.float32)
+    ch[:, 0], ch[:, AHEAD] = 1.0, 1.0
+    a, b = int(start * frames), int(end * frames)
+    ch[a:b, TURN] = np.radians(total_deg) / ((b - a) * frame_time)
+    return ch
+
+
+def test_heading_change_integrates_the_turn_channel():
+    ch = channels_turning(300, 1 / 30, 90.0)
+    assert heading_change(ch, 1 / 30) == pytest.approx(np.radians(90.0), rel=1e-5)
+    assert heading_change(ch, 1 / 30, 0, 100) == 0.0  # before the turn
+    assert heading_change(ch, 1 / 30, 5, 4) == 0.0  # empty range
+    assert turns(np.radians(90)) and turns(-np.radians(90))
+    assert not turns(np.radians(20)) and not turns(np.radians(400))  # straight; a spin
+
+
+def test_trailing_windows_never_reach_into_the_previous_motion():
+    turn = np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0, 2.0])
+    motion = np.array([0, 0, 0, 1, 1, 1, 1])
+    np.testing.assert_allclose(trailing_sum(turn, motion, np.full(7, 2)), [1, 2, 2, 2, 4, 4, 4])
+    got = trailing_heading_change(turn, np.full(7, 0.5), motion, np.full(7, 2))
+    np.testing.assert_allclose(got, [0.5, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+
+
+def test_travel_direction_and_angles():
+    ch = np.zeros((10, 4))
+    ch[:, AHEAD], ch[:, ASIDE] = np.cos(0.3), np.sin(0.3)
+    assert travel_direction(ch) == pytest.approx(0.3)
+    motion = np.zeros(10, int)
+    ch[:5, ASIDE] = -np.sin(0.3)  # first half to the right, second to the left: straight on average
+    d = trailing_direction(ch[:, AHEAD], ch[:, ASIDE], motion, np.full(10, 10))
+    assert d[-1] == pytest.approx(0.0, abs=1e-12) and d[0] == pytest.approx(-0.3)
+    np.testing.assert_allclose(angle_between(np.array([np.pi - 0.1, -np.pi + 0.1, 0.5]), 0.0),
+                               [np.pi - 0.1, np.pi - 0.1, 0.5])
+    assert angle_between(np.array([np.pi - 0.1]), -np.pi + 0.1)[0] == pytest.approx(0.2)  # wraps
+
+
+def test_root_checks_penalise_and_flag_rows_off_course():
+    ft = np.array([0.1, 0.1])
+    straight = channels_turning(40, 0.1, 0.0)
+    diagonal = straight.copy()
+    diagonal[:, AHEAD], diagonal[:, ASIDE] = np.cos(0.6), np.sin(0.6)  # 34 degrees to the left
+    rows = np.concatenate([straight, diagonal]).astype(np.float64)
+    motion = np.repeat([0, 1], 40)
+    penalty, off = RootChecks(duration=1.0, direction=0.0, heading=None).compare(rows, motion, ft, lambda t: 1)
+    assert not off[:40].any() and off[50:].all()
+    assert penalty[:40].max() == pytest.approx(0.0, abs=1e-9)
+    assert penalty[79] == pytest.approx(0.6 / np.radians(45))
+    turning = channels_turning(40, 0.1, 90.0, 0.0, 0.5)  # the whole 90 degrees within its first 2 s
+    checks = RootChecks(duration=2.0, direction=0.0, heading=np.radians(90))
+    penalty, off = checks.compare(np.concatenate([straight, turning]).astype(np.float64), motion, ft, lambda t: 1)
+    assert off[:40].all()  # the straight walk never turns 90 degrees
+    assert not off[59] and penalty[59] == pytest.approx(0.0, abs=1e-6)  # exactly the turn
+
+
+@pytest.mark.parametrize("deg, whole", [(90.0, True), (-95.0, True), (10.0, False), (720.0, False)])
+def test_a_cyclic_clip_that_turns_reports_the_whole_clip_as_its_window(deg, whole):
+    fps = 30
+    f = cyclic_curve(10, fps)
+    plain = suggest_key_poses(f, 1 / fps)
+    s = suggest_key_poses(f, 1 / fps, channels=channels_turning(len(f), 1 / fps, deg))
+    assert plain.window[1] - plain.window[0] < fps * 1.2  # one period without channels
+    assert s.key_poses == plain.key_poses  # poses from the steadiest cycle either way
+    assert (s.window == (0, len(f) - 1)) == whole
+
+
+# -- real data --------------------------------------------------------------------------------------
+
+def _run(index, name):
+    from mocapsphere_core.evaluate import loo_query
+    from mocapsphere_core.query import run_query
+
+    q, feats = loo_query(index, index.find(name), "verified")
+    return q, feats, run_query(index, q, clip_features=feats)
+
+
+def test_real_turning_walks_find_their_own_direction_only(bandai2):
+    from mocapsphere_core.evaluate import label_of
+
+    index, labels = bandai2
+    for name, want in (("bvh/dataset-2_walk-turn-left_normal_019.bvh", "walk-turn-left"),
+                       ("bvh/dataset-2_walk-turn-right_elderly_017.bvh", "walk-turn-right")):
+        q, feats, result = _run(index, name)
+        assert q.frame_range == (index.entries[index.find(name)].first_frame, len(feats) - 1)  # whole clip
+        assert result.checks is not None and result.checks.heading is not None
+        found = [label_of(m.file, labels) for m in result.at_delta()]
+        assert found == [want] * 14, found  # every style, nothing else
+        assert len(result.to_json()["results"]) == 14
+        # Without the checks the same stage 1 keeps the other walks.
+        result.checks = None
+        result._found = (None, None)
+        loose = {label_of(m.file, labels) for m in result.at_delta()}
+        assert loose - {want}, loose
+
+
+def test_real_gestures_have_no_root_checks(bandai2):
+    index, _ = bandai2
+    assert _run(index, "bvh/dataset-2_wave-left-hand_masculine_017.bvh")[2].checks is None  # stands still
+    straight = _run(index, "bvh/dataset-2_walk_normal_014.bvh")[2].checks
+    assert straight is not None and straight.heading is None  # travels straight: direction only
+
+
+def test_real_diagonal_walks_keep_to_their_side(bandai1):
+    from mocapsphere_core.evaluate import label_of
+
+    index, labels = bandai1
+    wrong = {True: 0, False: 0}
+    mine = {True: 0, False: 0}
+    for side, other in (("walk-left", "walk-right"), ("walk-right", "walk-left")):
+        for e in index.entries:
+            if label_of(e.path, labels) != side:
+                continue
+            _, _, result = _run(index, e.path)
+            for checked in (True, False):
+                if not checked:
+                    result.checks, result._found = None, (None, None)
+                found = [label_of(m.file, labels) for m in result.at_delta()]
+                wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found)
+                mine[checked] += found.count(side)
+    # 30 queries: the checks drop most matches that travel another way and keep most of their own side.
+    assert wrong[True] < 0.6 * wrong[False], wrong
+    assert mine[True] >= 0.95 * mine[False], mine
