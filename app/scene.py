@@ -14,11 +14,12 @@ import moderngl
 import numpy as np
 
 from app.render.camera import OrbitCamera
-from app.render.context import TextureTarget
+from app.render.context import OffscreenTarget
 from app.render.filmstrip import filmstrip, sample_frames
-from app.render.scene import SkeletonRenderer, View
+from app.render.skeleton_renderer import SkeletonRenderer, View
 from app.render.skeleton import skeleton_color
-from app.render.viewports import Track, grid_rects
+from app.render.tracks import Track
+from app.render.viewports import grid_rects
 
 # Pose k's colour (1-based; 0 = uncovered is left blank): the same in timeline ticks, strips, thumbnails.
 POSE_COLORS = np.array([
@@ -54,16 +55,18 @@ class BrowserScene:
         self.follow_root = True
         self._camera_for: object = None
         self._tracks: dict[int, tuple[object, Track]] = {}
-        self._thumbs: dict[tuple, TextureTarget] = {}
-        self._strip: tuple[tuple, TextureTarget] | None = None
+        self._thumbs: dict[tuple, OffscreenTarget] = {}
+        self._strip: tuple[tuple, OffscreenTarget] | None = None
         self.grid_cameras = [OrbitCamera() for _ in range(16)]
         self._extent: dict[tuple, tuple[float, float]] = {}
 
     # -- tracks ------------------------------------------------------------------------------
 
-    def track(self, motion, color_index: int = 0) -> Track:
-        """A fresh :class:`Track` of ``motion`` in colour ``color_index``: the positions are converted once
-        per motion and shared; colour, segment and key frames are this call's own (callers set them)."""
+    def track(self, motion, color_index: int = 0, *, segment: tuple[int, int] | None = None,
+              key_frames=()) -> Track:
+        """A fresh (frozen) :class:`Track` of ``motion`` in colour ``color_index`` with this call's
+        ``segment`` (clamped to the clip) and ``key_frames``: the positions are converted once per motion
+        and shared."""
         key = id(motion)
         hit = self._tracks.get(key)
         if hit is None or hit[0] is not motion:
@@ -72,7 +75,10 @@ class BrowserScene:
                 self._extent.clear()
             hit = (motion, Track.from_motion(motion))
             self._tracks[key] = hit
-        return replace(hit[1], color=skeleton_color(color_index), segment=None, key_frames=())
+        if segment is not None:
+            n = hit[1].frames
+            segment = (min(int(segment[0]), n - 1), min(int(segment[1]), n - 1))
+        return replace(hit[1], color=skeleton_color(color_index), segment=segment, key_frames=tuple(key_frames))
 
     # -- clip view ---------------------------------------------------------------------------
 
@@ -81,9 +87,8 @@ class BrowserScene:
         m = state.motion
         if m is None:
             return [View(rect_gl, self.camera, [])]
-        tr = self.track(m)
-        tr.key_frames = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else ()
-        tr.segment = state.selection
+        keys = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else ()
+        tr = self.track(m, segment=state.selection, key_frames=keys)
         f = min(state.clock.frame, tr.frames - 1)
         if self._camera_for is not m:  # a new clip: frame the figure once, then the user orbits
             self._camera_for = m
@@ -114,9 +119,7 @@ class BrowserScene:
                 views.append(View(rect, self.grid_cameras[slot], []))
                 tiles.append(Tile(screen, r, None))
                 continue
-            tr = self.track(m, color_index=0 if row.match == "similar" else 1)
-            s, e = row.segment
-            tr.segment = (min(s, tr.frames - 1), min(e, tr.frames - 1))
+            tr = self.track(m, color_index=0 if row.match == "similar" else 1, segment=row.segment)
             f = tr.frame_at(state.grid_clock.time)
             cam = self.grid_cameras[slot]
             self.frame_tile(cam, tr, f, rect)
@@ -156,15 +159,14 @@ class BrowserScene:
                 for old in self._thumbs.values():
                     old.release()
                 self._thumbs.clear()
-            t = TextureTarget(self.ctx, self.THUMB)
+            t = OffscreenTarget(self.ctx, self.THUMB, samples=0)
             tr = self.track(motion)
             cam = OrbitCamera()
             rect = (0, 0, *self.THUMB)
             pose = tr.positions[frame][tr.skeleton.body]  # the body only (not a reference joint at the origin)
             cam.frame_bounds(pose.min(0), pose.max(0), 1.0, margin=0.9)  # the pose fills its thumbnail
-            fig = tr.figure(frame, highlight=False)
+            fig = tr.figure(frame, highlight=False, tint=None)
             fig.color = np.asarray(pose_color(k))
-            fig.tint = None
             self.renderer.draw([View(rect, cam, [fig], grid=False)], t.fbo)
             self._thumbs[key] = t
         return t.glo
@@ -189,8 +191,7 @@ class BrowserScene:
             return self._strip[1].glo
         if self._strip is not None:
             self._strip[1].release()
-        t = TextureTarget(self.ctx, size)
-        tr.segment = None
+        t = OffscreenTarget(self.ctx, size, samples=0)
         view, _ = filmstrip(tr, frames, (0, 0, *size), key_frames=keys)
         self.renderer.draw([view], t.fbo)
         self._strip = (key, t)

@@ -22,8 +22,9 @@ sys.path.insert(0, str(ROOT))
 from app.render import synthetic as syn  # noqa: E402
 from app.render.context import OffscreenTarget, standalone_context  # noqa: E402
 from app.render.filmstrip import filmstrip, sample_frames  # noqa: E402
-from app.render.scene import SkeletonRenderer  # noqa: E402
-from app.render.viewports import Track, grid_rects, playback_views, reset_camera  # noqa: E402
+from app.render.skeleton_renderer import SkeletonRenderer  # noqa: E402
+from app.render.tracks import Track  # noqa: E402
+from app.render.viewports import grid_rects, playback_views, reset_camera  # noqa: E402
 
 CMU = ROOT.parent / "shared" / "data" / "cmu" / "bvh"
 

@@ -3,6 +3,8 @@ not UTF-8, switching folders with a query loaded, and a panel that raises inside
 
 from __future__ import annotations
 
+import dataclasses
+
 import os
 from pathlib import Path
 
@@ -122,8 +124,10 @@ def test_tracks_keep_their_own_colour_and_segment_per_call(host, tmp_path):
     s.open_library(link_folder(tmp_path / "lib", [CMU / "07_01.bvh"]), wait=True)
     s.select(0)
     scene = host.scene
-    a = scene.track(s.motion)
-    a.segment = (10, 20)
+    a = scene.track(s.motion, segment=(10, 20))
+    assert a.segment == (10, 20)
+    with pytest.raises(dataclasses.FrozenInstanceError):  # no caller changes a track in place
+        a.segment = (0, 5)
     b = scene.track(s.motion, color_index=1)
     assert (b.color == skeleton_color(1)).all() and not (b.color == a.color).all()
     assert b.segment is None and b.positions is a.positions  # converted once, shared

@@ -10,11 +10,12 @@ from app.render import synthetic as syn
 from app.render.camera import OrbitCamera
 from app.render.context import OffscreenTarget, standalone_context
 from app.render.headless import headless_renderer, render_views
-from app.render.scene import BACKGROUND, JOINT_RADIUS, Figure, SkeletonRenderer, View
+from app.render.skeleton_renderer import BACKGROUND, JOINT_RADIUS, Figure, SkeletonRenderer, View
 from app.render.shaders import SHADER_DIR, ShaderError, load_program
 from app.render.sheet import SheetTile, render_sheet
 from app.render.skeleton import Skeleton, normalise, skeleton_color
-from app.render.viewports import Track, grid_rects
+from app.render.tracks import Track
+from app.render.viewports import grid_rects
 
 pytestmark = pytest.mark.gl
 

@@ -39,7 +39,7 @@ def test_bandai_frame_draws_the_body_only_and_frames_it():
     from mocapsphere_core.motion import load_motion
 
     from app.render.headless import render_frame
-    from app.render.viewports import Track
+    from app.render.tracks import Track
 
     motion = load_motion(CLIP)
     root = int(motion.roles.root)

@@ -8,7 +8,8 @@ from app.render import synthetic as syn
 from app.render.camera import OrbitCamera
 from app.render.filmstrip import sample_frames
 from app.render.skeleton import Skeleton, heading_rotation, normalise, shade, skeleton_height
-from app.render.viewports import Track, frame_motion, grid_rects
+from app.render.tracks import Track
+from app.render.viewports import frame_motion, grid_rects
 
 
 def test_target_projects_to_viewport_centre():

@@ -8,7 +8,7 @@ import numpy as np
 from imgui_bundle import imgui, implot
 
 from app.hosts.base import Host, setup_imgui
-from app.render.context import TextureTarget, standalone_context
+from app.render.context import OffscreenTarget, standalone_context
 
 
 class HeadlessBrowser(Host):
@@ -25,7 +25,7 @@ class HeadlessBrowser(Host):
         imgui.backends.opengl3_init("#version 330")
         super().__init__(ctx, state, ui_scale=ui_scale)
         self.size = size
-        self.target = TextureTarget(ctx, size)
+        self.target = OffscreenTarget(ctx, size, samples=0)
         self.fbo = self.target.fbo
         self.frames = 0
 

@@ -2,8 +2,8 @@
 
 Drawing each frame (the browser, N viewports on one clock)::
 
-    renderer = SkeletonRenderer(ctx)                      # scene.py; once per context
-    tracks = [Track.from_motion(m, color_index=i, segment=(s, e), key_frames=keys) ...]
+    renderer = SkeletonRenderer(ctx)                      # skeleton_renderer.py; once per context
+    tracks = [Track.from_motion(m, color_index=i, segment=(s, e), key_frames=keys) ...]  # tracks.py
     rects = grid_rects(len(tracks), fb_size)              # viewports.py, GL pixels (y up)
     cams = [reset_camera(t, t.frame_at(0.0), r) for t, r in zip(tracks, rects)]
     renderer.draw(playback_views(tracks, clock_time_s, rects, cams), clear=False)

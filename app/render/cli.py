@@ -9,6 +9,7 @@
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import sys
 from pathlib import Path
 
@@ -50,7 +51,7 @@ def _range(text: str) -> tuple[int, int | None, int]:
 def _track(path, color_index=0, **kw):
     from mocapsphere_core.motion import load_motion
 
-    from .viewports import Track
+    from .tracks import Track
 
     motion = load_motion(path)
     return Track.from_motion(motion, color_index=color_index, label=Path(path).name, **kw)
@@ -106,14 +107,12 @@ def cmd_sheet(a) -> None:
     tiles = []
     if not a.no_query_tile:
         clip = query.resolve_clip(data_dir)
-        tr = _track(clip)
-        tr.color = QUERY_COLOR
+        tr = replace(_track(clip), color=QUERY_COLOR, label=f"QUERY {clip.name}")
         poses = {int(f): k for k, frames in enumerate(query.key_poses, 1) for f in frames}
         keys = sorted(poses)
         s, e = query.frame_range or (min(keys), max(keys))
         marked = ", ".join(f"P{k} {f}" for f, k in sorted(poses.items(), key=lambda fk: (fk[1], fk[0])))
         tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}   key poses {marked}", key_poses=poses))
-        tr.label = f"QUERY {clip.name}"
     for i, m in enumerate(matches):
         seg = tuple(m.segments[0]) if m.segments else (0, 0)
         try:
@@ -123,7 +122,7 @@ def cmd_sheet(a) -> None:
             continue
         label = m.match.replace("_", " ")
         more = f" (+{len(m.segments) - 1})" if len(m.segments) > 1 else ""
-        tr.label = f"{i + 1}. {Path(m.file).name}"
+        tr = replace(tr, label=f"{i + 1}. {Path(m.file).name}")
         tiles.append(SheetTile(tr, seg, f"{i + 1}. {Path(m.file).name}   {label}   score {m.score:.3f}"
                                f"   frames {seg[0]}-{seg[1]}{more}",
                                key_poses=match_key_poses(result, m, seg, delta)))
@@ -159,7 +158,7 @@ def cmd_play(a) -> None:
         if seg:
             _check_frame(tr, seg[0], path)
             _check_frame(tr, seg[1], path)
-            tr.segment = seg
+            tr = replace(tr, segment=seg)
         tracks.append(tr)
     images = render_playback(tracks, a.seconds, a.fps, a.size, samples=a.samples)
     out = Path(a.out)

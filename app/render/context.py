@@ -1,4 +1,4 @@
-"""Headless GL: one standalone EGL context per process and multisampled offscreen targets."""
+"""Headless GL: one standalone EGL context per process and the one offscreen target class."""
 
 from __future__ import annotations
 
@@ -21,30 +21,46 @@ def standalone_context() -> moderngl.Context:
 
 
 class OffscreenTarget:
-    """An MSAA framebuffer of ``size`` (width, height) plus a single-sample resolve target."""
+    """The one offscreen framebuffer of ``size`` (width, height): what ``render_views`` and the contact sheet
+    draw into (``samples`` > 1: multisampled, resolved on ``read``), what ImGui shows (``glo`` is the
+    resolved texture's id: thumbnails, filmstrips) and what the headless host draws the whole UI into.
+
+    ``fbo`` is the framebuffer to draw into; ``samples=0`` draws straight into the texture."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int = 4):
         self.ctx = ctx
         self.size = (int(size[0]), int(size[1]))
         samples = min(samples, ctx.max_samples) if samples > 1 else 0
         self.samples = samples
-        self._color = ctx.renderbuffer(self.size, 4, samples=samples)
-        self._depth = ctx.depth_renderbuffer(self.size, samples=samples)
-        self.fbo = ctx.framebuffer([self._color], self._depth)
+        self.texture = ctx.texture(self.size, 4)
+        self._owned: list = [self.texture]
         if samples:
-            self._resolved = ctx.renderbuffer(self.size, 4)
-            self.resolve_fbo = ctx.framebuffer([self._resolved])
+            color = ctx.renderbuffer(self.size, 4, samples=samples)
+            depth = ctx.depth_renderbuffer(self.size, samples=samples)
+            self.fbo = ctx.framebuffer([color], depth)
+            self.resolve_fbo = ctx.framebuffer([self.texture])
+            self._owned += [color, depth, self.fbo, self.resolve_fbo]
         else:
-            self.resolve_fbo = self.fbo
+            depth = ctx.depth_renderbuffer(self.size)
+            self.fbo = self.resolve_fbo = ctx.framebuffer([self.texture], depth)
+            self._owned += [depth, self.fbo]
+
+    @property
+    def glo(self) -> int:
+        """The resolved texture's GL id (call :meth:`resolve` first when multisampled)."""
+        return self.texture.glo
 
     def use(self) -> moderngl.Framebuffer:
         self.fbo.use()
         return self.fbo
 
-    def read(self) -> np.ndarray:
-        """Resolve and read back: ``(height, width, 3)`` uint8, row 0 at the top."""
+    def resolve(self) -> None:
         if self.resolve_fbo is not self.fbo:
             self.ctx.copy_framebuffer(self.resolve_fbo, self.fbo)
+
+    def read(self) -> np.ndarray:
+        """Resolve and read back: ``(height, width, 3)`` uint8, row 0 at the top."""
+        self.resolve()
         data = self.resolve_fbo.read(components=3, alignment=1)
         w, h = self.size
         return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
@@ -53,38 +69,6 @@ class OffscreenTarget:
         return Image.fromarray(self.read(), "RGB")
 
     def release(self) -> None:
-        for obj in (self.fbo, self._color, self._depth):
+        for obj in reversed(self._owned):
             obj.release()
-        if self.resolve_fbo is not self.fbo:
-            self.resolve_fbo.release()
-            self._resolved.release()
-
-
-class TextureTarget:
-    """A texture-backed framebuffer of ``size`` with depth, no MSAA: what ImGui can show (``glo`` is the
-    texture id: thumbnails, filmstrips) and what the headless host draws the whole UI into (``read``)."""
-
-    def __init__(self, ctx: moderngl.Context, size: tuple[int, int]):
-        self.size = (int(size[0]), int(size[1]))
-        self.texture = ctx.texture(self.size, 4)
-        self.depth = ctx.depth_renderbuffer(self.size)
-        self.fbo = ctx.framebuffer([self.texture], self.depth)
-
-    @property
-    def glo(self) -> int:
-        return self.texture.glo
-
-    def use(self) -> moderngl.Framebuffer:
-        self.fbo.use()
-        return self.fbo
-
-    def read(self) -> np.ndarray:
-        """``(height, width, 3)`` uint8, row 0 at the top."""
-        data = self.fbo.read(components=3, alignment=1)
-        w, h = self.size
-        return np.frombuffer(data, np.uint8).reshape(h, w, 3)[::-1].copy()
-
-    def release(self) -> None:
-        for o in (self.fbo, self.texture, self.depth):
-            o.release()
-
+        self._owned = []

@@ -14,9 +14,9 @@ from typing import Sequence
 import numpy as np
 
 from .camera import OrbitCamera
-from .scene import Figure, View
+from .skeleton_renderer import Figure, View
 from .skeleton import heading_rotation
-from .viewports import HIGHLIGHT, KEY_WEIGHT, Track
+from .tracks import HIGHLIGHT, KEY_WEIGHT, Track
 
 SPACING = 0.52      # skeleton heights between poses in 'spread' mode
 GHOST_FADE = 0.6

@@ -11,8 +11,9 @@ from . import labels
 from .camera import OrbitCamera
 from .context import OffscreenTarget, standalone_context
 from .filmstrip import filmstrip
-from .scene import SkeletonRenderer, View
-from .viewports import Track, grid_rects, playback_views, reset_camera, track_view
+from .skeleton_renderer import SkeletonRenderer, View
+from .tracks import Track
+from .viewports import grid_rects, playback_views, reset_camera, track_view
 
 _RENDERER: SkeletonRenderer | None = None
 

@@ -10,7 +10,7 @@ Built from plain :class:`SheetTile` values, so it is testable without an index.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Mapping, Sequence
 
 from PIL import Image
@@ -18,7 +18,8 @@ from PIL import Image
 from . import labels
 from .filmstrip import filmstrip, sample_frames
 from .headless import draw_strip_labels, render_views
-from .viewports import Track, grid_rects
+from .tracks import Track
+from .viewports import grid_rects
 
 TITLE_H = 34
 CAPTION_H = 24
@@ -60,7 +61,7 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
     views, strips = [], []
     for tile, rect in zip(tiles, rects):
         s, e = (int(v) for v in tile.segment)
-        tile.track.segment = (s, e)
+        track = replace(tile.track, segment=(s, e))  # the caller's track stays as it was
         if tile.key_frames is not None:
             keys = tile.key_frames
         elif tile.key_poses:
@@ -69,7 +70,7 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
             keys = (s, e)
         # Leave room for the caption: the 3D view is the rect minus the caption band.
         x, y, w, h = rect
-        view, anchors = filmstrip(tile.track, strip_frames(s, e, keys, poses), (x, y, w, h - CAPTION_H),
+        view, anchors = filmstrip(track, strip_frames(s, e, keys, poses), (x, y, w, h - CAPTION_H),
                                   key_frames=keys, mode="spread", highlight=False)
         views.append(view)
         strips.append((view, anchors, tile.key_poses if tile.key_poses is not None else {}))
@@ -117,7 +118,7 @@ def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), lim
     from .camera import OrbitCamera
     from .context import OffscreenTarget
     from .labels import flatten, gl_rect_to_box, overlay, text
-    from .scene import View
+    from .skeleton_renderer import View
 
     rows = state.rows[:limit]
     if not rows:
@@ -130,11 +131,10 @@ def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), lim
         r, c = divmod(i, cols)
         rect = (c * tile[0], H - (r + 1) * tile[1], tile[0] - 2, tile[1] - 2)
         m = state.motions.load_now(state.entry_abs(row.entry))
-        tr = scene.track(m, color_index=0 if row.match == "similar" else 1)
+        tr = scene.track(m, color_index=0 if row.match == "similar" else 1, segment=row.segment)
         a, b = row.segment
         f = min((a + b) // 2, tr.frames - 1)
         cam = OrbitCamera()
-        tr.segment = (min(a, tr.frames - 1), min(b, tr.frames - 1))
         scene.frame_tile(cam, tr, f, rect)
         views.append(View(rect, cam, [tr.figure(f, highlight=False)]))
         captions.append((rect, f"{i + 1}. {Path(row.file).stem}  {row.match.replace('_', ' ')}  {row.score:.2f}",
