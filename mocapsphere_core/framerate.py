@@ -159,9 +159,9 @@ def library_rate_contradictions(index) -> list[dict]:
     """:func:`rate_contradictions` over a :class:`~.index.LibraryIndex` (speeds from its
     entries, pose descriptors from its feature matrix)."""
     entries = index.entries
-    if sum(1 for e in entries if getattr(e, "speeds", None)) < 4:
+    if sum(1 for e in entries if e.speeds) < 4:
         return []  # too few clips with speeds to compare (indexes written before speeds existed)
     descriptors = np.stack([pose_descriptor(index.motion_features(i)[e.first_frame:] if e.frames > e.first_frame
                                             else index.motion_features(i)) for i, e in enumerate(entries)])
-    return rate_contradictions([e.path for e in entries], [getattr(e, "speeds", None) for e in entries],
+    return rate_contradictions([e.path for e in entries], [e.speeds for e in entries],
                                descriptors, [1.0 / e.frame_time for e in entries])
