@@ -79,20 +79,31 @@ class View:
     ground_extent: float | None = None  # radius of the ground disc; None: from the camera distance
 
 
+def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+    """``prog[name]`` as the uniform it is (moderngl types the lookup as any program member)."""
+    member = prog[name]
+    assert isinstance(member, moderngl.Uniform), f"{name} is not a uniform"
+    return member
+
+
 class _InstanceTexture:
     """RGBA32F texture, 3 texels wide, one row per instance; grows by doubling."""
 
     def __init__(self, ctx: moderngl.Context):
-        self.ctx, self.rows, self.tex = ctx, 0, None
+        self.ctx, self.rows = ctx, 1
+        self.tex = self._texture()
+
+    def _texture(self) -> moderngl.Texture:
+        tex = self.ctx.texture((3, self.rows), 4, dtype="f4")
+        tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return tex
 
     def upload(self, data: np.ndarray) -> None:
         n = max(len(data), 1)
         if n > self.rows:
-            if self.tex is not None:
-                self.tex.release()
+            self.tex.release()
             self.rows = 1 << (n - 1).bit_length()
-            self.tex = self.ctx.texture((3, self.rows), 4, dtype="f4")
-            self.tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self.tex = self._texture()
         if len(data):
             self.tex.write(np.ascontiguousarray(data, np.float32), viewport=(0, 0, 3, len(data)))
 
@@ -218,11 +229,11 @@ class SkeletonRenderer:
             att = fbo.color_attachments
             msaa = bool(att) and getattr(att[0], "samples", 0) > 1
         prog, shadow = self.figure_prog, self.shadow_prog
-        prog["u_instances"].value = shadow["u_instances"].value = 0
-        prog["u_msaa"].value = shadow["u_msaa"].value = msaa
-        shadow["u_light_dir"].value = tuple(LIGHT_DIR)
-        shadow["u_ground"].value = 0.0
-        shadow["u_shadow_color"].value = tuple(np.asarray(GROUND) * 0.55)
+        _uniform(prog, "u_instances").value = _uniform(shadow, "u_instances").value = 0
+        _uniform(prog, "u_msaa").value = _uniform(shadow, "u_msaa").value = msaa
+        _uniform(shadow, "u_light_dir").value = tuple(LIGHT_DIR)
+        _uniform(shadow, "u_ground").value = 0.0
+        _uniform(shadow, "u_shadow_color").value = tuple(np.asarray(GROUND) * 0.55)
         ctx.disable(moderngl.CULL_FACE | moderngl.BLEND)
         ctx.enable(moderngl.DEPTH_TEST)
         if msaa:
@@ -236,7 +247,7 @@ class SkeletonRenderer:
             vp = proj @ view
             if not clear or tuple(v.background) != tuple(views[0].background):
                 ctx.depth_func = "1"        # overwrite colour and depth of this rect
-                self.background_prog["u_background"].value = tuple(v.background)
+                _uniform(self.background_prog, "u_background").value = tuple(v.background)
                 self.background_vao.render(moderngl.TRIANGLES)
             ctx.depth_func = "<="
             if v.grid:
@@ -250,8 +261,8 @@ class SkeletonRenderer:
                 ctx.disable(moderngl.DEPTH_TEST)
                 ctx.enable(moderngl.BLEND)
                 ctx.blend_equation = moderngl.MIN
-                shadow["u_view_proj"].write(_mat(vp))
-                shadow["u_base"].value = b0
+                _uniform(shadow, "u_view_proj").write(_mat(vp))
+                _uniform(shadow, "u_base").value = b0
                 self._bones.tex.use(0)
                 self.shadow_vao.render(moderngl.TRIANGLE_STRIP, instances=sn)
                 ctx.blend_equation = moderngl.FUNC_ADD
@@ -262,26 +273,26 @@ class SkeletonRenderer:
                 ctx.disable(moderngl.DEPTH_TEST)
                 ctx.enable(moderngl.BLEND)
                 ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-                self.decal_prog["u_view_proj"].write(_mat(vp))
-                self.decal_prog["u_base"].value = d0
+                _uniform(self.decal_prog, "u_view_proj").write(_mat(vp))
+                _uniform(self.decal_prog, "u_base").value = d0
                 self._decals.tex.use(0)
                 self.decal_vao.render(moderngl.TRIANGLE_STRIP, instances=dn)
                 ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
             if bn or jn:
-                prog["u_view"].write(_mat(view))
-                prog["u_proj"].write(_mat(proj))
-                prog["u_aspect"].value = aspect
-                prog["u_near"].value = cam.near
-                prog["u_light_view"].value = tuple(view[:3, :3] @ LIGHT_DIR)
-                prog["u_pixel"].value = 2 * math.tan(cam.fov_y / 2) / max(h, 1)
-                prog["u_pixel_q"].value = 2.0 / max(h, 1)
+                _uniform(prog, "u_view").write(_mat(view))
+                _uniform(prog, "u_proj").write(_mat(proj))
+                _uniform(prog, "u_aspect").value = aspect
+                _uniform(prog, "u_near").value = cam.near
+                _uniform(prog, "u_light_view").value = tuple(view[:3, :3] @ LIGHT_DIR)
+                _uniform(prog, "u_pixel").value = 2 * math.tan(cam.fov_y / 2) / max(h, 1)
+                _uniform(prog, "u_pixel_q").value = 2.0 / max(h, 1)
             if bn:
-                prog["u_base"].value = b0
+                _uniform(prog, "u_base").value = b0
                 self._bones.tex.use(0)
                 self.figure_vao.render(moderngl.TRIANGLE_STRIP, instances=bn)
             if jn:
-                prog["u_base"].value = j0
+                _uniform(prog, "u_base").value = j0
                 self._joints.tex.use(0)
                 self.figure_vao.render(moderngl.TRIANGLE_STRIP, instances=jn)
         if msaa:
@@ -292,12 +303,12 @@ class SkeletonRenderer:
     def _draw_ground(self, v: View, vp: np.ndarray) -> None:
         g = self.grid_prog
         center = v.ground_center if v.ground_center is not None else np.asarray(v.camera.target)[[0, 2]]
-        g["u_view_proj"].write(_mat(vp))
-        g["u_center"].value = (float(center[0]), float(center[1]))
-        g["u_extent"].value = float(v.ground_extent if v.ground_extent else max(2.5, v.camera.distance * 1.5))
-        g["u_ground"].value = 0.0
-        g["u_cell"].value = GRID_CELL
-        g["u_ground_color"].value = GROUND
-        g["u_line_color"].value = GRID_LINE
-        g["u_background"].value = tuple(v.background)
+        _uniform(g, "u_view_proj").write(_mat(vp))
+        _uniform(g, "u_center").value = (float(center[0]), float(center[1]))
+        _uniform(g, "u_extent").value = float(v.ground_extent if v.ground_extent else max(2.5, v.camera.distance * 1.5))
+        _uniform(g, "u_ground").value = 0.0
+        _uniform(g, "u_cell").value = GRID_CELL
+        _uniform(g, "u_ground_color").value = GROUND
+        _uniform(g, "u_line_color").value = GRID_LINE
+        _uniform(g, "u_background").value = tuple(v.background)
         self.grid_vao.render(moderngl.TRIANGLES)
