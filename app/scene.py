@@ -84,12 +84,13 @@ class BrowserScene:
 
     def clip_view(self, state, rect_gl: tuple[int, int, int, int]) -> list[View]:
         """The selected motion at the clock's frame; key-pose frames heavier."""
-        m = state.motion
+        m = state.playback.motion
         if m is None:
             return [View(rect_gl, self.camera, [])]
-        keys = [f for f, _ in state.key_frames()] if state.query_entry == state.selected else ()
-        tr = self.track(m, segment=state.selection, key_frames=keys)
-        f = min(state.clock.frame, tr.frames - 1)
+        on_query = state.session.query_entry == state.playback.selected
+        keys = [f for f, _ in state.session.key_frames()] if on_query else ()
+        tr = self.track(m, segment=state.playback.selection, key_frames=keys)
+        f = min(state.playback.clock.frame, tr.frames - 1)
         if self._camera_for is not m:  # a new clip: frame the figure once, then the user orbits
             self._camera_for = m
             self.camera.frame_figure(tr.root_at(f), rect_gl[2] / max(rect_gl[3], 1))
@@ -103,24 +104,24 @@ class BrowserScene:
     def grid(self, state, rect_gl: tuple[int, int, int, int], fb_height: int,
              scale: tuple[float, float] = (1.0, 1.0)) -> tuple[list[View], list[Tile]]:
         """Tiles of the current grid page: each loops its first matched segment on the shared clock."""
-        rows = state.grid_rows()
-        n = state.tiles
+        rows = state.results.grid_rows()
+        n = state.results.tiles
         x0, y0, w, h = rect_gl
         cols = int(round(np.sqrt(n)))
         rects = [(x0 + x, y0 + y, tw, th) for x, y, tw, th in grid_rects(n, (w, h), cols=cols, gap=3)]
         views, tiles = [], []
         for slot, r in enumerate(rows):
             rect = rects[slot]
-            row = state.rows[r]
+            row = state.results.rows[r]
             sx, sy = scale  # tile rects back in window points, where ImGui draws the labels
             screen = (rect[0] / sx, (fb_height - rect[1] - rect[3]) / sy, rect[2] / sx, rect[3] / sy)
-            m = state.motions.get(state.entry_abs(row.entry)) if row.entry >= 0 else None
+            m = state.library.motions.get(state.library.entry_abs(row.entry)) if row.entry >= 0 else None
             if m is None:
                 views.append(View(rect, self.grid_cameras[slot], []))
                 tiles.append(Tile(screen, r, None))
                 continue
             tr = self.track(m, color_index=0 if row.match == "similar" else 1, segment=row.segment)
-            f = tr.frame_at(state.grid_clock.time)
+            f = tr.frame_at(state.results.grid_clock.time)
             cam = self.grid_cameras[slot]
             self.frame_tile(cam, tr, f, rect)
             bg = (0.93, 0.95, 0.98) if row.match == "similar" else (0.96, 0.95, 0.92)
@@ -173,15 +174,15 @@ class BrowserScene:
 
     def filmstrip_image(self, state, size: tuple[int, int]) -> int | None:
         """Texture id of the filmstrip of the query range: poses spread along X, key poses heavier."""
-        m = state.motion
+        m = state.playback.motion
         if m is None or size[0] < 32 or size[1] < 16:
             return None
         tr = self.track(m)
-        a, b = state.selection or (int(getattr(m, "first_frame", 0)), tr.frames - 1)
+        a, b = state.playback.selection or (int(m.first_frame), tr.frames - 1)
         # one heavy figure per pose (its first example in the range), ghosts in between
         keys = []
-        if state.query_entry == state.selected:
-            for kp in state.key_poses:
+        if state.session.query_entry == state.playback.selected:
+            for kp in state.session.key_poses:
                 inside = [f for f in kp.frames if a <= f <= b]
                 if inside:
                     keys.append(inside[0])

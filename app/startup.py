@@ -1,35 +1,17 @@
-"""Which library the browser opens at start, and the indexing options remembered per library.
+"""Which library the browser opens at start, and the indexing options of a library.
 
 - ``mocapsphere-browser DATA_DIR``: that folder.
-- no ``DATA_DIR``: the folder opened last (recorded in ``<cache>/libraries.json`` whenever a
-  library is opened), else, on a first start or when that folder is gone, the bundled CMU sample.
+- no ``DATA_DIR``: the folder opened last (:mod:`app.state.recent`, ``<cache>/libraries.json``), else,
+  on a first start or when that folder is gone, the bundled CMU sample.
 - ``--fps``, ``--fps-table``, ``--skeletons``, ``--asf`` apply to the library opened and are
   remembered for it: a later start on the same folder without them uses them again.
 """
 
 from __future__ import annotations
 
-import json
-import os
 from pathlib import Path
 
-from app.state.userdirs import cache_dir
-
-STATE_FILE = "libraries.json"
-OPTION_KEYS = ("frame_time", "fps_table", "skeletons", "asf")
-
-
-def _state_path() -> Path:
-    return cache_dir() / STATE_FILE
-
-
-def _read_state() -> dict:
-    try:
-        data = json.loads(_state_path().read_text(encoding="utf-8"))
-        return data if isinstance(data, dict) else {}
-    except (OSError, ValueError):
-        return {}
-
+from app.state.recent import recent_folders, remembered_options
 
 def options_from_args(args) -> dict:
     """Index options given on the command line (absent ones left out)."""
@@ -43,48 +25,27 @@ def options_from_args(args) -> dict:
     return out
 
 
-def remember_library(data_dir: str | Path, options: dict) -> None:
-    """Record ``data_dir`` as the last library and its options (atomically; errors ignored:
-    remembering is a convenience, never a reason to fail)."""
-    state = _read_state()
-    key = str(Path(data_dir).resolve())
-    state["last"] = key
-    state.setdefault("libraries", {})[key] = {k: v for k, v in options.items() if k in OPTION_KEYS}
-    try:
-        path = _state_path()
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(state, indent=1), encoding="utf-8")
-        os.replace(tmp, path)
-    except OSError:
-        pass
-
-
 def startup_library(data_dir: str | None, given: dict) -> tuple[Path | None, dict, str]:
     """The folder to open at start, its options, and why (for the message log).
 
     ``given`` are the options on the command line; when empty, the ones remembered for the
     folder are used.
     """
-    state = _read_state()
     if data_dir:
         folder, why = Path(data_dir).expanduser(), "given on the command line"
     else:
-        last = state.get("last")
-        if last and Path(last).is_dir():
-            folder, why = Path(last), "the library opened last"
+        recent = recent_folders()
+        last = next((p for p in recent if p.is_dir()), None)
+        if last is not None:
+            folder, why = last, "the library opened last"
         else:
             from mocapsphere_core.sample import sample_dir
 
             folder = sample_dir()
-            why = "the bundled CMU sample (first start)" if not last else \
-                f"the bundled CMU sample (the last library, {last}, is gone)"
-    remembered = state.get("libraries", {}).get(str(folder.resolve()), {}) if folder.is_dir() else {}
-    return folder, (given or dict(remembered)), why
-
-
-def remembered_options(data_dir: str | Path) -> dict:
-    """The options last used for ``data_dir`` (``{}`` when none)."""
-    return dict(_read_state().get("libraries", {}).get(str(Path(data_dir).resolve()), {}))
+            why = "the bundled CMU sample (first start)" if not recent else \
+                f"the bundled CMU sample (the last library, {recent[0]}, is gone)"
+    remembered = remembered_options(folder) if folder.is_dir() else {}
+    return folder, (given or remembered), why
 
 
 def motion_options(options: dict, data_dir: Path | None, path: str | Path) -> dict:

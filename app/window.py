@@ -74,9 +74,9 @@ def main(argv=None) -> int:
         except MocapError as exc:
             print(f"mocapsphere-browser: {exc}", file=sys.stderr)
             return 2
-        state.core.run_query = browser_query_function(args.ray, sharded)
+        state.engine = browser_query_function(args.ray, sharded)
     if args.no_restore:
-        state._restored = state._no_restore = True
+        state.restored = state.no_restore = True
     actions = []
     if args.script:
         try:
@@ -90,7 +90,7 @@ def main(argv=None) -> int:
     if folder is not None:
         if args.data_dir and not Path(folder).is_dir():  # said in the terminal too, not only in the window
             print(f"mocapsphere-browser: {args.data_dir}: not a readable folder", file=sys.stderr)
-        state.info(f"opening {folder}: {why}")
+        state.messages.info(f"opening {folder}: {why}")
         state.open_library(folder, options=options)
         if args.script:
             actions.insert(0, {"wait_index": None})

@@ -45,12 +45,12 @@ def test_a_non_utf8_file_name_is_listed_with_every_other_row(host, tmp_path):
     s = host.state
     s.open_library(lib, wait=True)
     frames(host)
-    assert len(s.index.entries) == 4
+    assert len(s.library.index.entries) == 4
     rows = [k for k in host.ui.hits if k.startswith("library_row_")]
     assert len(rows) == 4, rows  # before: imgui.selectable raised TypeError and rows 2..4 were missing
     assert host.ui.panel_errors == {}
-    bad = next(i for i, e in enumerate(s.index.entries) if "caf" in e.path)
-    assert "\\xe9" in s.entry_name(bad)
+    bad = next(i for i, e in enumerate(s.library.index.entries) if "caf" in e.path)
+    assert "\\xe9" in s.library.entry_name(bad)
     assert s.select(bad)  # the raw name still opens the file
     frames(host)
     assert host.ui.panel_errors == {} and not [m for m in s.messages if m.level == "error"]
@@ -69,7 +69,8 @@ def test_switching_folders_with_a_query_loaded_resets_everything(host, tmp_path)
     assert s.run_query()
     frames(host, 5)
     s.open_library(bandai, wait=True)
-    assert s.key_poses == [] and s.result is None and s.selected is None and s.query_clip is None
+    assert s.session.key_poses == [] and s.session.query_clip is None
+    assert s.results.result is None and s.playback.selected is None
     frames(host, 3)
     s.select(1)
     s.mark_new_pose(40)
@@ -78,7 +79,8 @@ def test_switching_folders_with_a_query_loaded_resets_everything(host, tmp_path)
     frames(host, 5)
     s.open_library(empty, wait=True)
     frames(host, 5)
-    assert s.index is not None and len(s.index.entries) == 0 and s.key_poses == [] and s.motion is None
+    assert s.library.index is not None and len(s.library.index.entries) == 0
+    assert s.session.key_poses == [] and s.playback.motion is None
     assert host.ui.panel_errors == {}
     assert not [m for m in s.messages if m.level == "error"], [m.text for m in s.messages]
     assert any("no motion files found" in m.text for m in s.messages[-3:]), [m.text for m in s.messages[-3:]]
@@ -109,7 +111,7 @@ def test_a_failing_panel_ends_its_scopes_and_shows_its_error_while_the_rest_work
     assert "timeline" in host.ui.hits and "run_query" in host.ui.hits  # later panels still drew
     assert len(imgui.get_current_context().current_window_stack) == 0
     s.mark_new_pose(30)  # and the actions still work
-    assert len(s.key_poses) == 1
+    assert len(s.session.key_poses) == 1
     monkeypatch.undo()
     frames(host, 2)
     assert host.ui.panel_errors == {}
@@ -124,14 +126,14 @@ def test_tracks_keep_their_own_colour_and_segment_per_call(host, tmp_path):
     s.open_library(link_folder(tmp_path / "lib", [CMU / "07_01.bvh"]), wait=True)
     s.select(0)
     scene = host.scene
-    a = scene.track(s.motion, segment=(10, 20))
+    a = scene.track(s.playback.motion, segment=(10, 20))
     assert a.segment == (10, 20)
     with pytest.raises(dataclasses.FrozenInstanceError):  # no caller changes a track in place
         a.segment = (0, 5)
-    b = scene.track(s.motion, color_index=1)
+    b = scene.track(s.playback.motion, color_index=1)
     assert (b.color == skeleton_color(1)).all() and not (b.color == a.color).all()
     assert b.segment is None and b.positions is a.positions  # converted once, shared
-    c = scene.track(s.motion)
+    c = scene.track(s.playback.motion)
     assert (c.color == skeleton_color(0)).all() and c.segment is None
 
 

@@ -1,5 +1,6 @@
 """The browser's file handling without GL: Tab completion, never-overwriting output names, the user's
-output folder, recent folders, and what a drop on the window does (fake core of test_app_state)."""
+output folder, the remembered libraries (one file, migrated from the old two, read by a second
+process), and what a drop on the window does (real core, the bundled sample)."""
 
 from __future__ import annotations
 
@@ -9,11 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from test_app_state import make_fake_core
 from app.panels.dialogs import complete_path, native_available
-from app.state import BrowserState
 from app.state.outputs import next_free, output_dir
-from app.state.recent import last_folder, recent_folders, remember_folder
+from app.state.recent import last_folder, recent_folders, remember_library, remembered_options
+from app_library import WALK, counted_state, sample_library
 
 
 def test_tab_completion_extends_to_the_common_prefix_and_marks_folders(tmp_path):
@@ -60,37 +60,80 @@ def test_outputs_go_to_the_user_folder_under_names_never_reused(tmp_path, monkey
 def test_recent_folders_newest_first_and_a_broken_file_is_no_list(tmp_path, tmp_cache):
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir(), b.mkdir()
-    remember_folder(a), remember_folder(b), remember_folder(a)
+    remember_library(a, {}), remember_library(b, {"frame_time": 0.01}), remember_library(a, {})
     assert recent_folders() == [a.resolve(), b.resolve()] and last_folder() == a.resolve()
+    assert remembered_options(b) == {"frame_time": 0.01}
     a.rmdir()
     assert last_folder() == b.resolve()  # a folder that is gone is skipped
-    (tmp_cache / "recent-folders.json").write_text("[" * 50_000)
+    assert sorted(p.name for p in tmp_cache.iterdir()) == ["libraries.json"]  # one file holds it all
+    (tmp_cache / "libraries.json").write_text("[" * 50_000)
     assert recent_folders() == []
 
 
+def test_the_two_old_files_are_migrated_into_one_once(tmp_path, tmp_cache):
+    a, b, c = (tmp_path / n for n in "abc")
+    for d in (a, b, c):
+        d.mkdir()
+    (tmp_cache / "libraries.json").write_text(json.dumps(
+        {"last": str(b), "libraries": {str(b): {"frame_time": 0.02}, str(a): {}}}))
+    (tmp_cache / "recent-folders.json").write_text(json.dumps([str(a), str(c)]))
+    assert recent_folders() == [b, a, c] and remembered_options(b) == {"frame_time": 0.02}
+    assert sorted(p.name for p in tmp_cache.iterdir()) == ["libraries.json"]
+    data = json.loads((tmp_cache / "libraries.json").read_text())
+    assert data == {"recent": [str(b), str(a), str(c)], "options": {str(b): {"frame_time": 0.02}, str(a): {}}}
+
+
+def test_a_second_process_without_a_folder_reopens_the_last_one(tmp_path, tmp_cache):
+    """Start headless on folder A, quit; a new process with no DATA_DIR opens A again."""
+    import subprocess
+    import sys
+
+    lib = sample_library(tmp_path / "A")
+    env = {**os.environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
+
+    def browser(actions, *args):
+        script = tmp_path / "s.json"
+        script.write_text(json.dumps(actions))
+        r = subprocess.run([sys.executable, "-m", "app", "--headless", "--frames", "2", "--no-restore",
+                            "--script", str(script), *args],
+                           capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+        assert r.returncode == 0, r.stderr[-2000:]
+
+    browser([{"select": WALK}], str(lib))
+    assert json.loads((tmp_cache / "libraries.json").read_text())["recent"] == [str(lib.resolve())]
+    names = {p.name for p in tmp_cache.iterdir()}
+    assert "libraries.json" in names and "recent-folders.json" not in names
+    saved = tmp_path / "q.json"
+    browser([{"select": "walk_03_02.bvh.gz"}, {"mark": 18}, {"save_query": str(saved)}])  # no DATA_DIR
+    assert json.loads(saved.read_text())["clip"] == "walk_03_02.bvh.gz"  # a file of A: A was opened
+
+
 @pytest.fixture
-def state(tmp_path):
-    core, _ = make_fake_core(tmp_path)
-    s = BrowserState(core, autosave_path=tmp_path / "cache" / "autosave.json")
-    s.open_library(tmp_path, wait=True)
-    return s
+def library(tmp_path):
+    return sample_library(tmp_path / "lib")
 
 
-def test_drops_open_folders_select_motions_and_load_queries(state, tmp_path):
-    state.drop([str(tmp_path / "m2.bvh")])
-    assert state.selected == 2 and state.view_mode == "clip"
+@pytest.fixture
+def state(library, tmp_path):
+    return counted_state(library, tmp_path / "cache" / "autosave.json")
+
+
+def test_drops_open_folders_select_motions_and_load_queries(state, library, tmp_path):
+    state.drop([str(library / "walk_03_02.bvh.gz")])
+    assert state.playback.selected == 10 and state.results.view_mode == "clip"
     q = tmp_path / "q.json"
-    q.write_text(json.dumps({"clip": "m1.bvh", "key_poses": [[5], [18]], "method": "paper", "delta": 0.3}))
+    q.write_text(json.dumps({"clip": WALK, "key_poses": [[18], [52]], "method": "paper", "delta": 0.9}))
     state.drop([str(q)])
-    assert state.query_clip == "m1.bvh" and [kp.frames for kp in state.key_poses] == [[5], [18]] and state.rows
+    assert state.session.query_clip == WALK and [kp.frames for kp in state.session.key_poses] == [[18], [52]]
+    assert state.results.rows and state.calls["query"] == 1
     other = tmp_path / "other"
     other.mkdir()
     state.drop([str(other)])
     state.wait_index()
-    assert state.data_dir == other.resolve() and state.key_poses == []
-    state.drop([str(tmp_path / "m3.bvh")])  # a motion outside the open library: its folder, then it
+    assert state.library.data_dir == other.resolve() and state.session.key_poses == []
+    state.drop([str(library / "run_09_01.bvh.gz")])  # a motion outside the open library: its folder, then it
     state.wait_index()
-    assert state.data_dir == tmp_path.resolve() and state.selected == 3
+    assert state.library.data_dir == library.resolve() and state.playback.selected == 7
     (tmp_path / "notes.txt").write_text("x")
     state.drop([str(tmp_path / "notes.txt"), str(tmp_path / "gone")])
     assert [m.level for m in state.messages[-2:]] == ["warning", "error"]

@@ -61,7 +61,7 @@ def test_a_folder_dropped_on_the_window_opens_through_the_drop_callback(tmp_path
     script = [{"drop": str(lib)}, {"wait_index": None}, {"frames": 5}, {"select": "07_01.bvh"}, {"frames": 10}]
     r = window_smoke.run_script(str(CMU), script, str(out), cache=str(tmp_cache))
     assert r.returncode == 0, r.stderr[-3000:]
-    recent = json.loads((tmp_cache / "recent-folders.json").read_text())
+    recent = json.loads((tmp_cache / "libraries.json").read_text())["recent"]
     assert recent[0] == str(lib.resolve()) and recent[1] == str(CMU.resolve())  # the drop opened it
     img = np.asarray(Image.open(out).convert("RGB")).astype(int)
     assert (np.abs(img[60:540, 310:910] - [31, 100, 170]).sum(-1) < 120).sum() > 200  # 07_01 drawn

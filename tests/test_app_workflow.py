@@ -46,20 +46,21 @@ def test_daily_workflow(tmp_path, tmp_cache):
         for f in (141, 173, 206, 238):
             s.mark_new_pose(f)
         host.key(imgui.Key.enter)  # run through the keyboard shortcut
-        assert s.result is not None and s.rows
-        found = [r.file for r in s.rows]
+        assert s.results.result is not None and s.results.rows
+        found = [r.file for r in s.results.rows]
         s.delete_pose(1)
-        assert len(s.key_poses) == 3 and s.result is None
+        assert len(s.session.key_poses) == 3 and s.results.result is None
         host.key(imgui.Key.z, ctrl=True)  # Ctrl+Z
-        assert [kp.frames for kp in s.key_poses] == [[141], [173], [206], [238]] and [r.file for r in s.rows] == found
+        assert [kp.frames for kp in s.session.key_poses] == [[141], [173], [206], [238]]
+        assert [r.file for r in s.results.rows] == found
         assert s.messages[-1].text.startswith("undid: delete pose 2")
         s.suggest_poses(3)
-        suggested = [kp.frames for kp in s.key_poses]
+        suggested = [kp.frames for kp in s.session.key_poses]
         assert len(suggested) == 3
         s.undo()
-        assert [kp.frames for kp in s.key_poses] == [[141], [173], [206], [238]]
+        assert [kp.frames for kp in s.session.key_poses] == [[141], [173], [206], [238]]
         host.key(imgui.Key.z, ctrl=True, shift=True)  # Ctrl+Shift+Z: the Suggest again
-        assert [kp.frames for kp in s.key_poses] == suggested
+        assert [kp.frames for kp in s.session.key_poses] == suggested
         s.undo()
         s.run_query()
         # save (default name in the user's output folder), reload into a cleared query
@@ -70,27 +71,28 @@ def test_daily_workflow(tmp_path, tmp_cache):
         s.clear_poses()
         s.select_path("07_01.bvh")
         assert s.load_query(q)
-        assert s.selection == (130, 250) and s.rows and [r.file for r in s.rows] == found
+        assert s.playback.selection == (130, 250) and s.results.rows and [r.file for r in s.results.rows] == found
         # export the matched segments
         seg = output_dir() / "segments-0001"
         paths = s.export_segments(seg)
         rows = list(csv.DictReader(open(seg / "segments.csv")))
-        assert paths and len(rows) == len(paths) == sum(len(r.segments) for r in s.rows)
+        assert paths and len(rows) == len(paths) == sum(len(r.segments) for r in s.results.rows)
         assert all(p.is_file() and p.read_text().startswith("HIERARCHY") for p in paths)
         one = s.export_segments(output_dir() / "segments-0002", [1])  # one result (its context menu)
-        assert len(one) == len(s.rows[1].segments) and all(p.name.startswith("001_") for p in one)
+        assert len(one) == len(s.results.rows[1].segments) and all(p.name.startswith("001_") for p in one)
         assert not s.export_segments(seg) and "new or empty folder" in s.messages[-1].text  # never overwrites
         # another folder: nothing of the first one is left
         s.open_library(other, wait=True)
         for _ in range(3):
             host.frame()
-        assert s.key_poses == [] and s.rows == [] and len(s.index.entries) == 2
+        assert s.session.key_poses == [] and s.results.rows == [] and len(s.library.index.entries) == 2
         assert host.ui.panel_errors == {}
         # back to the last folder (File > Recent folders): its query comes back from the autosave
         assert recent_folders()[:2] == [other.resolve(), walks.resolve()]
         s.open_library(recent_folders()[1], wait=True)
         host.frame()
-        assert [kp.frames for kp in s.key_poses] == [[141], [173], [206], [238]] and s.selection == (130, 250)
+        assert [kp.frames for kp in s.session.key_poses] == [[141], [173], [206], [238]]
+        assert s.playback.selection == (130, 250)
         errors = [m.text for m in s.messages if m.level == "error" and "never overwrite" not in m.text]
         assert not errors, errors
     finally:
@@ -109,7 +111,7 @@ def test_grid_video_from_the_browser(tmp_path, tmp_cache):
         s.select_path("02_01.bvh")
         for f in (141, 173, 206, 238):
             s.mark_new_pose(f)
-        assert s.run_query() and s.rows
+        assert s.run_query() and s.results.rows
         out = tmp_path / "grid.gif"
         host.ui.request_grid_video = str(out)
         host.frame()

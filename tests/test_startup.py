@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 import synthetic as syn
-from app.startup import motion_options, options_from_args, remember_library, startup_library
+from app.startup import motion_options, options_from_args, startup_library
+from app.state.recent import remember_library
 from mocapsphere_core.index import build_index
 from mocapsphere_core.sample import copy_sample, sample_dir
 
@@ -32,7 +33,7 @@ def test_first_start_sample_then_last_folder_with_its_options(tmp_path, tmp_cach
     folder, options, _ = startup_library(str(lib), given)
     remember_library(folder, options)
     state = json.loads((tmp_cache / "libraries.json").read_text())
-    assert state["last"] == str(lib.resolve())
+    assert state["recent"] == [str(lib.resolve())]
     # a later start without arguments reopens it, with the remembered --fps
     folder, options, why = startup_library(None, {})
     assert folder == lib.resolve() and options == {"frame_time": pytest.approx(1 / 60)}
@@ -92,7 +93,7 @@ def test_browser_first_start_opens_the_sample_and_queries_it(tmp_path, tmp_cache
     results = {r["file"]: r["match"] for r in json.loads((tmp_path / "r.json").read_text())["results"]}
     assert results.get("walk_07_01.bvh.gz") == "similar" and "run_09_01.bvh.gz" not in results
     state = json.loads((tmp_cache / "libraries.json").read_text())
-    assert state["last"] == str(sample_dir().resolve())
+    assert state["recent"][0] == str(sample_dir().resolve())
     from PIL import Image
     img = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB")).astype(int)
     centre = img[60:540, 310:910]

@@ -35,7 +35,7 @@ def make_scene(ctx, state) -> BrowserScene | None:
     try:
         return BrowserScene(ctx)
     except Exception as exc:  # noqa: BLE001 - any GL failure: the panels still work
-        state.error(f"3D view unavailable: {exc.__class__.__name__}: {exc}")
+        state.messages.error(f"3D view unavailable: {exc.__class__.__name__}: {exc}")
         return None
 
 
@@ -101,9 +101,9 @@ class Host:
             path, ui.request_screenshot = ui.request_screenshot, None
             self._save(read_screen(), path, "screenshot")
         self._slow_output("request_contact_sheet", self._contact_sheet,
-                          lambda: f"rendering the contact sheet of {min(len(s.rows), SHEET_LIMIT)} results...")
+                          lambda: f"rendering the contact sheet of {min(len(s.results.rows), SHEET_LIMIT)} results...")
         self._slow_output("request_grid_video", self._grid_video,
-                          lambda: f"rendering the grid video ({len(s.grid_rows())} results, 4 s)...")
+                          lambda: f"rendering the grid video ({len(s.results.grid_rows())} results, 4 s)...")
         now = time.monotonic()
         if now - self._last_autosave > AUTOSAVE_EVERY_S:
             self._last_autosave = now
@@ -116,7 +116,7 @@ class Host:
         if not path:
             return
         if request not in self._announced:
-            self.state.info(notice())
+            self.state.messages.info(notice())
             self._announced.add(request)
             return
         self._announced.discard(request)
@@ -132,9 +132,9 @@ class Host:
                 raise RuntimeError("no 3D view")
             img, shown = browser_contact_sheet(self.ctx, self.scene, s, limit=SHEET_LIMIT)
         except Exception as exc:  # noqa: BLE001 - reported, never a crash
-            s.error(f"contact sheet: {exc}")
+            s.messages.error(f"contact sheet: {exc}")
             return
-        note = f" ({shown} of {len(s.rows)} results: the first {shown})" if shown < len(s.rows) else \
+        note = f" ({shown} of {len(s.results.rows)} results: the first {shown})" if shown < len(s.results.rows) else \
             f" ({shown} results)"
         self._save(img, path, "contact sheet", note)
 
@@ -151,19 +151,20 @@ class Host:
             frames = browser_grid_frames(self.ctx, self.scene, s)
             save_animation(frames, p, 15)
         except Exception as exc:  # noqa: BLE001 - reported (no ffmpeg, full disk...), never a crash
-            s.error(f"grid video not saved: {exc}")
+            s.messages.error(f"grid video not saved: {exc}")
             return
-        s.info(f"grid video saved to {p.resolve()} ({len(frames)} frames, results {s.grid_rows()[0] + 1}-"
-               f"{s.grid_rows()[-1] + 1})")
+        shown = s.results.grid_rows()
+        s.messages.info(f"grid video saved to {p.resolve()} ({len(frames)} frames, results {shown[0] + 1}-"
+                        f"{shown[-1] + 1})")
 
     def _save(self, img, path: str, what: str, note: str = "") -> None:
         try:
             p = Path(path).expanduser()
             p.parent.mkdir(parents=True, exist_ok=True)
             (img if isinstance(img, Image.Image) else Image.fromarray(img)).save(p)
-            self.state.info(f"{what} saved to {p.resolve()}{note}")
+            self.state.messages.info(f"{what} saved to {p.resolve()}{note}")
         except Exception as exc:  # noqa: BLE001 - a bad path or full disk is a message
-            self.state.error(f"{path}: {what} not saved: {exc}")
+            self.state.messages.error(f"{path}: {what} not saved: {exc}")
 
 
 SHEET_LIMIT = 48

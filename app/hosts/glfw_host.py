@@ -20,9 +20,9 @@ from app.state import cache_dir
 def _idle(host) -> bool:
     """True when a frame would look like the last one: no playback, no background work."""
     s, ui = host.state, host.ui
-    grid_playing = ui.view_mode == "grid" and s.grid_clock.playing and bool(s.rows)
-    return not (s.clock.playing or grid_playing or s.indexing or s.motions.busy() or ui.dialogs.busy
-                or imgui.get_io().want_text_input)
+    grid_playing = ui.view_mode == "grid" and s.results.grid_clock.playing and bool(s.results.rows)
+    return not (s.playback.clock.playing or grid_playing or s.library.indexing or s.library.motions.busy()
+                or ui.dialogs.busy or imgui.get_io().want_text_input)
 
 
 def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None = None, frames: int | None = None,
@@ -94,7 +94,7 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
             if done:
                 break
     finally:
-        state.autosave(force=bool(state.key_poses))
+        state.autosave(force=bool(state.session.key_poses))
         if stats is not None:
             stats["frame_times"] = times
             stats["phases"] = phases  # (ui build, scene GL, imgui GL) seconds per frame

@@ -28,25 +28,25 @@ def draw(ui, state) -> None:
 
 
 def _evaluation(state) -> None:
-    lab = state.query_label()
-    if lab is None and state.query_entry is None and state.selected is not None:
-        lab = state.entry_label(state.selected)
+    lab = state.evaluation.query_label(state.session.query_entry)
+    if lab is None and state.session.query_entry is None and state.playback.selected is not None:
+        lab = state.library.entry_label(state.playback.selected)
         if lab is not None:
             imgui.text_wrapped(f"label '{lab}': mark key poses and run the query to see its precision and recall.")
             return
     if lab is None:
         imgui.text_wrapped("Precision and recall appear when the query clip has a label (labels.csv).")
         return
-    ev = state.evaluation()
+    ev = state.scores()
     if ev is None:
         imgui.text(f"query label: {lab}. Run the query to evaluate it.")
         return
     p, r, f = ev
-    at = (f"radius x{state.threshold_value():.2f} (mean radius {state.delta:.3f})"
-          if state.threshold_kind() == "scale" else f"delta {state.delta:.3f}")
+    at = (f"radius x{state.session.threshold_value():.2f} (mean radius {state.session.delta:.3f})"
+          if state.session.threshold_kind() == "scale" else f"delta {state.session.delta:.3f}")
     imgui.text_wrapped(f"query label '{lab}' at {at}:")
     imgui.text(f"precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
-    curve = state.pr_curve
+    curve = state.evaluation.pr_curve
     if curve is None:
         return
     avail = imgui.get_content_region_avail()
@@ -58,7 +58,7 @@ def _evaluation(state) -> None:
         d = np.ascontiguousarray(curve["delta"], np.float64)
         for name in ("precision", "recall", "f1"):
             implot.plot_line(name, d, np.ascontiguousarray(curve[name], np.float64))
-        changed, x, *_ = implot.drag_line_x(0, state.delta, imgui.ImVec4(1, 1, 1, 0.9), 2)
+        changed, x, *_ = implot.drag_line_x(0, state.session.delta, imgui.ImVec4(1, 1, 1, 0.9), 2)
         if changed:
             state.set_delta(max(0.01, x))
         implot.end_plot()
@@ -72,7 +72,7 @@ def _evaluation(state) -> None:
         spec.marker = implot.Marker_.circle
         spec.marker_size = 5
         implot.plot_scatter("current delta", np.array([r], np.float64), np.array([p], np.float64), spec)
-        implot.plot_text(f"delta {state.delta:.2f}", r, p, imgui.ImVec2(-38 if r > 0.6 else 38, -10))
+        implot.plot_text(f"delta {state.session.delta:.2f}", r, p, imgui.ImVec2(-38 if r > 0.6 else 38, -10))
         implot.end_plot()
 
 

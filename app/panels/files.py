@@ -16,7 +16,7 @@ PNG_FILTER = ["PNG images (*.png)", "*.png"]
 
 
 def open_folder(ui, s) -> None:
-    ui.dialogs.open_folder("Open folder", s.data_dir or Path.home(), s.open_library)
+    ui.dialogs.open_folder("Open folder", s.library.data_dir or Path.home(), s.open_library)
 
 
 def load_query(ui, s) -> None:
@@ -25,8 +25,8 @@ def load_query(ui, s) -> None:
 
 
 def save_query(ui, s) -> None:
-    if not s.key_poses:
-        s.warn("nothing to save yet: mark key poses on a clip first (K)")
+    if not s.session.key_poses:
+        s.messages.warn("nothing to save yet: mark key poses on a clip first (K)")
         return
     default = s.last_query_file or next_free("query", ".json")
     ui.dialogs.save_file("Save query", default, QUERY_FILTER, s.save_query)
@@ -40,8 +40,8 @@ def export_results(ui, s, suffix: str) -> None:
 def export_segments(ui, s, row: int | None = None) -> None:
     """The matched segments (of every result, or of result ``row``) as BVH files into a new folder
     (``segments-NNNN`` in the output folder by default; it must be new or empty)."""
-    if not s.rows:
-        s.warn("no results to export: run a query first")
+    if not s.results.rows:
+        s.messages.warn("no results to export: run a query first")
         return
     what = "all results" if row is None else f"result {row + 1}"
     ui.dialogs.prompt(f"Export the matched segments of {what} (BVH) into a new folder",

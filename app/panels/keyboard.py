@@ -39,39 +39,40 @@ def handle(ui, state) -> None:
     pressed = imgui.is_key_pressed
     ctrl, shift = io.key_ctrl, io.key_shift
     if pressed(K.space, False):
-        s.play_toggle()
+        s.playback.play_toggle()
     if pressed(K.left_arrow):
-        s.step(-10 if shift else -1)
+        s.playback.step(-10 if shift else -1)
     if pressed(K.right_arrow):
-        s.step(10 if shift else 1)
+        s.playback.step(10 if shift else 1)
     if pressed(K.home, False):
-        s.seek(s.selection[0] if s.selection else 0)
+        s.playback.seek(s.playback.selection[0] if s.playback.selection else 0)
     if pressed(K.end, False):
-        s.seek(s.selection[1] if s.selection else s.clock.frames - 1)
-    if pressed(K.left_bracket, False) and s.motion is not None:
-        s.set_selection(s.clock.frame, s.selection[1] if s.selection else s.clock.frames - 1)
-    if pressed(K.right_bracket, False) and s.motion is not None:
-        s.set_selection(s.selection[0] if s.selection else 0, s.clock.frame)
+        s.playback.seek(s.playback.selection[1] if s.playback.selection else s.playback.clock.frames - 1)
+    if pressed(K.left_bracket, False) and s.playback.motion is not None:
+        pb = s.playback
+        s.set_selection(pb.clock.frame, pb.selection[1] if pb.selection else pb.clock.frames - 1)
+    if pressed(K.right_bracket, False) and s.playback.motion is not None:
+        s.set_selection(s.playback.selection[0] if s.playback.selection else 0, s.playback.clock.frame)
     if ctrl and pressed(K.z, False):
         (s.redo if shift else s.undo)()
     if ctrl and pressed(K.y, False):
         s.redo()
     if pressed(K.k, False) and not ctrl:
         s.mark_new_pose()
-    if pressed(K.e, False) and not ctrl and s.key_poses:
-        s.mark_example(len(s.key_poses) - 1)
+    if pressed(K.e, False) and not ctrl and s.session.key_poses:
+        s.mark_example(len(s.session.key_poses) - 1)
     if pressed(K.enter, False) or pressed(K.keypad_enter, False):
         s.run_query()
     if pressed(K.minus):
-        s.set_delta(s.delta * 0.97)
+        s.set_delta(s.session.delta * 0.97)
     if pressed(K.equal):
-        s.set_delta(s.delta / 0.97)
+        s.set_delta(s.session.delta / 0.97)
     if pressed(K.g, False) and not ctrl:
         ui.view_mode = "grid" if ui.view_mode == "clip" else "clip"
     if pressed(K.page_down):
-        s.page(1)
+        s.results.page(1)
     if pressed(K.page_up):
-        s.page(-1)
+        s.results.page(-1)
     if pressed(K.f1, False):
         ui.show_help = not ui.show_help
     if pressed(K.escape, False):  # closes the help and any open menu (a prompt handles its own)

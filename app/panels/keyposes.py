@@ -28,18 +28,19 @@ def draw(ui, state) -> None:
     ui.mark("suggest_poses")
     help_marker("Suggest proposes that many poses for the query clip range (each cycle's phases on a\n"
                 "periodic clip, else cluster centres), in time order. Ctrl+Z brings your own poses back.")
-    if state.key_poses and imgui.small_button("clear all"):
+    if state.session.key_poses and imgui.small_button("clear all"):
         state.clear_poses()
-    if state.query_clip:
+    if state.session.query_clip:
         imgui.same_line()
-        imgui.text_disabled(f"on {shown(state.query_clip)}")
-    if not state.key_poses:
+        imgui.text_disabled(f"on {shown(state.session.query_clip)}")
+    if not state.session.key_poses:
         imgui.text_wrapped("Scrub to a characteristic pose and press K (or 'Mark new pose'). "
                            "Mark the poses in the order they happen.")
     imgui.begin_child("poses")
-    motion = state.motion if state.selected == state.query_entry else (
-        state.motions.get(state.entry_abs(state.query_entry)) if state.query_entry is not None else None)
-    for k, kp in enumerate(state.key_poses):
+    q = state.session.query_entry
+    motion = state.playback.motion if state.playback.selected == q else (
+        state.library.motions.get(state.library.entry_abs(q)) if q is not None else None)
+    for k, kp in enumerate(state.session.key_poses):
         imgui.push_id(k)
         if ui.scene is not None and motion is not None:
             tex = ui.scene.thumbnail(motion, kp.frames[0], k + 1)

@@ -39,7 +39,7 @@ def guarded(ui, name: str, draw: Callable, state) -> bool:
         if ui.panel_errors.get(name) != text:
             ui.panel_errors[name] = text
             traceback.print_exc()
-            state.error(f"{name} panel: {text}")
+            state.messages.error(f"{name} panel: {text}")
         if name != "Viewport":  # the viewport shows the scene; its error stays in the status line
             imgui.begin(name)
             imgui.text_colored(imgui.ImVec4(*ERROR_COLOR), "This panel failed:")
@@ -55,11 +55,11 @@ class BrowserUI:
     @property
     def view_mode(self) -> str:
         """"clip" or "grid": kept in the state (a query run shows the grid, opening a result the clip)."""
-        return self.state.view_mode
+        return self.state.results.view_mode
 
     @view_mode.setter
     def view_mode(self, mode: str) -> None:
-        self.state.view_mode = mode
+        self.state.results.view_mode = mode
 
     def __init__(self, state, scene=None):
         self.state = state
@@ -152,8 +152,8 @@ class BrowserUI:
         """Build this frame's UI (between new_frame and render)."""
         s = self.state
         self.hits = {}
-        if id(s.result) != self._last_rows_id:  # a new query result: fresh strip caches
-            self._last_rows_id = id(s.result)
+        if id(s.results.result) != self._last_rows_id:  # a new query result: fresh strip caches
+            self._last_rows_id = id(s.results.result)
             self.run_cache.clear()
         guarded(self, "Menu", menu.draw, s)
         vp = imgui.get_main_viewport()
@@ -196,4 +196,4 @@ class BrowserUI:
                 if "scene" not in self._failed:
                     self._failed.add("scene")
                     traceback.print_exc()
-                    self.state.error(f"3D view: {exc.__class__.__name__}: {exc}")
+                    self.state.messages.error(f"3D view: {exc.__class__.__name__}: {exc}")

@@ -19,7 +19,7 @@ def draw(ui, state) -> None:
     if imgui.begin_menu("File"):
         if imgui.menu_item_simple("Open folder...", "Ctrl+O"):
             files.open_folder(ui, s)
-        recent = [p for p in recent_folders() if p != s.data_dir]
+        recent = [p for p in recent_folders() if p != s.library.data_dir]
         if imgui.begin_menu("Recent folders", bool(recent)):
             for p in recent:
                 if imgui.menu_item_simple(shown(p), "", False, p.is_dir()):
@@ -28,22 +28,22 @@ def draw(ui, state) -> None:
         imgui.separator()
         if imgui.menu_item_simple("Load query...", "Ctrl+L"):
             files.load_query(ui, s)
-        if imgui.menu_item_simple("Save query...", "Ctrl+S", False, bool(s.key_poses)):
+        if imgui.menu_item_simple("Save query...", "Ctrl+S", False, bool(s.session.key_poses)):
             files.save_query(ui, s)
         imgui.separator()
-        has = s.result is not None
+        has = s.results.result is not None
         if imgui.menu_item_simple("Export results (JSON)...", "", False, has):
             files.export_results(ui, s, ".json")
         if imgui.menu_item_simple("Export results (CSV)...", "", False, has):
             files.export_results(ui, s, ".csv")
-        if imgui.menu_item_simple("Export matched segments (BVH)...", "", False, bool(s.rows)):
+        if imgui.menu_item_simple("Export matched segments (BVH)...", "", False, bool(s.results.rows)):
             files.export_segments(ui, s)
         imgui.separator()
         if imgui.menu_item_simple("Save screenshot...", "F12"):
             files.screenshot(ui, s)
-        if imgui.menu_item_simple("Save contact sheet...", "", False, bool(s.rows)):
+        if imgui.menu_item_simple("Save contact sheet...", "", False, bool(s.results.rows)):
             files.contact_sheet(ui, s)
-        if imgui.menu_item_simple("Save grid video (MP4/GIF)...", "", False, bool(s.rows)):
+        if imgui.menu_item_simple("Save grid video (MP4/GIF)...", "", False, bool(s.results.rows)):
             files.grid_video(ui, s)
         imgui.separator()
         if imgui.menu_item_simple("Quit", "Ctrl+Q"):
@@ -56,7 +56,7 @@ def draw(ui, state) -> None:
         if imgui.menu_item_simple(f"Redo {r}" if r else "Redo", "Ctrl+Shift+Z", False, r is not None):
             s.redo()
         imgui.separator()
-        if imgui.menu_item_simple("Clear key poses", "", False, bool(s.key_poses)):
+        if imgui.menu_item_simple("Clear key poses", "", False, bool(s.session.key_poses)):
             s.clear_poses()
         imgui.end_menu()
     if imgui.begin_menu("View"):
@@ -76,9 +76,9 @@ def draw(ui, state) -> None:
         if imgui.menu_item_simple("Keyboard shortcuts", "F1", ui.show_help):
             ui.show_help = not ui.show_help
         imgui.end_menu()
-    if s.result is not None:  # the live count: the same number the Query panel and the grid show
+    if s.results.result is not None:  # the live count: the same number the Query panel and the grid show
         imgui.same_line(0, 30)
-        imgui.text(f"{len(s.rows)} result{'s' * (len(s.rows) != 1)}")
+        imgui.text(f"{len(s.results.rows)} result{'s' * (len(s.results.rows) != 1)}")
     if s.messages:  # the latest message, always in sight (hover: all of it)
         m = s.messages[-1]
         col = ERROR_COLOR if m.level == "error" else WARN_COLOR if m.level == "warning" else (0.7, 0.8, 0.7, 1)

@@ -26,7 +26,7 @@ def draw(ui, state) -> None:
     imgui.text("Method")
     imgui.same_line()
     imgui.set_next_item_width(-30)  # room for the help marker
-    current = METHOD_NAMES.index(state.method) if state.method in METHOD_NAMES else 0
+    current = METHOD_NAMES.index(state.session.method) if state.session.method in METHOD_NAMES else 0
     changed, m = imgui.combo("##method", current, [METHODS[k] for k in METHOD_NAMES])
     ui.mark("method")
     if changed and m != current:
@@ -35,7 +35,7 @@ def draw(ui, state) -> None:
                 "poses, ranking by match quality; delta is the mean radius and scales them all.\n"
                 "paper (exact): the paper's method, one ball radius delta for every pose.")
     threshold(ui, state)
-    ready = bool(state.key_poses) and state.index is not None
+    ready = bool(state.session.key_poses) and state.library.index is not None
     if not ready:
         imgui.begin_disabled()
     if imgui.button("Run query (Enter)", imgui.ImVec2(-1, 0)):
@@ -43,17 +43,17 @@ def draw(ui, state) -> None:
     ui.mark("run_query")
     if not ready:
         imgui.end_disabled()
-    if state.result is None:
+    if state.results.result is None:
         imgui.text_wrapped("Mark key poses on a clip, then run the query. Moving delta afterwards "
                            "updates the results live.")
         imgui.end()
         return
-    sim = sum(r.match == "similar" for r in state.rows)
-    imgui.text(f"{sim} similar, {len(state.rows) - sim} main similar")
+    sim = sum(r.match == "similar" for r in state.results.rows)
+    imgui.text(f"{sim} similar, {len(state.results.rows) - sim} main similar")
     imgui.same_line()
-    imgui.text_disabled(f"(update {state.last_delta_ms:.1f} ms)")
+    imgui.text_disabled(f"(update {state.results.last_delta_ms:.1f} ms)")
     imgui.same_line()
-    if imgui.small_button("BVH...") and state.rows:
+    if imgui.small_button("BVH...") and state.results.rows:
         files.export_segments(ui, state)
     if imgui.is_item_hovered():
         imgui.set_tooltip("export every result's matched segments as trimmed BVH files\n"
@@ -63,14 +63,14 @@ def draw(ui, state) -> None:
                 "Strip: frames coloured by the pose whose cover domain holds them; outlined: matched segments.")
     imgui.begin_child("rows")
     clipper = imgui.ListClipper()
-    clipper.begin(len(state.rows), 38)
+    clipper.begin(len(state.results.rows), 38)
     while clipper.step():
         for r in range(clipper.display_start, clipper.display_end):
-            row = state.rows[r]
+            row = state.results.rows[r]
             imgui.push_id(r)
             p = imgui.get_cursor_screen_pos()
             w = imgui.get_content_region_avail().x
-            clicked, _ = imgui.selectable("##row", state.result_selected == r, 0, imgui.ImVec2(0, 34))
+            clicked, _ = imgui.selectable("##row", state.results.result_selected == r, 0, imgui.ImVec2(0, 34))
             ui.mark(f"result_row_{r}")
             if clicked:
                 state.open_result(r)
@@ -104,7 +104,7 @@ def draw(ui, state) -> None:
             dl.add_text(imgui.ImVec2(x_kind, p.y + 1), col, kind)
             dl.add_text(imgui.ImVec2(x_info, p.y + 1), grey, info)
             labels = state.cover_labels(row.entry)
-            key = (row.entry, state.delta)
+            key = (row.entry, state.session.delta)
             cr = ui.run_cache.get(key)
             if cr is None and labels is not None:
                 if len(ui.run_cache) > 256:
@@ -118,12 +118,12 @@ def draw(ui, state) -> None:
 
 def threshold(ui, state) -> None:
     """The method's threshold parameter: its name, a logarithmic slider, the per-pose radii it sets."""
-    kind = state.threshold_kind()
+    kind = state.session.threshold_kind()
     imgui.text("radius x" if kind == "scale" else "delta")
     imgui.same_line()
     imgui.set_next_item_width(-imgui.calc_text_size("Suggest delta").x - 3 * imgui.get_style().item_spacing.x - 8)
     lo, hi = RANGES[kind]
-    value = state.threshold_value()
+    value = state.session.threshold_value()
     changed, v = imgui.slider_float("##delta", value, lo, hi, "x%.2f" if kind == "scale" else "%.3f",
                                     imgui.SliderFlags_.logarithmic)
     ui.mark("delta")
@@ -141,14 +141,14 @@ def threshold(ui, state) -> None:
     if imgui.is_item_hovered():
         imgui.set_tooltip("robust: back to the automatic radii (x1)\npaper: best F1 on the labels, else from the poses")
     ui.mark("suggest_delta")
-    radii = state.pose_radii()
+    radii = state.results.pose_radii(state.session.delta)
     if radii is not None and len(radii):
         imgui.text_disabled("radii:")
         for k, r in enumerate(radii):
             imgui.same_line()
             imgui.text_colored(imgui.ImVec4(*pose_color(k + 1), 1.0), f"{r:.2f}")
         imgui.same_line()
-        imgui.text_disabled(f"(mean {state.delta:.2f})")
+        imgui.text_disabled(f"(mean {state.session.delta:.2f})")
     elif kind == "scale":
         imgui.text_disabled("radii: set per pose by the run (x the scale above)")
 

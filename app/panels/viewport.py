@@ -49,25 +49,25 @@ def draw(ui, state) -> None:
     if imgui.radio_button("Clip", ui.view_mode == "clip"):
         ui.view_mode = "clip"
     imgui.same_line()
-    n = len(s.rows)
+    n = len(s.results.rows)
     if imgui.radio_button(f"Side by side ({n})", ui.view_mode == "grid"):
         ui.view_mode = "grid"
     ui.mark("side_by_side")
     imgui.same_line()
     if ui.view_mode == "grid":
         if imgui.arrow_button("##prev", imgui.Dir.left):
-            s.page(-1)
+            s.results.page(-1)
         imgui.same_line()
-        imgui.text(f"page {s.grid_page + 1}/{s.grid_pages()}")
+        imgui.text(f"page {s.results.grid_page + 1}/{s.results.grid_pages()}")
         imgui.same_line()
         if imgui.arrow_button("##next", imgui.Dir.right):
-            s.page(1)
+            s.results.page(1)
         imgui.same_line()
-        if imgui.small_button("Pause" if s.grid_clock.playing else "Play"):
-            s.grid_clock.playing = not s.grid_clock.playing
-    elif s.selected is not None:
-        imgui.text(shown(s.index.entries[s.selected].path) + (f"  [{s.entry_label(s.selected)}]"
-                                                                   if s.entry_label(s.selected) else ""))
+        if imgui.small_button("Pause" if s.results.grid_clock.playing else "Play"):
+            s.results.grid_clock.playing = not s.results.grid_clock.playing
+    elif s.playback.selected is not None:
+        label = s.library.entry_label(s.playback.selected)
+        imgui.text(shown(s.library.entry_path(s.playback.selected)) + (f"  [{label}]" if label else ""))
     else:
         imgui.text_disabled("no motion selected")  # ends the toolbar line either way
     p = imgui.get_cursor_screen_pos()
@@ -88,15 +88,15 @@ def draw(ui, state) -> None:
             if imgui.is_item_hovered() and io.mouse_wheel:
                 ui.scene.camera.zoom(0.9 ** io.mouse_wheel)
             ui._views = ui.scene.clip_view(s, rect_gl)
-            if s.result is None:  # a new user's next step, until a query has run
-                done = (s.index is not None, s.motion is not None, len(s.key_poses) >= 2)
+            if s.results.result is None:  # a new user's next step, until a query has run
+                done = (s.library.index is not None, s.playback.motion is not None, len(s.session.key_poses) >= 2)
                 step = GETTING_STARTED[next((i for i, d in enumerate(done) if not d), 3)]
                 imgui.get_window_draw_list().add_text(imgui.ImVec2(p.x + 12, p.y + 8), u32(0.12, 0.14, 0.2), step)
         else:
             ui._views, tiles = ui.scene.grid(s, rect_gl, int(fb_h), (sx, sy))
             dl = imgui.get_window_draw_list()
             for t in tiles:
-                row = s.rows[t.row]
+                row = s.results.rows[t.row]
                 x, y, tw, th = t.rect
                 col = u32(*MATCH_COLORS.get(row.match, (0.3, 0.3, 0.3, 1)))
                 dl.add_rect(imgui.ImVec2(x, y), imgui.ImVec2(x + tw, y + th), u32(0.55, 0.57, 0.62), 0.0, 1.0)
@@ -118,7 +118,7 @@ def draw(ui, state) -> None:
                                 f"frames {a}-{b}  @{t.frame}")
             if not tiles:
                 msg = ("No motion matches at this threshold: raise delta / radius x in the Query panel."
-                       if s.result is not None else "No results yet: mark key poses and run the query.")
+                       if s.results.result is not None else "No results yet: mark key poses and run the query.")
                 dl.add_text(imgui.ImVec2(p.x + 20, p.y + 20), u32(0.3, 0.3, 0.35), msg)
             if imgui.is_item_clicked(0):
                 mx, my = io.mouse_pos.x, io.mouse_pos.y

@@ -120,7 +120,7 @@ def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), lim
     from .labels import flatten, gl_rect_to_box, overlay, text
     from .skeleton_renderer import View
 
-    rows = state.rows[:limit]
+    rows = state.results.rows[:limit]
     if not rows:
         raise ValueError("no results to put on a contact sheet")
     n_rows = -(-len(rows) // cols)
@@ -130,7 +130,7 @@ def browser_contact_sheet(ctx, scene, state, cols: int = 4, tile=(300, 240), lim
     for i, row in enumerate(rows):
         r, c = divmod(i, cols)
         rect = (c * tile[0], H - (r + 1) * tile[1], tile[0] - 2, tile[1] - 2)
-        m = state.motions.load_now(state.entry_abs(row.entry))
+        m = state.library.motions.load_now(state.library.entry_abs(row.entry))
         tr = scene.track(m, color_index=0 if row.match == "similar" else 1, segment=row.segment)
         a, b = row.segment
         f = min((a + b) // 2, tr.frames - 1)
@@ -158,24 +158,24 @@ def browser_grid_frames(ctx, scene, state, size=(960, 600), seconds: float = 4.0
     from .context import OffscreenTarget
     from .labels import flatten, overlay, text
 
-    rows = state.grid_rows()
+    rows = state.results.grid_rows()
     if not rows:
         raise ValueError("no results on the grid")
     for r in rows:  # the grid shows a tile only once its motion is loaded
-        state.motions.load_now(state.entry_abs(state.rows[r].entry))
+        state.library.motions.load_now(state.library.entry_abs(state.results.rows[r].entry))
     W, H = size
     target = OffscreenTarget(ctx, size)
-    saved = state.grid_clock.time
+    saved = state.results.grid_clock.time
     images = []
     try:
         for i in range(max(1, int(round(seconds * fps)))):
-            state.grid_clock.time = i / fps
+            state.results.grid_clock.time = i / fps
             views, tiles = scene.grid(state, (0, 0, W, H), H)
             scene.renderer.draw(views, target.use())
             img = target.image()
             layer, draw = overlay(img)
             for t in tiles:
-                row = state.rows[t.row]
+                row = state.results.rows[t.row]
                 x, y, _w, th = t.rect
                 text(draw, (x + 6, y + 5), f"{t.row + 1}. {Path(row.file).stem}  {row.match.replace('_', ' ')}",
                      size=13, box=True)
@@ -183,6 +183,6 @@ def browser_grid_frames(ctx, scene, state, size=(960, 600), seconds: float = 4.0
                     text(draw, (x + 6, y + th - 20), f"frame {t.frame}", size=12, box=True)
             images.append(flatten(img, layer))
     finally:
-        state.grid_clock.time = saved
+        state.results.grid_clock.time = saved
         target.release()
     return images

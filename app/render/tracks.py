@@ -49,7 +49,7 @@ class Track:
     def from_motion(cls, motion, *, color_index=0, **kw) -> "Track":
         """From a ``mocapsphere_core.motion.Motion`` (units normalised by its own height), rooted at
         ``motion.roles.root`` (the pelvis, also where a BVH ROOT sits above it)."""
-        first = int(getattr(motion, "first_frame", 0))
+        first = int(motion.first_frame)
         pos = np.asarray(motion.positions, float)
         root = int(motion.roles.root)
         body = Skeleton.build(motion.bvh.hierarchy.parents, root=root).body

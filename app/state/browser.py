@@ -1,125 +1,104 @@
-"""``BrowserState``: the browser's whole UI state, composed of one mixin per concept.
+"""``BrowserState``: the browser's whole UI state, composed of parts with their own data that share one
+message log, plus the table of user actions that coordinate them.
 
-``__init__`` lists every attribute in one place; the mixins in the sibling modules hold the actions.
+Parts (each built alone in tests/test_app_parts.py): ``messages`` (:class:`MessageLog`), ``library``
+(:class:`Library`), ``playback`` (:class:`Playback`), ``session`` (:class:`QuerySession`, the query
+being edited), ``results`` (:class:`Results`), ``evaluation`` (:class:`Evaluation`), ``history``
+(:class:`UndoHistory`). Actions are functions of the state in the action modules (``folders``,
+``clips``, ``keyposes``, ``query``, ``persistence``, ``undo``, ``exports``, ``dropping``, ``script``),
+bound below as methods so that a click, a test and a script call the same code.
 """
 
 from __future__ import annotations
 
-import queue
-import threading
 from pathlib import Path
+from typing import Callable
 
-import numpy as np
-
-from app.clock import PlaybackClock, SharedClock
-from app.state.core import Core
-from app.state.dropping import DropActions
-from app.state.evaluation import EvaluationActions
-from app.state.exports import ExportActions
-from app.state.keyposes import KeyPoseActions
-from app.state.library import LibraryActions
-from app.state.messages import Message, MessageLog
-from app.state.motion_cache import MotionCache
-from app.state.persistence import PersistenceActions
-from app.state.playback import PlaybackActions
-from app.state.query import QueryActions
-from app.state.results import GRID_TILES, ResultActions, ResultRow
-from app.state.script import ScriptActions
-from app.state.session import QuerySession, SessionField
-from app.state.undo import UndoActions, UndoHistory
+from app.state import clips, dropping, exports, folders, keyposes, persistence, query, script
+from app.state import undo as undoing
+from app.state.evaluation import Evaluation
+from app.state.library import Library
+from app.state.messages import MessageLog
+from app.state.playback import Playback
+from app.state.results import Results
+from app.state.session import QuerySession
+from app.state.undo import UndoHistory
 from app.state.userdirs import cache_dir
+from mocapsphere_core.protocols import ResultLike
+from mocapsphere_core.query import run_query as core_run_query
 
 
-class BrowserState(MessageLog, LibraryActions, PlaybackActions, KeyPoseActions, QueryActions, ResultActions,
-                   EvaluationActions, PersistenceActions, ExportActions, ScriptActions, UndoActions,
-                   DropActions):
-    """Everything the browser shows; every user action is a method here.
+class BrowserState:
+    """Everything the browser shows: its parts, the autosave's bookkeeping, and every user action."""
 
-    Library: ``data_dir``, ``index`` (a ``LibraryIndex`` or ``None``), ``indexing``, ``progress``
-    (done, total), ``labels`` (base file name -> label), ``filter_text``.
-    Clip view: ``selected`` (entry index), ``motion`` (a ``Motion``), ``clock`` (:class:`PlaybackClock`),
-    ``selection`` (inclusive frame range of the query clip or ``None``).
-    Query: ``key_poses`` (list of :class:`KeyPose` in Remark-Sequence order), ``delta``, ``method``
-    ("robust" or "paper"), ``radius_scale`` (robust), ``result`` (the core ``QueryResult`` or
-    ``RobustResult``), ``rows`` (ranked :class:`ResultRow` at the current delta).
-    Grid: ``grid_clock`` (:class:`SharedClock`), ``grid_page``.
-    """
-
-    # the query session's fields under their old names (see app.state.session)
-    key_poses = SessionField()
-    query_entry = SessionField()
-    query_clip = SessionField()
-    query_range = SessionField()
-    delta = SessionField()
-    method = SessionField()
-    radius_scale = SessionField()
-    robust_delta = SessionField()
-    _auto_delta = SessionField("auto_delta")
-    _paper_delta = SessionField("paper_delta")
-
-    def __init__(self, core: Core | None = None, *, autosave_path: Path | None = None, workers: int | None = None):
-        self.core = core or Core.real()
-        self.messages: list[Message] = []
-        self.workers = workers
-        # library
-        self.data_dir: Path | None = None
-        self.index_options: dict = {}  # build_index options of the open library (app.startup)
-        self.index = None
-        self.indexing = False
-        self.progress: tuple[int, int] = (0, 0)
-        self.progress_file: str = ""
-        self.labels: dict[str, str] = {}
-        self.filter_text = ""
-        self._index_thread: threading.Thread | None = None
-        self._entry_labels = None  # (index, labels per entry)
-        self._entry_names = None  # (index, display names per entry)
-        self._filtered = None  # ((index, filter), entries)
-        self._index_done: queue.Queue = queue.Queue()
-        self.motions = MotionCache(self._load_motion_abs)
-        # clip view
-        self.selected: int | None = None
-        self.motion = None
-        self.clock = PlaybackClock()
-        self.selection: tuple[int, int] | None = None
-        self._pending_select: tuple[int, int | None] | None = None
-        self._pending_path: str | None = None
-        # the query being edited: a part with its own data (app.state.session); its fields keep their names here
+    def __init__(self, *, autosave_path: Path | None = None, workers: int | None = None):
+        self.messages = MessageLog()
+        self.library = Library(self.messages, workers=workers)
+        self.playback = Playback(self.library, self.messages)
         self.session = QuerySession()
-        self.result = None
-        self.rows: list[ResultRow] = []
-        self.last_delta_ms = 0.0
-        self.last_query_ms = 0.0
-        self.pr_curve: dict[str, np.ndarray] | None = None
-        self.result_selected: int | None = None
-        self._labels_cache: dict[tuple[int, float], np.ndarray] = {}
-        # undo / redo of every query change
+        self.results = Results(self.library, self.messages)
+        self.evaluation = Evaluation(self.library, self.results, self.messages)
+        # the query engine: the core's run_query, or the --ray cluster's (app.window); the one core
+        # function that is chosen at run time, every other core call is a plain import
+        self.engine: Callable[..., ResultLike] = core_run_query
         self.history = UndoHistory()
-        self._changing = False
-        # grid
-        self.view_mode = "clip"  # what the 3D viewport shows: "clip" or "grid" (side by side)
-        self.grid_clock = SharedClock()
-        self.grid_page = 0
-        self.tiles = GRID_TILES
-        # autosave
+        # autosave and query files
         self.autosave_path = autosave_path if autosave_path is not None else cache_dir() / "autosave-query.json"
-        self._dirty = False
-        self._restored = False
+        self.dirty = False  # the query changed since the last autosave
+        self.restored = False  # the open folder's autosaved query was looked at
+        self.no_restore = False  # --no-restore: never bring back an autosaved query
         self.last_query_file: str | None = None  # offered by File > Load and Save
-        self._no_restore = False  # --no-restore: never bring back an autosaved query
-
-    # -- per frame ---------------------------------------------------------------------------
 
     def update(self, dt: float) -> None:
         """Advance clocks and pick up finished background work; called once per UI frame."""
-        try:
-            status, value = self._index_done.get_nowait()
-        except queue.Empty:
-            pass
-        else:
-            self.indexing = False
-            if status == "ok":
-                self._index_ready(value)
-            else:
-                self.error(value)
-        self.clock.advance(dt)
-        self.grid_clock.advance(dt)
+        if self.library.poll() is not None:
+            folders.index_ready(self)
+        self.playback.clock.advance(dt)
+        self.results.grid_clock.advance(dt)
+
+    # -- actions (functions of the state in the action modules) -------------------------------
+    open_library = folders.open_library
+    wait_index = folders.wait_index
+    select = clips.select
+    select_path = clips.select_path
+    set_selection = clips.set_selection
+    query_frame_range = clips.query_frame_range
+    open_result = clips.open_result
+    mark_new_pose = keyposes.mark_new_pose
+    mark_example = keyposes.mark_example
+    delete_pose = keyposes.delete_pose
+    delete_example = keyposes.delete_example
+    move_pose = keyposes.move_pose
+    jump_to_pose = keyposes.jump_to_pose
+    clear_poses = keyposes.clear_poses
+    suggest_poses = keyposes.suggest_poses
+    pose_centres = keyposes.pose_centres
+    set_delta = query.set_delta
+    set_threshold = query.set_threshold
+    set_method = query.set_method
+    suggest_delta = query.suggest_delta
+    build_query = query.build_query
+    run_query = query.run
+    query_dict = persistence.query_dict
+    save_query = persistence.save_query
+    load_query = persistence.load_query
+    autosave = persistence.autosave
+    restore_autosave = persistence.restore_autosave
+    change = undoing.change
+    snapshot = undoing.snapshot
+    undo = undoing.undo
+    redo = undoing.redo
+    export_results = exports.export_results
+    export_segments = exports.export_segments
+    drop = dropping.drop
+    dispatch = script.dispatch
+
+    # -- read-outs that combine parts --------------------------------------------------------
+
+    def cover_labels(self, entry: int):
+        """Per-frame cover labels of ``entry`` at the session's delta (:meth:`Results.cover_labels`)."""
+        return self.results.cover_labels(entry, self.session.delta)
+
+    def scores(self) -> tuple[float, float, float] | None:
+        """(precision, recall, F1) of the rows shown against the query clip's label."""
+        return self.evaluation.scores(self.session.query_entry)

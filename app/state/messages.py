@@ -28,14 +28,15 @@ def describe(exc: BaseException) -> str:
     return str(exc) or exc.__class__.__name__
 
 
-class MessageLog:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``messages`` (list of :class:`Message`)."""
+class MessageLog(list[Message]):
+    """The one message log every part writes to (a list of :class:`Message`, newest last): the library,
+    the playback, the results and the evaluation each hold the same log, the status bar reads it."""
 
     def info(self, text: str) -> None:
-        self.messages.append(Message("info", shown(text)))
+        self.append(Message("info", shown(text)))
 
     def error(self, text: str) -> None:
-        self.messages.append(Message("error", shown(text)))
+        self.append(Message("error", shown(text)))
 
     def warn(self, text: str) -> None:
-        self.messages.append(Message("warning", shown(text)))
+        self.append(Message("warning", shown(text)))

@@ -1,80 +1,103 @@
-"""Selection and playback: opening a clip in the clip view, the query range, the clock controls."""
+"""The playback part: the clip view's open motion, its clock and the frame range marked on it. It loads
+motions through the library and writes to the shared message log; it knows nothing of the query
+(testable alone: tests/test_app_parts.py)."""
 
 from __future__ import annotations
 
-from app.state.messages import USER_ERRORS, describe
+import numpy as np
+
+from app.clock import PlaybackClock
+from app.state.library import Library
+from app.state.messages import USER_ERRORS, MessageLog, describe
+from mocapsphere_core.motion import Motion
 
 
-class PlaybackActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``selected``, ``motion``, ``clock``, ``selection``."""
+class Playback:
+    """``selected`` (entry index), ``motion`` (a ``Motion``), ``clock`` (:class:`PlaybackClock`),
+    ``selection`` (inclusive frame range on the clip, or ``None``); ``pending_select`` /
+    ``pending_path``: what to open once the library's index is ready (asked for while indexing ran);
+    ``drag_anchor``: where a range drag on the timeline began."""
 
-    def select(self, entry: int, *, frame: int | None = None, segment: tuple[int, int] | None = None) -> bool:
-        """Open entry ``entry`` in the clip view (synchronously: one file, tens of ms)."""
-        if self.index is None:
-            if self.indexing:
-                self._pending_select = (entry, frame)
+    def __init__(self, library: Library, messages: MessageLog):
+        self.library = library
+        self.messages = messages
+        self.selected: int | None = None
+        self.motion: Motion | None = None
+        self.clock = PlaybackClock()
+        self.selection: tuple[int, int] | None = None
+        self.pending_select: tuple[int, int | None] | None = None
+        self.pending_path: str | None = None
+        self.drag_anchor: int | None = None  # the frame a shift-drag on the timeline began at
+
+    def open(self, entry: int, *, frame: int | None = None, segment: tuple[int, int] | None = None,
+             selection: tuple[int, int] | None = None) -> bool:
+        """Open entry ``entry`` (synchronously: one file, tens of ms) at ``frame``, or looping ``segment``,
+        with ``selection`` as its marked range."""
+        lib = self.library
+        if lib.index is None:
+            if lib.indexing:
+                self.pending_select = (entry, frame)
             return False
-        if not 0 <= entry < len(self.index.entries):
-            self.error(f"no motion #{entry}")
+        if not 0 <= entry < len(lib.index.entries):
+            self.messages.error(f"no motion #{entry}")
             return False
-        path = self.entry_abs(entry)
+        path = lib.entry_abs(entry)
         try:
-            m = self.motions.load_now(path)
+            m = lib.motions.load_now(path)
         except USER_ERRORS as exc:
-            self.error(f"{path}: {describe(exc)}")
+            self.messages.error(f"{path}: {describe(exc)}")
             return False
-        if self.selected is not None and self.selected == self.query_entry:
-            self.query_range = self.selection  # the query clip's range, kept while another clip is open
         self.selected = entry
         self.motion = m
-        n = int(m.positions.shape[0])
-        first = int(getattr(m, "first_frame", 0))
-        self.clock.reset(n, float(m.frame_time), start=first)
+        self.clock.reset(int(m.positions.shape[0]), float(m.frame_time), start=int(m.first_frame))
         if segment is not None:
             self.clock.set_range(*segment)
             self.clock.seek(segment[0])
             self.clock.playing = True
         elif frame is not None:
             self.clock.seek(frame)
-        # the query's own clip gets its range back; any other clip starts without one
-        self.selection = self.query_range if entry == self.query_entry else None
-        if self.selection is not None and segment is None:
-            self.clock.set_range(*self.selection)
+        self.selection = selection
+        if selection is not None and segment is None:
+            self.clock.set_range(*selection)
         return True
 
-    def query_frame_range(self) -> tuple[int, int] | None:
-        """The query clip's range, also while another clip is open (what a saved query keeps)."""
-        if self.query_entry is not None and self.selected == self.query_entry:
-            return self.selection
-        return self.query_range if self.query_entry is not None else self.selection
-
-    def select_path(self, path: str) -> bool:
-        """Open the motion at ``path`` (relative, absolute or a unique base name)."""
-        if self.index is None and self.indexing:
-            self._pending_path = path  # opened as soon as the index is ready
-            return False
-        i = self.find_entry(path)
-        if i is None:
-            self.error(f"{path}: not in the library")
-            return False
-        return self.select(i)
-
-    def set_selection(self, start: int | None, end: int | None = None) -> None:
-        """The query clip: inclusive range on the current motion (``None`` clears it)."""
+    def set_range(self, start: int | None, end: int | None = None) -> None:
+        """The marked range: inclusive, clamped to the clip (``None`` clears it)."""
         if self.motion is None:
             return
-        with self.change("clear the query range" if start is None else "change the query range", merge="range"):
-            if start is None:
-                self.selection = None
-                self.clock.clear_range()
-                return
-            end = start if end is None else end
-            a, b = sorted((int(start), int(end)))
-            n = self.clock.frames
-            a, b = max(0, min(a, n - 1)), max(0, min(b, n - 1))
-            self.selection = (a, b)
-            self.clock.set_range(a, b)
-            self._dirty = True
+        if start is None:
+            self.selection = None
+            self.clock.clear_range()
+            return
+        end = start if end is None else end
+        a, b = sorted((int(start), int(end)))
+        n = self.clock.frames
+        a, b = max(0, min(a, n - 1)), max(0, min(b, n - 1))
+        self.selection = (a, b)
+        self.clock.set_range(a, b)
+
+    def put_range(self, selection: tuple[int, int] | None) -> None:
+        """Put back a range recorded earlier on this clip (undo), exactly as it was."""
+        self.selection = selection
+        if selection is None:
+            self.clock.clear_range()
+        else:
+            self.clock.set_range(*selection)
+
+    def forget(self) -> None:
+        """No clip open."""
+        self.selected, self.motion, self.selection = None, None, None
+        self.pending_select = self.pending_path = None
+        self.clock.reset(0, self.clock.frame_time)
+
+    def whole_clip(self) -> tuple[int, int]:
+        """The clip's frames after its first (T-pose) frames, inclusive."""
+        first = 0 if self.motion is None else int(self.motion.first_frame)
+        return first, self.clock.frames - 1
+
+    def features(self) -> np.ndarray | None:
+        """``(frames, 24)`` features of the open clip."""
+        return None if self.motion is None else np.asarray(self.motion.features)
 
     def play_toggle(self) -> None:
         self.clock.toggle()

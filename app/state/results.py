@@ -1,14 +1,19 @@
-"""Results: ranked rows at the current delta (:class:`ResultRow`), cover labels and grid paging."""
+"""The results part: the last run's result, its ranked rows at a delta (:class:`ResultRow`), the result
+opened, per-frame cover labels and the side-by-side grid's paging. It reads entry names and labels from
+the library and writes to the shared message log; it knows nothing of the query being edited (the
+caller passes delta and method; testable alone: tests/test_app_parts.py)."""
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from app.state.messages import describe
+from app.clock import SharedClock
+from app.state.library import Library
+from app.state.messages import MessageLog, describe
+from mocapsphere_core.protocols import ResultLike
 
 GRID_TILES = 9  # 3x3 side-by-side grid
 
@@ -30,70 +35,100 @@ class ResultRow:
         return self.segments[0] if self.segments else (0, 0)
 
 
-class ResultActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``rows``, ``result_selected``, ``grid_page``, ``tiles``."""
+class Results:
+    """``result`` (the core's result, or ``None``), ``rows`` (ranked :class:`ResultRow` at the current
+    delta), ``result_selected`` (the row opened), ``last_query_ms`` / ``last_delta_ms`` (timings),
+    ``view_mode`` (what the 3D viewport shows: "clip" or "grid"), ``grid_clock`` (:class:`SharedClock`),
+    ``grid_page`` and ``tiles`` (per page)."""
 
-    def _refresh_rows(self) -> None:
+    def __init__(self, library: Library, messages: MessageLog):
+        self.library = library
+        self.messages = messages
+        self.result: ResultLike | None = None
+        self.rows: list[ResultRow] = []
+        self.result_selected: int | None = None
+        self.last_query_ms = 0.0
+        self.last_delta_ms = 0.0
+        self.view_mode = "clip"
+        self.grid_clock = SharedClock()
+        self.grid_page = 0
+        self.tiles = GRID_TILES
+        self._labels: dict[tuple[int, float], np.ndarray] = {}
+
+    def show(self, result: ResultLike | None, delta: float, method: str) -> None:
+        """Show ``result`` (a new run, or one brought back by undo) at ``delta``: rows, first page."""
+        self.result = result
+        self._labels.clear()
+        self.grid_page = 0
+        self.result_selected = None
+        self.grid_clock.restart()
+        self.refresh(delta, method)
+
+    def put_back(self, result: ResultLike | None, delta: float, method: str) -> None:
+        """Show ``result`` again (undo) at ``delta``, on the page shown now."""
+        self.result = result
+        self._labels.clear()
+        self.result_selected = None
+        self.refresh(delta, method)
+
+    def clear(self) -> None:
+        """No result (the query changed): nothing listed."""
+        self.result, self.rows = None, []
+        self._labels.clear()
+
+    def forget(self) -> None:
+        """A new folder: no result, first page, the clip view."""
+        self.clear()
+        self.result_selected = None
+        self.grid_page, self.view_mode = 0, "clip"
+
+    def refresh(self, delta: float, method: str) -> None:
+        """The rows at ``delta`` (a slider move: thresholds only, no new distances)."""
         if self.result is None:
             self.rows = []
             return
         t0 = time.perf_counter()
-        self.rows = self.rows_at(self.delta)
+        self.rows = self.rows_at(delta, method)
         self.last_delta_ms = (time.perf_counter() - t0) * 1000
         if self.result_selected is not None and self.result_selected >= len(self.rows):
             self.result_selected = None
         self.grid_page = min(self.grid_page, max(0, self.grid_pages() - 1))
 
-    def rows_at(self, delta: float) -> list[ResultRow]:
+    def rows_at(self, delta: float, method: str) -> list[ResultRow]:
         """Ranked results at ``delta`` in the core's order (paper: similar first, then main similar)."""
-        matches = self.result.at_delta(delta)
-        rows = []
-        for m in matches:
-            entry = getattr(m, "entry", None)
-            if entry is None:
-                entry = self.find_entry(m.file)
-            segs = [tuple(int(v) for v in s[:2]) for s in (getattr(m, "segments", None) or [])]
-            rows.append(
-                ResultRow(
-                    entry=-1 if entry is None else int(entry),
-                    file=str(m.file),
-                    match=str(m.match),
-                    score=float(getattr(m, "score", 0.0)),
-                    segments=segs,
-                    label=self.entry_label(entry) if entry is not None else None,
-                    name=self.entry_name(entry) if entry is not None else Path(str(m.file)).stem,
-                )
-            )
-        if self.method == "paper":  # paper: similar first; robust ranks by match quality alone
+        if self.result is None:
+            return []
+        lib = self.library
+        rows = [ResultRow(entry=int(m.entry), file=str(m.file), match=str(m.match), score=float(m.score),
+                          segments=[(int(s[0]), int(s[1])) for s in m.segments],
+                          label=lib.entry_label(int(m.entry)), name=lib.entry_name(int(m.entry)))
+                for m in self.result.at_delta(delta)]
+        if method == "paper":  # paper: similar first; the other methods rank by match quality alone
             order = {"similar": 0, "main_similar": 1}
             rows.sort(key=lambda r: order.get(r.match, 2))  # stable: keeps the core's ranking inside a kind
         return rows
 
-    def cover_labels(self, entry: int) -> np.ndarray | None:
-        """Per-frame cover labels (0 = uncovered) of ``entry`` at the current delta, cached."""
+    def cover_labels(self, entry: int, delta: float) -> np.ndarray | None:
+        """Per-frame cover labels (0 = uncovered) of ``entry`` at ``delta``, cached."""
         if self.result is None or entry < 0:
             return None
-        key = (entry, self.delta)
-        lab = self._labels_cache.get(key)
+        key = (entry, delta)
+        lab = self._labels.get(key)
         if lab is None:
             try:
-                lab = np.asarray(self.result.labels_for(entry, self.delta))
+                lab = np.asarray(self.result.labels_for(entry, delta))
             except Exception as exc:  # noqa: BLE001 - one motion's labels failing leaves the others drawn
-                self.error(f"cover labels: {describe(exc)}")
+                self.messages.error(f"cover labels: {describe(exc)}")
                 lab = np.zeros(0, np.int16)
-            if len(self._labels_cache) > 512:
-                self._labels_cache.clear()
-            self._labels_cache[key] = lab
+            if len(self._labels) > 512:
+                self._labels.clear()
+            self._labels[key] = lab
         return lab
 
-    def open_result(self, r: int) -> None:
-        """Open result ``r`` in the clip view, looping its first matched segment."""
-        if not 0 <= r < len(self.rows):
-            return
-        row = self.rows[r]
-        self.result_selected = r
-        if row.entry >= 0 and self.select(row.entry, segment=row.segment):
-            self.view_mode = "clip"
+    def pose_radii(self, delta: float) -> np.ndarray | None:
+        """``(p,)`` the radius of each pose at ``delta``, or None (no run, or a method with one radius)."""
+        at = getattr(self.result, "radii_at", None)  # only the robust family has per-pose radii
+        return None if at is None else np.asarray(at(delta))
 
     # -- grid --------------------------------------------------------------------------------
 

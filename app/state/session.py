@@ -1,6 +1,5 @@
 """The query session: the query being edited, as a part with its own data (no index, no GL, no other
-part), testable alone. :class:`~app.state.browser.BrowserState` holds one as ``state.session`` and
-exposes its fields under their old names (``state.key_poses`` is ``state.session.key_poses``); undo
+part), testable alone. :class:`~app.state.browser.BrowserState` holds one as ``state.session``; undo
 snapshots are copies of it.
 """
 
@@ -76,19 +75,3 @@ class QuerySession:
         if not n:
             return "no key poses"
         return f"{n} key pose{'s' * (n != 1)}" + (f" on {self.query_clip}" if self.query_clip else "")
-
-
-class SessionField:
-    """``BrowserState.<name>`` reads and writes ``BrowserState.session.<field>`` (the old flat names)."""
-
-    def __init__(self, name: str | None = None):
-        self.field = name
-
-    def __set_name__(self, owner, name: str) -> None:
-        self.field = self.field or name
-
-    def __get__(self, obj, objtype=None):
-        return self if obj is None else getattr(obj.session, self.field)
-
-    def __set__(self, obj, value) -> None:
-        setattr(obj.session, self.field, value)

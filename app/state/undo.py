@@ -3,17 +3,25 @@ radius scale, method, Suggest, clear, loading a query file and the new query tha
 
 A change is recorded as a :class:`QuerySnapshot` of the query *before* it (plus its result, so undoing a
 deletion brings back the results that were on screen). Actions wrap their change in
-``with self.change("delete pose 2"):``; nested changes (Suggest delta calls set_delta) record once, and a
+``with state.change("delete pose 2"):``; nested changes (Suggest delta calls set_delta) record once, and a
 change that changed nothing records nothing. Slider drags merge into one step (``merge=`` key).
+:class:`UndoHistory` is a part with its own data; the functions below are actions of the
+:class:`~app.state.browser.BrowserState` (bound there as its methods).
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from app.state.session import QuerySession
+from mocapsphere_core.protocols import ResultLike
+
+if TYPE_CHECKING:
+    from app.state.browser import BrowserState
 
 MERGE_S = 1.5  # repeated changes of one merge key closer than this are one undo step (a slider drag)
 HISTORY = 200
@@ -26,8 +34,8 @@ class QuerySnapshot:
     session: QuerySession
     selected: int | None
     selection: tuple[int, int] | None
-    result: object = field(compare=False, default=None)
-    pr_curve: object = field(compare=False, default=None)
+    result: ResultLike | None = field(compare=False, default=None)
+    pr_curve: dict | None = field(compare=False, default=None)
 
 
 @dataclass
@@ -39,12 +47,14 @@ class _Step:
 
 
 class UndoHistory:
-    """Two stacks of (label, snapshot); ``push`` clears the redo stack as a new change does."""
+    """Two stacks of (label, snapshot); ``push`` clears the redo stack as a new change does.
+    ``changing``: a change is being recorded (nested changes record once)."""
 
     def __init__(self, limit: int = HISTORY):
         self.limit = limit
         self.undo: list[_Step] = []
         self.redo: list[_Step] = []
+        self.changing = False
 
     def push(self, label: str, before: QuerySnapshot, merge: str | None = None) -> None:
         now = time.monotonic()
@@ -72,65 +82,63 @@ class UndoHistory:
         return self.redo[-1].label if self.redo else None
 
 
-class UndoActions:
-    """Mixin of :class:`~app.state.browser.BrowserState`: ``history`` (:class:`UndoHistory`)."""
+def snapshot(state: BrowserState) -> QuerySnapshot:
+    pb = state.playback
+    return QuerySnapshot(state.session.copy(), pb.selected, pb.selection, state.results.result,
+                         state.evaluation.pr_curve)
 
-    def snapshot(self) -> QuerySnapshot:
-        return QuerySnapshot(self.session.copy(), self.selected,
-                             None if self.selection is None else tuple(self.selection), self.result, self.pr_curve)
 
-    @contextmanager
-    def change(self, label: str, merge: str | None = None):
-        """Record the query before the wrapped change as one undo step named ``label``."""
-        if self._changing:
-            yield
-            return
-        self._changing = True
-        before = self.snapshot()
-        try:
-            yield
-        finally:
-            self._changing = False
-            if self.snapshot() != before:
-                self.history.push(label, before, merge)
+@contextmanager
+def change(state: BrowserState, label: str, merge: str | None = None) -> Iterator[None]:
+    """Record the query before the wrapped change as one undo step named ``label``."""
+    history = state.history
+    if history.changing:
+        yield
+        return
+    history.changing = True
+    before = snapshot(state)
+    try:
+        yield
+    finally:
+        history.changing = False
+        if snapshot(state) != before:
+            history.push(label, before, merge)
 
-    def restore(self, snap: QuerySnapshot) -> None:
-        """Put the query back as ``snap`` holds it (results included: no re-run needed)."""
-        self.session = snap.session.copy()
-        if self.selected == snap.selected and self.motion is not None:
-            if snap.selection is None:
-                self.selection = None
-                self.clock.clear_range()
-            else:
-                self.selection = snap.selection
-                self.clock.set_range(*snap.selection)
-        self.result, self.pr_curve = snap.result, snap.pr_curve
-        self._labels_cache.clear()
-        self.result_selected = None
-        self._refresh_rows()
-        self._dirty = True
 
-    def undo(self) -> bool:
-        """Take back the last change; the status line says what was undone."""
-        if not self.history.undo:
-            self.info("nothing to undo")
-            return False
-        step = self.history.undo.pop()
-        self.history.redo.append(_Step(step.label, self.snapshot()))
-        self.restore(step.before)
-        self.info(f"undid: {step.label} ({self._query_summary()}; Ctrl+Shift+Z redoes it)")
-        return True
+def restore(state: BrowserState, snap: QuerySnapshot) -> None:
+    """Put the query back as ``snap`` holds it (results included: no re-run needed)."""
+    state.session = snap.session.copy()
+    pb = state.playback
+    if pb.selected == snap.selected and pb.motion is not None:
+        pb.put_range(snap.selection)
+    state.results.put_back(snap.result, state.session.delta, state.session.method)
+    state.evaluation.pr_curve = snap.pr_curve
+    state.dirty = True
 
-    def redo(self) -> bool:
-        if not self.history.redo:
-            self.info("nothing to redo")
-            return False
-        step = self.history.redo.pop()
-        self.history.undo.append(_Step(step.label, self.snapshot()))
-        self.restore(step.before)
-        self.info(f"redid: {step.label} ({self._query_summary()})")
-        return True
 
-    def _query_summary(self) -> str:
-        res = f", {len(self.rows)} results" if self.result is not None and self.key_poses else ""
-        return self.session.summary() + res
+def undo(state: BrowserState) -> bool:
+    """Take back the last change; the status line says what was undone."""
+    if not state.history.undo:
+        state.messages.info("nothing to undo")
+        return False
+    step = state.history.undo.pop()
+    state.history.redo.append(_Step(step.label, snapshot(state)))
+    restore(state, step.before)
+    state.messages.info(f"undid: {step.label} ({_query_summary(state)}; Ctrl+Shift+Z redoes it)")
+    return True
+
+
+def redo(state: BrowserState) -> bool:
+    if not state.history.redo:
+        state.messages.info("nothing to redo")
+        return False
+    step = state.history.redo.pop()
+    state.history.undo.append(_Step(step.label, snapshot(state)))
+    restore(state, step.before)
+    state.messages.info(f"redid: {step.label} ({_query_summary(state)})")
+    return True
+
+
+def _query_summary(state: BrowserState) -> str:
+    res = f", {len(state.results.rows)} results" if state.results.result is not None and state.session.key_poses else ""
+    return state.session.summary() + res
