@@ -101,11 +101,12 @@ def test_a_second_process_without_a_folder_reopens_the_last_one(tmp_path, tmp_ca
 
     browser([{"select": WALK}], str(lib))
     assert json.loads((tmp_cache / "libraries.json").read_text())["recent"] == [str(lib.resolve())]
-    names = {p.name for p in tmp_cache.iterdir()}
-    assert "libraries.json" in names and "recent-folders.json" not in names
+    files = {p.name for p in tmp_cache.iterdir() if p.is_file()}  # (indexes/ is the index cache)
+    assert files == {"libraries.json"}  # the one file that remembers folders
     saved = tmp_path / "q.json"
     browser([{"select": "walk_03_02.bvh.gz"}, {"mark": 18}, {"save_query": str(saved)}])  # no DATA_DIR
     assert json.loads(saved.read_text())["clip"] == "walk_03_02.bvh.gz"  # a file of A: A was opened
+    assert {p.name for p in tmp_cache.iterdir() if p.is_file()} == {"libraries.json"}
 
 
 @pytest.fixture
