@@ -24,6 +24,10 @@ import numpy as np
 from .channels import CHANNEL_NAMES
 
 SPEED, AHEAD, ASIDE, TURN = (CHANNEL_NAMES.index(c) for c in ("speed", "ahead", "aside", "turn"))
+#: A query travels (and its direction consistency counts) from this mean root speed, in leg lengths
+#: per second: the shared sets' standing gestures (bow, wave, raise) stay below 0.15, the activities
+#: that move about (dance 0.5, climb 0.55, dribble 1.2, walks 1.0-1.6) above.
+TRAVEL_SPEED = 0.3
 #: A clip turns (changes direction) when its heading changes by at least this much (radians)...
 TURN_MIN = np.radians(45.0)
 #: ...and at most this much: beyond a half turn it spins (dances, climbs), and how far differs take to take.

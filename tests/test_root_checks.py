@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mocapsphere_core.methods.verified import RootChecks
+from mocapsphere_core.methods.window_checks import HandCheck, RootChecks
 from mocapsphere_core.root_checks import (AHEAD, ASIDE, TURN, angle_between, heading_change, trailing_direction,
                                           trailing_heading_change, trailing_sum, travel_direction, turns)
 from mocapsphere_core.suggest import suggest_key_poses
@@ -55,19 +55,19 @@ def test_travel_direction_and_angles():
 
 
 def test_root_checks_penalise_and_flag_rows_off_course():
-    ft = np.array([0.1, 0.1])
     straight = channels_turning(40, 0.1, 0.0)
     diagonal = straight.copy()
     diagonal[:, AHEAD], diagonal[:, ASIDE] = np.cos(0.6), np.sin(0.6)  # 34 degrees to the left
     rows = np.concatenate([straight, diagonal]).astype(np.float64)
     motion = np.repeat([0, 1], 40)
-    penalty, off = RootChecks(duration=1.0, direction=0.0, heading=None).compare(rows, motion, ft, lambda t: 1)
+    step = np.full(80, 0.1)
+    penalty, off = RootChecks(duration=1.0, direction=0.0, heading=None).compare(rows, None, motion, step)
     assert not off[:40].any() and off[50:].all()
     assert penalty[:40].max() == pytest.approx(0.0, abs=1e-9)
     assert penalty[79] == pytest.approx(0.6 / np.radians(45))
     turning = channels_turning(40, 0.1, 90.0, 0.0, 0.5)  # the whole 90 degrees within its first 2 s
     checks = RootChecks(duration=2.0, direction=0.0, heading=np.radians(90))
-    penalty, off = checks.compare(np.concatenate([straight, turning]).astype(np.float64), motion, ft, lambda t: 1)
+    penalty, off = checks.compare(np.concatenate([straight, turning]).astype(np.float64), None, motion, step)
     assert off[:40].all()  # the straight walk never turns 90 degrees
     assert not off[59] and penalty[59] == pytest.approx(0.0, abs=1e-6)  # exactly the turn
 
@@ -101,22 +101,24 @@ def test_real_turning_walks_find_their_own_direction_only(bandai2):
                        ("bvh/dataset-2_walk-turn-right_elderly_017.bvh", "walk-turn-right")):
         q, feats, result = _run(index, name)
         assert q.frame_range == (index.entries[index.find(name)].first_frame, len(feats) - 1)  # whole clip
-        assert result.checks is not None and result.checks.heading is not None
+        (check,) = result.checks
+        assert isinstance(check, RootChecks) and check.heading is not None
         found = [label_of(m.file, labels) for m in result.at_delta()]
         assert found == [want] * 14, found  # every style, nothing else
         assert len(result.to_json()["results"]) == 14
         # Without the checks the same stage 1 keeps the other walks.
-        result.checks = None
+        result.checks = ()
         result._found = (None, None)
         loose = {label_of(m.file, labels) for m in result.at_delta()}
         assert loose - {want}, loose
 
 
-def test_real_gestures_have_no_root_checks(bandai2):
+def test_real_queries_get_the_checks_of_what_they_do(bandai2):
     index, _ = bandai2
-    assert _run(index, "bvh/dataset-2_wave-left-hand_masculine_017.bvh")[2].checks is None  # stands still
-    straight = _run(index, "bvh/dataset-2_walk_normal_014.bvh")[2].checks
-    assert straight is not None and straight.heading is None  # travels straight: direction only
+    (wave,) = _run(index, "bvh/dataset-2_wave-left-hand_masculine_017.bvh")[2].checks  # stands still
+    assert isinstance(wave, HandCheck) and wave.reversals[0] >= 3 > wave.reversals[1]  # the left hand swings
+    (straight,) = _run(index, "bvh/dataset-2_walk_normal_014.bvh")[2].checks
+    assert isinstance(straight, RootChecks) and straight.heading is None  # travels straight: direction only
 
 
 def test_real_diagonal_walks_keep_to_their_side(bandai1):
@@ -132,7 +134,7 @@ def test_real_diagonal_walks_keep_to_their_side(bandai1):
             _, _, result = _run(index, e.path)
             for checked in (True, False):
                 if not checked:
-                    result.checks, result._found = None, (None, None)
+                    result.checks, result._found = (), (None, None)
                 found = [label_of(m.file, labels) for m in result.at_delta()]
                 wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found)
                 mine[checked] += found.count(side)

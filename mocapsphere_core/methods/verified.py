@@ -25,17 +25,11 @@ the query come first; the threshold-free ranking of every file (average precisio
 retrieved files in that order, then the others by their closest frame. Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
-**Root checks** (:mod:`..root_checks`), for a query that travels in one direction (mean speed at
-least ``TRAVEL_SPEED``, direction factor at least ``CHECK_CONSISTENCY``): the verification also
-compares, over the query's duration, what the body frame removes, at every library row a path ends on:
-
-* *which way it travels*: the angle between the query's mean travel direction and the row's
-  (``root_checks.trailing_direction``); the cost gains ``DIRECTION_WEIGHT * angle / 45 degrees`` and a
-  match whose best path is off by more than ``DIRECTION_TOLERANCE`` is dropped (a walk, a walk
-  diagonally to the left and one to the right have the same poses);
-* *how far it turns*, when the query turns (``root_checks.turns``: 45-180 degrees, a walk turning a
-  corner): ``|change - query change| / max(|query change|, 90 degrees)``; the cost gains
-  ``HEADING_WEIGHT`` times it and a match off by more than ``HEADING_TOLERANCE`` is dropped.
+**Checks over the query's duration** (:mod:`.window_checks`), beside the DTW cost, at every
+library row a path ends on: for a query that travels in one direction, which way it travels and how
+far it turns (a walk, a walk diagonally to the left, a walk turning a corner have the same poses);
+for any other query, how often each hand swings back and forth (a wave and a raise of the same hand
+reach the same places). A match whose best path fails a check is dropped.
 
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
@@ -43,50 +37,29 @@ does not depend on the slider and is computed once per motion, the first time it
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
 from ..cover import check_delta, pose_minimum, row_norms_sq
 from ..dtw import subsequence_dtw
 from ..errors import MocapError
-from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
-                           trailing_heading_change, travel_direction, turns)
 from ..protocols import IndexLike
 from ..radii import auto_radii
 from .base import QueryClip, features_row_sq
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
+from .window_checks import query_checks
+from ..root_checks import TRAVEL_SPEED
 
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
 DIRECTION_POWER = 2.0
-#: A query travels (and its direction consistency counts) from this mean root speed, in leg lengths
-#: per second: the shared sets' standing gestures (bow, wave, raise) stay below 0.15, the activities
-#: that move about (dance 0.5, climb 0.55, dribble 1.2, walks 1.0-1.6) above.
-TRAVEL_SPEED = 0.3
 #: Frames per second of the verification (library rows and template are strided to about this).
 VERIFY_HZ = 30.0
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
-#: Root checks (module docstring). Measured on the three sets, LOO, mean F1 / mAP, cmu / bandai1 /
-#: bandai2: none 0.619 / 0.729, 0.591 / 0.697, 0.499 / 0.618; heading only 0.616 / 0.728, 0.591 / 0.697,
-#: 0.603 / 0.726 (walk-turn-left and -right F1 0.48 -> 1.00; cmu walk 0.82 -> 0.81, one CMU walk drifts
-#: 48 degrees); both (shipped): see docs/quality.md. The consistency gate keeps them off CMU's dances,
-#: which travel about in changing directions (heading check without it: cmu F1 0.600). Heading weight 2
-#: gave the same as 1, 0.5 bandai2 mAP 0.678. Direction tolerance 15 / 20 degrees: bandai1 F1 0.628 /
-#: 0.619, cmu 0.610 / 0.614 (dribble, whose direction differs take to take, loses); without the
-#: tolerance (weight only) bandai1 F1 stays 0.591 and mAP 0.710.
-CHECK_CONSISTENCY = 0.5
-HEADING_WEIGHT = 1.0
-HEADING_TOLERANCE = 0.5
-HEADING_UNIT = np.radians(90.0)
-DIRECTION_WEIGHT = 1.0
-DIRECTION_TOLERANCE = np.radians(20.0)
-DIRECTION_UNIT = np.radians(45.0)
 
 
 def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
@@ -136,48 +109,53 @@ class VerifiedResult(RobustResult):
 
     method = NAME
 
-    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: RootChecks | None = None,
-                 **kwargs):
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (), **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
-        self.checks = checks  # None: the query does not travel in one direction (no root checks)
+        self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
-        self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a root check
+        self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
-        DTW over their rows, strided to about ``VERIFY_HZ``, plus the root checks' penalties."""
+        DTW over their rows, strided to about ``VERIFY_HZ``, plus the checks' penalties."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
         ft = self.index.frame_times()
         hands, channels = self.index.array("hands"), self.index.array("channels")
-        rows = [np.arange(self.starts[i] + self.entries[i].first_frame, self.starts[i + 1], stride_for(ft[i]))
-                for i in todo.tolist()]
-        motion = np.repeat(todo, [len(r) for r in rows])
+        strides = [stride_for(ft[i]) for i in todo.tolist()]
+        rows = [np.arange(self.starts[i] + self.entries[i].first_frame, self.starts[i + 1], k)
+                for i, k in zip(todo.tolist(), strides)]
+        counts = [len(r) for r in rows]
+        motion = np.repeat(todo, counts)
         rows = np.concatenate(rows) if rows else np.zeros(0, np.int64)
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        cost = subsequence_dtw(self.template, _verify_columns(hands[rows], channels[rows], self.verify_w),
+        row_hands, row_channels = hands[rows], channels[rows]
+        cost = subsequence_dtw(self.template, _verify_columns(row_hands, row_channels, self.verify_w),
                                motion).astype(np.float64)
-        off = None
-        if self.checks is not None:
-            penalty, off = self.checks.compare(np.asarray(channels[rows], np.float64), motion, ft, stride_for)
-            cost += penalty
+        off = np.zeros(len(rows), dtype=bool)
+        if self.checks:
+            step = np.repeat(ft[todo] * np.asarray(strides, np.float64), counts)  # seconds per row
+            for check in self.checks:
+                penalty, bad = check.compare(row_channels, row_hands, motion, step)
+                cost += penalty
+                off |= bad
         best = np.full(len(self.entries), np.inf)
         np.minimum.at(best, motion, cost)
         self.verified[todo] = best[todo]
-        if off is not None:
+        if self.checks:
             # Each motion's best path end: the first row of its lowest cost.
             order = np.lexsort((np.arange(len(cost)), cost, motion))
             first = order[np.r_[True, motion[order][1:] != motion[order][:-1]]]
             self.off_course[motion[first]] = off[first]
 
     def filter_matches(self, delta, kinds, segs):
-        """Robust's rules, then (with root checks) drop the matches whose best path is off course."""
+        """Robust's rules, then drop the matches whose best path fails a check (:mod:`.window_checks`)."""
         kinds, segs = super().filter_matches(delta, kinds, segs)
-        if self.checks is None or not kinds.any():
+        if not self.checks or not kinds.any():
             return kinds, segs
         self._verify(np.flatnonzero(kinds))
         drop = (kinds > 0) & self.off_course
@@ -236,53 +214,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw, checks=query_checks(ch, (lo, hi), clip.frame_time, w))
-
-
-@dataclass(frozen=True)
-class RootChecks:
-    """The query's root motion over its frame range, for the root checks (module docstring).
-
-    Attributes:
-        duration: seconds of the query's frame range (the window every library row is compared over).
-        direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left).
-        heading: its heading change (radians) when it turns (``root_checks.turns``), else None.
-    """
-
-    duration: float
-    direction: float
-    heading: float | None
-
-    def compare(self, channels: np.ndarray, motion: np.ndarray, frame_times: np.ndarray, stride) -> tuple:
-        """``(penalty (n,), off (n,) bool)`` of library rows ``channels (n, 4)`` (motions laid end to end,
-        every ``stride(frame_time)``-th row): the cost a path ending at each row gains, and whether it
-        fails a check."""
-        strides = np.array([stride(t) for t in frame_times], np.float64)
-        step = (frame_times * strides)[motion]  # seconds per row
-        span = np.maximum(1, np.round(self.duration / step)).astype(np.int64)
-        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span), self.direction)
-        penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
-        off = angle > DIRECTION_TOLERANCE
-        if self.heading is not None:
-            change = trailing_heading_change(channels[:, TURN], step, motion, span)
-            mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
-            penalty = penalty + HEADING_WEIGHT * mismatch
-            off |= mismatch > HEADING_TOLERANCE
-        return penalty, off
-
-
-def query_checks(channels: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray) -> RootChecks | None:
-    """The :class:`RootChecks` of the query's ``frame_range`` (inclusive rows of its ``(frames, 4)``
-    channels) when it travels in one direction (mean speed >= ``TRAVEL_SPEED``, direction factor of
-    ``stage1`` = :func:`query_weights` >= ``CHECK_CONSISTENCY``), else None."""
-    lo, hi = frame_range
-    travels = float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) >= TRAVEL_SPEED
-    consistent = stage1[_DIRECTION[0]] / weight_vector(None)[_DIRECTION[0]] >= CHECK_CONSISTENCY
-    if not (travels and consistent):
-        return None
-    change = heading_change(channels, frame_time, lo, hi)
-    return RootChecks(duration=(hi - lo + 1) * float(frame_time), direction=travel_direction(channels, lo, hi),
-                      heading=change if turns(change) else None)
+                          template=template, verify_w=vw,
+                          checks=query_checks(ch, clip.array("hands"), (lo, hi), clip.frame_time, w, step))
 
 
 METHOD = register_method(Method(

@@ -1,0 +1,136 @@
+"""Checks over the query's duration that the verified method applies beside its DTW cost.
+
+A time-warped path compares frames; some differences only show over the whole query: how far the
+body turns and which way it travels (the body frame removes both, :mod:`..root_checks`), and how often
+a hand swings back and forth (:mod:`..oscillation`). Each check compares the query's value over its
+frame range with the same value over the library rows just before each row a path ends on (a window
+of the query's duration, never reaching into another motion), so a motion's result depends on its
+own rows and the query only (shards merge exactly). A check returns a penalty added to the path cost
+(the ranking) and whether the row fails it; a match whose best path fails is dropped.
+
+Which checks a query gets (:func:`query_checks`):
+
+* it travels in one direction (mean ``speed`` >= ``root_checks.TRAVEL_SPEED``, direction factor >=
+  ``CHECK_CONSISTENCY``): :class:`RootChecks` (travel direction within ``DIRECTION_TOLERANCE``; when
+  the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``);
+* otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
+  :class:`HandCheck` (each hand's sideways reversals within a factor ``exp(OSCILLATION_TOLERANCE)``).
+
+Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
+
+=================================== ============= ============= =============
+checks                              cmu           bandai1       bandai2
+=================================== ============= ============= =============
+none (previous default)             0.619 / 0.729 0.591 / 0.697 0.499 / 0.618
+heading                             0.616 / 0.728 0.591 / 0.697 0.603 / 0.726
+heading + direction                 0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
+heading + direction + hands (ships) see docs/quality.md
+=================================== ============= ============= =============
+
+Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
+the heading check without the consistency gate costs cmu F1 0.600 (CMU's dances travel about);
+direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614 (dribble, whose
+direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. Hand
+reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6: F1 cmu 0.652 / 0.662 / 0.661 / 0.657,
+bandai1 0.558 / 0.603 / 0.613 / 0.615, bandai2 0.579 / 0.678 / 0.683 / 0.680; a penalty weight on top
+changed nothing (0.5: 0.661 / 0.615 / 0.676), ``oscillation.MIN_SPEED`` 0.2 / 0.5 legs/s: 0.657 /
+0.607 / 0.671 and 0.674 / 0.611 / 0.649; counting vertical reversals too: 0.655 / 0.601 / 0.679.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..channels import weight_vector
+from ..oscillation import hand_reversals
+from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
+                           trailing_heading_change, trailing_sum, travel_direction, turns,
+                           TRAVEL_SPEED)
+
+CHECK_CONSISTENCY = 0.5
+HEADING_WEIGHT = 1.0
+HEADING_TOLERANCE = 0.5
+HEADING_UNIT = np.radians(90.0)
+DIRECTION_WEIGHT = 1.0
+DIRECTION_TOLERANCE = np.radians(20.0)
+DIRECTION_UNIT = np.radians(45.0)
+#: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
+OSCILLATION_TOLERANCE = 1.4
+
+
+def _span(duration: float, step: np.ndarray) -> np.ndarray:
+    """``(n,)`` rows per trailing window of ``duration`` seconds (``step``: seconds per row)."""
+    return np.maximum(1, np.round(duration / step)).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class RootChecks:
+    """Travel direction and heading change of the query's frame range.
+
+    Attributes:
+        duration: seconds of the query's frame range (the window every library row is compared over).
+        direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left).
+        heading: its heading change (radians) when it turns (``root_checks.turns``), else None.
+    """
+
+    duration: float
+    direction: float
+    heading: float | None
+
+    def compare(self, channels: np.ndarray, hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> tuple:
+        """``(penalty (n,), off (n,) bool)`` of library rows (``channels (n, 4)``, motions laid end to
+        end, ``step`` seconds per row): the cost a path ending at each row gains, and whether it fails."""
+        channels = np.asarray(channels, np.float64)
+        span = _span(self.duration, step)
+        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span), self.direction)
+        penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
+        off = angle > DIRECTION_TOLERANCE
+        if self.heading is not None:
+            change = trailing_heading_change(channels[:, TURN], step, motion, span)
+            mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
+            penalty = penalty + HEADING_WEIGHT * mismatch
+            off |= mismatch > HEADING_TOLERANCE
+        return penalty, off
+
+
+@dataclass(frozen=True)
+class HandCheck:
+    """How often each hand reverses sideways over the query's frame range (:mod:`..oscillation`).
+
+    Attributes:
+        duration: seconds of the query's frame range.
+        reversals: ``(2,)`` left and right wrist reversals in it.
+    """
+
+    duration: float
+    reversals: tuple[float, float]
+
+    def compare(self, channels: np.ndarray, hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> tuple:
+        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when either hand's reversals over the
+        window ending there differ from the query's by more than the tolerance factor."""
+        span = _span(self.duration, step)
+        flips = hand_reversals(hands, motion, step)
+        counts = np.stack([trailing_sum(flips[:, k], motion, span) for k in range(2)], axis=1)
+        ratio = np.abs(np.log((counts + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))).max(axis=1)
+        return np.zeros(len(motion)), ratio > OSCILLATION_TOLERANCE
+
+
+def query_checks(channels: np.ndarray, hands: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray,
+                 stride: int) -> tuple:
+    """The checks of a query (module docstring) from its clip's ``(frames, 4)`` channels and
+    ``(frames, 6)`` hands over ``frame_range`` (inclusive), its stage-1 channel weights ``stage1``
+    (``verified.query_weights``) and the verification's row ``stride``."""
+    lo, hi = frame_range
+    duration = (hi - lo + 1) * float(frame_time)
+    travels = float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) >= TRAVEL_SPEED
+    consistent = stage1[AHEAD] / weight_vector(None)[AHEAD] >= CHECK_CONSISTENCY
+    if travels and consistent:
+        change = heading_change(channels, frame_time, lo, hi)
+        return (RootChecks(duration=duration, direction=travel_direction(channels, lo, hi),
+                           heading=change if turns(change) else None),)
+    rows = np.asarray(hands[lo:hi + 1:stride])
+    flips = hand_reversals(rows, np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride))
+    left, right = (float(x) for x in flips.sum(axis=0))
+    return (HandCheck(duration=duration, reversals=(left, right)),)
