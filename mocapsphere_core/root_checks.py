@@ -56,7 +56,7 @@ def travel_direction(channels: np.ndarray, lo: int = 0, hi: int | None = None) -
     return float(np.arctan2(part[:, ASIDE].mean(), part[:, AHEAD].mean())) if len(part) else 0.0
 
 
-def _window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def trailing_window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(back, count)`` per row: the first row of its trailing window of ``span`` rows (clipped at its
     motion's first row) and how many rows the window holds."""
     n = len(motion)
@@ -79,7 +79,7 @@ def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np
         ``(n,)`` float64 (fewer rows are summed at a motion's start).
     """
     csum = np.concatenate([[0.0], np.cumsum(np.asarray(values, np.float64))])  # csum[j + 1] = sum(values[:j + 1])
-    back, _ = _window(motion, span)
+    back, _ = trailing_window(motion, span)
     return csum[np.arange(len(motion)) + 1] - csum[back]
 
 

@@ -1,12 +1,13 @@
 """Checks over the query's duration that the verified method applies beside its DTW cost.
 
 A time-warped path compares frames; some differences only show over the whole query: how far the
-body turns and which way it travels (the body frame removes both, :mod:`..root_checks`), and how often
-a hand swings back and forth (:mod:`..oscillation`). Each check compares the query's value over its
-frame range with the same value over the library rows just before each row a path ends on (a window
-of the query's duration, never reaching into another motion), so a motion's result depends on its
-own rows and the query only (shards merge exactly). A check returns a penalty added to the path cost
-(the ranking) and whether the row fails it; a match whose best path fails is dropped.
+body turns and which way it travels (the body frame removes both, :mod:`..root_checks`), and what
+the hands do: which are raised, how often each swings back and forth (:mod:`..hand_activity`). Each
+check compares the query's value over its frame range with the same value over the library rows
+just before each row a path ends on (a window of the query's duration, never reaching into another
+motion), so a motion's result depends on its own rows and the query only (shards merge exactly). A
+check returns a penalty added to the path cost (the ranking) and whether the row fails it; a match
+whose best path fails is dropped.
 
 Which checks a query gets (:func:`query_checks`):
 
@@ -14,7 +15,8 @@ Which checks a query gets (:func:`query_checks`):
   ``CHECK_CONSISTENCY``): :class:`RootChecks` (travel direction within ``DIRECTION_TOLERANCE``; when
   the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``);
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
-  :class:`HandCheck` (each hand's sideways reversals within a factor ``exp(OSCILLATION_TOLERANCE)``).
+  :class:`HandCheck` (the same hands raised; each hand's sideways reversals within a factor
+  ``exp(OSCILLATION_TOLERANCE)``).
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
@@ -24,7 +26,8 @@ checks                              cmu           bandai1       bandai2
 none (previous default)             0.619 / 0.729 0.591 / 0.697 0.499 / 0.618
 heading                             0.616 / 0.728 0.591 / 0.697 0.603 / 0.726
 heading + direction                 0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
-heading + direction + hands (ships) see docs/quality.md
++ hand reversals                   0.661 / 0.731 0.613 / 0.711 0.683 / 0.775
++ hands raised (ships)              0.663 / 0.737 0.619 / 0.710 0.748 / 0.789
 =================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -33,8 +36,12 @@ direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614
 direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. Hand
 reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6: F1 cmu 0.652 / 0.662 / 0.661 / 0.657,
 bandai1 0.558 / 0.603 / 0.613 / 0.615, bandai2 0.579 / 0.678 / 0.683 / 0.680; a penalty weight on top
-changed nothing (0.5: 0.661 / 0.615 / 0.676), ``oscillation.MIN_SPEED`` 0.2 / 0.5 legs/s: 0.657 /
-0.607 / 0.671 and 0.674 / 0.611 / 0.649; counting vertical reversals too: 0.655 / 0.601 / 0.679.
+changed nothing (0.5: 0.661 / 0.615 / 0.676), ``hand_activity.MIN_SPEED`` 0.2 / 0.5 legs/s: 0.657 /
+0.607 / 0.671 and 0.674 / 0.611 / 0.649; counting vertical reversals too: 0.655 / 0.601 / 0.679; the
+hand check for travelling queries too: 0.648 / 0.589 / 0.647 (a walk's arm swing varies). Hands raised
+(``hand_activity.RAISED_HEIGHT`` / ``RAISED_FRACTION``; first values tried 0.2 / 0.1): height 0.15 /
+0.3: 0.669 / 0.618 / 0.748 and 0.652 / 0.607 / 0.748; fraction 0.05 / 0.2: 0.672 / 0.619 / 0.748 and
+0.652 / 0.623 / 0.748; for travelling queries too: 0.659 / 0.516 / 0.661.
 """
 
 from __future__ import annotations
@@ -44,10 +51,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..channels import weight_vector
-from ..oscillation import hand_reversals
+from ..hand_activity import RAISED_FRACTION, hand_reversals, wrist_raised
 from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
-                           trailing_heading_change, trailing_sum, travel_direction, turns,
-                           TRAVEL_SPEED)
+                           trailing_heading_change, trailing_sum, trailing_window, travel_direction,
+                           turns, TRAVEL_SPEED)
 
 CHECK_CONSISTENCY = 0.5
 HEADING_WEIGHT = 1.0
@@ -97,24 +104,31 @@ class RootChecks:
 
 @dataclass(frozen=True)
 class HandCheck:
-    """How often each hand reverses sideways over the query's frame range (:mod:`..oscillation`).
+    """What the hands do over the query's frame range (:mod:`..hand_activity`).
 
     Attributes:
         duration: seconds of the query's frame range.
-        reversals: ``(2,)`` left and right wrist reversals in it.
+        raised: ``(left, right)``: whether each hand is raised in it.
+        reversals: ``(left, right)`` sideways reversals of each wrist in it.
     """
 
     duration: float
+    raised: tuple[bool, bool]
     reversals: tuple[float, float]
 
     def compare(self, channels: np.ndarray, hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> tuple:
-        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when either hand's reversals over the
-        window ending there differ from the query's by more than the tolerance factor."""
+        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when, over the window ending there, a
+        different set of hands is raised or either hand's reversals differ from the query's by more
+        than the tolerance factor."""
         span = _span(self.duration, step)
+        _, count = trailing_window(motion, span)
+        up = np.stack([trailing_sum(c, motion, span) for c in wrist_raised(hands).T], axis=1)
+        raised = up >= RAISED_FRACTION * count[:, None]
         flips = hand_reversals(hands, motion, step)
-        counts = np.stack([trailing_sum(flips[:, k], motion, span) for k in range(2)], axis=1)
+        counts = np.stack([trailing_sum(c, motion, span) for c in flips.T], axis=1)
         ratio = np.abs(np.log((counts + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))).max(axis=1)
-        return np.zeros(len(motion)), ratio > OSCILLATION_TOLERANCE
+        off = (raised != np.asarray(self.raised)[None, :]).any(axis=1) | (ratio > OSCILLATION_TOLERANCE)
+        return np.zeros(len(motion)), off
 
 
 def query_checks(channels: np.ndarray, hands: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray,
@@ -132,5 +146,6 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, frame_range, frame_tim
                            heading=change if turns(change) else None),)
     rows = np.asarray(hands[lo:hi + 1:stride])
     flips = hand_reversals(rows, np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride))
-    left, right = (float(x) for x in flips.sum(axis=0))
-    return (HandCheck(duration=duration, reversals=(left, right)),)
+    up = wrist_raised(rows).mean(axis=0) >= RAISED_FRACTION
+    return (HandCheck(duration=duration, raised=(bool(up[0]), bool(up[1])),
+                      reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)

@@ -1,4 +1,4 @@
-"""Hand reversals (``oscillation.py``) and the verified method's hand check: known answers on
+"""Hand activity (``hand_activity.py``: raised, reversals) and the verified method's hand check: known answers on
 synthetic wrists, then the real waves and raises of bandai2."""
 
 from __future__ import annotations
@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from mocapsphere_core.methods.window_checks import HandCheck
-from mocapsphere_core.oscillation import hand_reversals
+from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
 
 
 def wrists(seconds, fps, swings_per_s=0.0, amplitude=0.3, tremble=0.0, seed=0):
@@ -44,10 +44,38 @@ def test_hand_check_flags_windows_whose_hands_swing_differently():
     wave, raise_ = wrists(3.0, fps, swings_per_s=2.0), wrists(3.0, fps)
     rows = np.concatenate([wave, raise_])
     motion = np.repeat([0, 1], len(wave))
-    check = HandCheck(duration=3.0, reversals=(11.0, 0.0))
+    check = HandCheck(duration=3.0, raised=(True, False), reversals=(11.0, 0.0))
     penalty, off = check.compare(np.zeros((len(rows), 4)), rows, motion, np.full(len(rows), 1 / fps))
     assert not off[len(wave) - 1] and off[-1]  # the whole wave passes, the still hand fails
     assert not penalty.any()
+    lowered = HandCheck(duration=3.0, raised=(False, False), reversals=(11.0, 0.0))
+    assert lowered.compare(np.zeros((len(rows), 4)), rows, motion, np.full(len(rows), 1 / fps))[1][len(wave) - 1]
+
+
+def test_raised_wrists():
+    h = wrists(1.0, 30)  # left wrist at y 0.7, right at -0.4
+    np.testing.assert_array_equal(wrist_raised(h)[0], [1.0, 0.0])
+
+
+def test_real_raises_keep_to_their_hands(bandai2):
+    from mocapsphere_core.evaluate import label_of, loo_query
+    from mocapsphere_core.query import run_query
+
+    index, labels = bandai2
+    wrong = {True: 0, False: 0}
+    for e in index.entries:
+        side = label_of(e.path, labels)
+        if not side.startswith("raise-up"):
+            continue
+        q, feats = loo_query(index, index.find(e.path), "verified")
+        result = run_query(index, q, clip_features=feats)
+        for checked in (True, False):
+            if not checked:
+                result.checks, result._found = (), (None, None)
+            wrong[checked] += sum(label_of(m.file, labels).startswith("raise-up") and label_of(m.file, labels) != side
+                                  for m in result.at_delta())
+    # 42 queries: raises of the other hand(s) are dropped (the raised-hands test)
+    assert wrong[True] < 0.2 * wrong[False], wrong
 
 
 def test_real_left_waves_no_longer_find_left_raises(bandai2):

@@ -1,0 +1,65 @@
+"""What each hand does over a window, from the ``hands`` frame array (``descriptors.py``: wrists
+relative to the root, in the body frame, in leg lengths), no file read: whether it is raised, and how
+often it swings back and forth.
+
+Why: a style (elderly, exhausted, active) moves the whole pose more than the gesture does, and a
+cover ball of radius 2.2 accepts any position of one arm, so raising the left hand, raising both and
+waving the left hand can all match one another. Two relational facts in the spirit of Muller and
+Roder's relational features tell them apart whatever the style:
+
+* **raised**: the wrist is above ``RAISED_HEIGHT`` (leg lengths above the root, along the spine) on
+  at least ``RAISED_FRACTION`` of the window. Measured over the LOO query windows (90th percentile of
+  wrist height): bandai2's raised hands 0.35-1.04, lowered ones -0.14..0.07; bandai1's bye/guide
+  raised hands 0.22-1.06;
+* **reversals**: the wrist's sideways velocity (body-frame OX) changes sign between two rows moving
+  faster than ``MIN_SPEED``, so the tremble of a hand held still does not count. bandai2's left-hand
+  waves reverse 3-9 times in their windows, raises 0-3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Sideways wrist speed (leg lengths per second) below which a row has no direction (held still).
+MIN_SPEED = 0.3
+#: A wrist this high above the root (leg lengths, body-frame OY) is raised...
+RAISED_HEIGHT = 0.2
+#: ...and a hand is raised in a window when its wrist is that high on at least this fraction of rows.
+RAISED_FRACTION = 0.1
+#: The ``hands`` columns of each wrist's height (left.y, right.y).
+HEIGHT = (1, 4)
+#: The body frame's axis of "sideways" in the ``hands`` columns (x of each wrist).
+SIDEWAYS = 0
+
+
+def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` float64: 1 on the rows where the left (column 0) or right (1) wrist's sideways
+    velocity reverses, else 0.
+
+    Args:
+        hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
+        motion: ``(n,)`` motion of each row; a velocity or reversal never spans two motions.
+        step: ``(n,)`` seconds between a row and the previous one of its motion.
+    """
+    h = np.asarray(hands, np.float64).reshape(len(hands), 2, 3)[:, :, SIDEWAYS]  # (n, 2)
+    n = len(h)
+    v = np.zeros((n, 2))
+    same = np.zeros(n, dtype=bool)
+    same[1:] = motion[1:] == motion[:-1]
+    v[1:] = (h[1:] - h[:-1]) / np.asarray(step, np.float64)[1:, None]
+    v[~same] = 0.0
+    sign = np.where(v > MIN_SPEED, 1, np.where(v < -MIN_SPEED, -1, 0))
+    out = np.zeros((n, 2))
+    for hand in range(2):  # two columns, each vectorised over rows
+        moving = np.flatnonzero(sign[:, hand])
+        if moving.size > 1:
+            flip = (sign[moving[1:], hand] != sign[moving[:-1], hand]) & (motion[moving[1:]] == motion[moving[:-1]])
+            out[moving[1:][flip], hand] = 1.0
+    return out
+
+
+def wrist_raised(hands: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` float64: 1 on the rows where the left (column 0) / right (1) wrist is above
+    ``RAISED_HEIGHT``, else 0 (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
+    h = np.asarray(hands, np.float64)
+    return (h[:, list(HEIGHT)] > RAISED_HEIGHT).astype(np.float64)
