@@ -31,7 +31,8 @@ heading + direction                 0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 =================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
-the heading check without the consistency gate costs cmu F1 0.600 (CMU's dances travel about);
+the heading check without the travel and consistency gate: cmu F1 0.607 (CMU's dances travel about),
+without its 180-degree limit 0.600;
 direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614 (dribble, whose
 direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. Hand
 reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6: F1 cmu 0.652 / 0.662 / 0.661 / 0.657,
