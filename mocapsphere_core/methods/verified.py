@@ -25,6 +25,12 @@ the query come first; the threshold-free ranking of every file (average precisio
 retrieved files in that order, then the others by their closest frame. Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
+**Checks over the query's duration** (:mod:`.window_checks`), beside the DTW cost, at every
+library row a path ends on: for a query that travels in one direction, which way it travels and how
+far it turns (a walk, a walk diagonally to the left, a walk turning a corner have the same poses);
+for any other query, how often each hand swings back and forth (a wave and a raise of the same hand
+reach the same places). A match whose best path fails a check is dropped.
+
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
 """
@@ -42,14 +48,12 @@ from ..radii import auto_radii
 from .base import QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
+from .window_checks import query_checks
+from ..root_checks import TRAVEL_SPEED
 
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
 DIRECTION_POWER = 2.0
-#: A query travels (and its direction consistency counts) from this mean root speed, in leg lengths
-#: per second: the shared sets' standing gestures (bow, wave, raise) stay below 0.15, the activities
-#: that move about (dance 0.5, climb 0.55, dribble 1.2, walks 1.0-1.6) above.
-TRAVEL_SPEED = 0.3
 #: Frames per second of the verification (library rows and template are strided to about this).
 VERIFY_HZ = 30.0
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
@@ -105,40 +109,71 @@ class VerifiedResult(RobustResult):
 
     method = NAME
 
-    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, **kwargs):
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (), **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
+        self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
+        self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
-        DTW over their rows, strided to about ``VERIFY_HZ``."""
+        DTW over their rows, strided to about ``VERIFY_HZ``, plus the checks' penalties."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
-        rows, motion = self._verify_rows(todo)
+        rows, motion, seconds = self._verify_rows(todo)
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        # Gathered once, straight into the DTW's layout (pad rows before each motion).
+        # Gathered once, straight into the DTW's layout (pad rows before each motion); the checks read
+        # the same rows without the pads.
         layout = motion_layout(motion)
         laid = rows[layout.source]
-        descriptor = _verify_columns(self.index.array("hands")[laid], self.index.array("channels")[laid],
-                                     self.verify_w)
-        cost = laid_out_dtw(self.template, descriptor, layout.pad_rows)  # (total,), inf on the pads
-        best = np.minimum.reduceat(cost, layout.run_starts).astype(np.float64)  # one run per motion
+        laid_hands, laid_channels = self.index.array("hands")[laid], self.index.array("channels")[laid]
+        cost = laid_out_dtw(self.template, _verify_columns(laid_hands, laid_channels, self.verify_w),
+                            layout.pad_rows)[layout.position].astype(np.float64)  # (n,) per row
+        off = np.zeros(len(rows), dtype=bool)
+        if self.checks:
+            row_hands, row_channels = laid_hands[layout.position], laid_channels[layout.position]
+            for check in self.checks:
+                penalty, bad = check.compare(row_channels, row_hands, motion, seconds)
+                cost += penalty
+                off |= bad
+        first_rows = layout.source[layout.run_starts]  # each motion's first row (its pads hold it)
         self.verified[todo] = np.inf  # motions with no row to verify
-        self.verified[motion[layout.source[layout.run_starts]]] = best  # a run's pads hold its first row
+        self.verified[motion[first_rows]] = np.minimum.reduceat(cost, first_rows)  # one run per motion
+        if self.checks:
+            # Each motion's best path end: the first row of its lowest cost.
+            order = np.lexsort((np.arange(len(cost)), cost, motion))
+            first = order[np.r_[True, motion[order][1:] != motion[order][:-1]]]
+            self.off_course[motion[first]] = off[first]
 
-    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(rows (n,) int64, motion (n,))``: the library rows verified for ``motions`` (from each one's
-        ``first_frame``, strided to about ``VERIFY_HZ``), motion by motion, and the motion of each."""
+    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rows (n,) int64, motion (n,), seconds (n,) float64)``: the library rows verified for
+        ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion by
+        motion, the motion of each and the seconds between it and the next."""
+        ft = self.index.frame_times()[motions]
         lo = self.starts[motions] + np.array([self.entries[i].first_frame for i in motions.tolist()], np.int64)
         hi = self.starts[motions + 1]
-        step = np.array([stride_for(t) for t in self.index.frame_times()[motions]], np.int64)
+        step = np.array([stride_for(t) for t in ft], np.int64)
         count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
         offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
-        return np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count)
+        return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
+                np.repeat(ft * step, count))
+
+    def filter_matches(self, delta, kinds, segs):
+        """Robust's rules, then drop the matches whose best path fails a check (:mod:`.window_checks`)."""
+        kinds, segs = super().filter_matches(delta, kinds, segs)
+        if not self.checks or not kinds.any():
+            return kinds, segs
+        self._verify(np.flatnonzero(kinds))
+        drop = (kinds > 0) & self.off_course
+        if drop.any():
+            kinds = np.where(drop, 0, kinds).astype(np.int8)
+            keep = ~drop[segs[0]]
+            segs = tuple(x[keep] for x in segs)
+        return kinds, segs
 
     def at_delta(self, delta=None):
         """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
@@ -187,7 +222,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw)
+                          template=template, verify_w=vw,
+                          checks=query_checks(ch, clip.array("hands"), (lo, hi), clip.frame_time, w, step))
 
 
 METHOD = register_method(Method(
