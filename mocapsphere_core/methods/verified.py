@@ -88,9 +88,13 @@ def verify_weights(stage1: np.ndarray) -> np.ndarray:
 
 
 def _verify_columns(hands: np.ndarray, channels: np.ndarray, cw: np.ndarray) -> np.ndarray:
-    """``(n, 10)`` float32 verification descriptor of rows: weighted hands and channels (``cw``)."""
-    return np.concatenate([np.asarray(hands, np.float32) * np.float32(VERIFY_HANDS),
-                           np.asarray(channels, np.float32) * cw[None, :]], axis=1)
+    """``(n, 10)`` float32 verification descriptor of rows: weighted hands and channels (``cw``),
+    written straight into one array (no concatenated temporaries)."""
+    hands, channels = np.asarray(hands), np.asarray(channels)
+    out = np.empty((len(hands), hands.shape[1] + channels.shape[1]), dtype=np.float32)
+    np.multiply(hands, np.float32(VERIFY_HANDS), out=out[:, :hands.shape[1]], casting="same_kind")
+    np.multiply(channels, cw[None, :], out=out[:, hands.shape[1]:], casting="same_kind")
+    return out
 
 
 def stride_for(frame_time: float) -> int:
@@ -144,9 +148,10 @@ class VerifiedResult(RobustResult):
         self.verified[todo] = np.inf  # motions with no row to verify
         self.verified[motion[first_rows]] = np.minimum.reduceat(cost, first_rows)  # one run per motion
         if self.checks:
-            # Each motion's best path end: the first row of its lowest cost.
-            order = np.lexsort((np.arange(len(cost)), cost, motion))
-            first = order[np.r_[True, motion[order][1:] != motion[order][:-1]]]
+            # Each motion's best path end: the first row of its lowest cost (one pass, no sort).
+            lowest = np.flatnonzero(cost == np.repeat(self.verified[motion[first_rows]], np.diff(
+                np.append(first_rows, len(cost)))))
+            first = lowest[np.searchsorted(lowest, first_rows)]
             self.off_course[motion[first]] = off[first]
 
     def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
