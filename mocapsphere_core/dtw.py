@@ -16,6 +16,8 @@ templates of different lengths and in the units of the rows.
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +32,8 @@ from .errors import MocapError
 BLOCK_ELEMENTS = 1 << 20
 #: Columns per block at most (the overlap of ``2 m`` columns is paid once per block).
 BLOCK_ROWS = 1 << 17
+#: With at least this many blocks per thread, blocks are spread over threads.
+THREAD_BLOCKS = 4
 #: Rows of ``inf`` cost laid before every motion: the longest step moves 2 rows, so 2 such rows
 #: keep every path inside one motion with no per-step test of "same motion" (measured at 4M frames:
 #: the two ``np.where`` masks and their ``inf`` fills were half of the recursion's passes).
@@ -136,16 +140,27 @@ def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None) -> np.ndarra
     cols = min(BLOCK_ROWS, max(reach, BLOCK_ELEMENTS // m))
     neg2, t2 = np.float32(-2.0) * q, np.einsum("ij,ij->i", q, q)
     width = min(total, cols + reach)
-    buffers = (np.empty(m * width, np.float32), np.empty(m * width, np.float32))
-    lines = np.empty((4, width), np.float32)
-    with blas.one_thread():  # a thin (m, d) x (d, n) product: BLAS threads only spin (blas.py)
-        for lo in range(0, total, cols):
-            a = max(0, lo - reach)
-            hi = min(total, lo + cols)
-            c = _costs(neg2, t2, padded[a:hi], w, buffers)
-            pads = pad_rows[(pad_rows >= a) & (pad_rows < hi)] - a
-            c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
-            out[lo:hi] = _dtw_block(c, lines)[lo - a:]
+    starts = list(range(0, total, cols))
+
+    def work(span: list[int]) -> None:
+        buffers = (np.empty(m * width, np.float32), np.empty(m * width, np.float32))
+        lines = np.empty((4, width), np.float32)
+        with blas.one_thread():  # a thin (m, d) x (d, n) product: BLAS threads only spin (blas.py)
+            for lo in span:  # loop over blocks; each block is independent of the others
+                a = max(0, lo - reach)
+                hi = min(total, lo + cols)
+                c = _costs(neg2, t2, padded[a:hi], w, buffers)
+                pads = pad_rows[(pad_rows >= a) & (pad_rows < hi)] - a
+                c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
+                out[lo:hi] = _dtw_block(c, lines)[lo - a:]
+
+    threads = min(os.cpu_count() or 1, len(starts) // THREAD_BLOCKS)
+    if threads <= 1:
+        work(starts)
+    else:  # numpy releases the GIL in the products and ufuncs; halves of the blocks per thread
+        with ThreadPoolExecutor(threads) as pool:
+            for _ in pool.map(work, [starts[i::threads] for i in range(threads)]):  # re-raises errors
+                pass
     out /= np.float32(m)
     return out
 
