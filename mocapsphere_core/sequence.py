@@ -50,9 +50,22 @@ def simplify_covered(rows, values, motion) -> tuple[np.ndarray, np.ndarray, np.n
     Returns:
         ``(values, starts, ends, motion)`` per simplified element, as :func:`simplify_many`.
     """
+    return simplify_runs(rows, rows, values, motion)
+
+
+def simplify_runs(starts, ends, values, motion) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`simplify_covered` given the covered rows as runs (the same answer, from far fewer items).
+
+    Args:
+        starts, ends: ``(r,)`` ascending first and last row of each run of covered rows of one pose in
+            one motion (a row is a run of 1: ``starts is ends``); values: ``(r,)`` their poses;
+            motion: ``(r,)`` their motions.
+    Returns:
+        ``(values, starts, ends, motion)`` per simplified element, as :func:`simplify_many`.
+    """
     # A new element starts where the pose changes or a new motion begins.
-    new = np.empty(rows.size, dtype=bool)
-    if rows.size:
+    new = np.empty(starts.size, dtype=bool)
+    if starts.size:
         new[0] = True
         np.not_equal(values[1:], values[:-1], out=new[1:])
         new[1:] |= motion[1:] != motion[:-1]
@@ -60,8 +73,8 @@ def simplify_covered(rows, values, motion) -> tuple[np.ndarray, np.ndarray, np.n
     last = np.empty_like(first)
     last[:-1] = first[1:] - 1
     if first.size:
-        last[-1] = rows.size - 1
-    return values[first], rows[first], rows[last], motion[first]
+        last[-1] = starts.size - 1
+    return values[first], starts[first], ends[last], motion[first]
 
 
 def simplify(labels) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -272,6 +272,7 @@ def test_radius_scale_multiplies_the_automatic_radii():
 def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows():
     # The per-delta pass finds runs on masks; the rule's plain statement (drop_short_runs over the
     # covered rows) must give the same rows, labels and motions on any input.
+    from mocapsphere_core.methods.base import motion_parity
     from mocapsphere_core.methods.robust import drop_short_runs
 
     rng = np.random.default_rng(0)
@@ -283,6 +284,7 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows()
         res.nearest = np.repeat(rng.integers(1, 4, n // 3 + 1), 3)[:n].astype(np.int16)
         res._row_motion = np.sort(rng.integers(0, 5, n)).astype(np.int32)
         res._min_run = rng.integers(1, 6, 5)
+        res._motion_parity = motion_parity(res._row_motion)
         res.delta = 1.0
         limit = float(rng.random() * 1.5)
         got = res.covered(limit)
@@ -290,3 +292,14 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows()
         want = drop_short_runs(rows, res.nearest[rows], res._row_motion[rows], res._min_run)
         for a, b in zip(got, want):
             np.testing.assert_array_equal(a, b)
+
+
+def test_motion_parity_flips_at_every_motion_change_even_across_empty_motions():
+    from mocapsphere_core.methods.base import motion_parity
+
+    row_motion = np.array([0, 0, 2, 2, 2, 3, 5, 5] + [6] * 300 + [7], np.int32)  # motions 1 and 4 empty
+    par = motion_parity(row_motion)
+    assert par.dtype == np.uint8 and par[:8].tolist() == [0, 0, 1, 1, 1, 0, 1, 1]
+    changes = np.flatnonzero(row_motion[1:] != row_motion[:-1]) + 1
+    np.testing.assert_array_equal(np.flatnonzero(par[1:] != par[:-1]) + 1, changes)  # past 256 motions' wrap too
+    assert motion_parity(np.zeros(0, np.int32)).size == 0

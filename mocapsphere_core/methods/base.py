@@ -16,7 +16,7 @@ import numpy as np
 from ..cover import check_delta, row_norms_sq
 from ..errors import MocapError
 from ..protocols import IndexLike
-from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_covered
+from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_runs
 
 SIMILAR = "similar"
 MAIN_SIMILAR = "main_similar"
@@ -122,18 +122,66 @@ def invalid_rows(index) -> np.ndarray:
     return index.derived("invalid_rows", lambda: np.flatnonzero(~index.row_tables()[0]))
 
 
+def motion_parity(row_motion: np.ndarray) -> np.ndarray:
+    """``(n,)`` uint8 0/1, flipping at every row whose motion differs from the previous row's: two
+    adjacent rows of different motions always differ (empty motions skipped), a threshold pass can
+    find motion boundaries in one byte per row instead of comparing ``(n,)`` int32 motions."""
+    flips = np.empty(row_motion.size, dtype=bool)
+    if row_motion.size:
+        flips[0] = False
+        np.not_equal(row_motion[1:], row_motion[:-1], out=flips[1:])
+    out = np.cumsum(flips, dtype=np.uint8)  # wraps modulo 256: the parity stays exact
+    out &= 1
+    return out
+
+
+def index_motion_parity(index) -> np.ndarray:
+    """:func:`motion_parity` of the index's rows, computed once per index object."""
+    return index.derived("motion_parity", lambda: motion_parity(index.row_tables()[1]))
+
+
+def run_rows(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """``(sum(ends - starts + 1),)`` int64: every row of the runs ``[starts[i], ends[i]]``, in order."""
+    length = ends - starts + 1
+    return np.arange(int(length.sum()), dtype=np.int64) + np.repeat(starts - (np.cumsum(length) - length), length)
+
+
 @dataclass
 class _Pass:
-    """One delta's threshold pass over the whole index (global rows): ``rows (c,)`` covered rows and
-    ``labels (c,)`` their poses; per simplified element ``(e,)``: ``values``, ``starts``, ``ends``,
-    ``motion``."""
+    """One delta's threshold pass over the whole index (global rows). The covered rows come as runs
+    ``(r,)``: ``run_starts``, ``run_ends`` (inclusive, ascending, never across motions), their poses
+    ``run_labels`` and motions ``run_motion`` (``unit``: every run is one row, ``run_ends`` is
+    ``run_starts``). Per simplified element ``(e,)``: ``values``, ``starts``, ``ends``, ``motion``."""
 
-    rows: np.ndarray
-    labels: np.ndarray
+    run_starts: np.ndarray
+    run_ends: np.ndarray
+    run_labels: np.ndarray
+    run_motion: np.ndarray
+    unit: bool
     values: np.ndarray
     starts: np.ndarray
     ends: np.ndarray
     motion: np.ndarray
+
+    def rows_of(self, sel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(rows (c,), labels (c,), length (k,))``: the covered rows of the runs ``sel`` (an index
+        array or slice of ``k`` runs) in order, their poses and each run's row count."""
+        starts, labels = self.run_starts[sel], self.run_labels[sel]
+        if self.unit:
+            return starts, labels, np.ones(starts.size, dtype=np.int64)
+        ends = self.run_ends[sel]
+        length = ends - starts + 1
+        return run_rows(starts, ends), np.repeat(labels, length), length
+
+    @cached_property
+    def rows(self) -> np.ndarray:
+        """``(c,)`` every covered row, ascending."""
+        return self.rows_of(slice(None))[0]
+
+    @cached_property
+    def labels(self) -> np.ndarray:
+        """``(c,)`` the pose of every covered row (:attr:`rows`)."""
+        return self.rows_of(slice(None))[1]
 
 
 class CoverResult:
@@ -171,6 +219,14 @@ class CoverResult:
         """``(rows (c,) int64 sorted, labels (c,) int16 >= 1)``: the covered rows at ``delta``; a method
         that has gathered their motions already may return ``(rows, labels, motion (c,))``."""
         raise NotImplementedError
+
+    def covered_runs(self, delta: float) -> tuple:
+        """``(starts (r,), ends (r,), labels (r,), motion (r,))``: the covered rows at ``delta`` as
+        ascending runs of one pose in one motion (``ends`` inclusive). Default: :meth:`covered`, each
+        row a run of its own (``ends is starts``); a method that finds runs directly overrides this."""
+        out = self.covered(delta)
+        rows, labels = out[0], out[1]
+        return rows, rows, labels, out[2] if len(out) > 2 else self._row_motion[rows]
 
     def closeness(self, delta: float, rows: np.ndarray, labels: np.ndarray) -> np.ndarray:
         """``(c,)`` float64 closeness of covered rows (1 = on a centre, 0 = on the threshold)."""
@@ -215,11 +271,20 @@ class CoverResult:
     def _pass(self, delta: float) -> _Pass:
         """The one threshold pass at ``delta`` (cached for the last delta)."""
         if self._pass_cache[0] != delta:
-            out = self.covered(delta)
-            rows, labels = out[0], out[1]
-            values, rs, re_, motion = simplify_covered(rows, labels, out[2] if len(out) > 2 else self._row_motion[rows])
-            self._pass_cache = (delta, _Pass(rows, labels, values, rs, re_, motion))
+            starts, ends, labels, motion = self.covered_runs(delta)
+            ps = _Pass(starts, ends, labels, motion, ends is starts, *simplify_runs(starts, ends, labels, motion))
+            self._pass_cache = (delta, ps)
         return self._pass_cache[1]
+
+    def covered_counts(self, delta=None) -> np.ndarray:
+        """``(motions,)`` int64: the number of covered rows of each motion at ``delta``."""
+        ps = self._pass(self._delta(delta))
+        k = np.searchsorted(ps.run_starts, self.starts)  # runs are sorted: run counts per motion
+        if ps.unit:
+            return np.diff(k)
+        total = np.zeros(ps.run_starts.size + 1, dtype=np.int64)
+        np.cumsum(ps.run_ends - ps.run_starts + 1, out=total[1:])
+        return np.diff(total[k])
 
     def labels(self, delta=None) -> np.ndarray:
         """``(total_frames,)`` int16 cover labels of the whole index at ``delta``."""
@@ -232,9 +297,10 @@ class CoverResult:
         """``(frames,)`` int16 cover labels of one motion (for the app's cover strip)."""
         ps = self._pass(self._delta(delta))
         lo, hi = int(self.starts[entry_index]), int(self.starts[entry_index + 1])
-        a, b = np.searchsorted(ps.rows, [lo, hi])
+        a, b = np.searchsorted(ps.run_starts, [lo, hi])
+        rows, labels, _ = ps.rows_of(slice(int(a), int(b)))
         out = np.zeros(hi - lo, dtype=np.int16)
-        out[ps.rows[a:b] - lo] = ps.labels[a:b]
+        out[rows - lo] = labels
         return out
 
     def sequence_for(self, entry_index: int, delta=None):
@@ -286,15 +352,18 @@ class CoverResult:
         new = np.ones(seg_s.size, dtype=bool)
         new[1:] = seg_s[1:] > reach[:-1]
         first = np.flatnonzero(new)
-        a = np.searchsorted(ps.rows, seg_s[first], side="left")
-        b = np.searchsorted(ps.rows, np.maximum.reduceat(seg_e, first), side="right")
+        # Segments start and end on run bounds (elements are runs merged), so the runs inside a merged
+        # segment are those starting at or after its start and ending at or before its end.
+        a = np.searchsorted(ps.run_starts, seg_s[first], side="left")
+        b = np.searchsorted(ps.run_ends, np.maximum.reduceat(seg_e, first), side="right")
         # The covered rows inside the merged segments, summed per motion by bincount (in row order):
         # a motion's score depends on its own rows only, never on where it sits in the library (a
         # prefix sum over the library did), so a shard scores it exactly as the whole library does.
         size = b - a
         pos = np.arange(int(size.sum())) + np.repeat(a - (np.cumsum(size) - size), size)
-        owner = np.repeat(seg_m[first], size)
-        total = np.bincount(owner, weights=self.closeness(delta, ps.rows[pos], ps.labels[pos]), minlength=n)
+        rows, labels, length = ps.rows_of(pos)
+        owner = np.repeat(np.repeat(seg_m[first], size), length) if not ps.unit else np.repeat(seg_m[first], size)
+        total = np.bincount(owner, weights=self.closeness(delta, rows, labels), minlength=n)
         count = np.bincount(owner, minlength=n)
         return self.score_factor(kinds) * np.where(count > 0, total / np.maximum(count, 1), 0.0)
 

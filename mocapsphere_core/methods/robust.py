@@ -33,7 +33,7 @@ from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
 from ..protocols import IndexLike
-from .base import CoverResult, QueryClip, features_row_sq, invalid_rows
+from .base import CoverResult, QueryClip, features_row_sq, index_motion_parity, invalid_rows, run_rows
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -123,6 +123,7 @@ class RobustResult(CoverResult):
         self.clip_nearest, self.clip_relative = clip_nearest, clip_relative
         self._clip_min_run = int(min_run_frames(clip_frame_time))
         self._min_run = index.derived("robust_min_run", lambda: min_run_frames(index.frame_times()))
+        self._motion_parity = index_motion_parity(index)
         self._valid_count = index.derived("valid_count", lambda: np.diff(self.starts) - np.minimum(
             np.array([e.first_frame for e in self.entries], np.int64), np.diff(self.starts)))
 
@@ -134,29 +135,44 @@ class RobustResult(CoverResult):
         return np.float32(delta / self.delta)
 
     @cached_property
-    def _new_stretch(self) -> np.ndarray:
-        """``(total_frames,)`` bool, threshold-free: True where a row's nearest pose or motion differs
-        from the previous row's (a covered run cannot continue there)."""
-        out = np.ones(self.nearest.size, dtype=bool)
-        np.not_equal(self.nearest[1:], self.nearest[:-1], out=out[1:])
-        out[1:] |= self._row_motion[1:] != self._row_motion[:-1]
-        return out
+    def _run_key(self) -> np.ndarray:
+        """``(total_frames,)`` unsigned, threshold-free: ``2 * nearest + motion parity``, never 0 on a
+        row that can be covered; it changes wherever a covered run cannot continue (a new pose, a new
+        motion), so a threshold pass finds runs with one comparison of neighbours."""
+        key = self.nearest.astype(np.uint8 if self.nearest.size == 0 or int(self.nearest.max()) < 127
+                                  else np.uint32)
+        key <<= 1
+        key |= self._motion_parity
+        return key
+
+    def covered_runs(self, delta):
+        # Rule 2 on runs found in whole-index byte arrays: ``mask * key`` is 0 off the cover and
+        # changes value exactly where a run starts or ends (a gap, a new pose, a new motion), so one
+        # comparison of neighbours and one flatnonzero give every run (at 4M frames ~10x fewer items
+        # than the 1-30% covered rows, whose per-row masks and gathers were most of a re-threshold);
+        # runs shorter than their motion's minimum are dropped.
+        n = self.relative.size
+        if n == 0:
+            empty = np.zeros(0, np.int64)
+            return empty, empty.copy(), self.nearest[:0], self._row_motion[:0]
+        value = np.multiply(self.relative <= self._limit(delta), self._run_key)
+        change = np.flatnonzero(value[1:] != value[:-1])
+        bounds = np.empty(change.size + 2, dtype=np.int64)  # first row of every constant stretch, then n
+        bounds[0], bounds[-1] = 0, n
+        np.add(change, 1, out=bounds[1:-1])
+        inside = np.flatnonzero(value[bounds[:-1]])
+        starts, ends = bounds[inside], bounds[inside + 1] - 1
+        motion = self._row_motion[starts]
+        keep = ends - starts + 1 >= self._min_run[motion]
+        if not keep.all():
+            starts, ends, motion = starts[keep], ends[keep], motion[keep]
+        return starts, ends, self.nearest[starts], motion
 
     def covered(self, delta):
-        # Rule 2 on the covered rows only (at 4M frames 1-30% of the rows; the whole-index masks for
-        # run starts and ends it replaces were most of a re-threshold): a run breaks at a gap in the
-        # rows or a new pose stretch, and runs shorter than their motion's minimum are dropped.
-        rows = np.flatnonzero(self.relative <= self._limit(delta))
-        if rows.size:
-            brk = self._new_stretch[rows]
-            brk[0] = True
-            brk[1:] |= rows[1:] - rows[:-1] != 1
-            first = np.flatnonzero(brk)
-            length = np.diff(np.append(first, rows.size))
-            short = length < self._min_run[self._row_motion[rows[first]]]
-            if short.any():
-                rows = rows[np.repeat(~short, length)]
-        return rows, self.nearest[rows], self._row_motion[rows]
+        """``(rows, labels, motion)`` of every covered row (:meth:`covered_runs`, row by row)."""
+        starts, ends, labels, motion = self.covered_runs(delta)
+        length = ends - starts + 1
+        return run_rows(starts, ends), np.repeat(labels, length), np.repeat(motion, length)
 
     def closeness(self, delta, rows, labels):
         return 1.0 - self.relative[rows].astype(np.float64) / float(self._limit(delta))
@@ -169,9 +185,7 @@ class RobustResult(CoverResult):
 
     def coverage(self, delta=None) -> np.ndarray:
         """``(motions,)`` fraction of each motion's valid frames with a non-zero robust label."""
-        rows = self._pass(self._delta(delta)).rows
-        inside = np.diff(np.searchsorted(rows, self.starts))  # rows are sorted: counts per motion
-        return inside / np.maximum(self._valid_count, 1)
+        return self.covered_counts(delta) / np.maximum(self._valid_count, 1)
 
     def clip_coverage(self, delta=None) -> float:
         """The query clip's own covered fraction (rule 6), or 0 when the clip's frames are unknown."""
