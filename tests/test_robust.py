@@ -297,9 +297,11 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows()
 def test_motion_parity_flips_at_every_motion_change_even_across_empty_motions():
     from mocapsphere_core.methods.base import motion_parity
 
-    row_motion = np.array([0, 0, 2, 2, 2, 3, 5, 5] + [6] * 300 + [7], np.int32)  # motions 1 and 4 empty
+    row_motion = np.array([0, 0, 2, 2, 2, 3, 5, 5, 6], np.int32)  # motions 1 and 4 empty
     par = motion_parity(row_motion)
-    assert par.dtype == np.uint8 and par[:8].tolist() == [0, 0, 1, 1, 1, 0, 1, 1]
-    changes = np.flatnonzero(row_motion[1:] != row_motion[:-1]) + 1
-    np.testing.assert_array_equal(np.flatnonzero(par[1:] != par[:-1]) + 1, changes)  # past 256 motions' wrap too
+    assert par.dtype == np.uint8 and par.tolist() == [0, 0, 1, 1, 1, 0, 1, 1, 0]
+    many = np.repeat(np.arange(0, 1200, 2, dtype=np.int32), 3)  # 600 motions: past the uint8 wrap
+    par = motion_parity(many)
+    changes = np.flatnonzero(many[1:] != many[:-1]) + 1
+    np.testing.assert_array_equal(np.flatnonzero(par[1:] != par[:-1]) + 1, changes)
     assert motion_parity(np.zeros(0, np.int32)).size == 0
