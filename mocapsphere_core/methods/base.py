@@ -362,9 +362,14 @@ class CoverResult:
         size = b - a
         pos = np.arange(int(size.sum())) + np.repeat(a - (np.cumsum(size) - size), size)
         rows, labels, length = ps.rows_of(pos)
-        owner = np.repeat(np.repeat(seg_m[first], size), length) if not ps.unit else np.repeat(seg_m[first], size)
+        if not ps.unit:  # rows per merged segment
+            total_len = np.zeros(pos.size + 1, dtype=np.int64)
+            np.cumsum(length, out=total_len[1:])
+            ends = np.cumsum(size)
+            size = total_len[ends] - total_len[ends - size]
+        owner = np.repeat(seg_m[first], size)
         total = np.bincount(owner, weights=self.closeness(delta, rows, labels), minlength=n)
-        count = np.bincount(owner, minlength=n)
+        count = np.bincount(seg_m[first], weights=size, minlength=n)  # integers, exact in float64
         return self.score_factor(kinds) * np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
     def at_delta(self, delta=None) -> list[Match]:
@@ -379,10 +384,11 @@ class CoverResult:
         hi = np.searchsorted(seg_m, matched, side="right").tolist()
         base = self.starts[seg_m] if seg_m.size else np.zeros(0, np.int64)
         local = np.stack([seg_s - base, seg_e - base], axis=1).tolist()
-        kind_names = [KIND_NAMES[int(k)] for k in kinds[matched]]
-        scores = score[matched].tolist()
-        matches = [Match(file=self.files[i], entry=i, match=kind_names[j], score=scores[j],
-                         segments=local[lo[j]:hi[j]]) for j, i in enumerate(matched.tolist())]
+        entries = matched.tolist()
+        names = [KIND_NAMES[k] for k in kinds[matched].tolist()]
+        files = [self.files[i] for i in entries]
+        segments = [local[a:b] for a, b in zip(lo, hi)]
+        matches = list(map(Match, files, entries, names, score[matched].tolist(), segments))  # positional: 2x faster
         matches.sort(key=self.sort_key)
         return matches
 

@@ -160,13 +160,15 @@ class RobustResult(CoverResult):
         bounds = np.empty(change.size + 2, dtype=np.int64)  # first row of every constant stretch, then n
         bounds[0], bounds[-1] = 0, n
         np.add(change, 1, out=bounds[1:-1])
-        inside = np.flatnonzero(value[bounds[:-1]])
+        at = value[bounds[:-1]]
+        inside = np.flatnonzero(at)
         starts, ends = bounds[inside], bounds[inside + 1] - 1
+        labels = (at[inside] >> 1).astype(self.nearest.dtype)  # the key holds the pose: no gather
         motion = self._row_motion[starts]
         keep = ends - starts + 1 >= self._min_run[motion]
         if not keep.all():
-            starts, ends, motion = starts[keep], ends[keep], motion[keep]
-        return starts, ends, self.nearest[starts], motion
+            starts, ends, labels, motion = starts[keep], ends[keep], labels[keep], motion[keep]
+        return starts, ends, labels, motion
 
     def covered(self, delta):
         """``(rows, labels, motion)`` of every covered row (:meth:`covered_runs`, row by row)."""
