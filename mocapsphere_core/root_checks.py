@@ -68,31 +68,39 @@ def trailing_window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, n
     return back, j + 1 - back
 
 
-def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
+                 back: np.ndarray | None = None) -> np.ndarray:
     """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.
 
     Args:
         values: ``(n,)`` per-row values, motions laid end to end (rows of one motion adjacent).
         motion: ``(n,)`` motion of each row.
         span: ``(n,)`` int rows to look back per row (``>= 1``), e.g. the query's duration in rows.
+        back: :func:`trailing_window`'s ``back`` of ``(motion, span)`` when the caller has it (several
+            sums over one window).
     Returns:
         ``(n,)`` float64 (fewer rows are summed at a motion's start).
     """
     csum = np.concatenate([[0.0], np.cumsum(np.asarray(values, np.float64))])  # csum[j + 1] = sum(values[:j + 1])
-    back, _ = trailing_window(motion, span)
-    return csum[np.arange(len(motion)) + 1] - csum[back]
+    if back is None:
+        back, _ = trailing_window(motion, span)
+    return csum[1:] - csum[back]
 
 
-def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarray, span: np.ndarray,
+                            back: np.ndarray | None = None) -> np.ndarray:
     """``(n,)`` radians: heading change over the ``span`` rows ending at each row (``turn`` in rad/s,
-    ``step`` the seconds each row stands for: frame time x stride)."""
-    return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span)
+    ``step`` the seconds each row stands for: frame time x stride; ``back`` as :func:`trailing_sum`)."""
+    return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span, back)
 
 
-def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray, span: np.ndarray) -> np.ndarray:
+def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray, span: np.ndarray,
+                       back: np.ndarray | None = None) -> np.ndarray:
     """``(n,)`` radians: mean travel direction (:func:`travel_direction`) over the ``span`` rows ending
-    at each row."""
-    return np.arctan2(trailing_sum(aside, motion, span), trailing_sum(ahead, motion, span))
+    at each row (``back`` as :func:`trailing_sum`)."""
+    if back is None:
+        back, _ = trailing_window(motion, span)
+    return np.arctan2(trailing_sum(aside, motion, span, back), trailing_sum(ahead, motion, span, back))
 
 
 def angle_between(a: np.ndarray, b: float) -> np.ndarray:

@@ -54,7 +54,7 @@ import numpy as np
 from ..channels import weight_vector
 from ..hand_activity import RAISED_FRACTION, hand_reversals, wrist_raised
 from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
-                           trailing_heading_change, trailing_sum, trailing_window, travel_direction,
+                           trailing_heading_change, trailing_window, travel_direction,
                            turns, TRAVEL_SPEED)
 
 CHECK_CONSISTENCY = 0.5
@@ -92,11 +92,13 @@ class RootChecks:
         end, ``step`` seconds per row): the cost a path ending at each row gains, and whether it fails."""
         channels = np.asarray(channels, np.float64)
         span = _span(self.duration, step)
-        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span), self.direction)
+        back, _ = trailing_window(motion, span)  # one window for every sum below
+        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back),
+                              self.direction)
         penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
         off = angle > DIRECTION_TOLERANCE
         if self.heading is not None:
-            change = trailing_heading_change(channels[:, TURN], step, motion, span)
+            change = trailing_heading_change(channels[:, TURN], step, motion, span, back)
             mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
             penalty = penalty + HEADING_WEIGHT * mismatch
             off |= mismatch > HEADING_TOLERANCE
@@ -122,14 +124,31 @@ class HandCheck:
         different set of hands is raised or either hand's reversals differ from the query's by more
         than the tolerance factor."""
         span = _span(self.duration, step)
-        _, count = trailing_window(motion, span)
-        up = np.stack([trailing_sum(c, motion, span) for c in wrist_raised(hands).T], axis=1)
+        back, count = trailing_window(motion, span)  # one window for both counts
+        up = _window_count(wrist_raised(hands), back)
         raised = up >= RAISED_FRACTION * count[:, None]
-        flips = hand_reversals(hands, motion, step)
-        counts = np.stack([trailing_sum(c, motion, span) for c in flips.T], axis=1)
-        ratio = np.abs(np.log((counts + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))).max(axis=1)
-        off = (raised != np.asarray(self.raised)[None, :]).any(axis=1) | (ratio > OSCILLATION_TOLERANCE)
+        counts = _window_count(hand_reversals(hands, motion, step), back)
+        # |log((count + 1) / (query's + 1))| > tolerance, per hand, looked up by count (whole numbers
+        # up to the window's length: one log per distinct count, not per row).
+        grid = np.arange(int(counts.max()) + 1 if counts.size else 1, dtype=np.float64)[:, None]
+        far = np.abs(np.log((grid + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))) > OSCILLATION_TOLERANCE
+        off = far[counts[:, 0], 0] | far[counts[:, 1], 1]
+        off |= raised[:, 0] != self.raised[0]
+        off |= raised[:, 1] != self.raised[1]
         return np.zeros(len(motion)), off
+
+
+def _window_count(flags: np.ndarray, back: np.ndarray) -> np.ndarray:
+    """``(n, k)`` int64: how many of the 0/1 ``flags (n, k)`` are set over each row's trailing window
+    (:func:`..root_checks.trailing_window`'s ``back``), counted in integers (the float sums it
+    replaces were whole numbers too)."""
+    n = len(flags)
+    out = np.empty((n, flags.shape[1]), dtype=np.int64)
+    total = np.zeros(n + 1, dtype=np.int32 if n < 2 ** 31 else np.int64)
+    for k in range(flags.shape[1]):  # a few columns, each 1-D (2x faster than one (n, k) cumsum)
+        np.cumsum(flags[:, k] != 0, dtype=total.dtype, out=total[1:])
+        np.subtract(total[1:], total[back], out=out[:, k])
+    return out
 
 
 def query_checks(channels: np.ndarray, hands: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray,
