@@ -269,12 +269,16 @@ def test_radius_scale_multiplies_the_automatic_radii():
     assert isinstance(res, RobustResult) and res.delta == pytest.approx(0.7 * auto.delta)
 
 
-def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows():
-    # The per-delta pass finds runs on masks; the rule's plain statement (drop_short_runs over the
-    # covered rows) must give the same rows, labels and motions on any input.
+@pytest.mark.parametrize("block", [7, 1 << 16])
+def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(monkeypatch, block):
+    # The per-delta pass finds runs on masks, block by block (a run may cross a block); the rule's
+    # plain statement (drop_short_runs over the covered rows) must give the same rows, labels and
+    # motions on any input.
+    from mocapsphere_core.methods import robust
     from mocapsphere_core.methods.base import motion_parity
     from mocapsphere_core.methods.robust import drop_short_runs
 
+    monkeypatch.setattr(robust, "CHANGE_BLOCK", block)
     rng = np.random.default_rng(0)
     for _ in range(60):
         n = int(rng.integers(1, 300))

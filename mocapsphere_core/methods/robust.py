@@ -99,6 +99,36 @@ def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, mi
     return rows[keep], labels[keep], groups[keep]
 
 
+#: Rows per block of :func:`value_changes` (its temporaries stay in the L2 cache).
+CHANGE_BLOCK = 1 << 16
+
+
+def value_changes(relative: np.ndarray, limit, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows (k,) int64, values (k,))``: where ``value = (relative <= limit) * key`` differs from the
+    previous row's (the row before row 0 counts as 0), and the value there.
+
+    With ``key`` = ``2 * pose + motion parity`` (never 0), value is 0 off the cover and changes exactly
+    where a covered run starts or ends (a gap, a new pose, a new motion): the rows with a non-zero
+    value are the run starts, each run ending before the next change. One pass over ``relative``
+    ``(n,)`` float32 and ``key`` ``(n,)``, block by block."""
+    n = relative.size
+    size = min(n, CHANGE_BLOCK)
+    mask = np.empty(size, dtype=bool)
+    value = np.zeros(size + 1, dtype=key.dtype)  # value[0]: the previous block's last value
+    change = np.empty(size, dtype=bool)
+    rows, values = [np.zeros(0, np.int64)], [np.zeros(0, key.dtype)]
+    for a in range(0, n, CHANGE_BLOCK):  # loop over blocks, each vectorised
+        k = min(n, a + CHANGE_BLOCK) - a
+        np.less_equal(relative[a:a + k], limit, out=mask[:k])
+        np.multiply(mask[:k], key[a:a + k], out=value[1:k + 1])
+        np.not_equal(value[1:k + 1], value[:k], out=change[:k])
+        at = np.flatnonzero(change[:k])
+        rows.append(at + a)
+        values.append(value[1:][at])
+        value[0] = value[k]
+    return np.concatenate(rows), np.concatenate(values)
+
+
 class RobustResult(CoverResult):
     """The robust method over one index.
 
@@ -146,23 +176,16 @@ class RobustResult(CoverResult):
         return key
 
     def covered_runs(self, delta):
-        # Rule 2 on runs found in whole-index byte arrays: ``mask * key`` is 0 off the cover and
-        # changes value exactly where a run starts or ends (a gap, a new pose, a new motion), so one
-        # comparison of neighbours and one flatnonzero give every run (at 4M frames ~10x fewer items
-        # than the 1-30% covered rows, whose per-row masks and gathers were most of a re-threshold);
-        # runs shorter than their motion's minimum are dropped.
+        # Rule 2 on runs found in whole-index byte arrays (:func:`value_changes`), at 4M frames ~10x
+        # fewer items than the 1-30% covered rows, whose per-row masks and gathers were most of a
+        # re-threshold; runs shorter than their motion's minimum are dropped.
         n = self.relative.size
-        if n == 0:
-            empty = np.zeros(0, np.int64)
-            return empty, empty.copy(), self.nearest[:0], self._row_motion[:0]
-        value = np.multiply(self.relative <= self._limit(delta), self._run_key)
-        change = np.flatnonzero(value[1:] != value[:-1])
-        bounds = np.empty(change.size + 2, dtype=np.int64)  # first row of every constant stretch, then n
-        bounds[0], bounds[-1] = 0, n
-        np.add(change, 1, out=bounds[1:-1])
-        at = value[bounds[:-1]]
+        bounds, at = value_changes(self.relative, self._limit(delta), self._run_key)
         inside = np.flatnonzero(at)
-        starts, ends = bounds[inside], bounds[inside + 1] - 1
+        after = np.empty(bounds.size, dtype=np.int64)  # the next change after each, or n
+        after[:-1] = bounds[1:]
+        after[-1:] = n
+        starts, ends = bounds[inside], after[inside] - 1
         labels = (at[inside] >> 1).astype(self.nearest.dtype)  # the key holds the pose: no gather
         motion = self._row_motion[starts]
         keep = ends - starts + 1 >= self._min_run[motion]
