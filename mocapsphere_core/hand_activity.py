@@ -63,5 +63,5 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
 def wrist_raised(hands: np.ndarray) -> np.ndarray:
     """``(n, 2)`` float64: 1 on the rows where the left (column 0) / right (1) wrist is above
     ``RAISED_HEIGHT``, else 0 (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
-    h = np.asarray(hands, np.float64)
-    return (h[:, list(HEIGHT)] > RAISED_HEIGHT).astype(np.float64)
+    h = np.asarray(np.asarray(hands)[:, list(HEIGHT)], np.float64)  # only the two heights in float64
+    return (h > RAISED_HEIGHT).astype(np.float64)
