@@ -361,8 +361,10 @@ class CoverResult:
         # prefix sum over the library did), so a shard scores it exactly as the whole library does.
         size = b - a
         pos = np.arange(int(size.sum())) + np.repeat(a - (np.cumsum(size) - size), size)
-        rows, labels, length = ps.rows_of(pos)
-        if not ps.unit:  # rows per merged segment
+        if ps.unit:  # every run one row (the paper method)
+            rows, labels = ps.run_starts[pos], ps.run_labels[pos]
+        else:  # rows per merged segment
+            rows, labels, length = ps.rows_of(pos)
             total_len = np.zeros(pos.size + 1, dtype=np.int64)
             np.cumsum(length, out=total_len[1:])
             ends = np.cumsum(size)
