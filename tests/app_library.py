@@ -1,10 +1,13 @@
 """A real library for the app's state tests: the bundled CMU sample (12 labelled clips, real core, real
 files) copied next to one broken file, and a :class:`BrowserState` on it whose query engine counts its
-runs (the real ``run_query`` underneath)."""
+runs (the real ``run_query`` underneath). The fixtures ``library`` and ``state`` (that library, and a
+state on it) are shared through tests/conftest.py; a test module's own ``library`` fixture overrides it."""
 
 from __future__ import annotations
 
 from pathlib import Path
+
+import pytest
 
 from mocapsphere_core.sample import copy_sample
 
@@ -44,3 +47,13 @@ def walk_query(state, poses=WALK_POSES) -> None:
     assert state.select_path(WALK)
     for f in poses:
         state.mark_new_pose(f)
+
+
+@pytest.fixture
+def library(tmp_path):
+    return sample_library(tmp_path / "lib")
+
+
+@pytest.fixture
+def state(library, tmp_path):
+    return counted_state(library, tmp_path / "cache" / "autosave.json")

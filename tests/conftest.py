@@ -19,6 +19,8 @@ SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 # Test helpers such as tests/synthetic.py import as top-level modules from any working directory.
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from app_library import library, state  # noqa: E402,F401  (the app tests' real library and state)
+
 
 def _need(path: Path) -> Path:
     if not path.is_dir():

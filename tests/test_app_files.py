@@ -13,7 +13,7 @@ import pytest
 from app.panels.dialogs import complete_path, native_available
 from app.state.outputs import next_free, output_dir
 from app.state.recent import last_folder, recent_folders, remember_library, remembered_options
-from app_library import WALK, counted_state, sample_library
+from app_library import WALK, sample_library
 
 
 def test_tab_completion_extends_to_the_common_prefix_and_marks_folders(tmp_path):
@@ -107,16 +107,6 @@ def test_a_second_process_without_a_folder_reopens_the_last_one(tmp_path, tmp_ca
     browser([{"select": "walk_03_02.bvh.gz"}, {"mark": 18}, {"save_query": str(saved)}])  # no DATA_DIR
     assert json.loads(saved.read_text())["clip"] == "walk_03_02.bvh.gz"  # a file of A: A was opened
     assert {p.name for p in tmp_cache.iterdir() if p.is_file()} == {"libraries.json"}
-
-
-@pytest.fixture
-def library(tmp_path):
-    return sample_library(tmp_path / "lib")
-
-
-@pytest.fixture
-def state(library, tmp_path):
-    return counted_state(library, tmp_path / "cache" / "autosave.json")
 
 
 def test_drops_open_folders_select_motions_and_load_queries(state, library, tmp_path):

@@ -11,7 +11,7 @@ import pytest
 from app.clock import PlaybackClock, SharedClock, loop_frame
 from app.state import (BrowserState, best_f1_delta, cluster_key_poses, prf, suggest_delta_from_poses,
                        suggest_key_poses)
-from app_library import WALK, WALK_POSES, counted_state, sample_library, walk_query
+from app_library import WALK, WALK_POSES, counted_state, walk_query
 
 
 # -- clocks --------------------------------------------------------------------------------------
@@ -77,16 +77,6 @@ def test_prf():
 
 
 # -- the state on a real library -----------------------------------------------------------------
-
-
-@pytest.fixture
-def library(tmp_path):
-    return sample_library(tmp_path / "lib")
-
-
-@pytest.fixture
-def state(library, tmp_path):
-    return counted_state(library, tmp_path / "cache" / "autosave.json")
 
 
 def test_library_indexes_in_background_and_lists_errors(state):

@@ -7,17 +7,7 @@ import json
 
 import pytest
 
-from app_library import WALK, WALK_POSES, counted_state, sample_library, walk_query
-
-
-@pytest.fixture
-def library(tmp_path):
-    return sample_library(tmp_path / "lib")
-
-
-@pytest.fixture
-def state(library, tmp_path):
-    return counted_state(library, tmp_path / "cache" / "autosave.json")
+from app_library import WALK, WALK_POSES, counted_state, walk_query
 
 
 def other_clip_result(state) -> int:

@@ -62,25 +62,16 @@ def _session(script: list, cache: str | None) -> tuple[subprocess.Popen | None, 
 
 
 def run(data_dir: str, out_png: str, cache: str | None = None, timeout: float = 240) -> subprocess.CompletedProcess:
-    xvfb, env, script = _session(SCRIPT, cache)
-    try:
-        return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", script, "--screenshot", out_png,
-                               "--frames", "10", "--no-restore"], env=env, capture_output=True, text=True,
-                              timeout=timeout)
-    finally:
-        os.unlink(script)
-        if xvfb is not None:
-            xvfb.terminate()
-            xvfb.wait(10)
+    return run_script(data_dir, SCRIPT, out_png, cache, timeout, frames=10)
 
 
 def run_script(data_dir: str, script: list, out_png: str, cache: str | None = None,
-               timeout: float = 240) -> subprocess.CompletedProcess:
+               timeout: float = 240, frames: int = 5) -> subprocess.CompletedProcess:
     """The window on ``data_dir`` running ``script`` (a list of actions), then a screenshot."""
     xvfb, env, path = _session(script, cache)
     try:
         return subprocess.run([sys.executable, "-m", "app", data_dir, "--script", path, "--screenshot", out_png,
-                               "--frames", "5", "--no-restore"], env=env, capture_output=True, text=True,
+                               "--frames", str(frames), "--no-restore"], env=env, capture_output=True, text=True,
                               timeout=timeout)
     finally:
         os.unlink(path)

@@ -118,24 +118,22 @@ def restore(state: BrowserState, snap: QuerySnapshot) -> None:
 
 def undo(state: BrowserState) -> bool:
     """Take back the last change; the status line says what was undone."""
-    if not state.history.undo:
-        state.messages.info("nothing to undo")
-        return False
-    step = state.history.undo.pop()
-    state.history.redo.append(_Step(step.label, snapshot(state)))
-    restore(state, step.before)
-    state.messages.info(f"undid: {step.label} ({_query_summary(state)}; Ctrl+Shift+Z redoes it)")
-    return True
+    return _step(state, state.history.undo, state.history.redo, "undo", "undid: {} ({}; Ctrl+Shift+Z redoes it)")
 
 
 def redo(state: BrowserState) -> bool:
-    if not state.history.redo:
-        state.messages.info("nothing to redo")
+    return _step(state, state.history.redo, state.history.undo, "redo", "redid: {} ({})")
+
+
+def _step(state: BrowserState, source: list, target: list, verb: str, done: str) -> bool:
+    """Move the last step of ``source`` to ``target`` (holding the present state), restore its snapshot."""
+    if not source:
+        state.messages.info(f"nothing to {verb}")
         return False
-    step = state.history.redo.pop()
-    state.history.undo.append(_Step(step.label, snapshot(state)))
+    step = source.pop()
+    target.append(_Step(step.label, snapshot(state)))
     restore(state, step.before)
-    state.messages.info(f"redid: {step.label} ({_query_summary(state)})")
+    state.messages.info(done.format(step.label, _query_summary(state)))
     return True
 
 
