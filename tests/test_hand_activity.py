@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from mocapsphere_core.methods.window_checks import HandCheck
+from checked_queries import with_and_without_checks
 from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
 
 
@@ -58,42 +59,21 @@ def test_raised_wrists():
 
 
 def test_real_raises_keep_to_their_hands(bandai2):
-    from mocapsphere_core.evaluate import label_of, loo_query
-    from mocapsphere_core.query import run_query
-
     index, labels = bandai2
     wrong = {True: 0, False: 0}
-    for e in index.entries:
-        side = label_of(e.path, labels)
-        if not side.startswith("raise-up"):
-            continue
-        q, feats = loo_query(index, index.find(e.path), "verified")
-        result = run_query(index, q, clip_features=feats)
+    for side, found in with_and_without_checks(index, labels, lambda lab: lab.startswith("raise-up")):
         for checked in (True, False):
-            if not checked:
-                result.checks, result._found = (), (None, None)
-            wrong[checked] += sum(label_of(m.file, labels).startswith("raise-up") and label_of(m.file, labels) != side
-                                  for m in result.at_delta())
+            wrong[checked] += sum(lab.startswith("raise-up") and lab != side for lab in found[checked])
     # 42 queries: raises of the other hand(s) are dropped (the raised-hands test)
     assert wrong[True] < 0.2 * wrong[False], wrong
 
 
 def test_real_left_waves_no_longer_find_left_raises(bandai2):
-    from mocapsphere_core.evaluate import label_of, loo_query
-    from mocapsphere_core.query import run_query
-
     index, labels = bandai2
     counts = {True: {}, False: {}}
-    for e in index.entries:
-        if label_of(e.path, labels) != "wave-left-hand":
-            continue
-        q, feats = loo_query(index, index.find(e.path), "verified")
-        result = run_query(index, q, clip_features=feats)
+    for _, found in with_and_without_checks(index, labels, lambda lab: lab == "wave-left-hand"):
         for checked in (True, False):
-            if not checked:
-                result.checks, result._found = (), (None, None)
-            for m in result.at_delta():
-                lab = label_of(m.file, labels)
+            for lab in found[checked]:
                 counts[checked][lab] = counts[checked].get(lab, 0) + 1
     # 14 queries: the check drops most of the raises of the same hand and keeps most waves.
     assert counts[True].get("raise-up-left-hand", 0) < 0.5 * counts[False]["raise-up-left-hand"], counts

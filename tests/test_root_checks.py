@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from checked_queries import with_and_without_checks
 from mocapsphere_core.methods.window_checks import HandCheck, RootChecks
 from mocapsphere_core.root_checks import (AHEAD, ASIDE, TURN, angle_between, heading_change, trailing_direction,
                                           trailing_heading_change, trailing_sum, travel_direction, turns)
@@ -122,22 +123,14 @@ def test_real_queries_get_the_checks_of_what_they_do(bandai2):
 
 
 def test_real_diagonal_walks_keep_to_their_side(bandai1):
-    from mocapsphere_core.evaluate import label_of
-
     index, labels = bandai1
     wrong = {True: 0, False: 0}
     mine = {True: 0, False: 0}
-    for side, other in (("walk-left", "walk-right"), ("walk-right", "walk-left")):
-        for e in index.entries:
-            if label_of(e.path, labels) != side:
-                continue
-            _, _, result = _run(index, e.path)
-            for checked in (True, False):
-                if not checked:
-                    result.checks, result._found = (), (None, None)
-                found = [label_of(m.file, labels) for m in result.at_delta()]
-                wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found)
-                mine[checked] += found.count(side)
+    for side, found in with_and_without_checks(index, labels, lambda lab: lab in ("walk-left", "walk-right")):
+        other = "walk-right" if side == "walk-left" else "walk-left"
+        for checked in (True, False):
+            wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found[checked])
+            mine[checked] += found[checked].count(side)
     # 30 queries: the checks drop most matches that travel another way and keep most of their own side.
     assert wrong[True] < 0.6 * wrong[False], wrong
     assert mine[True] >= 0.95 * mine[False], mine
