@@ -398,6 +398,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         files = discovery.files
         rels = [f.relative_to(data_dir).as_posix() for f in files]
         reuse: dict[str, tuple[IndexEntry, dict]] = {}
+        asf_seen: dict = {}  # _companion's records of this run
         tasks = []
         for path, rel in zip(files, rels):
             old = previous.get(rel)
@@ -407,7 +408,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 except OSError:
                     info = None
                 if (info is not None and info.st_size == old[0].size and info.st_mtime_ns == old[0].mtime_ns
-                        and _sha1_file(path) == old[0].sha1 and _companion(path, settings) == old[0].companion):
+                        and _sha1_file(path) == old[0].sha1
+                        and _companion(path, settings, asf_seen) == old[0].companion):
                     reuse[rel] = old
                     continue
             tasks.append((str(path), rel, settings))
@@ -475,9 +477,10 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
     return results
 
 
-def _companion(path, settings: dict) -> dict | None:
+def _companion(path, settings: dict, seen: dict | None = None) -> dict | None:
     """``{path, size, mtime_ns, sha1}`` of the ``.asf`` an AMC file is read with (None for other files,
-    or when none is found: reading the motion then fails and says why)."""
+    or when none is found: reading the motion then fails and says why). ``seen``: one index run's
+    records by (path, size, mtime), so a skeleton shared by many trials is hashed once per run."""
     name = str(path).lower()
     if not name.endswith((".amc", ".amc.gz")):
         return None
@@ -486,8 +489,13 @@ def _companion(path, settings: dict) -> dict | None:
         info = asf.stat()
     except (MocapError, OSError):
         return None
-    return {"path": str(asf.resolve()), "size": info.st_size, "mtime_ns": info.st_mtime_ns,
-            "sha1": _sha1_file(asf) or "0" * 40}
+    key = (str(asf.resolve()), info.st_size, info.st_mtime_ns)
+    if seen is not None and key in seen:
+        return seen[key]
+    record = {"path": key[0], "size": key[1], "mtime_ns": key[2], "sha1": _sha1_file(asf) or "0" * 40}
+    if seen is not None:
+        seen[key] = record
+    return record
 
 
 def _sha1_file(path: Path) -> str | None:
