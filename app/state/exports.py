@@ -4,6 +4,7 @@ Functions of the :class:`~app.state.browser.BrowserState` (bound there as its me
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from app.state.messages import USER_ERRORS, describe
 from mocapsphere_core.export_bvh import export_segments as core_export_segments
+from mocapsphere_core.safe_io import write_output
 
 if TYPE_CHECKING:
     from app.state.browser import BrowserState
@@ -24,16 +26,17 @@ def export_results(state: BrowserState, path: str | Path) -> bool:
         return False
     try:
         if path.suffix.lower() == ".csv":
-            with open(path, "w", newline="", encoding="utf-8") as fh:
-                w = csv.writer(fh)
-                w.writerow(["rank", "file", "match", "score", "segments", "label"])
-                for i, r in enumerate(state.results.rows, 1):
-                    segs = ";".join(f"{a}-{b}" for a, b in r.segments)
-                    w.writerow([i, r.file, r.match, f"{r.score:.6g}", segs, r.label or ""])
+            buf = io.StringIO(newline="")
+            w = csv.writer(buf)
+            w.writerow(["rank", "file", "match", "score", "segments", "label"])
+            for i, r in enumerate(state.results.rows, 1):
+                segs = ";".join(f"{a}-{b}" for a, b in r.segments)
+                w.writerow([i, r.file, r.match, f"{r.score:.6g}", segs, r.label or ""])
+            text = buf.getvalue()
         else:
             data = state.results.result.to_json(state.session.delta)
             text = data if isinstance(data, str) else json.dumps(data, indent=2)
-            path.write_text(text)
+        write_output(path, text, "results")  # the core's one writer: no FIFO, no half-written file
     except USER_ERRORS as exc:
         state.messages.error(f"{path}: results not exported: {describe(exc)}")
         return False
