@@ -47,6 +47,17 @@ def _as_centre_stack(centres, width: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(blocks, axis=0), offsets
 
 
+def _pose_groups(centres, width: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, bool]:
+    """:func:`_as_centre_stack` plus what both distance kernels derive from it: ``(stack (M, width),
+    offsets (p,), counts (p,) centres per pose, widest count, padded)``. ``padded``: every pose is laid
+    out with ``widest`` centres (a pose with fewer repeats its first one, which never changes a
+    minimum), unless that would double the product."""
+    stack, offsets = _as_centre_stack(centres, width)
+    counts = np.diff(np.append(offsets, stack.shape[0]))
+    widest = int(counts.max())
+    return stack, offsets, counts, widest, widest * len(offsets) <= 2 * stack.shape[0]
+
+
 def nearest_pose_distances(features, centres, *, block_rows: int | None = None) -> np.ndarray:
     """Distance from every frame to each pose's nearest centre.
 
@@ -69,15 +80,12 @@ def nearest_pose_distances(features, centres, *, block_rows: int | None = None) 
     if features.ndim != 2:
         raise MocapError(f"features must be (frames, dims), got shape {features.shape}")
     n, d = features.shape
-    stack, offsets = _as_centre_stack(centres, d)
+    stack, offsets, counts, widest, padded = _pose_groups(centres, d)
     p, m = len(offsets), stack.shape[0]
-    counts = np.diff(np.append(offsets, m))
-    widest = int(counts.max())
     # Centre-major layout: column j*p + k of the product is pose k's centre j, a pose with fewer
     # centres repeating its first one (a repeated centre never changes a min). Each pose's min is
     # then widest - 1 elementwise minimums of contiguous (b, p) column groups, and the product lands
     # with frames on rows, like the output. Used unless the padding would double the product.
-    padded = widest * p <= 2 * m
     if padded:
         m = widest * p
     if block_rows is None:
@@ -295,15 +303,12 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
     n, d = features.shape
     widths = [np.asarray(a).shape[1] for a, _ in extra]
     dim = d + sum(widths)
-    stack, offsets = _as_centre_stack(centres, dim)
+    stack, offsets, counts, widest, padded = _pose_groups(centres, dim)
     p, m = len(offsets), stack.shape[0]
-    counts = np.diff(np.append(offsets, m))
-    widest = int(counts.max())
     # Centre-major rows: row j*p + k of the product is pose k's centre j (a pose with fewer centres
     # repeats its first one, which never changes a min), so each pose's minimum over its centres is
     # widest - 1 elementwise minimums of contiguous (p, b) row groups. Used unless the padding would
     # double the product; otherwise each pose's rows are reduced on their own.
-    padded = widest * p <= 2 * m
     if padded:
         slots = offsets[None, :] + np.minimum(np.arange(widest)[:, None], counts[None, :] - 1)  # (widest, p)
         stack = stack[slots.ravel()]
