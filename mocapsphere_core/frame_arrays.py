@@ -175,6 +175,12 @@ def _hands(src: FrameSource) -> np.ndarray:
     return hand_positions(src.feature_positions, src.feature_roles, src.path)
 
 
+def _feet(src: FrameSource) -> np.ndarray:
+    from .gait import slower_foot_speed
+
+    return slower_foot_speed(src.feature_positions, src.feature_roles, src.frame_time)
+
+
 def _register_builtins() -> None:
     from .channels import CHANNEL_NAMES, CHANNELS_VERSION
     from .features import FEATURE_DIM
@@ -193,6 +199,11 @@ def _register_builtins() -> None:
     register_frame_array(FrameArraySpec(
         "hands", HANDS_COLUMNS, HANDS_VERSION, _hands,
         "wrist positions relative to the root in the body frame, in leg lengths (descriptors.py)"))
+    from .gait import FEET_COLUMNS, FEET_VERSION
+
+    register_frame_array(FrameArraySpec(
+        "feet", FEET_COLUMNS, FEET_VERSION, _feet,
+        "the slower ankle's horizontal speed in leg lengths per second: flight when a run (gait.py)"))
 
 
 _register_builtins()

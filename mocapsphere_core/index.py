@@ -701,7 +701,7 @@ def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None,
 
         return load_sharded(path, **kwargs)
     try:
-        return load_index(path, **kwargs)
+        index = load_index(path, **kwargs)
     except OldIndexFormat as exc:
         old = exc.manifest
         folder = Path(exc.path).parent
@@ -715,6 +715,17 @@ def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None,
         build_index(data_dir, folder, frame_time=settings.get("frame_time"),
                     include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"))
         return load_index(folder, **kwargs)
+    want, have = array_signature(), index.settings.get("arrays") or {}
+    names = sorted(n for n in set(want) | set(have) if want.get(n) != have.get(n))
+    if not names or index.path is None or index.settings.get("fps_table") or not Path(index.data_dir).is_dir():
+        return index  # up to date, or not rebuildable here: a method needing a new array says so
+    if notice is not None:
+        notice(f"{index.path}: built without the current frame arrays ({', '.join(names)}); rebuilding them")
+    settings = index.settings
+    build_index(index.data_dir, index.path, frame_time=settings.get("frame_time"),
+                include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"),
+                asf=settings.get("asf"), notice=notice)
+    return load_index(index.path, **kwargs)
 
 
 class _Superseded(Exception):

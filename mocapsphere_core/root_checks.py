@@ -68,6 +68,21 @@ def trailing_window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, n
     return back, j + 1 - back
 
 
+def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lo, hi)`` per row ``j``: the rows ``lo..hi - 1`` = ``j - before .. j + after`` clipped to
+    ``j``'s motion (``before``, ``after``: ``(n,)`` int >= 0; :func:`trailing_window` is ``after = 0``)."""
+    n = len(motion)
+    j = np.arange(n)
+    first = np.ones(n, dtype=bool)
+    first[1:] = motion[1:] != motion[:-1]
+    start = np.maximum.accumulate(np.where(first, j, 0))  # first row of each row's motion
+    last = np.ones(n, dtype=bool)
+    last[:-1] = first[1:]
+    stop = np.minimum.accumulate(np.where(last, j, n - 1)[::-1])[::-1] + 1  # one past its last row
+    return (np.maximum(j - np.asarray(before, np.int64), start),
+            np.minimum(j + 1 + np.asarray(after, np.int64), stop))
+
+
 def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
                  back: np.ndarray | None = None) -> np.ndarray:
     """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mocapsphere_core.methods.window_checks import HandCheck
+from mocapsphere_core.methods.window_checks import CheckRows, Context, HandCheck
 from checked_queries import with_and_without_checks
 from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
 
@@ -45,12 +45,14 @@ def test_hand_check_flags_windows_whose_hands_swing_differently():
     wave, raise_ = wrists(3.0, fps, swings_per_s=2.0), wrists(3.0, fps)
     rows = np.concatenate([wave, raise_])
     motion = np.repeat([0, 1], len(wave))
-    check = HandCheck(duration=3.0, raised=(True, False), reversals=(11.0, 0.0))
-    penalty, off = check.compare(np.zeros((len(rows), 4)), rows, motion, np.full(len(rows), 1 / fps))
+    check = HandCheck(duration=3.0, context=Context(reach=0.0), raised=(True, False), reversals=(11.0, 0.0))
+    rows_checked = CheckRows(np.zeros((len(rows), 4)), rows, np.zeros((len(rows), 1)), motion,
+                             np.full(len(rows), 1 / fps))
+    penalty, off = check.compare(rows_checked)
     assert not off[len(wave) - 1] and off[-1]  # the whole wave passes, the still hand fails
     assert not penalty.any()
-    lowered = HandCheck(duration=3.0, raised=(False, False), reversals=(11.0, 0.0))
-    assert lowered.compare(np.zeros((len(rows), 4)), rows, motion, np.full(len(rows), 1 / fps))[1][len(wave) - 1]
+    lowered = HandCheck(duration=3.0, context=Context(reach=0.0), raised=(False, False), reversals=(11.0, 0.0))
+    assert lowered.compare(rows_checked)[1][len(wave) - 1]
 
 
 def test_raised_wrists():

@@ -77,7 +77,8 @@ def test_every_frame_array_is_stored_checksummed_and_equals_the_files(library, t
         assert info["columns"] == list(FRAME_ARRAYS[name].columns) and info["version"] == FRAME_ARRAYS[name].version
         # Stored column-major for features and channels (layout.py), row-major for the rest; the
         # checksum is over the rows in row-major order either way.
-        assert layout.has_layout(name, data) and data.flags.f_contiguous == (name in layout.COLUMN_MAJOR)
+        single = data.shape[1] == 1  # one column (feet) is both
+        assert layout.has_layout(name, data) and (single or data.flags.f_contiguous == (name in layout.COLUMN_MAJOR))
         assert hashlib.sha256(data.tobytes()).hexdigest() == info["sha256"]
         assert isinstance(index.array(name), np.memmap)
     # The stored rows are what the file gives when read on its own.
@@ -256,5 +257,26 @@ def test_a_new_frame_array_spec_rebuilds_old_indexes(library, tmp_path, monkeypa
         assert len(read) == 4 and index.array("root_height").shape == (index.total_frames, 1)
         with pytest.raises(ValueError, match="twice"):
             register_frame_array(FrameArraySpec("root_height", ("y",), 2, spec.compute))
+    finally:
+        FRAME_ARRAYS.pop("root_height", None)
+
+
+def test_opening_an_index_built_without_a_new_array_rebuilds_it_with_one_line(library, tmp_path):
+    from mocapsphere_core.index import open_index
+
+    out = tmp_path / "idx"
+    build_index(library, out, workers=1)  # built before the spec below existed (as before "feet")
+    spec = FrameArraySpec("root_height", ("y",), 1, lambda src: src.feature_positions[:, src.feature_roles.root, 1:2])
+    register_frame_array(spec)
+    try:
+        lines = []
+        index = open_index(out, notice=lines.append)
+        assert lines == [f"{out}: built without the current frame arrays (root_height); rebuilding them"]
+        assert index.array("root_height").shape == (index.total_frames, 1)
+        stems = sorted(name if name in (LOCK, MANIFEST, MARKER) else name.split("-")[0] for name in os.listdir(out))
+        assert stems == sorted([LOCK, MANIFEST, MARKER, *FRAME_ARRAYS]), stems  # nothing else left behind
+        again = []
+        open_index(out, notice=again.append)
+        assert again == []  # up to date now: the second open rebuilds nothing
     finally:
         FRAME_ARRAYS.pop("root_height", None)

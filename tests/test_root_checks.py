@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from checked_queries import with_and_without_checks
-from mocapsphere_core.methods.window_checks import HandCheck, RootChecks
+from mocapsphere_core.methods.window_checks import CheckRows, HandCheck, RootChecks
 from mocapsphere_core.root_checks import (AHEAD, ASIDE, TURN, angle_between, heading_change, trailing_direction,
                                           trailing_heading_change, trailing_sum, travel_direction, turns)
 from mocapsphere_core.suggest import suggest_key_poses
@@ -62,13 +62,15 @@ def test_root_checks_penalise_and_flag_rows_off_course():
     rows = np.concatenate([straight, diagonal]).astype(np.float64)
     motion = np.repeat([0, 1], 40)
     step = np.full(80, 0.1)
-    penalty, off = RootChecks(duration=1.0, direction=0.0, heading=None).compare(rows, None, motion, step)
+    penalty, off = RootChecks(duration=1.0, direction=0.0, heading=None).compare(
+        CheckRows(rows, None, None, motion, step))
     assert not off[:40].any() and off[50:].all()
     assert penalty[:40].max() == pytest.approx(0.0, abs=1e-9)
     assert penalty[79] == pytest.approx(0.6 / np.radians(45))
     turning = channels_turning(40, 0.1, 90.0, 0.0, 0.5)  # the whole 90 degrees within its first 2 s
     checks = RootChecks(duration=2.0, direction=0.0, heading=np.radians(90))
-    penalty, off = checks.compare(np.concatenate([straight, turning]).astype(np.float64), None, motion, step)
+    penalty, off = checks.compare(
+        CheckRows(np.concatenate([straight, turning]).astype(np.float64), None, None, motion, step))
     assert off[:40].all()  # the straight walk never turns 90 degrees
     assert not off[59] and penalty[59] == pytest.approx(0.0, abs=1e-6)  # exactly the turn
 
@@ -114,6 +116,21 @@ def test_real_turning_walks_find_their_own_direction_only(bandai2):
         assert loose - {want}, loose
 
 
+def test_real_straight_walks_leave_the_turning_walks_out(bandai2):
+    index, labels = bandai2
+    turning = {True: 0, False: 0}
+    mine = {True: 0, False: 0}
+    for _, found in with_and_without_checks(index, labels, lambda lab: lab == "walk"):
+        for checked in (True, False):
+            turning[checked] += sum(lab.startswith("walk-turn") for lab in found[checked])
+            mine[checked] += found[checked].count("walk")
+    # 14 queries, each one straight cycle: without the context, the turning walks' straight cycles
+    # match it as well (measured 390 of them); with it, the corner within the context drops them all
+    # and the straight walks stay (194 of 194).
+    assert turning[True] < 0.1 * turning[False], turning
+    assert mine[True] >= 0.9 * mine[False], mine
+
+
 def test_real_queries_get_the_checks_of_what_they_do(bandai2):
     index, _ = bandai2
     (wave,) = _run(index, "bvh/dataset-2_wave-left-hand_masculine_017.bvh")[2].checks  # stands still
@@ -131,6 +148,8 @@ def test_real_diagonal_walks_keep_to_their_side(bandai1):
         for checked in (True, False):
             wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found[checked])
             mine[checked] += found[checked].count(side)
-    # 30 queries: the checks drop most matches that travel another way and keep most of their own side.
-    assert wrong[True] < 0.6 * wrong[False], wrong
-    assert mine[True] >= 0.95 * mine[False], mine
+    # 30 queries: the checks drop most matches that travel another way and keep most of their own side
+    # (measured: other ways 607 -> 92, own side 413 -> 390; the straight-ahead rule drops the diagonal
+    # takes that keep within 10 degrees of ahead, like a walk).
+    assert wrong[True] < 0.2 * wrong[False], wrong
+    assert mine[True] >= 0.9 * mine[False], mine

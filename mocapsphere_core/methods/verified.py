@@ -48,7 +48,7 @@ from ..radii import auto_radii
 from .base import QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
-from .window_checks import query_checks
+from .window_checks import CheckRows, query_checks
 from ..root_checks import TRAVEL_SPEED
 
 NAME = "verified"
@@ -139,9 +139,10 @@ class VerifiedResult(RobustResult):
                             layout.pad_rows)[layout.position].astype(np.float64)  # (n,) per row
         off = np.zeros(len(rows), dtype=bool)
         if self.checks:
-            row_hands, row_channels = laid_hands[layout.position], laid_channels[layout.position]
+            check_rows = CheckRows(channels=laid_channels[layout.position], hands=laid_hands[layout.position],
+                                   feet=self.index.array("feet")[rows], motion=motion, step=seconds)
             for check in self.checks:
-                penalty, bad = check.compare(row_channels, row_hands, motion, seconds)
+                penalty, bad = check.compare(check_rows)
                 cost += penalty
                 off |= bad
         first_rows = layout.source[layout.run_starts]  # each motion's first row (its pads hold it)
@@ -228,10 +229,11 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
                           template=template, verify_w=vw,
-                          checks=query_checks(ch, clip.array("hands"), (lo, hi), clip.frame_time, w, step))
+                          checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
+                                              (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
 
 
 METHOD = register_method(Method(
-    name=NAME, run=run, arrays=("features", "channels", "hands"), slider="scale", label="verified",
+    name=NAME, run=run, arrays=("features", "channels", "hands", "feet"), slider="scale", label="verified",
     description="robust cover retrieval with direction weights from the query, ranked by time-warped "
                 "verification of hands and root motion"))

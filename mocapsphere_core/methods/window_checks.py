@@ -3,46 +3,68 @@
 A time-warped path compares frames; some differences only show over the whole query: how far the
 body turns and which way it travels (the body frame removes both, :mod:`..root_checks`), and what
 the hands do: which are raised, how often each swings back and forth (:mod:`..hand_activity`). Each
-check compares the query's value over its frame range with the same value over the library rows
-just before each row a path ends on (a window of the query's duration, never reaching into another
-motion), so a motion's result depends on its own rows and the query only (shards merge exactly). A
-check returns a penalty added to the path cost (the ranking) and whether the row fails it; a match
-whose best path fails is dropped.
+check compares a value of the query with the same value over library rows around each row a path
+ends on (never reaching into another motion), so a motion's result depends on its own rows and the
+query only (shards merge exactly). A check returns a penalty added to the path cost (the ranking)
+and whether the row fails it; a match whose best path fails is dropped.
+
+Two spans of the query are used. Its **window** (the frame range: the steadiest cycle the suggestion
+picks, or what the user marked) is what the path matches; the library window of the same duration
+ends on the path's end row. Its **context** is the window extended by up to ``CONTEXT_SECONDS`` on
+each side within the clip: what the user's clip does around the marked cycle. A straight walk's
+cycle and a cycle of a walk that turns a corner a few steps later are the same; their contexts are
+not. The library context is the library window extended by as much, half on each side.
 
 Which checks a query gets (:func:`query_checks`):
 
 * it travels in one direction (mean ``speed`` >= ``root_checks.TRAVEL_SPEED``, direction factor >=
-  ``CHECK_CONSISTENCY``): :class:`RootChecks` (travel direction within ``DIRECTION_TOLERANCE``; when
-  the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``);
+  ``CHECK_CONSISTENCY``): :class:`RootChecks`, over the window: travel direction within
+  ``DIRECTION_TOLERANCE`` and on the same side of ``STRAIGHT_AHEAD`` (straight ahead, or not); when
+  the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``; when neither the
+  window nor the context turns (``root_checks.TURN_MIN``), no turn over the library context either;
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
-  :class:`HandCheck` (the same hands raised; each hand's sideways reversals within a factor
-  ``exp(OSCILLATION_TOLERANCE)``).
+  :class:`HandCheck`, over the context: the same hands raised; each hand's sideways reversals
+  while raised within a factor ``exp(OSCILLATION_TOLERANCE)``.
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
-=================================== ============= ============= =============
-checks                              cmu           bandai1       bandai2
-=================================== ============= ============= =============
-none (previous default)             0.619 / 0.729 0.591 / 0.697 0.499 / 0.618
-heading                             0.616 / 0.728 0.591 / 0.697 0.603 / 0.726
-heading + direction                 0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
-+ hand reversals                   0.661 / 0.731 0.613 / 0.711 0.683 / 0.775
-+ hands raised (ships)              0.663 / 0.737 0.619 / 0.710 0.748 / 0.789
-=================================== ============= ============= =============
+====================================== ============= ============= =============
+checks                                 cmu           bandai1       bandai2
+====================================== ============= ============= =============
+none (default two rounds ago)          0.619 / 0.729 0.591 / 0.697 0.499 / 0.618
+heading                                0.616 / 0.728 0.591 / 0.697 0.603 / 0.726
+heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
++ hand reversals                       0.661 / 0.731 0.613 / 0.711 0.683 / 0.775
++ hands raised (last round)            0.663 / 0.737 0.619 / 0.710 0.748 / 0.789
++ no turn over the context             0.658 / 0.735 0.619 / 0.710 0.796 / 0.835
++ straight ahead or not (10 degrees)   0.653 / 0.734 0.653 / 0.730 0.796 / 0.835
++ reversals counted while raised       0.654 / 0.736 0.662 / 0.735 0.798 / 0.838
++ hand check over the context (ships)  0.654 / 0.736 0.662 / 0.735 0.814 / 0.848
+====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
 the heading check without the travel and consistency gate: cmu F1 0.607 (CMU's dances travel about),
 without its 180-degree limit 0.600;
 direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614 (dribble, whose
-direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. Hand
-reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6: F1 cmu 0.652 / 0.662 / 0.661 / 0.657,
-bandai1 0.558 / 0.603 / 0.613 / 0.615, bandai2 0.579 / 0.678 / 0.683 / 0.680; a penalty weight on top
+direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591.
+``STRAIGHT_AHEAD`` 7.5 / 10 / 12.5 degrees: 0.649 / 0.654 / 0.636 (bandai1), cmu 0.649 / 0.653 / 0.654
+(bandai1's walks travel within -5..+9 degrees of ahead, its walk-left and walk-right 8-43 degrees to
+the side); applied to turning queries too it cost bandai2's walk-turn-right 1.00 -> 0.82. The no-turn
+check costs CMU walk 0.806 -> 0.781 (two of its 21 takes walk in circles, 217 and 880 degrees) and
+lifts bandai2 walk 0.473 -> 0.902. Hand reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6
+(last round, window counts): F1 cmu 0.652 / 0.662 / 0.661 / 0.657, bandai1 0.558 / 0.603 / 0.613 /
+0.615, bandai2 0.579 / 0.678 / 0.683 / 0.680; over the context 1.0 / 0.7 are worse on every set
+(bandai2 0.759 / 0.727), while raised only 1.1 gives 0.645 / 0.654 / 0.785. A penalty weight on top
 changed nothing (0.5: 0.661 / 0.615 / 0.676), ``hand_activity.MIN_SPEED`` 0.2 / 0.5 legs/s: 0.657 /
 0.607 / 0.671 and 0.674 / 0.611 / 0.649; counting vertical reversals too: 0.655 / 0.601 / 0.679; the
 hand check for travelling queries too: 0.648 / 0.589 / 0.647 (a walk's arm swing varies). Hands raised
 (``hand_activity.RAISED_HEIGHT`` / ``RAISED_FRACTION``; first values tried 0.2 / 0.1): height 0.15 /
 0.3: 0.669 / 0.618 / 0.748 and 0.652 / 0.607 / 0.748; fraction 0.05 / 0.2: 0.672 / 0.619 / 0.748 and
-0.652 / 0.623 / 0.748; for travelling queries too: 0.659 / 0.516 / 0.661.
+0.652 / 0.623 / 0.748; for travelling queries too: 0.659 / 0.516 / 0.661. A knee-bend check for
+travelling queries (either knee beyond 80 degrees on a share of rows within 0.1 / 0.2 / 0.3 of the
+query's): bandai2 run 0.69 -> 0.88 but CMU walk 0.81 -> 0.67 (CMU subject 3 walks over uneven
+terrain, bending the knees like a run): F1 0.646 / 0.617 / 0.764 at 0.1; as a ranking penalty only
+(weight 1 / 3): mAP +0.002 / +0.004 / +0.003 and +0.001 / +0.006 / +0.006 with F1 -0.002..-0.004.
 """
 
 from __future__ import annotations
@@ -52,10 +74,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..channels import weight_vector
+from ..gait import FLIGHT_FRACTION, in_flight
 from ..hand_activity import RAISED_FRACTION, hand_reversals, wrist_raised
-from ..root_checks import (AHEAD, ASIDE, SPEED, TURN, angle_between, heading_change, trailing_direction,
-                           trailing_heading_change, trailing_window, travel_direction,
-                           turns, TRAVEL_SPEED)
+from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, angle_between, heading_change,
+                           trailing_direction, trailing_heading_change, trailing_window, travel_direction,
+                           turns, window_around)
 
 CHECK_CONSISTENCY = 0.5
 HEADING_WEIGHT = 1.0
@@ -64,37 +87,84 @@ HEADING_UNIT = np.radians(90.0)
 DIRECTION_WEIGHT = 1.0
 DIRECTION_TOLERANCE = np.radians(20.0)
 DIRECTION_UNIT = np.radians(45.0)
+#: A window travels straight ahead when its direction is within this angle of the facing; a query and
+#: a match must agree on it (a straight walk is not a diagonal one, however close the two angles).
+STRAIGHT_AHEAD = np.radians(10.0)
 #: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
 OSCILLATION_TOLERANCE = 1.4
+#: The query's context: its window extended by up to this much on each side, within the clip. Long
+#: enough to hold a whole gesture or a corner a few steps away (3 s: bandai2 F1 0.811; 5 s and 10 s:
+#: 0.814, the same as the whole clip), short enough that a long take holding several activities is
+#: not summarised as one.
+CONTEXT_SECONDS = 5.0
 
 
-def _span(duration: float, step: np.ndarray) -> np.ndarray:
-    """``(n,)`` rows per trailing window of ``duration`` seconds (``step``: seconds per row)."""
-    return np.maximum(1, np.round(duration / step)).astype(np.int64)
+@dataclass(frozen=True)
+class CheckRows:
+    """The library rows a check compares: the rows verified for some motions, motions laid end to
+    end in time order (strided to the verification rate, no pad rows).
+
+    Attributes:
+        channels: ``(n, 4)`` the ``channels`` rows; hands: ``(n, 6)`` the ``hands`` rows; feet:
+            ``(n, 1)`` the ``feet`` rows (``gait.py``).
+        motion: ``(n,)`` motion of each row; step: ``(n,)`` float64 seconds per row.
+    """
+
+    channels: np.ndarray
+    hands: np.ndarray
+    feet: np.ndarray
+    motion: np.ndarray
+    step: np.ndarray
+
+
+@dataclass(frozen=True)
+class Context:
+    """How far the query's context reaches beyond its window (seconds, both sides together). The
+    library context of a path end row is the library window extended by half of it on each side:
+    the query's own context may be lopsided (a window at the clip's start), a match's surroundings
+    on either side count alike."""
+
+    reach: float
+
+    def rows(self, window: float, step: np.ndarray, motion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` per row (:func:`..root_checks.window_around`) of the library context."""
+        half = self.reach / 2
+        return window_around(motion, _rows(window + half, step) - 1, _rows(half, step, 0))
+
+
+def _rows(seconds: float, step: np.ndarray, least: int = 1) -> np.ndarray:
+    """``(n,)`` rows that ``seconds`` span at ``step`` seconds per row (at least ``least``)."""
+    return np.maximum(least, np.round(seconds / step)).astype(np.int64)
 
 
 @dataclass(frozen=True)
 class RootChecks:
-    """Travel direction and heading change of the query's frame range.
+    """Travel direction and heading change of the query's window, and whether its context turns.
 
     Attributes:
-        duration: seconds of the query's frame range (the window every library row is compared over).
+        duration: seconds of the query's window (the library window ends on the path's end row).
         direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left).
         heading: its heading change (radians) when it turns (``root_checks.turns``), else None.
+        straight: the context when neither it nor the window turns (a match's context must not turn
+            by ``TURN_MIN`` either), else None.
+        runs: whether the window runs (``gait.FLIGHT_FRACTION`` of its rows in flight): a match's
+            window must agree; None: not checked.
     """
 
     duration: float
     direction: float
     heading: float | None
+    straight: Context | None = None
+    runs: bool | None = None
 
-    def compare(self, channels: np.ndarray, hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> tuple:
-        """``(penalty (n,), off (n,) bool)`` of library rows (``channels (n, 4)``, motions laid end to
-        end, ``step`` seconds per row): the cost a path ending at each row gains, and whether it fails."""
-        channels = np.asarray(channels, np.float64)
-        span = _span(self.duration, step)
-        back, _ = trailing_window(motion, span)  # one window for every sum below
-        angle = angle_between(trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back),
-                              self.direction)
+    def compare(self, rows: CheckRows) -> tuple:
+        """``(penalty (n,), off (n,) bool)`` of library ``rows``: the cost a path ending at each row
+        gains, and whether it fails."""
+        channels, motion, step = np.asarray(rows.channels, np.float64), rows.motion, rows.step
+        span = _rows(self.duration, step)
+        back, count = trailing_window(motion, span)  # one window for every sum below
+        direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
+        angle = angle_between(direction, self.direction)
         penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
         off = angle > DIRECTION_TOLERANCE
         if self.heading is not None:
@@ -102,32 +172,44 @@ class RootChecks:
             mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
             penalty = penalty + HEADING_WEIGHT * mismatch
             off |= mismatch > HEADING_TOLERANCE
+        else:  # the side of STRAIGHT_AHEAD is only meaningful for a window that keeps its heading
+            off |= (angle_between(direction, 0.0) < STRAIGHT_AHEAD) != (abs(self.direction) < STRAIGHT_AHEAD)
+        if self.straight is not None:
+            lo, hi = self.straight.rows(self.duration, step, motion)
+            turned = np.concatenate([[0.0], np.cumsum(channels[:, TURN] * step)])
+            off |= np.abs(turned[hi] - turned[lo]) >= TURN_MIN
+        if self.runs is not None:  # over a full window even at a motion's start (a share of 3 rows is noise)
+            lo, hi = window_around(motion, span - 1, span - count)
+            lo = np.maximum(lo, hi - span)
+            flight = _window_count(in_flight(rows.feet)[:, None], lo, hi)[:, 0]
+            off |= (flight >= FLIGHT_FRACTION * (hi - lo)) != self.runs
         return penalty, off
 
 
 @dataclass(frozen=True)
 class HandCheck:
-    """What the hands do over the query's frame range (:mod:`..hand_activity`).
+    """What the hands do over the query's context (:mod:`..hand_activity`).
 
     Attributes:
-        duration: seconds of the query's frame range.
-        raised: ``(left, right)``: whether each hand is raised in it.
-        reversals: ``(left, right)`` sideways reversals of each wrist in it.
+        duration: seconds of the query's window; context: where its context lies around it.
+        raised: ``(left, right)``: whether each hand is raised in the context.
+        reversals: ``(left, right)`` sideways reversals of each wrist while raised, in the context.
     """
 
     duration: float
+    context: Context
     raised: tuple[bool, bool]
     reversals: tuple[float, float]
 
-    def compare(self, channels: np.ndarray, hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> tuple:
-        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when, over the window ending there, a
-        different set of hands is raised or either hand's reversals differ from the query's by more
-        than the tolerance factor."""
-        span = _span(self.duration, step)
-        back, count = trailing_window(motion, span)  # one window for both counts
-        up = _window_count(wrist_raised(hands), back)
-        raised = up >= RAISED_FRACTION * count[:, None]
-        counts = _window_count(hand_reversals(hands, motion, step), back)
+    def compare(self, rows: CheckRows) -> tuple:
+        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when, over the library context of a
+        path ending there, a different set of hands is raised or either hand's reversals differ from
+        the query's by more than the tolerance factor."""
+        hands, motion, step = rows.hands, rows.motion, rows.step
+        lo, hi = self.context.rows(self.duration, step, motion)  # one context for both counts
+        lifted = wrist_raised(hands)
+        raised = _window_count(lifted, lo, hi) >= RAISED_FRACTION * (hi - lo)[:, None]
+        counts = _window_count(raised_reversals(hands, motion, step, lifted), lo, hi)
         # |log((count + 1) / (query's + 1))| > tolerance, per hand, looked up by count (whole numbers
         # up to the window's length: one log per distinct count, not per row).
         grid = np.arange(int(counts.max()) + 1 if counts.size else 1, dtype=np.float64)[:, None]
@@ -138,34 +220,63 @@ class HandCheck:
         return np.zeros(len(motion)), off
 
 
-def _window_count(flags: np.ndarray, back: np.ndarray) -> np.ndarray:
-    """``(n, k)`` int64: how many of the 0/1 ``flags (n, k)`` are set over each row's trailing window
-    (:func:`..root_checks.trailing_window`'s ``back``), counted in integers (the float sums it
-    replaces were whole numbers too)."""
+def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, lifted: np.ndarray) -> np.ndarray:
+    """``(n, 2)``: :func:`..hand_activity.hand_reversals` on the rows where that wrist is raised
+    (``lifted``: :func:`..hand_activity.wrist_raised`). A raised hand held still while the other
+    waves, or a hand swinging low at the side, does not count; a wave does (bandai1 bye / guide and
+    bandai2's raises / waves: F1 +0.009 / +0.002)."""
+    return hand_reversals(hands, motion, step) * lifted
+
+
+def _window_count(flags: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``(n, k)`` int64: how many of the 0/1 ``flags (n, k)`` are set over rows ``lo..hi - 1`` of each
+    row (a window of :func:`..root_checks.window_around`), counted in integers."""
     n = len(flags)
     out = np.empty((n, flags.shape[1]), dtype=np.int64)
     total = np.zeros(n + 1, dtype=np.int32 if n < 2 ** 31 else np.int64)
     for k in range(flags.shape[1]):  # a few columns, each 1-D (2x faster than one (n, k) cumsum)
         np.cumsum(flags[:, k] != 0, dtype=total.dtype, out=total[1:])
-        np.subtract(total[1:], total[back], out=out[:, k])
+        np.subtract(total[hi], total[lo], out=out[:, k])
     return out
 
 
-def query_checks(channels: np.ndarray, hands: np.ndarray, frame_range, frame_time: float, stage1: np.ndarray,
-                 stride: int) -> tuple:
-    """The checks of a query (module docstring) from its clip's ``(frames, 4)`` channels and
-    ``(frames, 6)`` hands over ``frame_range`` (inclusive), its stage-1 channel weights ``stage1``
-    (``verified.query_weights``) and the verification's row ``stride``."""
+def query_context(frame_range, clip_range, frame_time: float) -> Context:
+    """The query's :class:`Context`: ``CONTEXT_SECONDS`` around its window ``frame_range`` within
+    ``clip_range`` (both inclusive frame numbers of the clip)."""
+    a, b = context_range(frame_range, clip_range, frame_time)
+    return Context(reach=((b - a) - (frame_range[1] - frame_range[0])) * float(frame_time))
+
+
+def context_range(frame_range, clip_range, frame_time: float) -> tuple[int, int]:
+    """The query's context as inclusive clip frame numbers: ``frame_range`` extended by up to
+    ``CONTEXT_SECONDS`` each side, within ``clip_range``."""
+    (lo, hi), (first, last) = frame_range, clip_range
+    reach = int(round(CONTEXT_SECONDS / float(frame_time)))
+    return max(first, lo - reach), min(last, hi + reach)
+
+
+def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, frame_range, clip_range,
+                 frame_time: float, stage1: np.ndarray, stride: int) -> tuple:
+    """The checks of a query (module docstring) from its clip's ``(frames, 4)`` channels,
+    ``(frames, 6)`` hands and ``(frames, 1)`` feet, its window ``frame_range`` within ``clip_range``
+    (inclusive frame numbers), its stage-1 channel weights ``stage1`` (``verified.query_weights``) and
+    the verification's row ``stride``."""
     lo, hi = frame_range
     duration = (hi - lo + 1) * float(frame_time)
+    context = query_context(frame_range, clip_range, frame_time)
+    a, b = context_range(frame_range, clip_range, frame_time)
     travels = float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) >= TRAVEL_SPEED
     consistent = stage1[AHEAD] / weight_vector(None)[AHEAD] >= CHECK_CONSISTENCY
     if travels and consistent:
         change = heading_change(channels, frame_time, lo, hi)
+        straight = not turns(change) and abs(heading_change(channels, frame_time, a, b)) < TURN_MIN
+        runs = bool(in_flight(feet[lo:hi + 1:stride]).mean() >= FLIGHT_FRACTION)
         return (RootChecks(duration=duration, direction=travel_direction(channels, lo, hi),
-                           heading=change if turns(change) else None),)
-    rows = np.asarray(hands[lo:hi + 1:stride])
-    flips = hand_reversals(rows, np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride))
+                           heading=change if turns(change) else None, straight=context if straight else None,
+                           runs=runs),)
+    rows = np.asarray(hands[a:b + 1:stride])
+    motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
+    flips = raised_reversals(rows, motion, step, wrist_raised(rows))
     up = wrist_raised(rows).mean(axis=0) >= RAISED_FRACTION
-    return (HandCheck(duration=duration, raised=(bool(up[0]), bool(up[1])),
+    return (HandCheck(duration=duration, context=context, raised=(bool(up[0]), bool(up[1])),
                       reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
