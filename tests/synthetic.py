@@ -290,10 +290,10 @@ def column(roots: Joint | Sequence[Joint], joint_name: str, channel: str) -> int
     raise KeyError(f"{joint_name}.{channel}")
 
 
-def library_index(motions, *, fps=30.0, first_frames=None, channels=None, hands=None, data_dir="."):
+def library_index(motions, *, fps=30.0, first_frames=None, channels=None, hands=None, feet=None, data_dir="."):
     """The real in-memory ``LibraryIndex`` (``index.index_from_features``) of ``{path: (frames, 24)
-    features}``, with a ``channels`` frame array (``{path: (frames, 4)}``) and a ``hands`` frame array
-    (``{path: (frames, 6)}``), zeros where not given."""
+    features}``, with a ``channels`` frame array (``{path: (frames, 4)}``), a ``hands`` frame array
+    (``{path: (frames, 6)}``) and a ``feet`` one (``{path: (frames, 1)}``), zeros where not given."""
     from mocapsphere_core.index import index_from_features
 
     names = list(motions)
@@ -303,4 +303,6 @@ def library_index(motions, *, fps=30.0, first_frames=None, channels=None, hands=
           else np.asarray(channels[n], np.float32) for n in names]
     hd = [np.zeros((len(motions[n]), 6), np.float32) if not hands or n not in hands
           else np.asarray(hands[n], np.float32) for n in names]
-    return index_from_features(blocks, data_dir=data_dir, arrays={"channels": ch, "hands": hd})
+    ft = [np.zeros((len(motions[n]), 1), np.float32) if not feet or n not in feet
+          else np.asarray(feet[n], np.float32) for n in names]
+    return index_from_features(blocks, data_dir=data_dir, arrays={"channels": ch, "hands": hd, "feet": ft})
