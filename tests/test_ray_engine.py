@@ -11,6 +11,7 @@ import signal
 from pathlib import Path
 
 import pytest
+from same_results import assert_same_results
 
 try:
     import ray
@@ -83,10 +84,9 @@ def test_both_methods_and_rethresholds_byte_identical(indexes):
             remote = library.query(q)
             for scale in (None, 0.5, 0.8, 1.25, 2.0):  # None: the query's own delta / radii
                 delta = None if scale is None else scale * local.delta
-                want = json.dumps(local.to_json(delta))
-                got = json.dumps(remote.to_json(delta))
-                assert got == want, (q.clip, q.method, scale)
-                compared += bool(json.loads(want)["results"])
+                want = local.to_json(delta)
+                assert_same_results(remote.to_json(delta), want, where=f"{q.clip} {q.method} {scale}")
+                compared += bool(want["results"])
     assert compared >= 20  # most comparisons have results, not empty lists
 
 

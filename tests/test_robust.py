@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from same_results import assert_same_results
 
 from mocapsphere_core.methods import QueryClip
 from mocapsphere_core.methods import robust
@@ -194,8 +195,8 @@ def test_paper_results_pinned_on_a_real_cmu_query():
     q = Query.from_dict({"clip": "bvh/02_01.bvh", "key_poses": [[200], [230], [260], [290]], "method": "paper"})
     res = run_query(idx, q)
     assert res.delta == golden["cmu_delta"]
-    for d, want in golden["cmu"].items():
-        assert res.to_json(None if d == "None" else float(d)) == want
+    for d, want in golden["cmu"].items():  # bytes on the BLAS kernel that pinned it (same_results.py)
+        assert_same_results(res.to_json(None if d == "None" else float(d)), want, where=d)
 
 
 @pytest.mark.skipif(not (SHARED / "cmu" / "bvh" / "07_02.bvh").is_file(), reason="shared data not present")
@@ -309,3 +310,17 @@ def test_motion_parity_flips_at_every_motion_change_even_across_empty_motions():
     changes = np.flatnonzero(many[1:] != many[:-1]) + 1
     np.testing.assert_array_equal(np.flatnonzero(par[1:] != par[:-1]) + 1, changes)
     assert motion_parity(np.zeros(0, np.int32)).size == 0
+
+
+def test_the_result_comparison_tolerates_rounding_only():
+    want = {"delta": 0.5, "results": [{"file": "a.bvh", "match": "similar", "score": 0.5645, "segments": [[1, 9]]}]}
+    near = json.loads(json.dumps(want))
+    near["results"][0]["score"] += 1e-5  # BLAS-kernel rounding
+    assert_same_results(near, want)
+    for change in (("score", 0.5655), ("segments", [[1, 10]]), ("match", "main_similar"), ("file", "b.bvh")):
+        other = json.loads(json.dumps(want))
+        other["results"][0][change[0]] = change[1]
+        with pytest.raises(AssertionError):
+            assert_same_results(other, want)
+    with pytest.raises(AssertionError):
+        assert_same_results({"delta": 0.5, "results": []}, want)
