@@ -23,8 +23,9 @@ Which checks a query gets (:func:`query_checks`):
   the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``; when neither the
   window nor the context turns (``root_checks.TURN_MIN``), no turn over the library context either;
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
-  :class:`HandCheck`, over the context: the same hands raised; each hand's sideways reversals
-  while raised within a factor ``exp(OSCILLATION_TOLERANCE)``.
+  :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
+  ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), the
+  same hands raised.
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
@@ -39,7 +40,9 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + no turn over the context             0.658 / 0.735 0.619 / 0.710 0.796 / 0.835
 + straight ahead or not (10 degrees)   0.653 / 0.734 0.653 / 0.730 0.796 / 0.835
 + reversals counted while raised       0.654 / 0.736 0.662 / 0.735 0.798 / 0.838
-+ hand check over the context (ships)  0.654 / 0.736 0.662 / 0.735 0.814 / 0.848
++ hand check over the context         0.654 / 0.736 0.662 / 0.735 0.814 / 0.848
++ flight check (``gait.py``)           0.656 / 0.741 0.688 / 0.751 0.822 / 0.854
++ hands raised, standing only (ships) 0.666 / 0.743 0.688 / 0.751 0.822 / 0.854
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -65,6 +68,12 @@ travelling queries (either knee beyond 80 degrees on a share of rows within 0.1 
 query's): bandai2 run 0.69 -> 0.88 but CMU walk 0.81 -> 0.67 (CMU subject 3 walks over uneven
 terrain, bending the knees like a run): F1 0.646 / 0.617 / 0.764 at 0.1; as a ranking penalty only
 (weight 1 / 3): mAP +0.002 / +0.004 / +0.003 and +0.001 / +0.006 / +0.006 with F1 -0.002..-0.004.
+Each half of the hand check, dropped (before "standing only"): without hands raised 0.670 / 0.686 /
+0.762 (cmu dance 0.41 -> 0.48, bandai2's raises -0.14..-0.27); without reversals 0.647 / 0.696 / 0.773
+(bandai1 bye 0.56 -> 0.60 and byebye 0.53 -> 0.62, but guide, cmu climb and every bandai2 gesture
+lose). Reversals checked one way only (a match with far fewer / far more than the query fails):
+0.664 / 0.692 / 0.804 and 0.605 / 0.693 / 0.791; a tighter limit on "far more" (1.0 / 0.7, "far
+fewer" 1.4): 0.663 / 0.679 / 0.805 and 0.657 / 0.677 / 0.790.
 """
 
 from __future__ import annotations
@@ -192,13 +201,14 @@ class HandCheck:
 
     Attributes:
         duration: seconds of the query's window; context: where its context lies around it.
-        raised: ``(left, right)``: whether each hand is raised in the context.
+        raised: ``(left, right)``: whether each hand is raised in the context; None (not checked)
+            for a query that moves about (a dance raises its hands at other times take to take).
         reversals: ``(left, right)`` sideways reversals of each wrist while raised, in the context.
     """
 
     duration: float
     context: Context
-    raised: tuple[bool, bool]
+    raised: tuple[bool, bool] | None
     reversals: tuple[float, float]
 
     def compare(self, rows: CheckRows) -> tuple:
@@ -215,8 +225,9 @@ class HandCheck:
         grid = np.arange(int(counts.max()) + 1 if counts.size else 1, dtype=np.float64)[:, None]
         far = np.abs(np.log((grid + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))) > OSCILLATION_TOLERANCE
         off = far[counts[:, 0], 0] | far[counts[:, 1], 1]
-        off |= raised[:, 0] != self.raised[0]
-        off |= raised[:, 1] != self.raised[1]
+        if self.raised is not None:
+            off |= raised[:, 0] != self.raised[0]
+            off |= raised[:, 1] != self.raised[1]
         return np.zeros(len(motion)), off
 
 
@@ -278,5 +289,5 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
     flips = raised_reversals(rows, motion, step, wrist_raised(rows))
     up = wrist_raised(rows).mean(axis=0) >= RAISED_FRACTION
-    return (HandCheck(duration=duration, context=context, raised=(bool(up[0]), bool(up[1])),
+    return (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
                       reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
