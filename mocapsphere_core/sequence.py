@@ -137,6 +137,24 @@ def part_sequences(p: int) -> list[tuple[int, ...]]:
     return [full[:k] + full[k + 1:] for k in range(p)]
 
 
+def interchangeable_patterns(patterns, classes) -> list[tuple[int, ...]]:
+    """Every pattern with each pose replaced by any pose of its class, without a pose repeated next
+    to itself (a simplified sequence never holds one), sorted and without duplicates.
+
+    Args:
+        patterns: label patterns (tuples of 1-based poses).
+        classes: per pose ``k`` (index ``k - 1``), the poses it may stand for, itself included.
+    """
+    from itertools import product
+
+    out = set()
+    for pat in patterns:
+        for variant in product(*[sorted(classes[x - 1]) for x in pat]):  # at most a few per pose
+            if all(variant[k] != variant[k + 1] for k in range(len(variant) - 1)):
+                out.add(tuple(int(x) for x in variant))
+    return sorted(out)
+
+
 def occurrence_ranges(starts, ends, indices, length: int) -> np.ndarray:
     """Frame ranges of occurrences: ``(k, 2)`` int64 rows ``[starts[i], ends[i + length - 1]]``.
 

@@ -215,3 +215,52 @@ def test_real_left_hand_wave_finds_every_left_wave_and_no_right_hand_gesture(ban
     dropped = {m.file for m in robust.at_delta()} - {m.file for m in result.at_delta()}
     assert {m.file for m in result.at_delta()} <= {m.file for m in robust.at_delta()}
     assert all(result.off_course[index.find(f)] for f in dropped)
+
+
+# -- interchangeable key poses ------------------------------------------------------------------------
+
+def test_interchangeable_patterns_substitute_each_pose_by_its_class():
+    from mocapsphere_core.sequence import interchangeable_patterns
+
+    classes = [{1, 3}, {2}, {1, 3}]  # poses 1 and 3 stand for each other
+    assert interchangeable_patterns([(1, 2, 3)], classes) == [(1, 2, 1), (1, 2, 3), (3, 2, 1), (3, 2, 3)]
+    # (1, 3) would need 1 or 3 next to 1 or 3: only the variants without a pose next to itself remain
+    assert interchangeable_patterns([(1, 3)], classes) == [(1, 3), (3, 1)]
+    assert interchangeable_patterns([(1, 2, 3)], [{1}, {2}, {3}]) == [(1, 2, 3)]
+
+
+def test_poses_are_interchangeable_when_each_centre_lies_in_the_others_domain():
+    from mocapsphere_core.methods.verified import interchangeable_poses
+
+    down, up, down_again = np.zeros((1, 3)), np.array([[3.0, 0, 0]]), np.array([[0.0, 0.5, 0]])
+    assert interchangeable_poses([down, up, down_again], [1.0, 1.0, 1.0]) == [{1, 3}, {2}, {1, 3}]
+    # The smaller radius decides: 0.5 apart, radii 1.0 and 0.4 -> not interchangeable.
+    assert interchangeable_poses([down, up, down_again], [1.0, 1.0, 0.4]) == [{1}, {2}, {3}]
+    # Any pair of centres counts (a pose marked on two frames).
+    assert interchangeable_poses([np.array([[9.0, 0, 0], [0, 0, 0]]), up, down_again], [1, 1, 1])[0] == {1, 3}
+
+
+def test_real_raises_find_more_raises_with_interchangeable_poses(bandai2):
+    from mocapsphere_core.evaluate import label_of
+    from mocapsphere_core.methods.robust import RobustResult
+
+    index, labels = bandai2
+    found = {True: 0, False: 0}
+    waves = {True: 0, False: 0}
+    for e in index.entries:
+        lab = label_of(e.path, labels)
+        if not lab.startswith("raise-up"):
+            continue
+        q, feats = loo_query(index, index.find(e.path), "verified")
+        result = run_query(index, q, clip_features=feats)
+        for swapped in (True, False):
+            if not swapped:  # the same result with the Remark Sequence patterns alone
+                result.patterns = lambda r=result: RobustResult.patterns(r)
+                result._found = (None, None)
+            got = [label_of(m.file, labels) for m in result.at_delta()]
+            found[swapped] += got.count(lab)
+            waves[swapped] += sum(x.startswith("wave") for x in got)
+    # 42 queries: measured 429 -> 477 raises of the query's own hands, while waves (which the hand
+    # check mostly drops) go 323 -> 345: the gain is mostly the query's own class.
+    assert found[True] >= found[False] + 30, found
+    assert found[True] - found[False] >= 2 * (waves[True] - waves[False]), (found, waves)

@@ -16,6 +16,11 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   1 for a walk in any one direction, near 0 for a clip whose direction wanders. Taken from the query
   alone; the speed and turn weights are the robust ones.
 
+Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
+sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
+frame near either gets one of the two labels by chance): a gesture that ends where it began ("hands
+down, up, down") matches a take whose frames come out "down (3), up, down (1)".
+
 Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dynamic time
 warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,
 over a descriptor that stage 1 does not see: where the hands are (the ``hands`` frame array,
@@ -50,6 +55,7 @@ from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 from .window_checks import CheckRows, query_checks
 from ..root_checks import TRAVEL_SPEED
+from ..sequence import interchangeable_patterns
 
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
@@ -97,6 +103,27 @@ def _verify_columns(hands: np.ndarray, channels: np.ndarray, cw: np.ndarray) -> 
     return out
 
 
+def interchangeable_poses(centres, radii) -> list[set[int]]:
+    """Per pose (index ``k - 1``), the 1-based poses it is interchangeable with, itself included: two
+    poses are when some centre of each lies inside the other's cover domain (closer than the smaller
+    radius). A frame near either is then covered by both, and which label it gets is chance: the first
+    and last key poses of a gesture that ends where it began ("hands down, up, down") are the common
+    case (bandai2's raises: the closest pair is the first and last pose in 37 of 42 queries).
+
+    Args:
+        centres: per pose a ``(k_j, D)`` array of its centres; radii: ``(p,)`` per-pose radii.
+    """
+    p = len(centres)
+    classes = [{k + 1} for k in range(p)]
+    for i in range(p):
+        for j in range(i + 1, p):
+            gap = np.linalg.norm(np.asarray(centres[i])[:, None] - np.asarray(centres[j])[None], axis=-1).min()
+            if gap < min(float(radii[i]), float(radii[j])):
+                classes[i].add(j + 1)
+                classes[j].add(i + 1)
+    return classes
+
+
 def stride_for(frame_time: float) -> int:
     """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
     return max(1, int(round(1.0 / (float(frame_time) * VERIFY_HZ))))
@@ -119,6 +146,17 @@ class VerifiedResult(RobustResult):
         self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
+
+    def patterns(self):
+        """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
+        for each other: a raise marked "down, up, down" matches a take whose frames come out
+        "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002)."""
+        full, parts = super().patterns()
+        classes = interchangeable_poses(self.centres, self.radii)
+        if all(len(c) == 1 for c in classes):
+            return full, parts
+        full = interchangeable_patterns(full, classes)
+        return full, [x for x in interchangeable_patterns(parts, classes) if x not in set(full)]
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
