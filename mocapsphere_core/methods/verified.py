@@ -18,8 +18,9 @@ Sequences, relative coverage) with one change measured on the three shared sets:
 
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
-frame near either gets one of the two labels by chance): a gesture that ends where it began ("hands
-down, up, down") matches a take whose frames come out "down (3), up, down (1)".
+frame near either gets one of the two labels by chance; judged at the automatic radii, whatever the
+slider): a gesture that ends where it began ("hands down, up, down") matches a take whose frames come
+out "down (3), up, down (1)".
 
 Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dynamic time
 warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,
@@ -140,9 +141,13 @@ class VerifiedResult(RobustResult):
 
     method = NAME
 
-    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (), **kwargs):
+    def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
+                 auto_radii: np.ndarray | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
+        # The automatic radii (scale 1) decide which key poses are interchangeable: not the slider, so
+        # a result re-thresholded in the app and the same query run at that scale by the CLI agree.
+        self.auto_radii = self.radii if auto_radii is None else np.asarray(auto_radii, np.float64)
         self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
@@ -152,7 +157,7 @@ class VerifiedResult(RobustResult):
         for each other: a raise marked "down, up, down" matches a take whose frames come out
         "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002)."""
         full, parts = super().patterns()
-        classes = interchangeable_poses(self.centres, self.radii)
+        classes = interchangeable_poses(self.centres, self.auto_radii)
         if all(len(c) == 1 for c in classes):
             return full, parts
         full = interchangeable_patterns(full, classes)
@@ -266,7 +271,7 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw,
+                          template=template, verify_w=vw, auto_radii=auto,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
                                               (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
 
