@@ -238,6 +238,10 @@ def test_poses_are_interchangeable_when_each_centre_lies_in_the_others_domain():
     assert interchangeable_poses([down, up, down_again], [1.0, 1.0, 0.4]) == [{1}, {2}, {3}]
     # Any pair of centres counts (a pose marked on two frames).
     assert interchangeable_poses([np.array([[9.0, 0, 0], [0, 0, 0]]), up, down_again], [1, 1, 1])[0] == {1, 3}
+    # Only the first and the last pose: neighbours as close stay apart (a wave's poses all are).
+    near = np.array([[0.2, 0, 0]])
+    assert interchangeable_poses([down, near, up], [1.0, 1.0, 1.0]) == [{1}, {2}, {3}]
+    assert interchangeable_poses([down, down_again], [1.0, 1.0]) == [{1}, {2}]  # two poses: no order to spare
 
 
 def test_real_raises_find_more_raises_with_interchangeable_poses(bandai2):

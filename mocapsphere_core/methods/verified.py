@@ -105,23 +105,26 @@ def _verify_columns(hands: np.ndarray, channels: np.ndarray, cw: np.ndarray) -> 
 
 
 def interchangeable_poses(centres, radii) -> list[set[int]]:
-    """Per pose (index ``k - 1``), the 1-based poses it is interchangeable with, itself included: two
-    poses are when some centre of each lies inside the other's cover domain (closer than the smaller
-    radius). A frame near either is then covered by both, and which label it gets is chance: the first
-    and last key poses of a gesture that ends where it began ("hands down, up, down") are the common
-    case (bandai2's raises: the closest pair is the first and last pose in 37 of 42 queries).
+    """Per pose (index ``k - 1``), the 1-based poses it is interchangeable with, itself included: the
+    first and the last of three or more key poses are when some centre of each lies inside the other's
+    cover domain (closer than the smaller radius): a gesture that ends where it began ("hands down, up,
+    down"; bandai2's raises: the closest pair is the first and last pose in 37 of 42 queries), whose
+    frames near either get one of the two labels by chance. Only that pair, and only for a query that
+    is not cyclic (:meth:`VerifiedResult.patterns`): with every close pair interchangeable (a wave's
+    three poses all lie within a radius) the patterns accept nearly any order, for the same F1
+    (bandai2 0.836 either way) and more matches to verify.
 
     Args:
         centres: per pose a ``(k_j, D)`` array of its centres; radii: ``(p,)`` per-pose radii.
     """
     p = len(centres)
     classes = [{k + 1} for k in range(p)]
-    for i in range(p):
-        for j in range(i + 1, p):
-            gap = np.linalg.norm(np.asarray(centres[i])[:, None] - np.asarray(centres[j])[None], axis=-1).min()
-            if gap < min(float(radii[i]), float(radii[j])):
-                classes[i].add(j + 1)
-                classes[j].add(i + 1)
+    if p < 3:
+        return classes
+    gap = np.linalg.norm(np.asarray(centres[0])[:, None] - np.asarray(centres[-1])[None], axis=-1).min()
+    if gap < min(float(radii[0]), float(radii[-1])):
+        classes[0].add(p)
+        classes[-1].add(1)
     return classes
 
 
@@ -157,6 +160,8 @@ class VerifiedResult(RobustResult):
         for each other: a raise marked "down, up, down" matches a take whose frames come out
         "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002)."""
         full, parts = super().patterns()
+        if self.cyclic:  # a cycle's last pose leads into its first: neighbours, not one pose twice
+            return full, parts
         classes = interchangeable_poses(self.centres, self.auto_radii)
         if all(len(c) == 1 for c in classes):
             return full, parts
