@@ -38,20 +38,26 @@ THREAD_BLOCKS = 4
 #: keep every path inside one motion with no per-step test of "same motion" (measured at 4M frames:
 #: the two ``np.where`` masks and their ``inf`` fills were half of the recursion's passes).
 PAD = 2
+#: ``||t - r||^2`` is taken as ``(1 - ROUNDING) (||t||^2 + ||r||^2) - 2 t.r``: float32 rounding of the
+#: expanded form leaves up to ~1e-6 x ``||t||^2 + ||r||^2`` where the rows are equal, whose square root
+#: (0.0002-0.001 measured) then depended on the BLAS kernel and on which rows shared a block, so copies
+#: of one file and a file's match with itself came out in an arbitrary order. 1e-5 of the squared norms
+#: makes equal rows exactly 0 and moves a distance of 1 by at most 1e-5 x the norms (~3e-4).
+ROUNDING = 1e-5
 
 
 def _costs(neg2_template: np.ndarray, t2: np.ndarray, rows: np.ndarray, weights: np.ndarray | None,
            buffers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """``(m, n)`` float32 Euclidean distances between template frames and rows, times ``weights`` (m,).
 
-    ``||t||^2 + ||r||^2 - 2 t.r`` with ``neg2_template = -2 t`` ``(m, d)`` and ``t2 = ||t||^2`` ``(m,)``
-    given once per call (scaling by -2 is exact, so the sum is bit-identical to subtracting
-    ``2 t.r``), written into two reused flat ``buffers`` of at least ``m n`` floats: fresh 4 MB
-    temporaries per block cost a page fault per page."""
+    ``(1 - ROUNDING)(||t||^2 + ||r||^2) - 2 t.r`` with ``neg2_template = -2 t`` ``(m, d)`` and
+    ``t2 = (1 - ROUNDING) ||t||^2`` ``(m,)`` given once per call (scaling by -2 is exact, so the sum is
+    bit-identical to subtracting ``2 t.r``), written into two reused flat ``buffers`` of at least
+    ``m n`` floats: fresh 4 MB temporaries per block cost a page fault per page."""
     m, n = len(neg2_template), len(rows)
     c = buffers[0][:m * n].reshape(m, n)
     prod = buffers[1][:m * n].reshape(m, n)
-    np.add(t2[:, None], np.einsum("ij,ij->i", rows, rows)[None, :], out=c)
+    np.add(t2[:, None], np.einsum("ij,ij->i", rows, rows)[None, :] * np.float32(1.0 - ROUNDING), out=c)
     np.matmul(neg2_template, rows.T, out=prod)
     c += prod
     np.maximum(c, 0.0, out=c)
@@ -138,7 +144,7 @@ def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None) -> np.ndarra
     # Blocks overlap by 2 m rows (the longest path), so every path ending in a block is complete.
     reach = 2 * m
     cols = min(BLOCK_ROWS, max(reach, BLOCK_ELEMENTS // m))
-    neg2, t2 = np.float32(-2.0) * q, np.einsum("ij,ij->i", q, q)
+    neg2, t2 = np.float32(-2.0) * q, np.einsum("ij,ij->i", q, q) * np.float32(1.0 - ROUNDING)
     width = min(total, cols + reach)
     starts = list(range(0, total, cols))
 

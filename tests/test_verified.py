@@ -25,7 +25,10 @@ from mocapsphere_core.query import Query, run_query
 def _reference_dtw(q, x):
     """Plain Python DP of the same step pattern over ONE motion (the vectorised one must equal it)."""
     m, n = len(q), len(x)
-    c = np.linalg.norm(q[:, None] - x[None], axis=-1)
+    q64, x64 = q.astype(np.float64), x.astype(np.float64)
+    squares = (q64 ** 2).sum(1)[:, None] + (x64 ** 2).sum(1)[None, :]
+    # dtw.ROUNDING: the squared distance less that share of the squared norms (equal rows give 0).
+    c = np.sqrt(np.maximum(0.0, ((q64[:, None] - x64[None]) ** 2).sum(-1) - dtw.ROUNDING * squares))
     d = np.full((m, n), np.inf)
     d[0] = c[0]
     for i in range(1, m):
@@ -46,6 +49,17 @@ def test_dtw_equals_the_reference_dp():
     q, x = rng.normal(size=(7, 3)).astype(np.float32), rng.normal(size=(40, 3)).astype(np.float32)
     got = dtw.subsequence_dtw(q, x, np.zeros(40, int))
     np.testing.assert_allclose(got, _reference_dtw(q, x), rtol=1e-5)
+
+
+def test_equal_rows_cost_exactly_zero_wherever_they_lie():
+    rng = np.random.default_rng(2)
+    q = (rng.normal(size=(12, 10)) * 3).astype(np.float32)
+    other = (rng.normal(size=(37, 10)) * 3).astype(np.float32)
+    # The template itself, after another motion of odd length and alone: its own end row costs 0 in both.
+    rows = np.concatenate([other, q])
+    together = dtw.subsequence_dtw(q, rows, np.repeat([0, 1], [len(other), len(q)]))
+    alone = dtw.subsequence_dtw(q, q, np.zeros(len(q), int))
+    assert together[-1] == 0.0 and alone[-1] == 0.0
 
 
 def _curve(t):
