@@ -99,3 +99,14 @@ def test_query_context_reaches_as_far_as_the_clip_allows():
     assert context_range((0, 9), (0, 200), ft) == (0, 59)
     assert query_context((0, 9), (0, 200), ft).reach == pytest.approx(5.0)
     assert query_context((10, 19), (10, 19), ft).reach == 0.0
+
+
+def test_flight_is_judged_over_a_full_window_even_at_a_motions_start():
+    # 10 rows per second; the motion's first 2 rows fly (a stumble), then it walks: its slower foot stands.
+    feet = np.zeros((40, 1))
+    feet[:2, 0] = 3.0
+    rows = CheckRows(walk(4.0), np.zeros((40, 6), np.float32), feet, np.zeros(40, np.int64), np.full(40, 0.1))
+    off = RootChecks(duration=1.0, direction=0.0, heading=None, runs=False).compare(rows)[1]
+    assert not off.any()  # row 1's window is rows 0-9 (2 of 10 in flight), not rows 0-1 (all of them)
+    off = RootChecks(duration=1.0, direction=0.0, heading=None, runs=True).compare(rows)[1]
+    assert off.all()  # and a running query matches none of it

@@ -187,9 +187,10 @@ class RootChecks:
             lo, hi = self.straight.rows(self.duration, step, motion)
             turned = np.concatenate([[0.0], np.cumsum(channels[:, TURN] * step)])
             off |= np.abs(turned[hi] - turned[lo]) >= TURN_MIN
-        if self.runs is not None:  # over a full window even at a motion's start (a share of 3 rows is noise)
+        if self.runs is not None:
+            # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
+            # trailing window lacks are taken after the row instead.
             lo, hi = window_around(motion, span - 1, span - count)
-            lo = np.maximum(lo, hi - span)
             flight = _window_count(in_flight(rows.feet)[:, None], lo, hi)[:, 0]
             off |= (flight >= FLIGHT_FRACTION * (hi - lo)) != self.runs
         return penalty, off
