@@ -5,9 +5,10 @@ rules on small known cases."""
 import numpy as np
 import pytest
 
-from mocapsphere_core.hand_activity import RAISED_FRACTION, hand_reversals, wrist_raised
-from mocapsphere_core.methods.window_checks import (OSCILLATION_TOLERANCE, CheckRows, Context, HandCheck,
-                                                    RootChecks, context_range, query_context)
+from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
+from mocapsphere_core.methods.window_checks import (CLEARLY_LOWERED, CLEARLY_RAISED, OSCILLATION_TOLERANCE,
+                                                    CheckRows, Context, HandCheck, RootChecks, context_range,
+                                                    query_context)
 from mocapsphere_core.root_checks import AHEAD, ASIDE, TURN, window_around
 
 
@@ -46,9 +47,13 @@ def test_hand_check_equals_its_statement_row_by_row():
             back = int(max(1, round((check.duration + check.context.reach / 2) / step[j]))) - 1
             ahead = int(max(0, round(check.context.reach / 2 / step[j])))
             a, b = plain_window(motion, j, back, ahead)
-            raised = lifted[a:b].sum(axis=0) >= RAISED_FRACTION * (b - a)
+            share = lifted[a:b].sum(axis=0) / (b - a)
+            # A hand differs only when clearly doing the other: raised on >= CLEARLY_RAISED of the rows
+            # against a lowered query hand, on < CLEARLY_LOWERED against a raised one.
+            differs = [share[k] < CLEARLY_LOWERED if check.raised[k] else share[k] >= CLEARLY_RAISED
+                       for k in range(2)]
             ratio = np.abs(np.log((flips[a:b].sum(axis=0) + 1.0) / (np.asarray(check.reversals) + 1.0)))
-            want[j] = (raised != np.asarray(check.raised)).any() or (ratio > OSCILLATION_TOLERANCE).any()
+            want[j] = any(differs) or (ratio > OSCILLATION_TOLERANCE).any()
         penalty, off = check.compare(CheckRows(np.zeros((n, 4), np.float32), hands, np.zeros((n, 1)), motion, step))
         np.testing.assert_array_equal(off, want)
         assert not penalty.any()

@@ -24,8 +24,8 @@ Which checks a query gets (:func:`query_checks`):
   window nor the context turns (``root_checks.TURN_MIN``), no turn over the library context either;
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
   :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
-  ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), the
-  same hands raised.
+  ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), no
+  hand clearly raised where the query's is lowered or clearly lowered where it is raised.
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
@@ -42,7 +42,9 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + reversals counted while raised       0.654 / 0.736 0.662 / 0.735 0.798 / 0.838
 + hand check over the context         0.654 / 0.736 0.662 / 0.735 0.814 / 0.848
 + flight check (``gait.py``)           0.656 / 0.741 0.688 / 0.751 0.822 / 0.854
-+ hands raised, standing only (ships) 0.666 / 0.743 0.688 / 0.751 0.822 / 0.854
++ hands raised, standing only         0.666 / 0.743 0.688 / 0.751 0.822 / 0.854
++ interchangeable key poses (stage 1) 0.668 / 0.744 0.689 / 0.752 0.836 / 0.867
++ "clearly" raised / lowered (ships)  0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -73,7 +75,11 @@ Each half of the hand check, dropped (before "standing only"): without hands rai
 (bandai1 bye 0.56 -> 0.60 and byebye 0.53 -> 0.62, but guide, cmu climb and every bandai2 gesture
 lose). Reversals checked one way only (a match with far fewer / far more than the query fails):
 0.664 / 0.692 / 0.804 and 0.605 / 0.693 / 0.791; a tighter limit on "far more" (1.0 / 0.7, "far
-fewer" 1.4): 0.663 / 0.679 / 0.805 and 0.657 / 0.677 / 0.790.
+fewer" 1.4): 0.663 / 0.679 / 0.805 and 0.657 / 0.677 / 0.790. "Clearly" (``CLEARLY_RAISED`` =
+``RAISED_FRACTION`` + m, ``CLEARLY_LOWERED`` = ``RAISED_FRACTION`` - min(m, 0.05)) for m = 0.05 / 0.1 /
+0.15 / 0.2: 0.672 / 0.690 / 0.836, 0.672 / 0.691 / 0.836, 0.672 / 0.689 / 0.836, 0.672 / 0.687 / 0.836;
+one cut at 0.2 for both sides instead: 0.660 / 0.699 / 0.836 (bandai1 bow 0.55 -> 0.62 but cmu dance
+0.46 -> 0.42).
 """
 
 from __future__ import annotations
@@ -99,6 +105,12 @@ DIRECTION_UNIT = np.radians(45.0)
 #: A window travels straight ahead when its direction is within this angle of the facing; a query and
 #: a match must agree on it (a straight walk is not a diagonal one, however close the two angles).
 STRAIGHT_AHEAD = np.radians(10.0)
+#: A query's hand is raised when raised on ``hand_activity.RAISED_FRACTION`` (10 %) of its context; a
+#: match's hand differs only when clearly so: raised on at least ``CLEARLY_RAISED`` of its context
+#: against a lowered query hand, on less than ``CLEARLY_LOWERED`` against a raised one. One cut for
+#: both sides flipped on takes near it (a deep bow's hands reach 0.2 legs along the spine).
+CLEARLY_RAISED = 0.2
+CLEARLY_LOWERED = 0.05
 #: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
 OSCILLATION_TOLERANCE = 1.4
 #: The query's context: its window extended by up to this much on each side, within the clip. Long
@@ -214,21 +226,22 @@ class HandCheck:
 
     def compare(self, rows: CheckRows) -> tuple:
         """``(penalty (n,) zeros, off (n,) bool)``: a row fails when, over the library context of a
-        path ending there, a different set of hands is raised or either hand's reversals differ from
-        the query's by more than the tolerance factor."""
+        path ending there, either hand is clearly raised where the query's is not or clearly lowered
+        where the query's is raised (``CLEARLY_RAISED`` / ``CLEARLY_LOWERED``), or either hand's
+        reversals differ from the query's by more than the tolerance factor."""
         hands, motion, step = rows.hands, rows.motion, rows.step
         lo, hi = self.context.rows(self.duration, step, motion)  # one context for both counts
         lifted = wrist_raised(hands)
-        raised = _window_count(lifted, lo, hi) >= RAISED_FRACTION * (hi - lo)[:, None]
+        share = _window_count(lifted, lo, hi) / (hi - lo)[:, None]  # (n, 2) of the context's rows
         counts = _window_count(raised_reversals(hands, motion, step, lifted), lo, hi)
         # |log((count + 1) / (query's + 1))| > tolerance, per hand, looked up by count (whole numbers
         # up to the window's length: one log per distinct count, not per row).
         grid = np.arange(int(counts.max()) + 1 if counts.size else 1, dtype=np.float64)[:, None]
         far = np.abs(np.log((grid + 1.0) / (np.asarray(self.reversals, np.float64) + 1.0))) > OSCILLATION_TOLERANCE
         off = far[counts[:, 0], 0] | far[counts[:, 1], 1]
-        if self.raised is not None:
-            off |= raised[:, 0] != self.raised[0]
-            off |= raised[:, 1] != self.raised[1]
+        if self.raised is not None:  # a hand fails only when the match clearly does the other
+            for k in range(2):
+                off |= share[:, k] < CLEARLY_LOWERED if self.raised[k] else share[:, k] >= CLEARLY_RAISED
         return np.zeros(len(motion)), off
 
 
