@@ -154,19 +154,22 @@ class VerifiedResult(RobustResult):
         self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
+        self._patterns: tuple | None = None
 
     def patterns(self):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
         for each other: a raise marked "down, up, down" matches a take whose frames come out
-        "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002)."""
-        full, parts = super().patterns()
-        if self.cyclic:  # a cycle's last pose leads into its first: neighbours, not one pose twice
-            return full, parts
-        classes = interchangeable_poses(self.centres, self.auto_radii)
-        if all(len(c) == 1 for c in classes):
-            return full, parts
-        full = interchangeable_patterns(full, classes)
-        return full, [x for x in interchangeable_patterns(parts, classes) if x not in set(full)]
+        "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002).
+        The same at every delta: computed once."""
+        if self._patterns is None:
+            full, parts = super().patterns()
+            classes = interchangeable_poses(self.centres, self.auto_radii)
+            # A cycle's last pose leads into its first: neighbours, not one pose twice.
+            if not self.cyclic and any(len(c) > 1 for c in classes):
+                full = interchangeable_patterns(full, classes)
+                parts = [x for x in interchangeable_patterns(parts, classes) if x not in set(full)]
+            self._patterns = (full, parts)
+        return self._patterns
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
