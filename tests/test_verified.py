@@ -17,6 +17,7 @@ from mocapsphere_core.methods import DEFAULT_METHOD, get_method
 from mocapsphere_core.methods.verified import query_weights
 from mocapsphere_core.motion import motion_from_bvh
 from mocapsphere_core.bvh import parse_bvh
+from mocapsphere_core.channels import weight_vector
 from mocapsphere_core.query import Query, run_query
 
 
@@ -139,8 +140,12 @@ def test_direction_weights_follow_how_consistently_the_query_travels():
     wander[:, 2] = np.sin(np.linspace(0, 4 * np.pi, 50))
     w_walk, w_wander = query_weights(walk, (0, 49)), query_weights(wander, (0, 49))
     assert w_walk[1] == pytest.approx(6.0) and w_walk[2] == pytest.approx(6.0)
+    assert w_walk[0] == pytest.approx(1.5)  # a walk in one direction keeps the robust speed weight
     assert w_wander[1] < 0.1 and w_wander[2] < 0.1
-    assert w_wander[0] == w_walk[0] and w_wander[3] == w_walk[3]  # speed and turn weights unchanged
+    assert w_wander[0] < 0.1 * w_walk[0]  # how fast a wandering clip moves is as take-specific as where to
+    assert w_wander[3] == w_walk[3]  # the turn weight unchanged
+    standing = walk * np.float32(0.1)  # 0.14 legs/s: below TRAVEL_SPEED, every weight the robust one
+    np.testing.assert_array_equal(query_weights(standing, (0, 49)), weight_vector(None))
 
 
 # -- retrieval on synthetic humanoids ---------------------------------------------------------------

@@ -13,8 +13,12 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   add noise that another take of the same activity does not share. So when the query travels
   (mean ``speed`` over its frame range at least ``TRAVEL_SPEED`` legs/s), the direction weights are
   multiplied by its direction consistency ``(|mean direction| / mean |direction|) ** DIRECTION_POWER``:
-  1 for a walk in any one direction, near 0 for a clip whose direction wanders. Taken from the query
-  alone; the speed and turn weights are the robust ones.
+  1 for a walk in any one direction, near 0 for a clip whose direction wanders. Since this round the
+  speed weight too (how fast a dance or a climb moves about is as take-specific as where to: cmu F1
+  0.672 -> 0.676, climb 0.84 -> 0.85, walk 0.79 -> 0.80; the Bandai sets unchanged;
+  the speed weight scaled by consistency^4 instead: 0.675 / 0.690 / 0.836, a cut at consistency 0.5 to
+  0 or 0.5x: 0.676 / 0.691 / 0.836 and 0.675 / 0.691 / 0.836). Taken from the query alone; the turn
+  weight is the robust one.
 
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
@@ -67,12 +71,15 @@ VERIFY_HZ = 30.0
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
+#: The channels of how the root travels: scaled by the query's direction consistency (module docstring).
+_TRAVEL = [CHANNEL_NAMES.index("speed")] + _DIRECTION
 
 
 def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
-    """``(4,)`` float32 channel weights for one query: the robust defaults, with the direction weights
-    times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range`` (inclusive)
-    of the clip's ``(frames, 4)`` channels when the query travels (mean speed >= ``TRAVEL_SPEED``)."""
+    """``(4,)`` float32 channel weights for one query: the robust defaults, with the speed and direction
+    weights times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range``
+    (inclusive) of the clip's ``(frames, 4)`` channels when the query travels (mean speed >=
+    ``TRAVEL_SPEED``)."""
     w = weight_vector(None).copy()
     lo, hi = frame_range
     part = np.asarray(channels[lo:hi + 1], np.float64)
@@ -81,7 +88,7 @@ def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
         direction = part[:, _DIRECTION]
         spread = float(np.linalg.norm(direction, axis=1).mean())
         consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
-        w[_DIRECTION] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
+        w[_TRAVEL] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
     return w
 
 

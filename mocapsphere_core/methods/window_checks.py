@@ -44,7 +44,8 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + flight check (``gait.py``)           0.656 / 0.741 0.688 / 0.751 0.822 / 0.854
 + hands raised, standing only         0.666 / 0.743 0.688 / 0.751 0.822 / 0.854
 + interchangeable key poses (stage 1) 0.668 / 0.744 0.689 / 0.752 0.836 / 0.867
-+ "clearly" raised / lowered (ships)  0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
++ "clearly" raised / lowered          0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
++ speed weight by consistency (ships) 0.676 / 0.748 0.691 / 0.754 0.836 / 0.867
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
