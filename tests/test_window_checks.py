@@ -115,3 +115,14 @@ def test_flight_is_judged_over_a_full_window_even_at_a_motions_start():
     assert not off.any()  # row 1's window is rows 0-9 (2 of 10 in flight), not rows 0-1 (all of them)
     off = RootChecks(duration=1.0, direction=0.0, heading=None, runs=True).compare(rows)[1]
     assert off.all()  # and a running query matches none of it
+
+
+def test_direction_over_the_context_averages_out_a_zigzag():
+    # 1 s at +25 degrees, 1 s at -25 degrees, four times: straight ahead on average.
+    zigzag = np.concatenate([walk(1.0, 25.0 if k % 2 == 0 else -25.0) for k in range(8)])
+    rows = rows_of(zigzag)
+    over_window = RootChecks(duration=1.0, direction=0.0, heading=None).compare(rows)[1]
+    over_context = RootChecks(duration=1.0, direction=0.0, heading=None,
+                              direction_over=Context(reach=4.0)).compare(rows)[1]
+    assert over_window[9] and over_window[19]  # one cycle alone goes 25 degrees to a side
+    assert not over_context[20:60].any()  # 5 s around it: straight ahead

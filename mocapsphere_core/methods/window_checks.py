@@ -18,9 +18,9 @@ not. The library context is the library window extended by as much, half on each
 Which checks a query gets (:func:`query_checks`):
 
 * it travels in one direction (mean ``speed`` >= ``root_checks.TRAVEL_SPEED``, direction factor >=
-  ``CHECK_CONSISTENCY``): :class:`RootChecks`, over the window: travel direction within
-  ``DIRECTION_TOLERANCE`` and on the same side of ``STRAIGHT_AHEAD`` (straight ahead, or not); when
-  the query turns by 45-180 degrees, the same turn within ``HEADING_TOLERANCE``; when neither the
+  ``CHECK_CONSISTENCY``): :class:`RootChecks`: travel direction within ``DIRECTION_TOLERANCE`` and
+  on the same side of ``STRAIGHT_AHEAD`` (straight ahead, or not), over the context; when the query
+  turns by 45-180 degrees, over the window, with the same turn within ``HEADING_TOLERANCE``; when neither the
   window nor the context turns (``root_checks.TURN_MIN``), no turn over the library context either;
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
   :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
@@ -45,7 +45,8 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + hands raised, standing only         0.666 / 0.743 0.688 / 0.751 0.822 / 0.854
 + interchangeable key poses (stage 1) 0.668 / 0.744 0.689 / 0.752 0.836 / 0.867
 + "clearly" raised / lowered          0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
-+ speed weight by consistency (ships) 0.676 / 0.748 0.691 / 0.754 0.836 / 0.867
++ speed weight by consistency         0.676 / 0.748 0.691 / 0.754 0.836 / 0.867
++ direction over the context (ships)  0.677 / 0.747 0.701 / 0.759 0.835 / 0.866
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -165,8 +166,13 @@ class RootChecks:
 
     Attributes:
         duration: seconds of the query's window (the library window ends on the path's end row).
-        direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left).
+        direction: its mean travel direction (radians, 0 = straight ahead, +pi/2 = to the left), over
+            ``direction_over`` when given, else over the window.
         heading: its heading change (radians) when it turns (``root_checks.turns``), else None.
+        direction_over: the context the direction is compared over, for a query that keeps its heading
+            (over a few steps more than one cycle the sway of the gait averages out: bandai1 F1 0.691 ->
+            0.701, walk 0.81 -> 0.86, walk-right 0.93 -> 0.96; cmu +0.001, bandai2 -0.001); None: the
+            window (a turning query has no one direction over its context).
         straight: the context when neither it nor the window turns (a match's context must not turn
             by ``TURN_MIN`` either), else None.
         runs: whether the window runs (``gait.FLIGHT_FRACTION`` of its rows in flight): a match's
@@ -178,6 +184,7 @@ class RootChecks:
     heading: float | None
     straight: Context | None = None
     runs: bool | None = None
+    direction_over: Context | None = None
 
     def compare(self, rows: CheckRows) -> tuple:
         """``(penalty (n,), off (n,) bool)`` of library ``rows``: the cost a path ending at each row
@@ -185,7 +192,12 @@ class RootChecks:
         channels, motion, step = np.asarray(rows.channels, np.float64), rows.motion, rows.step
         span = _rows(self.duration, step)
         back, count = trailing_window(motion, span)  # one window for every sum below
-        direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
+        if self.direction_over is None:
+            direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
+        else:
+            lo, hi = self.direction_over.rows(self.duration, step, motion)
+            ahead, aside = (np.concatenate([[0.0], np.cumsum(channels[:, c])]) for c in (AHEAD, ASIDE))
+            direction = np.arctan2(aside[hi] - aside[lo], ahead[hi] - ahead[lo])
         angle = angle_between(direction, self.direction)
         penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
         off = angle > DIRECTION_TOLERANCE
@@ -297,9 +309,11 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
         change = heading_change(channels, frame_time, lo, hi)
         straight = not turns(change) and abs(heading_change(channels, frame_time, a, b)) < TURN_MIN
         runs = bool(in_flight(feet[lo:hi + 1:stride]).mean() >= FLIGHT_FRACTION)
-        return (RootChecks(duration=duration, direction=travel_direction(channels, lo, hi),
-                           heading=change if turns(change) else None, straight=context if straight else None,
-                           runs=runs),)
+        keeps = not turns(change)  # its direction is judged over the context, else over the window
+        return (RootChecks(duration=duration,
+                           direction=travel_direction(channels, a, b) if keeps else travel_direction(channels, lo, hi),
+                           heading=None if keeps else change, straight=context if straight else None, runs=runs,
+                           direction_over=context if keeps else None),)
     rows = np.asarray(hands[a:b + 1:stride])
     motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
     flips = raised_reversals(rows, motion, step, wrist_raised(rows))
