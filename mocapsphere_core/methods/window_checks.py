@@ -56,7 +56,8 @@ direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614
 direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591.
 ``STRAIGHT_AHEAD`` 7.5 / 10 / 12.5 degrees: 0.649 / 0.654 / 0.636 (bandai1), cmu 0.649 / 0.653 / 0.654
 (bandai1's walks travel within -5..+9 degrees of ahead, its walk-left and walk-right 8-43 degrees to
-the side); applied to turning queries too it cost bandai2's walk-turn-right 1.00 -> 0.82. The no-turn
+the side); applied to turning queries too it cost bandai2's walk-turn-right 1.00 -> 0.82; re-measured
+with the direction over the context, 7.5 / 12.5 degrees: 0.673 / 0.702 / 0.835 and 0.678 / 0.677 / 0.835. The no-turn
 check costs CMU walk 0.806 -> 0.781 (two of its 21 takes walk in circles, 217 and 880 degrees) and
 lifts bandai2 walk 0.473 -> 0.902. Hand reversals: tolerance factor e^0.69 / e^1.1 / e^1.4 / e^1.6
 (last round, window counts): F1 cmu 0.652 / 0.662 / 0.661 / 0.657, bandai1 0.558 / 0.603 / 0.613 /
