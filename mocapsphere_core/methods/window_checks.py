@@ -46,14 +46,19 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + interchangeable key poses (stage 1) 0.668 / 0.744 0.689 / 0.752 0.836 / 0.867
 + "clearly" raised / lowered          0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
 + speed weight by consistency         0.676 / 0.748 0.691 / 0.754 0.836 / 0.867
-+ direction over the context (ships)  0.677 / 0.747 0.701 / 0.759 0.835 / 0.866
++ direction over the context         0.677 / 0.747 0.701 / 0.759 0.835 / 0.866
++ direction tolerance 30 deg (ships)  0.680 / 0.747 0.705 / 0.763 0.835 / 0.866
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
 the heading check without the travel and consistency gate: cmu F1 0.607 (CMU's dances travel about),
 without its 180-degree limit 0.600;
 direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614 (dribble, whose
-direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591.
+direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. With the
+straight-ahead rule and the direction over the context the tolerance can widen (the rule keeps walks
+and diagonal walks apart, the context steadies the estimate): 15 / 20 / 25 / 30 / 35 degrees: F1 0.677 /
+0.677 / 0.677 / 0.680 / 0.680 (cmu), 0.691 / 0.701 / 0.704 / 0.705 / 0.704 (bandai1), bandai2 0.835
+throughout; 30 ships.
 ``STRAIGHT_AHEAD`` 7.5 / 10 / 12.5 degrees: 0.649 / 0.654 / 0.636 (bandai1), cmu 0.649 / 0.653 / 0.654
 (bandai1's walks travel within -5..+9 degrees of ahead, its walk-left and walk-right 8-43 degrees to
 the side); applied to turning queries too it cost bandai2's walk-turn-right 1.00 -> 0.82; re-measured
@@ -103,7 +108,7 @@ HEADING_WEIGHT = 1.0
 HEADING_TOLERANCE = 0.5
 HEADING_UNIT = np.radians(90.0)
 DIRECTION_WEIGHT = 1.0
-DIRECTION_TOLERANCE = np.radians(20.0)
+DIRECTION_TOLERANCE = np.radians(30.0)
 DIRECTION_UNIT = np.radians(45.0)
 #: A window travels straight ahead when its direction is within this angle of the facing; a query and
 #: a match must agree on it (a straight walk is not a diagonal one, however close the two angles).
