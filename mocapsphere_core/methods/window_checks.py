@@ -52,7 +52,8 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
 the heading check without the travel and consistency gate: cmu F1 0.607 (CMU's dances travel about),
-without its 180-degree limit 0.600;
+without its 180-degree limit 0.600; ``CHECK_CONSISTENCY`` 0.3 / 0.7 with this round's checks: cmu F1
+0.661 (climb 0.85 -> 0.76: climbs get the root checks) / 0.681, the Bandai sets unchanged: 0.5 stays;
 direction tolerance 15 / 20 degrees: bandai1 F1 0.628 / 0.619, cmu 0.610 / 0.614 (dribble, whose
 direction differs take to take, loses); direction as a weight only leaves bandai1 F1 at 0.591. With the
 straight-ahead rule and the direction over the context the tolerance can widen (the rule keeps walks
