@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import index_folder, layout, safe_io, validate
+from . import heap, index_folder, layout, safe_io, validate
 from .clipfeatures import read_motion_clip
 from .discover import find_motion_files
 from .errors import MocapError
@@ -440,14 +440,18 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             for stale in _stale_names(out, keep):
                 index_folder.remove_quietly(stale)
             return load_index(out)
-        stacked = {name: layout.stack(name, b, len(FRAME_ARRAYS[name].columns)) for name, b in blocks.items()}
-        starts = _row_starts(entries)
-        index = LibraryIndex(data_dir.resolve(), out, entries, stacked, starts, errors, settings,
-                             discovery.records())
-        write_index(index, out)
-        # Free the in-memory arrays and their blocks before the reload maps the files: at 4M frames the
-        # features alone are 384 MB, and keeping them alive put the build's peak RSS at 1.2 GB.
-        del index, stacked, blocks, results, reuse, previous
+        # From here only `blocks` holds the per-motion arrays, and the writer drops each block once it
+        # is on disk: the frame arrays are never in memory twice (stacking them first, then saving,
+        # put the 4M build's peak at 1,191 MiB RSS; see layout.save_blocks).
+        results.clear()
+        reuse.clear()
+        previous.clear()
+        existing = arrays = None  # (arrays: the last motion's, when any)
+        _write_files(out, {name: (blocks.pop(name), len(FRAME_ARRAYS[name].columns)) for name in FRAME_ARRAYS},
+                     data_dir=data_dir.resolve(), entries=entries, errors=errors, settings=settings,
+                     skipped=discovery.records())
+        del blocks
+        heap.release_freed_memory()  # the blocks' pages, before the reload maps the files (heap.py)
     return load_index(out)
 
 
@@ -577,14 +581,26 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     """Write atomically: every frame array under a new name, then the manifest naming them replaces
     the old one. A failure at any step removes what this write made before raising; a full disk
     is refused before the first byte when the free space is known to be too small."""
+    arrays = {name: ([index.array(name)], int(index.array(name).shape[1])) for name in index.array_names}
+    _write_files(out, arrays, data_dir=index.data_dir, entries=index.entries, errors=index.errors,
+                 settings=index.settings, skipped=index.skipped)
+
+
+def _write_files(out: Path, arrays: dict[str, tuple[list[np.ndarray], int]], *, data_dir: Path, entries,
+                 errors, settings: dict, skipped) -> None:
+    """:func:`write_index` of frame arrays given as ``name -> (per-motion (frames, width) blocks,
+    width)``, in motion order; each list is consumed as its file is written (layout.save_blocks)."""
     run = uuid.uuid4().hex[:12]
-    datas = {name: layout.in_layout(name, index.array(name)) for name in index.array_names}
-    needed = sum(d.nbytes + 128 for d in datas.values()) + 512 * (len(index.entries) + len(index.errors) + 8)
+    rows = {name: sum(len(b) for b in blocks) for name, (blocks, _) in arrays.items()}
+    needed = sum(4 * rows[name] * width + 128 for name, (_, width) in arrays.items()) \
+        + 512 * (len(entries) + len(errors) + 8)
     made: list[Path] = []
     try:
         out.mkdir(parents=True, exist_ok=True)  # callers other than build_index (shards) rely on it
         index_folder.ensure_space(out, needed)
-        _write_arrays_and_manifest(index, out, run, datas, made)
+        written = _write_arrays(out, run, arrays, rows, made)
+        _write_manifest(out, written, data_dir=data_dir, entries=entries, errors=errors, settings=settings,
+                        skipped=skipped)
     except OSError as exc:
         # The old manifest still names the old arrays: drop what this write made, keep those.
         named = _named_files(out / MANIFEST)
@@ -605,25 +621,35 @@ def _named_files(manifest: Path) -> set[str]:
         return set()
 
 
-def _write_arrays_and_manifest(index: LibraryIndex, out: Path, run: str, datas: dict, made: list) -> None:
-    arrays: dict[str, dict] = {}
-    for name, data in datas.items():
+def _write_arrays(out: Path, run: str, arrays: dict, rows: dict, made: list) -> dict[str, dict]:
+    """Each frame array as ``<name>-<run>.npy`` (atomically); returns the manifest's ``arrays``."""
+    written: dict[str, dict] = {}
+    for name in list(arrays):
+        blocks, width = arrays.pop(name)  # the lists are consumed: no reference stays here
         file = f"{name}-{run}.npy"
         made.append(out / file)
-        _atomic_write(out / file, lambda h, d=data: np.save(h, d, allow_pickle=False))
+        digest: list[str] = []
+        _atomic_write(out / file, lambda h, b=blocks, n=name, w=width: digest.append(layout.save_blocks(h, n, b, w)))
+        del blocks
         spec = FRAME_ARRAYS.get(name)
-        arrays[name] = {"file": file, "shape": list(data.shape), "sha256": _sha256_array(data),
-                        "version": spec.version if spec else None,
-                        "columns": list(spec.columns) if spec else None}
+        written[name] = {"file": file, "shape": [rows[name], width], "sha256": digest[0],
+                         "version": spec.version if spec else None,
+                         "columns": list(spec.columns) if spec else None}
+    return written
+
+
+def _write_manifest(out: Path, arrays: dict[str, dict], *, data_dir: Path, entries, errors, settings: dict,
+                    skipped) -> None:
+    """The manifest naming ``arrays`` replaces the old one (atomically); then files nobody names go."""
     body = {
         "format": INDEX_FORMAT,
         "version": INDEX_VERSION,
-        "data_dir": str(index.data_dir),
-        "settings": index.settings,
+        "data_dir": str(data_dir),
+        "settings": settings,
         "arrays": arrays,
-        "motions": [asdict(e) for e in index.entries],
-        "errors": [asdict(e) for e in index.errors],
-        "skipped": index.skipped,
+        "motions": [asdict(e) for e in entries],
+        "errors": [asdict(e) for e in errors],
+        "skipped": skipped,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
     text = json.dumps(body, indent=1)

@@ -15,7 +15,8 @@ column-major), and older code reads a column-major index.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+import hashlib
+from collections.abc import Iterable, Iterator
 
 import numpy as np
 
@@ -60,3 +61,62 @@ def row_major_chunks(array: np.ndarray, rows: int = 65536):
         return
     for a in range(0, array.shape[0], rows):  # loop over row blocks, not rows
         yield memoryview(np.ascontiguousarray(array[a:a + rows])).cast("B")
+
+
+#: Rows per chunk of :func:`save_blocks` (24 columns: 25 MB of float32, the only whole-chunk copy).
+SAVE_CHUNK_ROWS = 1 << 18
+
+
+def _row_chunks(blocks: list[np.ndarray], width: int, rows: int) -> Iterator[tuple[int, np.ndarray]]:
+    """``(first row, (k, width) C-contiguous float32)`` chunks of about ``rows`` rows of the stacked
+    ``blocks``, in order. Consumes ``blocks`` (each block is dropped from the list once copied), so
+    the caller's per-motion arrays can be freed while the chunks are written."""
+    blocks.reverse()  # pop() from the end: the first block first
+    row, pending, have = 0, [], 0
+    while blocks or pending:
+        if blocks and have < rows:
+            b = blocks.pop()
+            if len(b):
+                pending.append(b)
+                have += len(b)
+            continue
+        whole = np.concatenate(pending) if len(pending) > 1 else pending[0]
+        take = min(rows, len(whole)) if blocks or len(whole) > rows else len(whole)
+        chunk = np.ascontiguousarray(whole[:take], dtype=np.float32)
+        if chunk.shape[1:] != (width,):
+            raise ValueError(f"a block of shape {whole.shape[1:]} in a frame array of {width} columns")
+        yield row, chunk
+        row += take
+        rest = whole[take:]
+        pending, have = ([rest], len(rest)) if len(rest) else ([], 0)
+
+
+def save_blocks(handle, name: str, blocks: list[np.ndarray], width: int) -> str:
+    """Write the ``.npy`` file of the per-motion ``(frames, width)`` ``blocks`` stacked, in the layout
+    of ``name``, to the seekable binary ``handle``, without the whole-library array in memory;
+    returns the SHA-256 of its rows in row-major order (the index's checksum, whatever the layout).
+
+    The bytes are exactly ``np.save`` of :func:`stack` of the same blocks. Why not stack, then save:
+    at 4M frames the frame arrays are 575 MB, and holding the blocks and the stacked copy at once put
+    the index build's peak at 1.2 GB (measured: 1,191 MiB RSS, 1,229 MiB tree PSS). A column-major
+    array is written column by column, each chunk's column at its offset (a seek per chunk and
+    column). ``blocks`` is consumed (see :func:`_row_chunks`).
+    """
+    n = sum(len(b) for b in blocks)
+    # As np.save: an array of one row or one column is C- and F-contiguous alike, recorded as C.
+    fortran = order_of(name) == "F" and n > 1 and width > 1
+    header = {"descr": np.lib.format.dtype_to_descr(np.dtype(np.float32)), "fortran_order": fortran,
+              "shape": (n, width)}
+    np.lib.format.write_array_header_1_0(handle, header)
+    start = handle.tell()
+    digest = hashlib.sha256()
+    for row, chunk in _row_chunks(blocks, width, SAVE_CHUNK_ROWS):  # loop over chunks, not frames
+        digest.update(memoryview(chunk).cast("B"))
+        if not fortran:
+            handle.write(memoryview(chunk).cast("B"))
+            continue
+        for j in range(width):  # loop over columns
+            handle.seek(start + 4 * (j * n + row))
+            handle.write(memoryview(np.ascontiguousarray(chunk[:, j])).cast("B"))
+    handle.seek(start + 4 * n * width)
+    return digest.hexdigest()

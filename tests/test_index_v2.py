@@ -207,16 +207,16 @@ def test_a_failed_write_leaves_no_temporary_file(library, tmp_path, monkeypatch)
     build_index(library, out, workers=1)
     humanoid_file(library / "m9.bvh", 30, 9)
     calls = []
-    real_save = np.save
+    real_save = index_module.layout.save_blocks
 
-    def failing_save(handle, array, **kwargs):
+    def failing_save(handle, name, blocks, width):
         calls.append(1)
         if len(calls) == 2:  # the second array file: the first one is already written
             handle.write(b"half")
             raise OSError("disk full")
-        return real_save(handle, array, **kwargs)
+        return real_save(handle, name, blocks, width)
 
-    monkeypatch.setattr(index_module.np, "save", failing_save)
+    monkeypatch.setattr(index_module.layout, "save_blocks", failing_save)
     with pytest.raises(MocapError, match="disk full; the previous index is unchanged"):  # one line
         build_index(library, out, workers=1)
     monkeypatch.undo()

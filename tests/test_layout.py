@@ -34,6 +34,42 @@ def test_checksum_bytes_are_row_major_whatever_the_layout():
     assert hashlib.sha256(chunks).hexdigest() == hashlib.sha256(a.tobytes()).hexdigest()
 
 
+@pytest.mark.parametrize("name,width", [("features", 24), ("hands", 6), ("feet", 1)])
+@pytest.mark.parametrize("sizes", [[7, 0, 12, 300, 1, 45], [1], [0], [], [700]])
+def test_save_blocks_writes_the_bytes_of_np_save_of_the_stack(monkeypatch, tmp_path, name, width, sizes):
+    # chunks of 64 rows: blocks smaller than, spanning and larger than a chunk
+    monkeypatch.setattr(layout, "SAVE_CHUNK_ROWS", 64)
+    blocks = [_rows(n, width, seed=i) for i, n in enumerate(sizes)]
+    want = tmp_path / "want.npy"
+    stacked = layout.stack(name, blocks, width)
+    np.save(want, stacked)
+    got = tmp_path / "got.npy"
+    with open(got, "wb") as handle:
+        digest = layout.save_blocks(handle, name, list(blocks), width)
+    assert got.read_bytes() == want.read_bytes()
+    assert digest == hashlib.sha256(np.ascontiguousarray(stacked).tobytes()).hexdigest()
+    loaded = np.load(got, mmap_mode="r")
+    assert layout.has_layout(name, loaded) and np.array_equal(loaded, stacked)
+
+
+def test_save_blocks_frees_each_block_once_written_and_never_holds_the_stack(monkeypatch, tmp_path):
+    import tracemalloc
+
+    monkeypatch.setattr(layout, "SAVE_CHUNK_ROWS", 4096)
+    blocks = [_rows(1000, 24, seed=i) for i in range(400)]  # 38 MB, referenced by the list alone
+    size = sum(b.nbytes for b in blocks)
+    tracemalloc.start()
+    try:
+        with open(tmp_path / "f.npy", "wb") as handle:
+            layout.save_blocks(handle, "features", blocks, 24)
+        current, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert blocks == []  # consumed
+    assert peak < size / 8  # a chunk at a time: never the stacked copy (which would be `size` more)
+    assert np.load(tmp_path / "f.npy", mmap_mode="r").shape == (400_000, 24)
+
+
 def test_an_in_memory_index_takes_the_stored_layout():
     idx = index_from_features([("a.bvh", _rows(40), 1 / 30, 0), ("b.bvh", _rows(20, seed=5), 1 / 30, 0)],
                               arrays={"channels": [_rows(40, 4), _rows(20, 4, 6)]})
