@@ -455,6 +455,13 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
     return load_index(out)
 
 
+#: Files per task batch sent to a worker. A worker holds its batch's results until the batch is done,
+#: and files go largest first: at 4M frames, batches of len(tasks) // 16 = 490 files grew each worker
+#: to 280 MiB (one to 713) and the tree to 1.1 GiB; batches of 8 keep workers at ~41 MiB, and the
+#: build took 38 s instead of 42 s (the parent is fed evenly).
+CHUNK_TASKS = 8
+
+
 def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
     """Extract frame arrays for ``tasks`` in worker processes; returns rel -> (fields, arrays) or
     rel -> (None, error message)."""
@@ -476,7 +483,7 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
     # Forked workers start in milliseconds; large files first keep both cores busy to the end.
     tasks = sorted(tasks, key=lambda t: -_size(t[0]))
     with ProcessPoolExecutor(workers, mp_context=get_context("fork")) as pool:
-        for item in pool.map(_extract, tasks, chunksize=max(1, len(tasks) // (workers * 8))):
+        for item in pool.map(_extract, tasks, chunksize=max(1, min(CHUNK_TASKS, len(tasks) // (workers * 8)))):
             record(item)
     return results
 
