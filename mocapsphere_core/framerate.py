@@ -99,6 +99,38 @@ def snap_rate(fps: float) -> float:
     return best if abs(best - fps) <= SNAP * best else float(round(fps))
 
 
+#: Candidates per file kept from the fast pass of :func:`pose_neighbours`, beyond the ``k`` it returns.
+NEIGHBOUR_MARGIN = 16
+
+
+def pose_neighbours(desc: np.ndarray, k: int) -> np.ndarray:
+    """``(files, k)`` int: each row's ``k`` nearest other rows of ``desc`` ``(files, d)`` float64 by
+    Euclidean distance (the same set as sorting each row's exact distances; ties in any order).
+
+    Why two passes: the exact ``(block, files, d)`` difference arrays cost O(files^2 d) element
+    operations, 9.2 s at 7,840 files (a 4M-frame library), after every index run. Candidates come
+    from squared distances ``|a|^2 + |b|^2 - 2 a.b`` by blocks (one BLAS product each, 0.3 s), and
+    only those are ranked by their exact distances: the rounding of the fast pass (~1e-12 here)
+    could only swap rows whose distances tie to that precision, far inside the margin.
+    """
+    n = len(desc)
+    near = np.empty((n, k), dtype=np.intp)
+    if k <= 0:
+        return near
+    take = min(n - 1, k + NEIGHBOUR_MARGIN)
+    sq = np.einsum("ij,ij->i", desc, desc)
+    step = max(1, (1 << 22) // max(1, n))  # rows per block: a (step, files) float64 block of 32 MB
+    for a in range(0, n, step):  # loop over blocks of files
+        rows = np.arange(a, min(n, a + step))
+        approx = sq[rows, None] + sq[None, :] - 2.0 * (desc[rows] @ desc.T)
+        approx[np.arange(rows.size), rows] = np.inf  # never a file's own neighbour
+        cand = np.argpartition(approx, take - 1, axis=1)[:, :take]
+        exact = np.linalg.norm(desc[rows, None] - desc[cand], axis=-1)  # (block, take, d) only
+        exact[cand == rows[:, None]] = np.inf
+        near[rows] = np.take_along_axis(cand, np.argsort(exact, axis=1)[:, :k], axis=1)
+    return near
+
+
 def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors: np.ndarray,
                         fps: list[float]) -> list[dict]:
     """Files whose speeds sit 1.8-6x off their pose neighbours' (see the module docstring).
@@ -114,22 +146,15 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
         return []
     desc = np.asarray(descriptors, np.float64)[known]
     k = min(NEIGHBOURS, len(known) - 1)
-    # Neighbours by blocks of rows: the (files, files, 48) difference array at once is 23 GB at
-    # 7,840 files (the OOM killer ended a 4M-frame index run); each row's values are unchanged.
-    step = max(1, (1 << 23) // max(1, desc.size))
-    near = np.empty((len(known), k), dtype=np.intp)
-    for a in range(0, len(known), step):  # loop over blocks of files
-        dist = np.linalg.norm(desc[a:a + step, None] - desc[None], axis=-1)
-        dist[np.arange(dist.shape[0]), np.arange(a, a + dist.shape[0])] = np.inf
-        near[a:a + step] = np.argsort(dist, axis=1)[:, :k]
+    near = pose_neighbours(desc, k)
     limb = np.array([speeds[i]["limb"] for i in known])
     root = np.array([speeds[i]["root"] for i in known])
     out = []
     lo, hi = RATIO_RANGE
-    for row, i in enumerate(known):
-        ratio = limb[row] / np.median(limb[near[row]])
-        if not (lo <= ratio <= hi or lo <= 1 / ratio <= hi):
-            continue
+    ratios = limb / np.median(limb[near], axis=1)  # per file, against its neighbours' median
+    off = ((lo <= ratios) & (ratios <= hi)) | ((lo <= 1 / ratios) & (1 / ratios <= hi))
+    for row in np.flatnonzero(off).tolist():  # loop over the few files off their neighbours
+        i, ratio = known[row], ratios[row]
         their_root = np.median(root[near[row]])
         if root[row] <= MIN_ROOT_SPEED or their_root <= MIN_ROOT_SPEED:
             continue  # a clip standing still cannot tell a slow clock from a calm mover

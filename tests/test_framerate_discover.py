@@ -14,7 +14,7 @@ import synthetic as syn
 from mocapsphere_core.discover import describe_skipped, find_motion_files, motion_format
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.framerate import (describe_contradiction, frame_time_for, library_rate_contradictions,
-                                        read_fps_table, snap_rate)
+                                        pose_neighbours, read_fps_table, snap_rate)
 from mocapsphere_core.index import build_index, load_index
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,6 +81,20 @@ def test_fps_table_in_the_index_and_reused(tmp_path):
 
 def test_snap_rate():
     assert snap_rate(118.0) == 120 and snap_rate(29.0) == 30 and snap_rate(61.5) == 60
+
+
+@pytest.mark.parametrize("files,k", [(300, 5), (6, 5), (2, 1), (40, 5)])
+def test_pose_neighbours_are_the_exact_nearest_rows(files, k):
+    rng = np.random.default_rng(files)
+    desc = rng.normal(size=(files, 48))
+    desc[files // 2:files // 2 + min(3, files // 2)] = desc[0]  # exact duplicates of row 0 (distance 0)
+    dist = np.linalg.norm(desc[:, None] - desc[None], axis=-1)
+    np.fill_diagonal(dist, np.inf)
+    got = pose_neighbours(desc, k)
+    assert got.shape == (files, k) and not (got == np.arange(files)[:, None]).any()  # never itself
+    # the same distances as the exact sort (a tie may pick either row, never a farther one)
+    want = np.sort(dist, axis=1)[:, :k]
+    np.testing.assert_array_equal(np.sort(np.take_along_axis(dist, got, axis=1), axis=1), want)
 
 
 @pytest.mark.shared_data
