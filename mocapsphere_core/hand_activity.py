@@ -13,7 +13,13 @@ Roder's relational features tell them apart whatever the style:
   raised hands 0.22-1.06;
 * **reversals**: the wrist's sideways velocity (body-frame OX) changes sign between two rows moving
   faster than ``MIN_SPEED``, so the tremble of a hand held still does not count. bandai2's left-hand
-  waves reverse 3-9 times in their windows, raises 0-3.
+  waves reverse 3-9 times in their windows, raises 0-3;
+* **lead**: how much farther one wrist travels than the other, ``log2`` of the ratio of their paths
+  (:func:`hand_lead`): a motion moved about while one hand works (dribbling a ball: 8 of CMU's ten
+  dribbles at |lead| 0.82-1.34 over the whole take, the active hand moving up and down as much as
+  forwards and back) against walks and runs, whose arms swing alike (|lead| below 0.5 in 176 of the
+  191 walks, runs and dashes of the three sets; 3 of them are hand-led by the rule, bandai1's
+  "musical" style).
 """
 
 from __future__ import annotations
@@ -30,6 +36,14 @@ RAISED_FRACTION = 0.1
 HEIGHT = (1, 4)
 #: The body frame's axis of "sideways" in the ``hands`` columns (x of each wrist).
 SIDEWAYS = 0
+#: A window is hand-led when one wrist's path is at least 2 ** 0.8 = 1.7x the other's...
+LEAD = 0.8
+#: ...and that wrist moves up and down (OY) at least this much of what it moves forwards and back (OZ):
+#: a walking arm swings forwards and back (0.2-0.7 in the walks of the three sets), a bouncing ball's
+#: hand up and down (CMU's dribbles 0.91-1.41). Without this gate bandai1 F1 0.695 -> 0.678.
+LEAD_VERTICAL = 0.9
+#: The ``hands`` columns of each wrist's forwards-and-back axis (left.z, right.z).
+FACING = (2, 5)
 
 
 def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> np.ndarray:
@@ -65,3 +79,36 @@ def wrist_raised(hands: np.ndarray) -> np.ndarray:
     ``RAISED_HEIGHT``, else 0 (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
     h = np.asarray(np.asarray(hands)[:, list(HEIGHT)], np.float64)  # only the two heights in float64
     return (h > RAISED_HEIGHT).astype(np.float64)
+
+
+def wrist_paths(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``(n, 2)`` float64: how far the left (column 0) / right (1) wrist moved from the previous row
+    of its motion (leg lengths; 0 on a motion's first row).
+
+    Args:
+        hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
+        motion: ``(n,)`` motion of each row.
+    """
+    h = np.asarray(hands, np.float64)
+    out = np.zeros((len(h), 2))
+    if len(h) > 1:
+        for hand in range(2):  # two wrists, each vectorised over rows
+            out[1:, hand] = np.linalg.norm(h[1:, 3 * hand:3 * hand + 3] - h[:-1, 3 * hand:3 * hand + 3], axis=1)
+        out[1:][np.asarray(motion)[1:] != np.asarray(motion)[:-1]] = 0.0
+    return out
+
+
+def hand_lead(hands: np.ndarray) -> float:
+    """The lead of one window (module docstring): ``log2(left wrist's path / right wrist's path)`` over
+    the ``(n, 6)`` ``hands`` rows of one motion, when it is hand-led (``|lead| >= LEAD`` and the leading
+    wrist moves up and down at least ``LEAD_VERTICAL`` of its forwards and back), else 0.0."""
+    h = np.asarray(hands, np.float64)
+    if len(h) < 3:
+        return 0.0
+    step = np.abs(np.diff(h, axis=0)).mean(axis=0)  # (6,) mean |change| per column
+    path = wrist_paths(h, np.zeros(len(h), np.int64)).sum(axis=0)
+    lead = float(np.log2(max(path[0], 1e-12) / max(path[1], 1e-12)))
+    k = 0 if lead > 0 else 1
+    if abs(lead) < LEAD or step[HEIGHT[k]] < LEAD_VERTICAL * step[FACING[k]]:
+        return 0.0
+    return lead

@@ -70,13 +70,19 @@ def bandai_files(bandai_dir) -> list[Path]:
     return _bvh_files(bandai_dir)
 
 
-def _indexed(shared_data, tmp_path_factory, name):
+def _indexed(shared_data, tmp_path_factory, name, column="content"):
     from mocapsphere_core.evaluate import read_labels
     from mocapsphere_core.index import build_index
 
     folder = _need(shared_data / name)
     index = build_index(folder, tmp_path_factory.mktemp(f"{name}-index"), workers=1)
-    return index, read_labels(folder / "labels.csv", "content")
+    return index, read_labels(folder / "labels.csv", column)
+
+
+@pytest.fixture(scope="session")
+def cmu(shared_data, tmp_path_factory):
+    """``(index, labels)``: ``cmu`` indexed once into a temporary folder, ``activity`` labels."""
+    return _indexed(shared_data, tmp_path_factory, "cmu", "activity")
 
 
 @pytest.fixture(scope="session")

@@ -1,13 +1,14 @@
-"""Hand activity (``hand_activity.py``: raised, reversals) and the verified method's hand check: known answers on
-synthetic wrists, then the real waves and raises of bandai2."""
+"""Hand activity (``hand_activity.py``: raised, reversals, lead) and the verified method's hand checks: known
+answers on synthetic wrists, then the real waves and raises of bandai2 and the dribbles of CMU."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from mocapsphere_core.methods.window_checks import CheckRows, Context, HandCheck
+from mocapsphere_core.methods.window_checks import CheckRows, Context, HandCheck, HandLeadCheck, query_checks
+from mocapsphere_core.methods.verified import query_weights
 from checked_queries import with_and_without_checks
-from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
+from mocapsphere_core.hand_activity import LEAD, hand_lead, hand_reversals, wrist_paths, wrist_raised
 
 
 def wrists(seconds, fps, swings_per_s=0.0, amplitude=0.3, tremble=0.0, seed=0):
@@ -80,3 +81,81 @@ def test_real_left_waves_no_longer_find_left_raises(bandai2):
     # 14 queries: the check drops most of the raises of the same hand and keeps most waves.
     assert counts[True].get("raise-up-left-hand", 0) < 0.5 * counts[False]["raise-up-left-hand"], counts
     assert counts[True]["wave-left-hand"] >= 0.9 * counts[False]["wave-left-hand"], counts
+
+
+def dribbling(seconds, fps, hand="left", vertical=0.25, swing=0.1):
+    """(frames, 6) hands rows of a walk at 1 cycle/s whose ``hand`` bounces a ball (up and down
+    ``vertical`` leg lengths, 2 bounces per cycle) while the other swings forwards and back ``swing``."""
+    t = np.arange(int(seconds * fps)) / fps
+    h = np.zeros((len(t), 6))
+    h[:, [0, 3]] = 0.3, -0.3
+    bounce, other = (0, 3) if hand == "left" else (3, 0)
+    h[:, bounce + 1] = -0.1 + vertical * np.abs(np.sin(2 * np.pi * t))
+    h[:, bounce + 2] = 0.2 + 0.3 * vertical * np.sin(2 * np.pi * t)
+    h[:, other + 1] = -0.4
+    h[:, other + 2] = swing * np.sin(2 * np.pi * t)
+    return h
+
+
+def test_wrist_paths_sum_each_wrists_travel_and_never_span_two_motions():
+    h = np.zeros((4, 6))
+    h[:, 1] = [0.0, 0.3, 0.3, 0.7]  # left wrist up 0.3, still, then (next motion) 0.4 more
+    h[:, 5] = [0.0, 0.0, 0.4, 0.4]
+    paths = wrist_paths(h, np.array([0, 0, 0, 1]))
+    np.testing.assert_allclose(paths, [[0, 0], [0.3, 0], [0, 0.4], [0, 0]])
+
+
+def test_a_bouncing_hand_leads_and_a_walks_arm_swing_does_not():
+    fps = 120
+    left, right = hand_lead(dribbling(4.0, fps)), hand_lead(dribbling(4.0, fps, hand="right"))
+    assert left >= LEAD and right <= -LEAD and left == -right
+    walk = np.zeros((4 * fps, 6))
+    t = np.arange(len(walk)) / fps
+    walk[:, 2], walk[:, 5] = 0.2 * np.sin(2 * np.pi * t), -0.2 * np.sin(2 * np.pi * t)  # arms swing alike
+    assert hand_lead(walk) == 0.0
+    walk[:, 5] *= 0.3  # one arm swings far more, forwards and back: not up and down, not hand-led
+    assert hand_lead(walk) == 0.0
+    assert hand_lead(dribbling(4.0, fps, vertical=0.05, swing=0.1)) == 0.0  # both hands move about alike
+
+
+def test_hand_lead_check_keeps_the_same_leading_hand():
+    fps = 30
+    rows = np.concatenate([dribbling(3.0, fps), dribbling(3.0, fps, hand="right"), dribbling(3.0, fps, swing=0.5)])
+    motion = np.repeat([0, 1, 2], 3 * fps)
+    checked = CheckRows(np.zeros((len(rows), 4)), rows, np.zeros((len(rows), 1)), motion, np.full(len(rows), 1 / fps))
+    penalty, off = HandLeadCheck(duration=2.0, lead=1.0).compare(checked)
+    ends = [3 * fps - 1, 6 * fps - 1, 9 * fps - 1]
+    assert off[ends].tolist() == [False, True, True]  # the left hand leads in the first motion only
+    assert not penalty.any()
+
+
+def test_a_hand_led_travelling_query_ignores_its_direction_and_checks_the_leading_hand():
+    fps = 120
+    hands = dribbling(4.0, fps)
+    channels = np.zeros((len(hands), 4), np.float32)
+    channels[:, 0], channels[:, 1] = 1.2, 1.2  # travels straight ahead at 1.2 legs/s
+    w = query_weights(channels, (0, len(hands) - 1), hands)
+    plain = query_weights(channels, (0, len(hands) - 1))
+    assert w[1] == w[2] == 0.0 and plain[1] > 0 and w[0] == plain[0] and w[3] == plain[3]
+    checks = query_checks(channels, hands, np.zeros((len(hands), 1)), (0, len(hands) - 1), (0, len(hands) - 1),
+                          1 / fps, w, 4)
+    assert [type(c).__name__ for c in checks] == ["HandCheck", "HandLeadCheck"] and checks[1].lead > 0
+    standing = channels.copy()
+    standing[:, :2] = 0.0
+    checks = query_checks(standing, hands, np.zeros((len(hands), 1)), (0, len(hands) - 1), (0, len(hands) - 1),
+                          1 / fps, query_weights(standing, (0, len(hands) - 1), hands), 4)
+    assert [type(c).__name__ for c in checks] == ["HandCheck"]  # a gesture made standing: no lead check
+
+
+def test_real_backwards_dribble_finds_the_dribbles_of_every_direction_and_no_walk(cmu):
+    from mocapsphere_core.evaluate import label_of, loo_query
+    from mocapsphere_core.query import run_query
+
+    index, labels = cmu
+    q, feats = loo_query(index, index.find("bvh/06_06.bvh"), "verified")
+    result = run_query(index, q, clip_features=feats)
+    found = {m.file: label_of(m.file, labels) for m in result.at_delta()}
+    dribbles = {f for f, lab in found.items() if lab == "dribble"} - {"bvh/06_06.bvh"}
+    # forwards (06_02-06_05), backwards (06_07), sideways (06_08, 06_09) and about (06_10, 06_11)
+    assert len(dribbles) >= 8 and {"bvh/06_03.bvh", "bvh/06_08.bvh", "bvh/06_10.bvh"} <= dribbles
+    assert "walk" not in found.values()

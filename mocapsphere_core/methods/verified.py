@@ -19,6 +19,14 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   the speed weight scaled by consistency^4 instead: 0.675 / 0.690 / 0.836, a cut at consistency 0.5 to
   0 or 0.5x: 0.676 / 0.691 / 0.836 and 0.675 / 0.691 / 0.836). Taken from the query alone; the turn
   weight is the robust one.
+* **Hand-led travel ignores the direction.** A query that travels while one hand does much more than
+  the other, up and down (:func:`..hand_activity.hand_lead`: dribbling a ball), is about the hand:
+  CMU's dribbles go forwards, backwards, sideways and about, take by take, and one of them should
+  find the others. Its direction weights are 0 (so it gets the hand checks of a query that moves
+  about, plus :class:`.window_checks.HandLeadCheck`). Measured with that check: F1 / mAP cmu 0.680 /
+  0.747 -> 0.749 / 0.812 (dribble 0.261 / 0.353 -> 0.607 / 0.677), bandai1 0.705 / 0.763 -> 0.695 /
+  0.755 (its two "musical" side walks swing one arm up and down: walk-left 0.82 -> 0.78, walk-right
+  0.97 -> 0.91), bandai2 unchanged; the direction weights x 0.25 instead: cmu 0.727 / 0.785.
 
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
@@ -53,6 +61,7 @@ from ..channels import CHANNEL_NAMES, weight_vector
 from ..cover import check_delta, pose_minimum
 from ..dtw import laid_out_dtw, motion_layout
 from ..errors import MocapError
+from ..hand_activity import hand_lead
 from ..protocols import IndexLike
 from ..radii import auto_radii
 from .base import QueryClip, features_row_sq, invalid_rows
@@ -75,11 +84,12 @@ _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
 _TRAVEL = [CHANNEL_NAMES.index("speed")] + _DIRECTION
 
 
-def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
+def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = None) -> np.ndarray:
     """``(4,)`` float32 channel weights for one query: the robust defaults, with the speed and direction
     weights times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range``
     (inclusive) of the clip's ``(frames, 4)`` channels when the query travels (mean speed >=
-    ``TRAVEL_SPEED``)."""
+    ``TRAVEL_SPEED``), and the direction weights 0 when it travels hand-led (the clip's ``(frames, 6)``
+    ``hands`` over the range: :func:`..hand_activity.hand_lead`)."""
     w = weight_vector(None).copy()
     lo, hi = frame_range
     part = np.asarray(channels[lo:hi + 1], np.float64)
@@ -89,6 +99,8 @@ def query_weights(channels: np.ndarray, frame_range) -> np.ndarray:
         spread = float(np.linalg.norm(direction, axis=1).mean())
         consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
         w[_TRAVEL] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
+        if hands is not None and hand_lead(hands[lo:hi + 1]) != 0.0:
+            w[_DIRECTION] = 0.0
     return w
 
 
@@ -264,7 +276,7 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     lo, hi = max(int(lo), int(clip.first_frame)), min(int(hi), n_clip - 1)
     if hi < lo:
         raise MocapError(f"empty frame range {query.frame_range} for a clip of {n_clip} frames", query.source)
-    w = query_weights(ch, (lo, hi))
+    w = query_weights(ch, (lo, hi), clip.array("hands"))
     centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                for c, f in zip(centres, query.key_poses)]
     auto = auto_radii(centres)

@@ -25,7 +25,9 @@ Which checks a query gets (:func:`query_checks`):
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
   :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
   ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), no
-  hand clearly raised where the query's is lowered or clearly lowered where it is raised.
+  hand clearly raised where the query's is lowered or clearly lowered where it is raised; for a query
+  that travels hand-led (``hand_activity.hand_lead``: its direction weights are 0, ``verified.py``),
+  also :class:`HandLeadCheck`: the same hand leads over the window.
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
@@ -47,7 +49,9 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + "clearly" raised / lowered          0.672 / 0.745 0.691 / 0.754 0.836 / 0.867
 + speed weight by consistency         0.676 / 0.748 0.691 / 0.754 0.836 / 0.867
 + direction over the context         0.677 / 0.747 0.701 / 0.759 0.835 / 0.866
-+ direction tolerance 30 deg (ships)  0.680 / 0.747 0.705 / 0.763 0.835 / 0.866
++ direction tolerance 30 deg          0.680 / 0.747 0.705 / 0.763 0.835 / 0.866
++ hand-led travel, no direction       0.704 / 0.813 0.697 / 0.755 0.835 / 0.866
++ the same hand leads (ships)         0.749 / 0.812 0.695 / 0.755 0.835 / 0.866
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -99,7 +103,7 @@ import numpy as np
 
 from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
-from ..hand_activity import RAISED_FRACTION, hand_reversals, wrist_raised
+from ..hand_activity import RAISED_FRACTION, hand_lead, hand_reversals, wrist_paths, wrist_raised
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, angle_between, heading_change,
                            trailing_direction, trailing_heading_change, trailing_window, travel_direction,
                            turns, window_around)
@@ -122,6 +126,10 @@ CLEARLY_RAISED = 0.2
 CLEARLY_LOWERED = 0.05
 #: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
 OSCILLATION_TOLERANCE = 1.4
+#: A hand-led query's match must be led by the same hand, its wrist's path at least 2 ** LEAD_MATCH
+#: = 1.3x the other's over the window (0.2 / 0.6 / 0.8: cmu F1 0.736 / 0.742 / 0.735 against 0.749,
+#: the Bandai sets unchanged within 0.001).
+LEAD_MATCH = 0.4
 #: The query's context: its window extended by up to this much on each side, within the clip. Long
 #: enough to hold a whole gesture or a corner a few steps away (3 s: bandai2 F1 0.811; 5 s and 10 s:
 #: 0.814, the same as the whole clip), short enough that a long take holding several activities is
@@ -265,6 +273,30 @@ class HandCheck:
         return np.zeros(len(motion)), off
 
 
+@dataclass(frozen=True)
+class HandLeadCheck:
+    """The leading hand of a hand-led query (:func:`..hand_activity.hand_lead`: a dribble).
+
+    Attributes:
+        duration: seconds of the query's window; lead: its lead (> 0: the left hand leads).
+    """
+
+    duration: float
+    lead: float
+
+    def compare(self, rows: CheckRows) -> tuple:
+        """``(penalty (n,) zeros, off (n,) bool)``: a row fails unless, over the library window ending
+        there, the query's leading wrist travels at least ``2 ** LEAD_MATCH`` times the other's path
+        (a walk swings both arms alike; a dribble with the other hand is another activity)."""
+        motion, step = rows.motion, rows.step
+        lo, hi = window_around(motion, _rows(self.duration, step) - 1, np.zeros(len(motion), np.int64))
+        path = np.zeros((len(motion) + 1, 2))
+        np.cumsum(wrist_paths(rows.hands, motion), axis=0, out=path[1:])
+        left, right = path[hi, 0] - path[lo, 0], path[hi, 1] - path[lo, 1]
+        lead = np.log2(np.maximum(left, 1e-12) / np.maximum(right, 1e-12))
+        return np.zeros(len(motion)), lead * np.sign(self.lead) < LEAD_MATCH
+
+
 def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, lifted: np.ndarray) -> np.ndarray:
     """``(n, 2)``: :func:`..hand_activity.hand_reversals` on the rows where that wrist is raised
     (``lifted``: :func:`..hand_activity.wrist_raised`). A raised hand held still while the other
@@ -325,5 +357,7 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
     flips = raised_reversals(rows, motion, step, wrist_raised(rows))
     up = wrist_raised(rows).mean(axis=0) >= RAISED_FRACTION
-    return (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
-                      reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
+    checks = (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
+                        reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
+    lead = hand_lead(hands[lo:hi + 1]) if travels else 0.0
+    return checks + ((HandLeadCheck(duration=duration, lead=lead),) if lead else ())
