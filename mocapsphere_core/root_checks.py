@@ -56,29 +56,37 @@ def travel_direction(channels: np.ndarray, lo: int = 0, hi: int | None = None) -
     return float(np.arctan2(part[:, ASIDE].mean(), part[:, AHEAD].mean())) if len(part) else 0.0
 
 
-def trailing_window(motion: np.ndarray, span: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(back, count)`` per row: the first row of its trailing window of ``span`` rows (clipped at its
-    motion's first row) and how many rows the window holds."""
+def motion_bounds(motion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(start, stop)`` per row: the first row of its motion and one past the last (``motion``:
+    ``(n,)``, each motion's rows adjacent). Computed once per set of rows, shared by every window."""
     n = len(motion)
+    j = np.arange(n)
     first = np.ones(n, dtype=bool)
     first[1:] = motion[1:] != motion[:-1]
-    start = np.maximum.accumulate(np.where(first, np.arange(n), 0))  # first row of each row's motion
-    j = np.arange(n)
+    start = np.maximum.accumulate(np.where(first, j, 0))
+    last = np.ones(n, dtype=bool)
+    last[:-1] = first[1:]
+    stop = np.minimum.accumulate(np.where(last, j, n - 1)[::-1])[::-1] + 1
+    return start, stop
+
+
+def trailing_window(motion: np.ndarray, span: np.ndarray, bounds=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(back, count)`` per row: the first row of its trailing window of ``span`` rows (clipped at its
+    motion's first row) and how many rows the window holds (``bounds``: :func:`motion_bounds`, when
+    the caller has it)."""
+    start = (motion_bounds(motion) if bounds is None else bounds)[0]
+    j = np.arange(len(motion))
     back = np.maximum(j + 1 - np.asarray(span, np.int64), start)
     return back, j + 1 - back
 
 
-def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray,
+                  bounds=None) -> tuple[np.ndarray, np.ndarray]:
     """``(lo, hi)`` per row ``j``: the rows ``lo..hi - 1`` = ``j - before .. j + after`` clipped to
-    ``j``'s motion (``before``, ``after``: ``(n,)`` int >= 0; :func:`trailing_window` is ``after = 0``)."""
-    n = len(motion)
-    j = np.arange(n)
-    first = np.ones(n, dtype=bool)
-    first[1:] = motion[1:] != motion[:-1]
-    start = np.maximum.accumulate(np.where(first, j, 0))  # first row of each row's motion
-    last = np.ones(n, dtype=bool)
-    last[:-1] = first[1:]
-    stop = np.minimum.accumulate(np.where(last, j, n - 1)[::-1])[::-1] + 1  # one past its last row
+    ``j``'s motion (``before``, ``after``: ``(n,)`` int >= 0; :func:`trailing_window` is ``after = 0``;
+    ``bounds``: :func:`motion_bounds`, when the caller has it)."""
+    start, stop = motion_bounds(motion) if bounds is None else bounds
+    j = np.arange(len(motion))
     return (np.maximum(j - np.asarray(before, np.int64), start),
             np.minimum(j + 1 + np.asarray(after, np.int64), stop))
 
@@ -119,5 +127,7 @@ def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray,
 
 
 def angle_between(a: np.ndarray, b: float) -> np.ndarray:
-    """``|a - b|`` wrapped to ``[0, pi]`` (radians)."""
-    return np.abs(np.angle(np.exp(1j * (np.asarray(a, np.float64) - float(b)))))
+    """``|a - b|`` wrapped to ``[0, pi]`` (radians). A remainder, not ``angle(exp(1j (a - b)))``: the
+    complex exponential took 20 ms per call over the 665k rows a 4M-frame walk query verifies."""
+    d = np.remainder(np.asarray(a, np.float64) - float(b), 2 * np.pi)
+    return np.minimum(d, 2 * np.pi - d)

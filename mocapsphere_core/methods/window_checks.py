@@ -98,6 +98,7 @@ one cut at 0.2 for both sides instead: 0.660 / 0.699 / 0.836 (bandai1 bow 0.55 -
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -105,8 +106,8 @@ from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
 from ..hand_activity import RAISED_FRACTION, hand_lead, hand_reversals, wrist_paths, wrist_raised
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, angle_between, heading_change,
-                           trailing_direction, trailing_heading_change, trailing_window, travel_direction,
-                           turns, window_around)
+                           motion_bounds, trailing_direction, trailing_heading_change, trailing_window,
+                           travel_direction, turns, window_around)
 
 CHECK_CONSISTENCY = 0.5
 HEADING_WEIGHT = 1.0
@@ -154,6 +155,12 @@ class CheckRows:
     motion: np.ndarray
     step: np.ndarray
 
+    @cached_property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(start, stop)`` of each row's motion (:func:`..root_checks.motion_bounds`), once for every
+        window of every check (three recomputations were 20 ms at 665k rows)."""
+        return motion_bounds(self.motion)
+
 
 @dataclass(frozen=True)
 class Context:
@@ -164,10 +171,11 @@ class Context:
 
     reach: float
 
-    def rows(self, window: float, step: np.ndarray, motion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` per row (:func:`..root_checks.window_around`) of the library context."""
+    def rows(self, window: float, rows: CheckRows) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` per library row (:func:`..root_checks.window_around`) of its context."""
         half = self.reach / 2
-        return window_around(motion, _rows(window + half, step) - 1, _rows(half, step, 0))
+        return window_around(rows.motion, _rows(window + half, rows.step) - 1, _rows(half, rows.step, 0),
+                             rows.bounds)
 
 
 def _rows(seconds: float, step: np.ndarray, least: int = 1) -> np.ndarray:
@@ -206,11 +214,11 @@ class RootChecks:
         gains, and whether it fails."""
         channels, motion, step = np.asarray(rows.channels, np.float64), rows.motion, rows.step
         span = _rows(self.duration, step)
-        back, count = trailing_window(motion, span)  # one window for every sum below
+        back, count = trailing_window(motion, span, rows.bounds)  # one window for every sum below
         if self.direction_over is None:
             direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
         else:
-            lo, hi = self.direction_over.rows(self.duration, step, motion)
+            lo, hi = self.direction_over.rows(self.duration, rows)
             ahead, aside = (np.concatenate([[0.0], np.cumsum(channels[:, c])]) for c in (AHEAD, ASIDE))
             direction = np.arctan2(aside[hi] - aside[lo], ahead[hi] - ahead[lo])
         angle = angle_between(direction, self.direction)
@@ -224,13 +232,13 @@ class RootChecks:
         else:  # the side of STRAIGHT_AHEAD is only meaningful for a window that keeps its heading
             off |= (angle_between(direction, 0.0) < STRAIGHT_AHEAD) != (abs(self.direction) < STRAIGHT_AHEAD)
         if self.straight is not None:
-            lo, hi = self.straight.rows(self.duration, step, motion)
+            lo, hi = self.straight.rows(self.duration, rows)
             turned = np.concatenate([[0.0], np.cumsum(channels[:, TURN] * step)])
             off |= np.abs(turned[hi] - turned[lo]) >= TURN_MIN
         if self.runs is not None:
             # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
             # trailing window lacks are taken after the row instead.
-            lo, hi = window_around(motion, span - 1, span - count)
+            lo, hi = window_around(motion, span - 1, span - count, rows.bounds)
             flight = _window_count(in_flight(rows.feet)[:, None], lo, hi)[:, 0]
             off |= (flight >= FLIGHT_FRACTION * (hi - lo)) != self.runs
         return penalty, off
@@ -258,7 +266,7 @@ class HandCheck:
         where the query's is raised (``CLEARLY_RAISED`` / ``CLEARLY_LOWERED``), or either hand's
         reversals differ from the query's by more than the tolerance factor."""
         hands, motion, step = rows.hands, rows.motion, rows.step
-        lo, hi = self.context.rows(self.duration, step, motion)  # one context for both counts
+        lo, hi = self.context.rows(self.duration, rows)  # one context for both counts
         lifted = wrist_raised(hands)
         share = _window_count(lifted, lo, hi) / (hi - lo)[:, None]  # (n, 2) of the context's rows
         counts = _window_count(raised_reversals(hands, motion, step, lifted), lo, hi)
@@ -289,7 +297,7 @@ class HandLeadCheck:
         there, the query's leading wrist travels at least ``2 ** LEAD_MATCH`` times the other's path
         (a walk swings both arms alike; a dribble with the other hand is another activity)."""
         motion, step = rows.motion, rows.step
-        lo, hi = window_around(motion, _rows(self.duration, step) - 1, np.zeros(len(motion), np.int64))
+        lo, hi = window_around(motion, _rows(self.duration, step) - 1, np.zeros(len(motion), np.int64), rows.bounds)
         path = np.zeros((len(motion) + 1, 2))
         np.cumsum(wrist_paths(rows.hands, motion), axis=0, out=path[1:])
         left, right = path[hi, 0] - path[lo, 0], path[hi, 1] - path[lo, 1]
