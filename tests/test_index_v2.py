@@ -202,6 +202,27 @@ def test_a_v1_index_is_recognised_and_rebuilt_with_one_line(library, tmp_path):
     assert len(read) == 4 and len(messages) == 1 and "format v1" in messages[0]
 
 
+def test_the_build_writes_from_blocks_and_hands_the_freed_heap_back_before_the_reload(library, tmp_path, monkeypatch):
+    from mocapsphere_core import heap
+
+    assert heap.release_freed_memory() is (sys.platform.startswith("linux"))  # glibc here: it runs
+    events = []
+    real_save, real_load = layout.save_blocks, index_module.load_index
+
+    def save(handle, name, blocks, width):
+        events.append(("save", name, len(blocks)))
+        return real_save(handle, name, blocks, width)
+
+    monkeypatch.setattr(index_module.layout, "save_blocks", save)
+    monkeypatch.setattr(heap, "release_freed_memory", lambda: events.append(("trim",)) or True)
+    monkeypatch.setattr(index_module, "load_index", lambda *a, **k: events.append(("load",)) or real_load(*a, **k))
+    index = build_index(library, tmp_path / "idx", workers=1)
+    saves = [e for e in events if e[0] == "save"]
+    # one file per frame array, each from one block per motion; the trim after every write, before the reload
+    assert sorted(e[1] for e in saves) == sorted(FRAME_ARRAYS) and all(e[2] == len(index.entries) for e in saves)
+    assert [e[0] for e in events[-2:]] == ["trim", "load"] and ("trim",) not in events[:-2]
+
+
 def test_a_failed_write_leaves_no_temporary_file(library, tmp_path, monkeypatch):
     out = tmp_path / "idx"
     build_index(library, out, workers=1)
