@@ -47,7 +47,8 @@ a motion's rank key depends on its own rows and the query only (shards merge exa
 library row a path ends on: for a query that travels in one direction, which way it travels and how
 far it turns (a walk, a walk diagonally to the left, a walk turning a corner have the same poses);
 for any other query, how often each hand swings back and forth (a wave and a raise of the same hand
-reach the same places). A match whose best path fails a check is dropped.
+reach the same places), and for hand-led travel which hand leads (a dribble). A match whose best path
+fails a check is dropped.
 
 The slider scales every stage-1 radius (``radius_scale``), as under robust; a motion's verified cost
 does not depend on the slider and is computed once per motion, the first time it is retrieved.
