@@ -5,10 +5,15 @@ Fixtures: ``shared_data`` (``../shared/data``), ``cmu_dir``, ``bandai_dir`` (eac
 reason when missing), ``cmu_files`` / ``bandai_files`` (sorted BVH paths), ``bandai1`` / ``bandai2``
 (an index of the set built once per session in a temporary folder, and its ``content`` labels),
 ``tmp_cache``.
+
+Under CI (the ``CI`` environment variable set, as ``CI=true bash .ci/run`` and CI services do) a missing
+``../shared/data`` stops the session with an error instead of skipping: a clone without the data
+beside it skipped 80 tests and still passed.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -20,6 +25,12 @@ SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from app_library import library, state  # noqa: E402,F401  (the app tests' real library and state)
+
+
+def pytest_sessionstart(session):
+    if os.environ.get("CI") and not SHARED_DATA.is_dir():
+        raise pytest.UsageError(f"CI is set but the shared data is not at {SHARED_DATA}: CI runs from a clone "
+                                f"with ../shared beside it (the real-data tests would only skip)")
 
 
 def _need(path: Path) -> Path:
