@@ -12,7 +12,6 @@ from mocapsphere_core.methods import robust
 from mocapsphere_core.index import index_from_features, index_from_motions
 from mocapsphere_core.query import DEFAULT_METHOD, Query, QueryResult, run_query
 from mocapsphere_core.methods.robust import RobustResult, is_cyclic, patterns, run_robust
-from mocapsphere_core.methods.verified import STANDING_RADIUS_SCALE
 from synthetic import library_index
 
 GOLDEN = Path(__file__).parent / "golden" / "paper_results.json"
@@ -268,9 +267,7 @@ def test_radius_scale_multiplies_the_automatic_radii():
     # through run_query (the CLI's path) too
     q = Query.from_dict({"clip": "q.bvh", "key_poses": poses, "radius_scale": 0.7})
     res = run_query(idx, q, clip_features=idx.features[:28])
-    # (the default, verified, widens the automatic radii of a query that stands, as this one does)
-    assert isinstance(res, RobustResult) and res.auto_delta == pytest.approx(STANDING_RADIUS_SCALE * auto.delta)
-    assert res.delta == pytest.approx(0.7 * res.auto_delta)
+    assert isinstance(res, RobustResult) and res.delta == pytest.approx(0.7 * auto.delta)
 
 
 @pytest.mark.parametrize("block", [7, 1 << 16])

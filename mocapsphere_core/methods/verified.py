@@ -28,11 +28,6 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   0.755 (its two "musical" side walks swing one arm up and down: walk-left 0.82 -> 0.78, walk-right
   0.97 -> 0.91), bandai2 unchanged; the direction weights x 0.25 instead: cmu 0.727 / 0.785.
 
-* **A wider cover for a query that stands.** Its automatic radii are times
-  ``STANDING_RADIUS_SCALE`` (1.25): stage 2's hand checks and DTW tell a gesture from its
-  neighbours, and the tighter cover lost takes that make it more slowly or less far (F1 cmu 0.749
-  -> 0.754, bandai1 0.695 -> 0.699, bandai2 0.835 -> 0.843).
-
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
 frame near either gets one of the two labels by chance; judged at the automatic radii, whatever the
@@ -85,29 +80,9 @@ VERIFY_HZ = 30.0
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
-#: Stage-1 radius factor of a query that does not travel (:func:`travels`): its automatic radii
-#: times this. A gesture made standing is told from its neighbours by the hand checks and the DTW
-#: (stage 2), not by a tight cover, and the tight cover lost takes that make it more slowly or less
-#: far: x1.25 gave F1 / mAP cmu 0.749 / 0.812 -> 0.754 / 0.809 (dance 0.485 -> 0.511),
-#: bandai1 0.695 / 0.755 -> 0.699 / 0.757 (byebye 0.53 -> 0.59, guide 0.57 -> 0.55),
-#: bandai2 0.835 / 0.866 -> 0.843 / 0.874 (raise-up-both-hands 0.67 -> 0.71, wave-both-hands
-#: 0.85 -> 0.88); x1.1 / 1.2 / 1.35 / 1.5: F1 0.752 / 0.754 / 0.756 / 0.757 (cmu), 0.697 / 0.699 /
-#: 0.699 / 0.697 (bandai1), 0.839 / 0.842 / 0.844 / 0.844 (bandai2), cmu mAP 0.813 / 0.810 / 0.808 /
-#: 0.808. Travelling queries keep x1: x1.15 there gave bandai1 0.712 but cmu 0.745 (dance and
-#: dribble, the classes still below the paper, lose 0.01-0.02).
-STANDING_RADIUS_SCALE = 1.25
-_SPEED = CHANNEL_NAMES.index("speed")
 _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
 #: The channels of how the root travels: scaled by the query's direction consistency (module docstring).
-_TRAVEL = [_SPEED] + _DIRECTION
-
-
-def travels(channels: np.ndarray, frame_range) -> bool:
-    """Whether the query travels: mean ``speed`` of the clip's ``(frames, 4)`` channels over
-    ``frame_range`` (inclusive) at least ``TRAVEL_SPEED`` legs/s."""
-    lo, hi = frame_range
-    part = np.asarray(channels[lo:hi + 1, _SPEED], np.float64)
-    return bool(len(part)) and float(part.mean()) >= TRAVEL_SPEED
+_TRAVEL = [CHANNEL_NAMES.index("speed")] + _DIRECTION
 
 
 def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = None) -> np.ndarray:
@@ -119,7 +94,8 @@ def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = 
     w = weight_vector(None).copy()
     lo, hi = frame_range
     part = np.asarray(channels[lo:hi + 1], np.float64)
-    if travels(channels, frame_range):
+    speed = CHANNEL_NAMES.index("speed")
+    if len(part) and part[:, speed].mean() >= TRAVEL_SPEED:
         direction = part[:, _DIRECTION]
         spread = float(np.linalg.norm(direction, axis=1).mean())
         consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
@@ -305,8 +281,6 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                for c, f in zip(centres, query.key_poses)]
     auto = auto_radii(centres)
-    if not travels(ch, (lo, hi)):
-        auto = auto * STANDING_RADIUS_SCALE
     radii = np.full(len(centres), float(query.delta)) if query.delta is not None else \
         auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
