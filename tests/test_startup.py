@@ -98,3 +98,23 @@ def test_browser_first_start_opens_the_sample_and_queries_it(tmp_path, tmp_cache
     img = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB")).astype(int)
     centre = img[60:540, 310:910]
     assert (np.abs(centre - [31, 100, 170]).sum(-1) < 120).sum() > 500  # blue figures in the 3D view
+
+
+@pytest.mark.gl
+def test_headless_browser_autosaves_on_quit_and_the_next_start_restores_it(tmp_path, tmp_cache):
+    """Key poses marked just before a headless run ends (inside the periodic autosave's interval) are in
+    the autosave the host writes as it closes, and a second process starts with them."""
+    env = {**__import__("os").environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
+    mark = syn.write_file(tmp_path / "mark.json", json.dumps([
+        {"select": "walk_02_01.bvh.gz"}, {"frames": 2}, {"suggest_poses": 4}]))
+    out = subprocess.run([sys.executable, "-m", "app", "--headless", "--script", str(mark), "--frames", "1",
+                          "--no-restore"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    saved = json.loads((tmp_cache / "autosave-query.json").read_text())
+    assert saved["clip"].endswith("walk_02_01.bvh.gz") and len(saved["key_poses"]) == 4
+    save = syn.write_file(tmp_path / "save.json", json.dumps([{"save_query": str(tmp_path / "q.json")}]))
+    out = subprocess.run([sys.executable, "-m", "app", "--headless", "--script", str(save), "--frames", "1"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    restored = json.loads((tmp_path / "q.json").read_text())
+    assert restored["clip"] == saved["clip"] and restored["key_poses"] == saved["key_poses"]

@@ -84,6 +84,11 @@ class Host:
             self.ctx.finish()
         return t0, t_ui, t_scene
 
+    def save_on_quit(self) -> None:
+        """The autosave both hosts write as they close: the query as it is now, even when the last
+        periodic autosave was under ``AUTOSAVE_EVERY_S`` ago (forced while key poses are marked)."""
+        self.state.autosave(force=bool(self.state.session.key_poses))
+
     def drop(self, paths) -> None:
         """Paths dropped on the window: through the GLFW callback when there is one (the same code a
         real drop runs), else straight to the state."""
