@@ -106,7 +106,9 @@ def test_a_second_process_without_a_folder_reopens_the_last_one(tmp_path, tmp_ca
     saved = tmp_path / "q.json"
     browser([{"select": "walk_03_02.bvh.gz"}, {"mark": 18}, {"save_query": str(saved)}])  # no DATA_DIR
     assert json.loads(saved.read_text())["clip"] == "walk_03_02.bvh.gz"  # a file of A: A was opened
-    assert {p.name for p in tmp_cache.iterdir() if p.is_file()} == {"libraries.json"}
+    # beside it only the query autosaved as the host closed (a pose was marked)
+    assert {p.name for p in tmp_cache.iterdir() if p.is_file()} == {"libraries.json", "autosave-query.json"}
+    assert json.loads((tmp_cache / "autosave-query.json").read_text())["key_poses"] == [[18]]
 
 
 def test_drops_open_folders_select_motions_and_load_queries(state, library, tmp_path):
