@@ -20,3 +20,15 @@ def with_and_without_checks(index, labels, keep):
         result.checks, result._found = (), (None, None)  # the same result, its search cache dropped
         found[False] = [label_of(m.file, labels) for m in result.at_delta()]
         yield lab, found
+
+
+def tally_with_and_without_checks(index, labels, keep, wrong):
+    """``(wrong, own)``, each ``{True: n, False: n}`` (with / without the checks): over the queries of
+    :func:`with_and_without_checks`, the matches whose label ``m`` has ``wrong(query label, m)``, and
+    those with the query's own label."""
+    bad, own = {True: 0, False: 0}, {True: 0, False: 0}
+    for lab, found in with_and_without_checks(index, labels, keep):
+        for checked in (True, False):
+            bad[checked] += sum(bool(wrong(lab, m)) for m in found[checked])
+            own[checked] += found[checked].count(lab)
+    return bad, own

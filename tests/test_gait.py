@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from checked_queries import with_and_without_checks
+from checked_queries import tally_with_and_without_checks
 from mocapsphere_core.gait import FLIGHT_FRACTION, FLIGHT_SPEED, in_flight, slower_foot_speed
 from test_channels import LEG, REST, ROLES
 
@@ -54,13 +54,8 @@ def test_independent_of_body_size_and_frame_rate():
 
 def test_real_walks_and_runs_keep_to_their_gait(bandai1):
     index, labels = bandai1
-    wrong = {True: 0, False: 0}
-    mine = {True: 0, False: 0}
-    for gait_label, found in with_and_without_checks(index, labels, lambda lab: lab in ("walk", "run")):
-        other = "run" if gait_label == "walk" else "walk"
-        for checked in (True, False):
-            wrong[checked] += found[checked].count(other)
-            mine[checked] += found[checked].count(gait_label)
+    wrong, mine = tally_with_and_without_checks(index, labels, lambda lab: lab in ("walk", "run"),
+                                                lambda q, m: m == ("run" if q == "walk" else "walk"))
     # 45 queries: the flight check drops most walks from run queries and runs from walk queries
     # (measured 355 -> 35) and keeps what matches the gait (908 -> 904).
     assert wrong[True] < 0.2 * wrong[False], wrong

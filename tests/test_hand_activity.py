@@ -7,7 +7,7 @@ import numpy as np
 
 from mocapsphere_core.methods.window_checks import CheckRows, Context, HandCheck, HandLeadCheck, query_checks
 from mocapsphere_core.methods.verified import query_weights
-from checked_queries import with_and_without_checks
+from checked_queries import tally_with_and_without_checks, with_and_without_checks
 from mocapsphere_core.hand_activity import LEAD, hand_lead, hand_reversals, wrist_paths, wrist_raised
 
 
@@ -63,10 +63,8 @@ def test_raised_wrists():
 
 def test_real_raises_keep_to_their_hands(bandai2):
     index, labels = bandai2
-    wrong = {True: 0, False: 0}
-    for side, found in with_and_without_checks(index, labels, lambda lab: lab.startswith("raise-up")):
-        for checked in (True, False):
-            wrong[checked] += sum(lab.startswith("raise-up") and lab != side for lab in found[checked])
+    wrong, _ = tally_with_and_without_checks(index, labels, lambda lab: lab.startswith("raise-up"),
+                                             lambda q, m: m.startswith("raise-up") and m != q)
     # 42 queries: raises of the other hand(s) are dropped (the raised-hands test)
     assert wrong[True] < 0.2 * wrong[False], wrong
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from checked_queries import with_and_without_checks
+from checked_queries import tally_with_and_without_checks
 from mocapsphere_core.methods.window_checks import CheckRows, HandCheck, RootChecks
 from mocapsphere_core.root_checks import (AHEAD, ASIDE, TURN, angle_between, heading_change, trailing_direction,
                                           trailing_heading_change, trailing_sum, travel_direction, turns)
@@ -118,12 +118,8 @@ def test_real_turning_walks_find_their_own_direction_only(bandai2):
 
 def test_real_straight_walks_leave_the_turning_walks_out(bandai2):
     index, labels = bandai2
-    turning = {True: 0, False: 0}
-    mine = {True: 0, False: 0}
-    for _, found in with_and_without_checks(index, labels, lambda lab: lab == "walk"):
-        for checked in (True, False):
-            turning[checked] += sum(lab.startswith("walk-turn") for lab in found[checked])
-            mine[checked] += found[checked].count("walk")
+    turning, mine = tally_with_and_without_checks(index, labels, lambda lab: lab == "walk",
+                                                  lambda q, m: m.startswith("walk-turn"))
     # 14 queries, each one straight cycle: without the context, the turning walks' straight cycles
     # match it as well (measured 390 of them); with it, the corner within the context drops them all
     # and the straight walks stay (194 of 194).
@@ -141,13 +137,9 @@ def test_real_queries_get_the_checks_of_what_they_do(bandai2):
 
 def test_real_diagonal_walks_keep_to_their_side(bandai1):
     index, labels = bandai1
-    wrong = {True: 0, False: 0}
-    mine = {True: 0, False: 0}
-    for side, found in with_and_without_checks(index, labels, lambda lab: lab in ("walk-left", "walk-right")):
-        other = "walk-right" if side == "walk-left" else "walk-left"
-        for checked in (True, False):
-            wrong[checked] += sum(lab in (other, "walk", "run", "dash") for lab in found[checked])
-            mine[checked] += found[checked].count(side)
+    other = {"walk-left": "walk-right", "walk-right": "walk-left"}
+    wrong, mine = tally_with_and_without_checks(index, labels, lambda lab: lab in other,
+                                                lambda q, m: m in (other[q], "walk", "run", "dash"))
     # 30 queries: the checks drop most matches that travel another way and keep most of their own side
     # (measured: other ways 623 -> 37, own side 415 -> 371; the straight-ahead rule drops the diagonal
     # takes that keep within 10 degrees of ahead, like a walk).
