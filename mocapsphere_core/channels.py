@@ -58,7 +58,7 @@ def weight_vector(weights=None) -> np.ndarray:
     return np.array([float(weights.get(n, 0.0)) for n in CHANNEL_NAMES], dtype=np.float32)
 
 
-def _central_difference(x: np.ndarray, span: int, frame_time: float) -> np.ndarray:
+def central_difference(x: np.ndarray, span: int, frame_time: float) -> np.ndarray:
     """``(frames, ...)`` derivative by ``(x[t+span] - x[t-span]) / (2 span dt)``, edges clamped."""
     n = x.shape[0]
     if n < 2:
@@ -86,7 +86,7 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
     leg = leg_length(positions, roles, "root speed")
     span = max(1, int(round(SMOOTH_SECONDS / 2 / frame_time)))
     root = positions[:, roles.root]
-    vel = _central_difference(root, span, frame_time)  # (frames, 3)
+    vel = central_difference(root, span, frame_time)  # (frames, 3)
     fwd = axes[:, 2, :].copy()  # OZ: facing
     fwd[:, 1] = 0.0
     norm = np.linalg.norm(fwd, axis=-1)
@@ -97,7 +97,7 @@ def channels_from_positions(positions: np.ndarray, roles, frame_time: float) -> 
     speed = np.hypot(forward, lateral)
     floor = np.maximum(speed, SPEED_FLOOR)
     yaw = np.unwrap(np.arctan2(fwd[:, 0], fwd[:, 2]))
-    turn = _central_difference(yaw, span, frame_time)
+    turn = central_difference(yaw, span, frame_time)
     return np.stack([speed, forward / floor, lateral / floor, turn], axis=1).astype(np.float32)
 
 

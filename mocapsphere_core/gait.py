@@ -42,13 +42,13 @@ def slower_foot_speed(positions: np.ndarray, roles, frame_time: float) -> np.nda
         ``(frames, 1)`` float32: the smaller of the two ankles' horizontal speeds, in leg lengths per
         second.
     """
-    from .channels import _central_difference
+    from .channels import central_difference
     from .features import leg_length
 
     j = roles.joints
     ankles = positions[:, [j["ankle_left"], j["ankle_right"]]][:, :, [0, 2]]  # (frames, 2, 2) floor plane
     span = max(1, int(round(FOOT_SMOOTH_SECONDS / 2 / frame_time)))
-    velocity = _central_difference(ankles, span, frame_time)  # (frames, 2, 2)
+    velocity = central_difference(ankles, span, frame_time)  # (frames, 2, 2)
     speed = np.hypot(velocity[..., 0], velocity[..., 1]).min(axis=1)
     return (speed / leg_length(positions, roles, "foot speed"))[:, None].astype(np.float32)
 

@@ -745,8 +745,7 @@ def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None,
                              f"run `mocapsphere index DATA_DIR`", exc.path) from None
         if notice is not None:
             notice(f"{exc.path}: index format v{exc.version}; rebuilding it as format v{INDEX_VERSION}")
-        build_index(data_dir, folder, frame_time=settings.get("frame_time"),
-                    include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"))
+        _rebuild(data_dir, folder, settings)
         return load_index(folder, **kwargs)
     want, have = array_signature(), index.settings.get("arrays") or {}
     names = sorted(n for n in set(want) | set(have) if want.get(n) != have.get(n))
@@ -754,11 +753,14 @@ def open_index(path: str | Path, *, notice: Callable[[str], None] | None = None,
         return index  # up to date, or not rebuildable here: a method needing a new array says so
     if notice is not None:
         notice(f"{index.path}: built without the current frame arrays ({', '.join(names)}); rebuilding them")
-    settings = index.settings
-    build_index(index.data_dir, index.path, frame_time=settings.get("frame_time"),
-                include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"),
-                asf=settings.get("asf"), notice=notice)
+    _rebuild(index.data_dir, index.path, index.settings, asf=index.settings.get("asf"), notice=notice)
     return load_index(index.path, **kwargs)
+
+
+def _rebuild(data_dir, folder, settings: dict, **kwargs) -> None:
+    """:func:`build_index` of ``data_dir`` into ``folder`` with an index's recorded ``settings``."""
+    build_index(data_dir, folder, frame_time=settings.get("frame_time"),
+                include_tpose=bool(settings.get("include_tpose")), skeletons=settings.get("skeletons"), **kwargs)
 
 
 class _Superseded(Exception):

@@ -91,6 +91,15 @@ def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray,
             np.minimum(j + 1 + np.asarray(after, np.int64), stop))
 
 
+def window_sum(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``(n,)`` or ``(n, k)`` float64: the sum of ``values`` (``(m,)`` or ``(m, k)`` rows) over rows
+    ``lo..hi - 1`` of each of the ``n`` windows (:func:`window_around`), from one prefix sum."""
+    v = np.asarray(values, np.float64)
+    csum = np.zeros((len(v) + 1,) + v.shape[1:])
+    np.cumsum(v, axis=0, out=csum[1:])  # csum[j] = sum(values[:j])
+    return csum[hi] - csum[lo]
+
+
 def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
                  back: np.ndarray | None = None) -> np.ndarray:
     """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.
@@ -104,10 +113,9 @@ def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
     Returns:
         ``(n,)`` float64 (fewer rows are summed at a motion's start).
     """
-    csum = np.concatenate([[0.0], np.cumsum(np.asarray(values, np.float64))])  # csum[j + 1] = sum(values[:j + 1])
     if back is None:
         back, _ = trailing_window(motion, span)
-    return csum[1:] - csum[back]
+    return window_sum(values, back, np.arange(1, len(motion) + 1))
 
 
 def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarray, span: np.ndarray,

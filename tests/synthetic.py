@@ -299,10 +299,8 @@ def library_index(motions, *, fps=30.0, first_frames=None, channels=None, hands=
     names = list(motions)
     first_frames = first_frames or {}
     blocks = [(n, np.asarray(motions[n], np.float32), 1.0 / fps, first_frames.get(n, 0)) for n in names]
-    ch = [np.zeros((len(motions[n]), 4), np.float32) if not channels or n not in channels
-          else np.asarray(channels[n], np.float32) for n in names]
-    hd = [np.zeros((len(motions[n]), 6), np.float32) if not hands or n not in hands
-          else np.asarray(hands[n], np.float32) for n in names]
-    ft = [np.zeros((len(motions[n]), 1), np.float32) if not feet or n not in feet
-          else np.asarray(feet[n], np.float32) for n in names]
-    return index_from_features(blocks, data_dir=data_dir, arrays={"channels": ch, "hands": hd, "feet": ft})
+    given = {"channels": (channels, 4), "hands": (hands, 6), "feet": (feet, 1)}
+    arrays = {name: [np.asarray(rows[n], np.float32) if rows and n in rows
+                     else np.zeros((len(motions[n]), width), np.float32) for n in names]
+              for name, (rows, width) in given.items()}
+    return index_from_features(blocks, data_dir=data_dir, arrays=arrays)

@@ -75,7 +75,7 @@ def test_ray_index_is_four_shards_equal_to_one_process(indexes):
     assert (together.features == single.features).all()
 
 
-def test_both_methods_and_rethresholds_byte_identical(indexes):
+def test_both_methods_and_rethresholds_identical_to_float_rounding(indexes):
     single, sharded = indexes
     compared = 0
     with RayLibrary(sharded) as library:

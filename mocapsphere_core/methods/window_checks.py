@@ -107,7 +107,7 @@ from ..gait import FLIGHT_FRACTION, in_flight
 from ..hand_activity import RAISED_FRACTION, hand_lead, hand_reversals, wrist_paths, wrist_raised
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, angle_between, heading_change,
                            motion_bounds, trailing_direction, trailing_heading_change, trailing_window,
-                           travel_direction, turns, window_around)
+                           travel_direction, turns, window_around, window_sum)
 
 CHECK_CONSISTENCY = 0.5
 HEADING_WEIGHT = 1.0
@@ -219,8 +219,7 @@ class RootChecks:
             direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
         else:
             lo, hi = self.direction_over.rows(self.duration, rows)
-            ahead, aside = (np.concatenate([[0.0], np.cumsum(channels[:, c])]) for c in (AHEAD, ASIDE))
-            direction = np.arctan2(aside[hi] - aside[lo], ahead[hi] - ahead[lo])
+            direction = np.arctan2(window_sum(channels[:, ASIDE], lo, hi), window_sum(channels[:, AHEAD], lo, hi))
         angle = angle_between(direction, self.direction)
         penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
         off = angle > DIRECTION_TOLERANCE
@@ -233,8 +232,7 @@ class RootChecks:
             off |= (angle_between(direction, 0.0) < STRAIGHT_AHEAD) != (abs(self.direction) < STRAIGHT_AHEAD)
         if self.straight is not None:
             lo, hi = self.straight.rows(self.duration, rows)
-            turned = np.concatenate([[0.0], np.cumsum(channels[:, TURN] * step)])
-            off |= np.abs(turned[hi] - turned[lo]) >= TURN_MIN
+            off |= np.abs(window_sum(channels[:, TURN] * step, lo, hi)) >= TURN_MIN
         if self.runs is not None:
             # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
             # trailing window lacks are taken after the row instead.
@@ -298,10 +296,8 @@ class HandLeadCheck:
         (a walk swings both arms alike; a dribble with the other hand is another activity)."""
         motion, step = rows.motion, rows.step
         lo, hi = window_around(motion, _rows(self.duration, step) - 1, np.zeros(len(motion), np.int64), rows.bounds)
-        path = np.zeros((len(motion) + 1, 2))
-        np.cumsum(wrist_paths(rows.hands, motion), axis=0, out=path[1:])
-        left, right = path[hi, 0] - path[lo, 0], path[hi, 1] - path[lo, 1]
-        lead = np.log2(np.maximum(left, 1e-12) / np.maximum(right, 1e-12))
+        path = window_sum(wrist_paths(rows.hands, motion), lo, hi)  # (n, 2) left, right
+        lead = np.log2(np.maximum(path[:, 0], 1e-12) / np.maximum(path[:, 1], 1e-12))
         return np.zeros(len(motion)), lead * np.sign(self.lead) < LEAD_MATCH
 
 
@@ -354,17 +350,18 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     consistent = stage1[AHEAD] / weight_vector(None)[AHEAD] >= CHECK_CONSISTENCY
     if travels and consistent:
         change = heading_change(channels, frame_time, lo, hi)
-        straight = not turns(change) and abs(heading_change(channels, frame_time, a, b)) < TURN_MIN
-        runs = bool(in_flight(feet[lo:hi + 1:stride]).mean() >= FLIGHT_FRACTION)
         keeps = not turns(change)  # its direction is judged over the context, else over the window
+        straight = keeps and abs(heading_change(channels, frame_time, a, b)) < TURN_MIN
+        runs = bool(in_flight(feet[lo:hi + 1:stride]).mean() >= FLIGHT_FRACTION)
         return (RootChecks(duration=duration,
                            direction=travel_direction(channels, a, b) if keeps else travel_direction(channels, lo, hi),
                            heading=None if keeps else change, straight=context if straight else None, runs=runs,
                            direction_over=context if keeps else None),)
     rows = np.asarray(hands[a:b + 1:stride])
     motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
-    flips = raised_reversals(rows, motion, step, wrist_raised(rows))
-    up = wrist_raised(rows).mean(axis=0) >= RAISED_FRACTION
+    lifted = wrist_raised(rows)
+    flips = raised_reversals(rows, motion, step, lifted)
+    up = lifted.mean(axis=0) >= RAISED_FRACTION
     checks = (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
                         reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
     lead = hand_lead(hands[lo:hi + 1]) if travels else 0.0
