@@ -118,3 +118,25 @@ def test_headless_browser_autosaves_on_quit_and_the_next_start_restores_it(tmp_p
     assert out.returncode == 0, out.stderr[-2000:]
     restored = json.loads((tmp_path / "q.json").read_text())
     assert restored["clip"] == saved["clip"] and restored["key_poses"] == saved["key_poses"]
+
+
+@pytest.mark.gl
+@pytest.mark.shared_data
+def test_a_headless_screenshot_waits_for_the_grid_tiles_to_load(tmp_path, tmp_cache, cmu_dir):
+    """`--frames 1 --screenshot` right after a query: the run ends only when the retrieved motions
+    have loaded (bounded by ``SETTLE_S``), so each of the grid's nine tiles shows a figure, not
+    "loading..." (eight of nine did before)."""
+    script = syn.write_file(tmp_path / "s.json", json.dumps([
+        {"select": "bvh/07_01.bvh"}, {"suggest_poses": 4}, {"run_query": None}, {"view": "grid"}]))
+    env = {**__import__("os").environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
+    out = subprocess.run([sys.executable, "-m", "app", str(cmu_dir), "--headless", "--no-restore", "--script",
+                          str(script), "--screenshot", str(tmp_path / "shot.png"), "--frames", "1"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    from PIL import Image
+    img = np.asarray(Image.open(tmp_path / "shot.png").convert("RGB")).astype(int)
+    grid = img[50:555, 305:915]  # the viewport of the 1280x800 layout: a 3 x 3 grid of tiles
+    h, w = grid.shape[0] // 3, grid.shape[1] // 3
+    figures = [int((np.abs(grid[r * h:(r + 1) * h, c * w:(c + 1) * w] - [31, 100, 170]).sum(-1) < 120).sum())
+               for r in range(3) for c in range(3)]
+    assert min(figures) > 50, figures  # a dark-blue figure in every tile

@@ -15,6 +15,10 @@ from app.scene import BrowserScene
 from app.panels.style import apply_style, load_font
 
 AUTOSAVE_EVERY_S = 1.0
+#: A run told to end after a number of frames (``--frames``, ``--screenshot``) first waits up to this
+#: long for the motions still loading (the grid's tiles): a headless screenshot of a fresh result was
+#: eight "loading..." tiles of nine.
+SETTLE_S = 10.0
 
 
 def setup_imgui(ini: str | None) -> None:
@@ -52,6 +56,7 @@ class Host:
         self.pending_screenshot: str | None = None
         self.drop_callback: Callable | None = None  # the GLFW host's registered drop callback
         self._last_autosave = 0.0
+        self._ending_since: float | None = None  # when a frame-counted run could first have ended
         self._announced: set[str] = set()  # slow outputs whose "rendering..." frame has been drawn
 
     # -- the frame, the same in both hosts ------------------------------------------------------
@@ -83,6 +88,14 @@ class Host:
         if sync:
             self.ctx.finish()
         return t0, t_ui, t_scene
+
+    def may_end(self) -> bool:
+        """Whether a run that has drawn its frames may end now: no motion is loading any more, or it
+        has waited ``SETTLE_S`` (it never hangs on a load)."""
+        now = time.monotonic()
+        if self._ending_since is None:
+            self._ending_since = now
+        return not self.state.library.motions.busy() or now - self._ending_since > SETTLE_S
 
     def save_on_quit(self) -> None:
         """The autosave both hosts write as they close: the query as it is now, even when the last

@@ -85,7 +85,7 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
                 phases.append((t_ui - t0, t_scene - t_ui, time.perf_counter() - t_scene))
             n += 1
             scripted = script is not None and script.step(host)
-            done = frames is not None and n >= frames and not scripted
+            done = frames is not None and n >= frames and not scripted and host.may_end()
             if done and screenshot:
                 host.pending_screenshot = screenshot
             host.after_frame(read_screen)

@@ -94,7 +94,7 @@ def run_headless(state, *, size=(1280, 800), script=None, screenshot: str | None
         host.frame(1 / 60)
         n += 1
         scripted = script is not None and script.step(host)
-        if n >= frames and not scripted:
+        if n >= frames and not scripted and host.may_end():
             break
     if screenshot:
         host.frame(1 / 60)
