@@ -34,7 +34,8 @@ def parse_args(argv=None) -> argparse.Namespace:
     p.add_argument("--query", help="load this query JSON after indexing (and run it)")
     p.add_argument("--script", help="JSON list of scripted actions (tests, screenshots)")
     p.add_argument("--screenshot", help="save a screenshot to this PNG at the end, then exit")
-    p.add_argument("--frames", type=int, help="run this many frames (after the script), then exit")
+    p.add_argument("--frames", type=int, help="run this many frames (after the script), then exit once "
+                                              "the motions being loaded are in (at most 10 s more)")
     p.add_argument("--size", default="1280x800", help="window size WxH (default 1280x800)")
     p.add_argument("--headless", action="store_true", help="render offscreen through EGL (no display)")
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vsync (benchmarks)")
