@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import blas
+from .cover import zero_negatives
 from .errors import MocapError
 
 #: Entries of the (template, library) cost matrix computed at once: 4 MB of float32, so a block's
@@ -60,7 +61,7 @@ def _costs(neg2_template: np.ndarray, t2: np.ndarray, rows: np.ndarray, weights:
     np.add(t2[:, None], np.einsum("ij,ij->i", rows, rows)[None, :] * np.float32(1.0 - ROUNDING), out=c)
     np.matmul(neg2_template, rows.T, out=prod)
     c += prod
-    np.maximum(c, 0.0, out=c)
+    zero_negatives(c)
     np.sqrt(c, out=c)
     if weights is not None:
         c *= weights[:, None]

@@ -39,6 +39,20 @@ def has_layout(name: str, array: np.ndarray) -> bool:
     return bool(array.flags.f_contiguous if name in COLUMN_MAJOR else array.flags.c_contiguous)
 
 
+def take_rows(array: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """``(len(rows), width)`` copy of the ``rows`` of a 2-D ``(n, width)`` array (a memory map too).
+
+    A row-major array's rows are gathered as one opaque item each (a ``void`` view of ``width``
+    floats): numpy's fancy indexing copies a short row element by element, and the 475k rows a 4M-frame
+    walk query verifies took 20.8 ms of ``hands`` (6 columns) against 8-11 ms this way, the same bytes.
+    A column-major array gathers column by column already (5.8 ms for ``channels``)."""
+    a = np.asarray(array)
+    if a.ndim != 2 or not a.flags.c_contiguous or a.shape[1] == 0:
+        return a[rows]
+    items = a.view(np.dtype((np.void, a.dtype.itemsize * a.shape[1]))).reshape(len(a))
+    return np.take(items, rows).view(a.dtype).reshape(len(rows), a.shape[1])
+
+
 def stack(name: str, blocks: Iterable[np.ndarray], width: int) -> np.ndarray:
     """``(sum of frames, width)`` float32 of per-motion ``(frames, width)`` blocks, in the layout of
     ``name``, written block by block into one array (no second whole-library copy)."""

@@ -70,23 +70,27 @@ def motion_bounds(motion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return start, stop
 
 
-def trailing_window(motion: np.ndarray, span: np.ndarray, bounds=None) -> tuple[np.ndarray, np.ndarray]:
+def trailing_window(motion: np.ndarray, span: np.ndarray, bounds=None, at=None) -> tuple[np.ndarray, np.ndarray]:
     """``(back, count)`` per row: the first row of its trailing window of ``span`` rows (clipped at its
     motion's first row) and how many rows the window holds (``bounds``: :func:`motion_bounds`, when
-    the caller has it)."""
+    the caller has it; ``at``: :func:`window_around`'s)."""
     start = (motion_bounds(motion) if bounds is None else bounds)[0]
-    j = np.arange(len(motion))
-    back = np.maximum(j + 1 - np.asarray(span, np.int64), start)
+    j = np.arange(len(motion)) if at is None else np.asarray(at, np.int64)
+    back = np.maximum(j + 1 - np.asarray(span, np.int64), start if at is None else start[j])
     return back, j + 1 - back
 
 
 def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray,
-                  bounds=None) -> tuple[np.ndarray, np.ndarray]:
+                  bounds=None, at=None) -> tuple[np.ndarray, np.ndarray]:
     """``(lo, hi)`` per row ``j``: the rows ``lo..hi - 1`` = ``j - before .. j + after`` clipped to
-    ``j``'s motion (``before``, ``after``: ``(n,)`` int >= 0; :func:`trailing_window` is ``after = 0``;
-    ``bounds``: :func:`motion_bounds`, when the caller has it)."""
+    ``j``'s motion (``before``, ``after``: int >= 0 per row; :func:`trailing_window` is ``after = 0``;
+    ``bounds``: :func:`motion_bounds`, when the caller has it). ``at``: only these rows ``j`` (``(k,)``
+    int; ``before`` and ``after`` then per row of ``at``): a check that fails or passes a motion by its
+    best path's end row looks at one row per motion, not at every row."""
     start, stop = motion_bounds(motion) if bounds is None else bounds
-    j = np.arange(len(motion))
+    j = np.arange(len(motion)) if at is None else np.asarray(at, np.int64)
+    if at is not None:
+        start, stop = start[j], stop[j]
     return (np.maximum(j - np.asarray(before, np.int64), start),
             np.minimum(j + 1 + np.asarray(after, np.int64), stop))
 
@@ -101,7 +105,7 @@ def window_sum(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray
 
 
 def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
-                 back: np.ndarray | None = None) -> np.ndarray:
+                 back: np.ndarray | None = None, at=None) -> np.ndarray:
     """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.
 
     Args:
@@ -110,28 +114,32 @@ def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
         span: ``(n,)`` int rows to look back per row (``>= 1``), e.g. the query's duration in rows.
         back: :func:`trailing_window`'s ``back`` of ``(motion, span)`` when the caller has it (several
             sums over one window).
+        at: only these rows (``(k,)`` int; ``span`` and ``back`` then per row of ``at``), as
+            :func:`window_around`.
     Returns:
-        ``(n,)`` float64 (fewer rows are summed at a motion's start).
+        ``(n,)`` (or ``(k,)``) float64 (fewer rows are summed at a motion's start).
     """
     if back is None:
-        back, _ = trailing_window(motion, span)
-    return window_sum(values, back, np.arange(1, len(motion) + 1))
+        back, _ = trailing_window(motion, span, at=at)
+    end = np.arange(1, len(motion) + 1) if at is None else np.asarray(at, np.int64) + 1
+    return window_sum(values, back, end)
 
 
 def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarray, span: np.ndarray,
-                            back: np.ndarray | None = None) -> np.ndarray:
+                            back: np.ndarray | None = None, at=None) -> np.ndarray:
     """``(n,)`` radians: heading change over the ``span`` rows ending at each row (``turn`` in rad/s,
-    ``step`` the seconds each row stands for: frame time x stride; ``back`` as :func:`trailing_sum`)."""
-    return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span, back)
+    ``step`` the seconds each row stands for: frame time x stride; ``back``, ``at`` as
+    :func:`trailing_sum`)."""
+    return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span, back, at)
 
 
 def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray, span: np.ndarray,
-                       back: np.ndarray | None = None) -> np.ndarray:
+                       back: np.ndarray | None = None, at=None) -> np.ndarray:
     """``(n,)`` radians: mean travel direction (:func:`travel_direction`) over the ``span`` rows ending
-    at each row (``back`` as :func:`trailing_sum`)."""
+    at each row (``back``, ``at`` as :func:`trailing_sum`)."""
     if back is None:
-        back, _ = trailing_window(motion, span)
-    return np.arctan2(trailing_sum(aside, motion, span, back), trailing_sum(ahead, motion, span, back))
+        back, _ = trailing_window(motion, span, at=at)
+    return np.arctan2(trailing_sum(aside, motion, span, back, at), trailing_sum(ahead, motion, span, back, at))
 
 
 def angle_between(a: np.ndarray, b: float) -> np.ndarray:

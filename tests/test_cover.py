@@ -60,3 +60,13 @@ def test_bad_centres():
         nearest_pose_distances(np.zeros((4, 24), np.float32), [])
     with pytest.raises(MocapError):
         nearest_pose_distances(np.zeros((4, 24), np.float32), [np.zeros((1, 23))])
+
+
+def test_zero_negatives_is_maximum_with_zero():
+    from mocapsphere_core.cover import zero_negatives
+
+    x = np.array([-1.0, -0.0, 0.0, 1e-30, -1e-30, 2.5, np.nan, -np.inf, np.inf], np.float32)
+    want = np.maximum(x, 0.0)
+    got = zero_negatives(x.copy())
+    np.testing.assert_array_equal(got, want)  # NaN where NaN
+    assert not np.signbit(got[:6]).any()  # -0.0 comes out +0.0, as from np.maximum

@@ -108,3 +108,16 @@ def test_one_blas_thread_inside_the_block_and_the_previous_count_after_it():
         assert blas._LOCAL(2) == 2  # restored
     finally:
         blas._LOCAL(previous)
+
+
+def test_take_rows_is_fancy_indexing_for_either_layout_and_a_memory_map(tmp_path):
+    rng = np.random.default_rng(2)
+    a = rng.standard_normal((500, 6)).astype(np.float32)
+    np.save(tmp_path / "a.npy", a)
+    mapped = np.load(tmp_path / "a.npy", mmap_mode="r")
+    rows = rng.integers(0, 500, 300)
+    for source in (a, np.asfortranarray(a), mapped, a[:, :4], a[::2]):
+        got = layout.take_rows(source, rows % len(source))
+        np.testing.assert_array_equal(got, np.asarray(source)[rows % len(source)])
+        assert got.dtype == np.float32 and got.shape == (300, source.shape[1])
+    assert layout.take_rows(a, np.array([], np.int64)).shape == (0, 6)

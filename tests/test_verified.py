@@ -287,3 +287,37 @@ def test_real_raises_find_more_raises_with_interchangeable_poses(bandai2):
     # check mostly drops) go 323 -> 345: the gain is mostly the query's own class.
     assert found[True] >= found[False] + 30, found
     assert found[True] - found[False] >= 2 * (waves[True] - waves[False]), (found, waves)
+
+
+def test_best_path_end_with_penalties_asked_where_they_can_matter_is_the_exhaustive_one():
+    # _best_with_penalty asks the checks' penalty only at rows whose DTW cost alone is below a bound;
+    # the motion's lowest dtw + penalty and the first row holding it must be those of every row.
+    from mocapsphere_core.methods.verified import _best_with_penalty
+    from mocapsphere_core.methods.window_checks import CheckRows, HandCheck, RootChecks, Context
+
+    rng = np.random.default_rng(4)
+    pruned = 0
+    for trial in range(40):
+        runs = rng.integers(1, 60, int(rng.integers(1, 8)))
+        n = int(runs.sum())
+        motion = np.repeat(np.arange(len(runs)), runs)
+        starts = np.concatenate([[0], np.cumsum(runs)[:-1]])
+        dtw_cost = rng.uniform(0, 2, n).round(1)  # rounded: ties between rows of a motion
+        dtw_cost[motion == 0] = np.inf if trial % 5 == 0 else dtw_cost[motion == 0]  # no path fits
+        angle = rng.normal(0, 0.6, n)
+        ch = np.stack([np.ones(n), np.cos(angle), np.sin(angle), rng.normal(0, 1, n)], axis=1).astype(np.float32)
+        rows = CheckRows(ch, np.zeros((n, 6), np.float32), np.zeros((n, 1), np.float32), motion, np.full(n, 0.1))
+        root = RootChecks(duration=0.5, direction=0.0, heading=None, direction_over=Context(1.0))
+        hand = HandCheck(duration=0.5, context=Context(0.0), raised=None, reversals=(0.0, 0.0))
+        for checks in ((root,), (hand,), (hand, root), ()):
+            total = dtw_cost.copy()
+            for c in checks:
+                p = c.penalty(rows)
+                total = total if p is None else total + p
+            want = np.array([total[motion == k].min() for k in range(len(runs))])
+            want_row = np.array([np.flatnonzero((motion == k) & (total == want[k]))[0] for k in range(len(runs))])
+            cost, best = _best_with_penalty(dtw_cost, starts, checks, rows)
+            np.testing.assert_array_equal(cost, want)
+            np.testing.assert_array_equal(best, want_row)
+        pruned += int((dtw_cost > np.repeat(want, runs)).sum())
+    assert pruned > 0  # some rows were never candidates: the bound prunes

@@ -7,8 +7,8 @@ import pytest
 
 from mocapsphere_core.hand_activity import hand_reversals, wrist_raised
 from mocapsphere_core.methods.window_checks import (CLEARLY_LOWERED, CLEARLY_RAISED, OSCILLATION_TOLERANCE,
-                                                    CheckRows, Context, HandCheck, RootChecks, context_range,
-                                                    query_context)
+                                                    CheckRows, Context, HandCheck, HandLeadCheck, RootChecks,
+                                                    context_range, query_context)
 from mocapsphere_core.root_checks import AHEAD, ASIDE, TURN, window_around
 
 
@@ -126,3 +126,48 @@ def test_direction_over_the_context_averages_out_a_zigzag():
                               direction_over=Context(reach=4.0)).compare(rows)[1]
     assert over_window[9] and over_window[19]  # one cycle alone goes 25 degrees to a side
     assert not over_context[20:60].any()  # 5 s around it: straight ahead
+
+
+def _random_check_rows(rng, n):
+    """Random library rows of several motions at two verification steps (float32, as gathered)."""
+    motion = np.sort(rng.integers(0, 6, n))
+    ch = np.zeros((n, 4), np.float32)
+    ch[:, 0] = rng.uniform(0, 2, n)
+    angle = rng.normal(0, 0.5, n)
+    ch[:, AHEAD], ch[:, ASIDE] = np.cos(angle), np.sin(angle)
+    ch[:, TURN] = rng.normal(0, 1.0, n)
+    hands = (rng.standard_normal((n, 6)) * 0.4).astype(np.float32)
+    feet = rng.uniform(0, 3, (n, 1)).astype(np.float32)
+    return CheckRows(ch, hands, feet, motion, rng.choice([1 / 30, 4 / 120], n))
+
+
+def test_asking_some_rows_gives_what_asking_every_row_gives_there():
+    # The verified method asks a check only at the rows that can decide a motion (its best path
+    # ends); row for row that must be what evaluating every row gives, bit for bit.
+    rng = np.random.default_rng(11)
+    kinds = set()
+    for trial in range(60):
+        n = int(rng.integers(1, 400))
+        rows = _random_check_rows(rng, n)
+        duration, reach = float(rng.uniform(0.1, 3)), float(rng.uniform(0, 4))
+        checks = [
+            RootChecks(duration=duration, direction=float(rng.normal(0, 0.3)), heading=None,
+                       straight=Context(reach) if trial % 2 else None, runs=bool(trial % 3),
+                       direction_over=Context(reach) if trial % 4 < 2 else None),
+            RootChecks(duration=duration, direction=float(rng.normal(0, 0.3)), heading=float(rng.choice([-1.5, 1.5])),
+                       runs=None if trial % 2 else True),
+            HandCheck(duration=duration, context=Context(reach), raised=(bool(trial % 2), True) if trial % 3 else None,
+                      reversals=(float(rng.integers(0, 6)), float(rng.integers(0, 6)))),
+            HandLeadCheck(duration=duration, lead=float(rng.choice([-1.0, 1.0]))),
+        ]
+        at = np.sort(rng.choice(n, int(rng.integers(1, n + 1)), replace=False))
+        for check in checks:
+            every_penalty, every_off = check.compare(rows)
+            np.testing.assert_array_equal(check.fails(rows, at), every_off[at])
+            some = check.penalty(rows, at)
+            if some is None:
+                assert not every_penalty.any()
+            else:
+                np.testing.assert_array_equal(some, every_penalty[at])
+            kinds |= {(type(check).__name__, bool(x)) for x in every_off}
+    assert len(kinds) == 6  # every kind of check both passes and fails some rows: not vacuous

@@ -145,13 +145,14 @@ class CheckRows:
 
     Attributes:
         channels: ``(n, 4)`` the ``channels`` rows; hands: ``(n, 6)`` the ``hands`` rows; feet:
-            ``(n, 1)`` the ``feet`` rows (``gait.py``).
+            ``(n, 1)`` the ``feet`` rows (``gait.py``), or None when no check reads them
+            (:attr:`Check.reads`).
         motion: ``(n,)`` motion of each row; step: ``(n,)`` float64 seconds per row.
     """
 
     channels: np.ndarray
     hands: np.ndarray
-    feet: np.ndarray
+    feet: np.ndarray | None
     motion: np.ndarray
     step: np.ndarray
 
@@ -160,6 +161,10 @@ class CheckRows:
         """``(start, stop)`` of each row's motion (:func:`..root_checks.motion_bounds`), once for every
         window of every check (three recomputations were 20 ms at 665k rows)."""
         return motion_bounds(self.motion)
+
+    def step_at(self, at) -> np.ndarray:
+        """``step`` of rows ``at`` (None: every row)."""
+        return self.step if at is None else self.step[at]
 
 
 @dataclass(frozen=True)
@@ -171,11 +176,11 @@ class Context:
 
     reach: float
 
-    def rows(self, window: float, rows: CheckRows) -> tuple[np.ndarray, np.ndarray]:
-        """``(lo, hi)`` per library row (:func:`..root_checks.window_around`) of its context."""
-        half = self.reach / 2
-        return window_around(rows.motion, _rows(window + half, rows.step) - 1, _rows(half, rows.step, 0),
-                             rows.bounds)
+    def rows(self, window: float, rows: CheckRows, at=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` of the context of each library row, or of rows ``at`` only
+        (:func:`..root_checks.window_around`)."""
+        half, step = self.reach / 2, rows.step_at(at)
+        return window_around(rows.motion, _rows(window + half, step) - 1, _rows(half, step, 0), rows.bounds, at)
 
 
 def _rows(seconds: float, step: np.ndarray, least: int = 1) -> np.ndarray:
@@ -183,8 +188,39 @@ def _rows(seconds: float, step: np.ndarray, least: int = 1) -> np.ndarray:
     return np.maximum(least, np.round(seconds / step)).astype(np.int64)
 
 
+class Check:
+    """What every check does: a penalty added to the cost of a path ending at a library row (which
+    can move a motion's best path end) and whether such a path fails. Both are asked for given rows
+    (``at``) and give, row for row, what asking every row gives: each window sum is read from one
+    prefix sum over all rows. The verified method asks :meth:`fails` only at each motion's best path
+    end and :meth:`penalty` only where a row can still be it (``verified._best_with_penalty``): at
+    4M frames a walk query's checks took 120 ms over every one of its 475k rows.
+
+    Attributes:
+        reads: the :class:`CheckRows` arrays besides ``motion`` and ``step`` the check reads (the
+            verification gathers ``feet`` only for a check that does).
+    """
+
+    reads: tuple[str, ...] = ()
+
+    def penalty(self, rows: CheckRows, at=None) -> np.ndarray | None:
+        """``(k,)`` float64 added to the path cost of each of rows ``at`` (every row when None); None:
+        nothing added."""
+        return None
+
+    def fails(self, rows: CheckRows, at=None) -> np.ndarray:
+        """``(k,)`` bool: whether a path ending at each of rows ``at`` (``(k,)`` int) fails; every row
+        when ``at`` is None."""
+        raise NotImplementedError
+
+    def compare(self, rows: CheckRows) -> tuple[np.ndarray, np.ndarray]:
+        """``(penalty (n,), off (n,) bool)`` over every row (zeros where no penalty)."""
+        penalty = self.penalty(rows)
+        return (np.zeros(len(rows.motion)) if penalty is None else penalty), self.fails(rows)
+
+
 @dataclass(frozen=True)
-class RootChecks:
+class RootChecks(Check):
     """Travel direction and heading change of the query's window, and whether its context turns.
 
     Attributes:
@@ -209,41 +245,60 @@ class RootChecks:
     runs: bool | None = None
     direction_over: Context | None = None
 
-    def compare(self, rows: CheckRows) -> tuple:
-        """``(penalty (n,), off (n,) bool)`` of library ``rows``: the cost a path ending at each row
-        gains, and whether it fails."""
-        channels, motion, step = np.asarray(rows.channels, np.float64), rows.motion, rows.step
-        span = _rows(self.duration, step)
-        back, count = trailing_window(motion, span, rows.bounds)  # one window for every sum below
+    reads = ("channels", "feet")
+
+    def _measures(self, rows: CheckRows, at) -> tuple:
+        """``(angle, mismatch, direction, span, count)`` at rows ``at`` (None: all): the angle between the
+        library's travel direction and the query's, the relative heading mismatch (None unless the
+        query turns), the trailing window's rows wanted and held. Every sum is taken from one prefix
+        sum over all rows, so a row's values do not depend on which other rows are asked."""
+        channels, motion = rows.channels, rows.motion
+        span = _rows(self.duration, rows.step_at(at))
+        back, count = trailing_window(motion, span, rows.bounds, at)  # one window for every sum below
         if self.direction_over is None:
-            direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back)
+            direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back, at)
         else:
-            lo, hi = self.direction_over.rows(self.duration, rows)
+            lo, hi = self.direction_over.rows(self.duration, rows, at)
             direction = np.arctan2(window_sum(channels[:, ASIDE], lo, hi), window_sum(channels[:, AHEAD], lo, hi))
         angle = angle_between(direction, self.direction)
-        penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
-        off = angle > DIRECTION_TOLERANCE
+        mismatch = None
         if self.heading is not None:
-            change = trailing_heading_change(channels[:, TURN], step, motion, span, back)
+            change = trailing_heading_change(channels[:, TURN], rows.step, motion, span, back, at)
             mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
-            penalty = penalty + HEADING_WEIGHT * mismatch
+        return angle, mismatch, direction, span, count
+
+    def penalty(self, rows: CheckRows, at=None) -> np.ndarray:
+        """``(k,)``: the direction's angle, and the heading mismatch when the query turns, weighted."""
+        angle, mismatch, _, _, _ = self._measures(rows, at)
+        penalty = DIRECTION_WEIGHT * angle / DIRECTION_UNIT
+        return penalty if mismatch is None else penalty + HEADING_WEIGHT * mismatch
+
+    def fails(self, rows: CheckRows, at=None) -> np.ndarray:
+        """A row fails when its direction is off by more than the tolerance, its turn differs (or, for
+        a query that keeps its heading, it is not on the same side of straight ahead), its context
+        turns where the query's does not, or it runs where the query does not (or the other way)."""
+        angle, mismatch, direction, span, count = self._measures(rows, at)
+        channels, motion = rows.channels, rows.motion
+        off = angle > DIRECTION_TOLERANCE
+        if mismatch is not None:
             off |= mismatch > HEADING_TOLERANCE
         else:  # the side of STRAIGHT_AHEAD is only meaningful for a window that keeps its heading
             off |= (angle_between(direction, 0.0) < STRAIGHT_AHEAD) != (abs(self.direction) < STRAIGHT_AHEAD)
         if self.straight is not None:
-            lo, hi = self.straight.rows(self.duration, rows)
-            off |= np.abs(window_sum(channels[:, TURN] * step, lo, hi)) >= TURN_MIN
+            lo, hi = self.straight.rows(self.duration, rows, at)
+            turn = np.asarray(channels[:, TURN], np.float64) * np.asarray(rows.step, np.float64)
+            off |= np.abs(window_sum(turn, lo, hi)) >= TURN_MIN
         if self.runs is not None:
             # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
             # trailing window lacks are taken after the row instead.
-            lo, hi = window_around(motion, span - 1, span - count, rows.bounds)
+            lo, hi = window_around(motion, span - 1, span - count, rows.bounds, at)
             flight = _window_count(in_flight(rows.feet)[:, None], lo, hi)[:, 0]
             off |= (flight >= FLIGHT_FRACTION * (hi - lo)) != self.runs
-        return penalty, off
+        return off
 
 
 @dataclass(frozen=True)
-class HandCheck:
+class HandCheck(Check):
     """What the hands do over the query's context (:mod:`..hand_activity`).
 
     Attributes:
@@ -258,15 +313,17 @@ class HandCheck:
     raised: tuple[bool, bool] | None
     reversals: tuple[float, float]
 
-    def compare(self, rows: CheckRows) -> tuple:
-        """``(penalty (n,) zeros, off (n,) bool)``: a row fails when, over the library context of a
-        path ending there, either hand is clearly raised where the query's is not or clearly lowered
-        where the query's is raised (``CLEARLY_RAISED`` / ``CLEARLY_LOWERED``), or either hand's
-        reversals differ from the query's by more than the tolerance factor."""
+    reads = ("hands",)
+
+    def fails(self, rows: CheckRows, at=None) -> np.ndarray:
+        """A row fails when, over the library context of a path ending there, either hand is clearly
+        raised where the query's is not or clearly lowered where the query's is raised
+        (``CLEARLY_RAISED`` / ``CLEARLY_LOWERED``), or either hand's reversals differ from the query's
+        by more than the tolerance factor."""
         hands, motion, step = rows.hands, rows.motion, rows.step
-        lo, hi = self.context.rows(self.duration, rows)  # one context for both counts
+        lo, hi = self.context.rows(self.duration, rows, at)  # one context for both counts
         lifted = wrist_raised(hands)
-        share = _window_count(lifted, lo, hi) / (hi - lo)[:, None]  # (n, 2) of the context's rows
+        share = _window_count(lifted, lo, hi) / (hi - lo)[:, None]  # (k, 2) of the context's rows
         counts = _window_count(raised_reversals(hands, motion, step, lifted), lo, hi)
         # |log((count + 1) / (query's + 1))| > tolerance, per hand, looked up by count (whole numbers
         # up to the window's length: one log per distinct count, not per row).
@@ -276,11 +333,11 @@ class HandCheck:
         if self.raised is not None:  # a hand fails only when the match clearly does the other
             for k in range(2):
                 off |= share[:, k] < CLEARLY_LOWERED if self.raised[k] else share[:, k] >= CLEARLY_RAISED
-        return np.zeros(len(motion)), off
+        return off
 
 
 @dataclass(frozen=True)
-class HandLeadCheck:
+class HandLeadCheck(Check):
     """The leading hand of a hand-led query (:func:`..hand_activity.hand_lead`: a dribble).
 
     Attributes:
@@ -290,15 +347,17 @@ class HandLeadCheck:
     duration: float
     lead: float
 
-    def compare(self, rows: CheckRows) -> tuple:
-        """``(penalty (n,) zeros, off (n,) bool)``: a row fails unless, over the library window ending
-        there, the query's leading wrist travels at least ``2 ** LEAD_MATCH`` times the other's path
-        (a walk swings both arms alike; a dribble with the other hand is another activity)."""
-        motion, step = rows.motion, rows.step
-        lo, hi = window_around(motion, _rows(self.duration, step) - 1, np.zeros(len(motion), np.int64), rows.bounds)
-        path = window_sum(wrist_paths(rows.hands, motion), lo, hi)  # (n, 2) left, right
+    reads = ("hands",)
+
+    def fails(self, rows: CheckRows, at=None) -> np.ndarray:
+        """A row fails unless, over the library window ending there, the query's leading wrist travels
+        at least ``2 ** LEAD_MATCH`` times the other's path (a walk swings both arms alike; a dribble
+        with the other hand is another activity)."""
+        span = _rows(self.duration, rows.step_at(at))
+        lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
+        path = window_sum(wrist_paths(rows.hands, rows.motion), lo, hi)  # (k, 2) left, right
         lead = np.log2(np.maximum(path[:, 0], 1e-12) / np.maximum(path[:, 1], 1e-12))
-        return np.zeros(len(motion)), lead * np.sign(self.lead) < LEAD_MATCH
+        return lead * np.sign(self.lead) < LEAD_MATCH
 
 
 def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, lifted: np.ndarray) -> np.ndarray:
@@ -310,10 +369,10 @@ def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, li
 
 
 def _window_count(flags: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``(n, k)`` int64: how many of the 0/1 ``flags (n, k)`` are set over rows ``lo..hi - 1`` of each
-    row (a window of :func:`..root_checks.window_around`), counted in integers."""
+    """``(k, c)`` int64: how many of the 0/1 ``flags (n, c)`` are set over rows ``lo..hi - 1`` of each
+    of ``k`` windows (:func:`..root_checks.window_around`), counted in integers."""
     n = len(flags)
-    out = np.empty((n, flags.shape[1]), dtype=np.int64)
+    out = np.empty((len(lo), flags.shape[1]), dtype=np.int64)
     total = np.zeros(n + 1, dtype=np.int32 if n < 2 ** 31 else np.int64)
     for k in range(flags.shape[1]):  # a few columns, each 1-D (2x faster than one (n, k) cumsum)
         np.cumsum(flags[:, k] != 0, dtype=total.dtype, out=total[1:])
