@@ -301,3 +301,48 @@ def test_query_files_and_autosave_without_method_are_robust(state, library, tmp_
     s2.session.method = "paper"
     s2.open_library(library, wait=True)
     assert s2.playback.selected == 10 and s2.session.method == DEFAULT_METHOD and s2.build_query().delta is None
+
+
+def test_motion_cache_wait_idle_blocks_until_the_pending_loads_are_done():
+    """A caller that only waits for loads blocks on the loader (no polling between frames: a frame
+    loop drawing flat out starved the loader thread of the interpreter lock)."""
+    import threading
+
+    from app.state.motion_cache import MotionCache
+
+    release = threading.Event()
+    cache = MotionCache(lambda path: (release.wait(10), path)[1])
+    assert cache.wait_idle(0.01)  # nothing pending
+    assert cache.get("a") is None and cache.busy()
+    assert not cache.wait_idle(0.05)  # still loading: returns after the timeout, False
+    release.set()
+    assert cache.wait_idle(10) and cache.get("a") == "a" and not cache.busy()
+
+
+def test_a_host_waiting_to_end_blocks_on_the_loads_not_on_frames(monkeypatch):
+    """``Host.may_end`` while motions load: it waits on the loader for up to ``WAIT_SLICE_S`` per call
+    (so a headless loop does not redraw flat out meanwhile), then ends once they are in, or after
+    ``SETTLE_S`` whatever happens."""
+    import threading
+    import types
+
+    from app.hosts import base
+    from app.state.motion_cache import MotionCache
+
+    release = threading.Event()
+    cache = MotionCache(lambda path: (release.wait(10), path)[1])
+    host = object.__new__(base.Host)
+    host.state = types.SimpleNamespace(library=types.SimpleNamespace(motions=cache))
+    host._ending_since = None
+    cache.get("tile")
+    waited = []
+    real_wait = cache.wait_idle
+    monkeypatch.setattr(cache, "wait_idle", lambda timeout: waited.append(timeout) or real_wait(timeout))
+    assert not host.may_end() and waited == [base.WAIT_SLICE_S]
+    release.set()
+    assert host.may_end()
+    release.clear()
+    cache.get("stuck")
+    host._ending_since -= base.SETTLE_S + 1  # a load that does not finish does not hold the run
+    assert host.may_end() and cache.busy()
+    release.set()

@@ -19,6 +19,8 @@ AUTOSAVE_EVERY_S = 1.0
 #: long for the motions still loading (the grid's tiles): a headless screenshot of a fresh result was
 #: eight "loading..." tiles of nine.
 SETTLE_S = 10.0
+#: How long one :meth:`Host.may_end` call blocks for the loads (a window still redraws at 20 Hz).
+WAIT_SLICE_S = 0.05
 
 
 def setup_imgui(ini: str | None) -> None:
@@ -91,11 +93,17 @@ class Host:
 
     def may_end(self) -> bool:
         """Whether a run that has drawn its frames may end now: no motion is loading any more, or it
-        has waited ``SETTLE_S`` (it never hangs on a load)."""
+        has waited ``SETTLE_S`` (it never hangs on a load). While motions load it blocks up to
+        ``WAIT_SLICE_S`` for them instead of returning at once: a headless host then drew frames flat
+        out while it waited, holding the interpreter lock, and the loader thread starved (a CMU walk
+        grid's 07_02 loaded in 2.6 s instead of 0.4 s, 09_12 in 2.4 s instead of 0.3 s; the whole run
+        7.4 s on an empty cache)."""
         now = time.monotonic()
         if self._ending_since is None:
             self._ending_since = now
-        return not self.state.library.motions.busy() or now - self._ending_since > SETTLE_S
+        if now - self._ending_since > SETTLE_S:
+            return True
+        return self.state.library.motions.wait_idle(WAIT_SLICE_S)
 
     def save_on_quit(self) -> None:
         """The autosave both hosts write as they close: the query as it is now, even when the last

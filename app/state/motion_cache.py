@@ -24,6 +24,7 @@ class MotionCache:
         self._pending: set[str] = set()
         self._queue: queue.Queue[str] = queue.Queue()
         self._lock = threading.Lock()
+        self._idle = threading.Condition(self._lock)  # notified when the last pending load is done
         self._thread = threading.Thread(target=self._work, name="motion-loader", daemon=True)
         self._thread.start()
 
@@ -42,6 +43,8 @@ class MotionCache:
             finally:
                 with self._lock:
                     self._pending.discard(path)
+                    if not self._pending:
+                        self._idle.notify_all()
 
     def get(self, path: str) -> Any | None:
         with self._lock:
@@ -67,3 +70,10 @@ class MotionCache:
     def busy(self) -> bool:
         with self._lock:
             return bool(self._pending)
+
+    def wait_idle(self, timeout: float) -> bool:
+        """Block up to ``timeout`` seconds until no load is pending; True when none is. A caller
+        that only waits for the loads should block here rather than poll :meth:`busy` between
+        frames: a frame loop drawing flat out holds the interpreter lock and starves this thread."""
+        with self._idle:
+            return self._idle.wait_for(lambda: not self._pending, timeout)
