@@ -358,7 +358,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 progress: Progress | None = None, frame_time: float | None = None,
                 include_tpose: bool = False, skeletons: str | Path | None = None,
                 lock_timeout: float = 600.0, notice: Callable[[str], None] | None = None,
-                fps_table: str | Path | None = None, asf: str | Path | None = None) -> LibraryIndex:
+                fps_table: str | Path | None = None, asf: str | Path | None = None,
+                cancel=None) -> LibraryIndex:
     """Index every BVH file below ``data_dir``, re-reading only new or changed files.
 
     Args:
@@ -375,6 +376,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         fps_table: a CSV ``file,fps`` of per-file rates (recorded in the settings; wins over
             ``frame_time``).
         asf: the ASF skeleton for AMC files whose folder does not settle it.
+        cancel: an object with ``is_set()`` (a ``threading.Event``): once set, the run stops after the
+            files being read and raises :class:`IndexCancelled`; nothing is written (the index in
+            ``out`` is what it was). The browser sets it when it quits while a folder indexes.
     Returns:
         The new index. Files that failed are listed in ``errors``; the good ones are indexed.
     """
@@ -413,7 +417,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                     reuse[rel] = old
                     continue
             tasks.append((str(path), rel, settings))
-        results = _run_tasks(tasks, workers, progress, done=len(reuse), total=len(files))
+        results = _run_tasks(tasks, workers, progress, done=len(reuse), total=len(files), cancel=cancel)
         entries, blocks, errors = [], {name: [] for name in FRAME_ARRAYS}, []
         for rel in rels:
             if rel in reuse:
@@ -440,6 +444,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             for stale in _stale_names(out, keep):
                 index_folder.remove_quietly(stale)
             return load_index(out)
+        _check_cancel(cancel)  # the last point before anything is written
         # From here only `blocks` holds the per-motion arrays, and the writer drops each block once it
         # is on disk: the frame arrays are never in memory twice (stacking them first, then saving,
         # put the 4M build's peak at 1,191 MiB RSS; see layout.save_blocks).
@@ -462,9 +467,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
 CHUNK_TASKS = 8
 
 
-def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
+def _run_tasks(tasks, workers, progress, done, total, cancel=None) -> dict[str, tuple]:
     """Extract frame arrays for ``tasks`` in worker processes; returns rel -> (fields, arrays) or
-    rel -> (None, error message)."""
+    rel -> (None, error message). ``cancel``: :func:`build_index`'s."""
     results: dict[str, tuple] = {}
     workers = max(1, workers or os.cpu_count() or 1)
 
@@ -475,6 +480,7 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
         done += 1
         if progress is not None:
             progress(done, total, rel)
+        _check_cancel(cancel)
 
     if workers == 1 or len(tasks) <= 1:
         for task in tasks:
@@ -483,9 +489,16 @@ def _run_tasks(tasks, workers, progress, done, total) -> dict[str, tuple]:
     # Forked workers start in milliseconds; large files first keep both cores busy to the end.
     tasks = sorted(tasks, key=lambda t: -_size(t[0]))
     with ProcessPoolExecutor(workers, mp_context=get_context("fork")) as pool:
+        # A cancel (or Ctrl-C) raised in `record` closes the map's iterator, which cancels the batches
+        # not started; the pool then waits only for the ones being read.
         for item in pool.map(_extract, tasks, chunksize=max(1, min(CHUNK_TASKS, len(tasks) // (workers * 8)))):
             record(item)
     return results
+
+
+def _check_cancel(cancel) -> None:
+    if cancel is not None and cancel.is_set():
+        raise IndexCancelled("indexing cancelled; nothing written")
 
 
 def _companion(path, settings: dict, seen: dict | None = None) -> dict | None:
@@ -531,6 +544,10 @@ def _size(path: str) -> int:
         return os.stat(path).st_size
     except OSError:
         return 0
+
+
+class IndexCancelled(MocapError):
+    """A run stopped by its ``cancel`` (:func:`build_index`) before writing anything."""
 
 
 class IndexKept(MocapError):

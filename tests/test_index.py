@@ -300,3 +300,51 @@ def test_old_feature_files_and_temp_files_are_cleaned(library, tmp_path):
     names = sorted(p.name for p in out.iterdir())
     assert len([n for n in names if n.startswith("features-")]) == 1
     assert not [n for n in names if n.endswith(".tmp")]
+
+
+def _logged_extract(task):
+    """``index._extract`` that first appends the file it reads to ``$READ_LOG`` (worker processes too)."""
+    with open(os.environ["READ_LOG"], "a") as log:
+        log.write(task[1] + "\n")
+    return _EXTRACT(task)
+
+
+from mocapsphere_core import index as _index_module  # noqa: E402
+
+_EXTRACT = _index_module._extract
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_cancelled_build_stops_early_and_writes_nothing(tmp_path, workers, monkeypatch):
+    """``cancel`` set during a build: the files not yet started are never read (in worker processes
+    too), ``IndexCancelled`` is raised, and the index folder is as it was: the previous index intact,
+    no temporary file."""
+    import threading
+
+    from mocapsphere_core.index import IndexCancelled, load_index
+
+    data = tmp_path / "lib"
+    for k in range(40):
+        humanoid_file(data / f"m{k:02d}.bvh", frames=30, seed=k)
+    out = tmp_path / "idx"
+    build_index(data, out, workers=1, progress=None)  # a previous index ...
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    for k in range(40):  # ... whose every file then changes
+        humanoid_file(data / f"m{k:02d}.bvh", frames=31, seed=100 + k)
+    log = tmp_path / "read.log"
+    log.write_text("")
+    monkeypatch.setenv("READ_LOG", str(log))
+    monkeypatch.setattr(_index_module, "_extract", _logged_extract)
+    cancel = threading.Event()
+    calls = []
+
+    def progress(done, total, rel):
+        calls.append(rel)
+        cancel.set()  # the first file read cancels the run
+
+    with pytest.raises(IndexCancelled):
+        build_index(data, out, workers=workers, progress=progress, cancel=cancel)
+    read = log.read_text().split()
+    assert len(calls) >= 1 and len(read) < 20  # most files were never read (40 without the cancel)
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before  # nothing written
+    assert [e.frames for e in load_index(out).entries] == [30] * 40  # the previous index, intact

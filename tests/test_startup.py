@@ -140,3 +140,26 @@ def test_a_headless_screenshot_waits_for_the_grid_tiles_to_load(tmp_path, tmp_ca
     figures = [int((np.abs(grid[r * h:(r + 1) * h, c * w:(c + 1) * w] - [31, 100, 170]).sum(-1) < 120).sum())
                for r in range(3) for c in range(3)]
     assert min(figures) > 50, figures  # a dark-blue figure in every tile
+
+
+@pytest.mark.gl
+@pytest.mark.shared_data
+def test_quitting_while_a_folder_indexes_remembers_it_and_leaves_no_temporary(tmp_path, tmp_cache, cmu_dir):
+    """A headless run that ends after one frame quits while CMU indexes (1-2 s of work, the frame at
+    ~0.7 s): the build is cancelled (nothing half-written: before, ``features-*.npy.tmp`` stayed in the
+    index folder), the folder is remembered all the same, and the next start without DATA_DIR opens it."""
+    env = {**__import__("os").environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
+    out = subprocess.run([sys.executable, "-m", "app", str(cmu_dir), "--headless", "--no-restore", "--frames", "1"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0 and "Traceback" not in out.stderr, out.stderr[-2000:]
+    assert json.loads((tmp_cache / "libraries.json").read_text())["recent"] == [str(cmu_dir.resolve())]
+    assert not [p for p in tmp_cache.rglob("*") if ".tmp" in p.name]
+    (folder,) = (tmp_cache / "indexes").iterdir()
+    names = {p.name for p in folder.iterdir()}
+    assert names == {"MOCAPSPHERE-INDEX", "index.lock"} or "manifest.json" in names  # cancelled, or done
+    script = syn.write_file(tmp_path / "s.json", json.dumps([
+        {"select": "bvh/07_01.bvh"}, {"mark": 10}, {"save_query": str(tmp_path / "q.json")}]))
+    out = subprocess.run([sys.executable, "-m", "app", "--headless", "--no-restore", "--script", str(script),
+                          "--frames", "1"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert json.loads((tmp_path / "q.json").read_text())["clip"] == "bvh/07_01.bvh"  # CMU was opened again

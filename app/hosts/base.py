@@ -21,6 +21,8 @@ AUTOSAVE_EVERY_S = 1.0
 SETTLE_S = 10.0
 #: How long one :meth:`Host.may_end` call blocks for the loads (a window still redraws at 20 Hz).
 WAIT_SLICE_S = 0.05
+#: How long a quit waits for a cancelled index build to end (the files being read, or a write under way).
+STOP_INDEX_S = 30.0
 
 
 def setup_imgui(ini: str | None) -> None:
@@ -105,10 +107,13 @@ class Host:
             return True
         return self.state.library.motions.wait_idle(WAIT_SLICE_S)
 
-    def save_on_quit(self) -> None:
-        """The autosave both hosts write as they close: the query as it is now, even when the last
-        periodic autosave was under ``AUTOSAVE_EVERY_S`` ago (forced while key poses are marked)."""
+    def on_quit(self) -> None:
+        """What both hosts do as they close: the autosave of the query as it is now, even when the
+        last periodic autosave was under ``AUTOSAVE_EVERY_S`` ago (forced while key poses are
+        marked), then a running index build cancelled (up to ``STOP_INDEX_S``; the folder is already
+        remembered, so the next start opens it again)."""
         self.state.autosave(force=bool(self.state.session.key_poses))
+        self.state.library.stop(STOP_INDEX_S)
 
     def drop(self, paths) -> None:
         """Paths dropped on the window: through the GLFW callback when there is one (the same code a

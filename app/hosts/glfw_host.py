@@ -94,7 +94,7 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
             if done:
                 break
     finally:
-        host.save_on_quit()
+        host.on_quit()
         if stats is not None:
             stats["frame_times"] = times
             stats["phases"] = phases  # (ui build, scene GL, imgui GL) seconds per frame

@@ -79,7 +79,7 @@ class HeadlessBrowser(Host):
         self.frame()
 
     def close(self) -> None:
-        self.save_on_quit()
+        self.on_quit()
         imgui.backends.opengl3_shutdown()
         implot.destroy_context()
         imgui.destroy_context()

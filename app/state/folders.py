@@ -1,5 +1,6 @@
 """Folder actions: opening a library (everything of the old folder forgotten), waiting for its index and
-what follows when it is ready (the recent folders, the autosave, what was asked for meanwhile).
+what follows when it is ready (the autosave, what was asked for meanwhile); a folder joins the recent
+ones as it opens.
 Functions of the :class:`~app.state.browser.BrowserState` (bound there as its methods)."""
 
 from __future__ import annotations
@@ -26,6 +27,9 @@ def open_library(state: BrowserState, data_dir: str | Path, *, wait: bool = Fals
         return
     forget_library(state)
     state.library.open(folder, remembered_options(folder) if options is None else options)
+    # Remembered as it opens, not once indexed: a browser quit while a large folder indexes starts
+    # with that folder again (a cancelled build writes nothing; the next one re-reads what is new).
+    remember_library(state.library.data_dir, state.library.index_options)
     if wait:
         wait_index(state)
 
@@ -55,11 +59,9 @@ def wait_index(state: BrowserState, timeout: float = 600.0) -> None:
 
 
 def index_ready(state: BrowserState) -> None:
-    """The index just built: remember the folder, bring back its autosaved query, then open what the
-    user asked for while indexing ran (it wins over the autosave's clip)."""
-    lib, pb = state.library, state.playback
-    if lib.data_dir is not None:
-        remember_library(lib.data_dir, lib.index_options)
+    """The index just built: bring back the folder's autosaved query, then open what the user asked
+    for while indexing ran (it wins over the autosave's clip)."""
+    pb = state.playback
     if not state.restored:
         state.restored = True
         state.restore_autosave()

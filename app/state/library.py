@@ -17,7 +17,7 @@ from app.state.motion_cache import MotionCache
 from app.state.text import shown
 from mocapsphere_core.errors import MocapError
 from mocapsphere_core.evaluate import read_labels
-from mocapsphere_core.index import LibraryIndex, build_index
+from mocapsphere_core.index import IndexCancelled, LibraryIndex, build_index
 from mocapsphere_core.index_notes import index_notes
 from mocapsphere_core.motion import Motion, load_motion
 
@@ -37,7 +37,7 @@ class Library:
     :class:`MotionCache` of its files).
 
     :meth:`open` starts indexing on a worker thread; :meth:`poll` (once per frame) picks up the finished
-    index and reports it to the message log.
+    index and reports it to the message log; :meth:`stop` (as the browser quits) cancels a run.
     """
 
     def __init__(self, messages: MessageLog, *, workers: int | None = None):
@@ -53,6 +53,7 @@ class Library:
         self.filter_text = ""
         self.motions = MotionCache(self.load_motion)
         self._thread: threading.Thread | None = None
+        self._cancel = threading.Event()  # set by stop(): the indexing run ends without writing
         self._done: queue.Queue[tuple[str, Any]] = queue.Queue()
         self._entry_labels: tuple[LibraryIndex, list[str | None]] | None = None
         self._entry_names: tuple[LibraryIndex, list[str]] | None = None
@@ -86,11 +87,15 @@ class Library:
         self.indexing = True
         self.progress = (0, 0)
         data_dir, opts = self.data_dir, dict(self.index_options)
+        cancel = self._cancel = threading.Event()
 
         def run():
             try:  # the core caches the index per folder and re-reads only new or changed files
-                idx = build_index(data_dir, None, workers=self.workers, progress=self._on_progress, **opts)
+                idx = build_index(data_dir, None, workers=self.workers, progress=self._on_progress,
+                                  cancel=cancel, **opts)
                 self._done.put(("ok", idx))
+            except IndexCancelled:
+                self._done.put(("cancelled", ""))
             except Exception as exc:  # noqa: BLE001 - the worker thread reports every failure, never dies silently
                 self._done.put(("error", f"{folder}: indexing failed: {describe(exc)}"))
                 traceback.print_exc()
@@ -113,6 +118,14 @@ class Library:
         if self._thread is not None:
             self._thread.join(timeout)
 
+    def stop(self, timeout: float) -> None:
+        """Cancel a running index build and wait up to ``timeout`` seconds for it to end (as the
+        browser quits): the files being read finish, nothing is written, no temporary file stays.
+        Before this, a quit mid-index left ``features-*.npy.tmp`` in the index folder (the daemon
+        thread died inside the write) and waited for every file of the build to be read first."""
+        self._cancel.set()
+        self.join(timeout)
+
     def poll(self) -> LibraryIndex | None:
         """The index when it has just been built (reported to the log), else ``None``."""
         try:
@@ -120,6 +133,8 @@ class Library:
         except queue.Empty:
             return None
         self.indexing = False
+        if status == "cancelled":
+            return None
         if status != "ok":
             self.messages.error(value)
             return None

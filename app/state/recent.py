@@ -2,10 +2,11 @@
 
     {"recent": ["/abs/folder", ...], "options": {"/abs/folder": {"frame_time": ..., ...}}}
 
-``recent``: the folders whose index was built, newest first (File > Recent folders; a start without
+``recent``: the folders opened, newest first (File > Recent folders; a start without
 DATA_DIR reopens the first one that still exists). ``options``: the ``build_index`` options each was
 opened with (``--fps``, ``--fps-table``, ``--skeletons``, ``--asf``), used again when it is opened
-without them. Written (atomically) when a folder's index is ready.
+without them. Written (atomically) when a folder is opened (before its index is ready: a quit
+mid-index reopens it).
 
 Migration: earlier versions kept two files, ``libraries.json`` as ``{"last": F, "libraries": {F: opts}}``
 (written on open) and ``recent-folders.json`` as ``[F, ...]`` (written after indexing). The first read
