@@ -31,7 +31,8 @@ POSE_COLORS = np.array([
 
 def pose_color(k: int) -> tuple[float, float, float]:
     """RGB of pose ``k`` (1-based)."""
-    return tuple(float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
+    r, g, b = (float(c) for c in POSE_COLORS[(k - 1) % len(POSE_COLORS)])
+    return r, g, b
 
 
 @dataclass
@@ -134,7 +135,7 @@ class BrowserScene:
 
     def frame_tile(self, cam: OrbitCamera, tr: Track, f: int, rect) -> None:
         """Frame a tile by its segment's vertical extent (stable size), centred on the current root."""
-        s, e = tr.segment
+        s, e = tr.segment if tr.segment is not None else (0, len(tr.positions) - 1)
         key = (id(tr.positions), s, e)  # the positions are shared per motion; the Track is per call
         ext = self._extent.get(key)
         if ext is None:

@@ -10,12 +10,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 from app.state.recent import recent_folders, remembered_options
 
 def options_from_args(args) -> dict:
     """Index options given on the command line (absent ones left out)."""
-    out = {}
+    out: dict[str, Any] = {}
     if getattr(args, "fps", None):
         out["frame_time"] = 1.0 / float(args.fps)
     for key in ("fps_table", "skeletons", "asf"):
@@ -54,7 +55,7 @@ def motion_options(options: dict, data_dir: Path | None, path: str | Path) -> di
     from mocapsphere_core.framerate import frame_time_for, read_fps_table
     from mocapsphere_core.skeletons import load_role_table
 
-    out = {}
+    out: dict[str, Any] = {}
     settings = {"frame_time": options.get("frame_time"),
                 "fps_table": read_fps_table(options["fps_table"]) if options.get("fps_table") else None}
     try:

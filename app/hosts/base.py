@@ -65,7 +65,7 @@ class Host:
 
     # -- the frame, the same in both hosts ------------------------------------------------------
 
-    def frame(self, dt: float, backend_new_frame: Callable[[], None], target, size, *, sync: bool = False):
+    def render_frame(self, dt: float, backend_new_frame: Callable[[], None], target, size, *, sync: bool = False):
         """Update the state, build the UI, draw the scene and the UI into ``target`` of ``size``.
 
         Returns (t_start, t_ui_built, t_scene_drawn) from ``time.perf_counter``; with ``sync`` the GL
@@ -80,14 +80,14 @@ class Host:
         imgui.render()
         t_ui = time.perf_counter()
         target.use()
-        self.ctx.viewport = (0, 0, *size)
+        self.ctx.viewport = viewport = (0, 0, int(size[0]), int(size[1]))
         self.ctx.clear(*self.ui.clear_color())
         self.ui.draw_scene(target)
         if sync:
             self.ctx.finish()
         t_scene = time.perf_counter()
         target.use()
-        self.ctx.viewport = (0, 0, *size)
+        self.ctx.viewport = viewport
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
         if sync:
             self.ctx.finish()

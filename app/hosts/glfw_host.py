@@ -45,7 +45,9 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
     glfw.swap_interval(1 if vsync else 0)
     ctx = moderngl.create_context()
     setup_imgui(str(cache_dir() / "browser-layout.ini"))
-    imgui.backends.glfw_init_for_opengl(ctypes.cast(window, ctypes.c_void_p).value, True)
+    handle = ctypes.cast(window, ctypes.c_void_p).value
+    assert handle is not None  # create_window raised otherwise
+    imgui.backends.glfw_init_for_opengl(handle, True)
     imgui.backends.opengl3_init("#version 330")
     host = Host(ctx, state, ui_scale=ui_scale)
     host.ui.content_scale = float(max(glfw.get_window_content_scale(window)))
@@ -53,7 +55,7 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
     def on_drop(_window, paths):  # GLFW's drop callback: folders, motion files, query files
         state.drop(list(paths))
 
-    glfw.set_drop_callback(window, on_drop)
+    glfw.set_drop_callback(window, on_drop)  # type: ignore[arg-type]  # pyGLFW calls it (window, paths); its stub says (window, int, str)
     host.drop_callback = on_drop
 
     def on_content_scale(_window, xs, ys):  # moved to a monitor of another density
@@ -79,7 +81,7 @@ def run_window(state, *, size=(1280, 800), script=None, screenshot: str | None =
                 glfw.poll_events()
             now = time.perf_counter()
             dt, last = now - last, now
-            t0, t_ui, t_scene = host.frame(dt, imgui.backends.glfw_new_frame, ctx.screen,
+            t0, t_ui, t_scene = host.render_frame(dt, imgui.backends.glfw_new_frame, ctx.screen,
                                            glfw.get_framebuffer_size(window), sync=sync)
             if sync:
                 phases.append((t_ui - t0, t_scene - t_ui, time.perf_counter() - t_scene))

@@ -33,7 +33,7 @@ class HeadlessBrowser(Host):
         io = imgui.get_io()
         io.display_size = imgui.ImVec2(*self.size)
         io.delta_time = max(dt, 1e-4)
-        super().frame(dt, lambda: None, self.fbo, self.size)
+        self.render_frame(dt, lambda: None, self.fbo, self.size)
         self.frames += 1
         self.after_frame(self.image)
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 import shutil
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from imgui_bundle import imgui
 
@@ -47,7 +47,7 @@ def complete_path(text: str) -> str:
 
 def _complete(data: imgui.InputTextCallbackData) -> int:
     if data.event_flag == imgui.InputTextFlags_.callback_completion:
-        new = complete_path(data.buf)
+        new = complete_path(str(data.buf))  # a str at run time (the stub says int)
         if new != data.buf:
             data.delete_chars(0, data.buf_text_len)
             data.insert_chars(0, new)
@@ -59,7 +59,7 @@ class Dialogs:
 
     def __init__(self, native: bool | None = None):
         self.native = native_available() if native is None else native
-        self._open = None  # (native dialog object, action)
+        self._open: tuple[Any, Callable[[str], object]] | None = None  # (native dialog object, action)
         self.prompt_state: tuple[str, str, Callable[[str], object]] | None = None  # (title, text, action)
         self._prompt_new = False
 
@@ -108,10 +108,10 @@ class Dialogs:
                 if path:
                     action(path)
         if self.prompt_state is not None:
-            self._draw_prompt()
+            self._draw_prompt(self.prompt_state)
 
-    def _draw_prompt(self) -> None:
-        title, value, action = self.prompt_state
+    def _draw_prompt(self, prompt: tuple[str, str, Callable[[str], object]]) -> None:
+        title, value, action = prompt
         if self._prompt_new:
             imgui.open_popup(title)
             self._prompt_new = False

@@ -141,7 +141,7 @@ def timeline_bar(state, height: float) -> None:
     if state.results.result is not None and state.playback.selected is not None:
         # this motion's cover sequence under the bar: why it matched (or did not)
         labels = state.cover_labels(state.playback.selected)
-        segs = []
+        segs: list = []
         if state.results.result_selected is not None and state.results.result_selected < len(state.results.rows):
             row = state.results.rows[state.results.result_selected]
             segs = row.segments if row.entry == state.playback.selected else []

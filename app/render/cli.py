@@ -114,7 +114,7 @@ def cmd_sheet(a) -> None:
         marked = ", ".join(f"P{k} {f}" for f, k in sorted(poses.items(), key=lambda fk: (fk[1], fk[0])))
         tiles.append(SheetTile(tr, (s, e), f"QUERY {clip.name}   key poses {marked}", key_poses=poses))
     for i, m in enumerate(matches):
-        seg = tuple(m.segments[0]) if m.segments else (0, 0)
+        seg = (int(m.segments[0][0]), int(m.segments[0][1])) if m.segments else (0, 0)
         try:
             tr = _track(data_dir / m.file, color_index=i)
         except MocapError as exc:  # one unreadable file must not sink the sheet

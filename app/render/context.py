@@ -16,7 +16,8 @@ def standalone_context() -> moderngl.Context:
     """
     global _CONTEXT
     if _CONTEXT is None:
-        _CONTEXT = moderngl.create_standalone_context(backend="egl", require=330)
+        # moderngl's stub types `backend` as a dict; its documented value here is the string "egl".
+        _CONTEXT = moderngl.create_standalone_context(backend="egl", require=330)  # type: ignore[arg-type]
     return _CONTEXT
 
 

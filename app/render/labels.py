@@ -8,7 +8,7 @@ from PIL import Image, ImageDraw, ImageFont
 
 
 @lru_cache(maxsize=16)
-def font(size: int = 14) -> ImageFont.ImageFont:
+def font(size: int = 14) -> ImageFont.ImageFont | ImageFont.FreeTypeFont:
     return ImageFont.load_default(size=size)
 
 

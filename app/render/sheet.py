@@ -79,11 +79,11 @@ def render_sheet(tiles: Sequence[SheetTile], *, tile_size=(520, 260), cols: int 
     if title:
         d.rectangle((0, 0, size[0], top - 1), fill=(40, 44, 52, 255))
         labels.text(d, (10, top // 2), title, size=17, fill=(255, 255, 255), anchor="lm")
-    for tile, rect, (view, anchors, poses) in zip(tiles, rects, strips):
+    for tile, rect, (view, anchors, pose_of_frame) in zip(tiles, rects, strips):
         l, t, r, b = labels.gl_rect_to_box(rect, size[1])
         d.rectangle((l, t, r - 1, t + CAPTION_H - 1), fill=(250, 250, 252, 255))
         labels.text(d, (l + 6, t + CAPTION_H // 2), tile.caption, size=14, anchor="lm")
-        draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12, poses=poses)
+        draw_strip_labels(d, anchors, view.camera, view.rect, size[1], size=12, poses=pose_of_frame)
     return labels.flatten(img, layer)
 
 

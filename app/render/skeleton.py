@@ -131,12 +131,12 @@ def normalise(positions: np.ndarray, height: float | None = None, *, root: int =
 def heading_rotation(positions: np.ndarray, root: int = 0) -> np.ndarray:
     """Rotate normalised ``(frames, joints, 3)`` about Y so the ``root`` joint travels along +X
     (filmstrips spread along X). A clip that barely moves is returned unchanged."""
-    root = positions[:, root]
-    d = root[-1] - root[0]
+    path = positions[:, root]  # (frames, 3) of the root joint
+    d = path[-1] - path[0]
     if np.hypot(d[0], d[2]) < 0.2:
         return positions
     a = np.arctan2(d[2], d[0])            # rotate by +a about Y maps (cos a, sin a) onto +X
     c, s = np.cos(a), np.sin(a)
     rot = np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]], np.float32)
-    origin = np.array([root[0, 0], 0, root[0, 2]], np.float32)
+    origin = np.array([path[0, 0], 0, path[0, 2]], np.float32)
     return ((positions - origin) @ rot.T + origin).astype(np.float32)

@@ -176,7 +176,7 @@ class SkeletonRenderer:
     def decals(view: View) -> np.ndarray:
         """Ground-mark rows ``(n, 12)`` of one view: (x, 0, z, outer r), (inner r, 0, 0, 0),
         (rgb, alpha): a contact dot under each figure's root, then the key-pose ring if any."""
-        rows = []
+        rows: list[tuple[float, ...]] = []
         for f in view.figures:
             if f.shadow if f.contact is None else f.contact:
                 x, _, z = np.asarray(f.positions[f.skeleton.root], float)
@@ -260,12 +260,12 @@ class SkeletonRenderer:
                 # overlapping pieces stay one shade.
                 ctx.disable(moderngl.DEPTH_TEST)
                 ctx.enable(moderngl.BLEND)
-                ctx.blend_equation = moderngl.MIN
+                ctx.blend_equation = moderngl.MIN  # type: ignore[assignment]  # one int sets both (moderngl docs)
                 _uniform(shadow, "u_view_proj").write(_mat(vp))
                 _uniform(shadow, "u_base").value = b0
                 self._bones.tex.use(0)
                 self.shadow_vao.render(moderngl.TRIANGLE_STRIP, instances=sn)
-                ctx.blend_equation = moderngl.FUNC_ADD
+                ctx.blend_equation = moderngl.FUNC_ADD  # type: ignore[assignment]  # as above
                 ctx.disable(moderngl.BLEND)
                 ctx.enable(moderngl.DEPTH_TEST)
             if dn:

@@ -4,7 +4,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from PIL import Image
@@ -39,5 +39,5 @@ def save_animation(images: Sequence[Image.Image], path, fps: float = 15) -> None
     if Path(path).suffix.lower() in VIDEO_SUFFIXES:
         save_mp4(images, path, fps)
         return
-    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0,
-                   **({"optimize": False} if str(path).lower().endswith(".gif") else {}))
+    extra: dict[str, Any] = {"optimize": False} if str(path).lower().endswith(".gif") else {}
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(round(1000 / fps)), loop=0, **extra)

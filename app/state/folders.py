@@ -29,7 +29,7 @@ def open_library(state: BrowserState, data_dir: str | Path, *, wait: bool = Fals
     state.library.open(folder, remembered_options(folder) if options is None else options)
     # Remembered as it opens, not once indexed: a browser quit while a large folder indexes starts
     # with that folder again (a cancelled build writes nothing; the next one re-reads what is new).
-    remember_library(state.library.data_dir, state.library.index_options)
+    remember_library(folder, state.library.index_options)
     if wait:
         wait_index(state)
 

@@ -181,7 +181,9 @@ def _best_with_penalty(dtw: np.ndarray, starts: np.ndarray, checks, rows) -> tup
         return low, first
     runs = np.diff(np.append(starts, len(dtw)))
     candidates = np.flatnonzero(dtw <= np.repeat(bound, runs))  # every motion keeps its ``first``
-    cost, best = _lowest(penalised(candidates), np.searchsorted(candidates, starts))
+    summed = penalised(candidates)
+    assert summed is not None  # the same checks that gave the bound
+    cost, best = _lowest(summed, np.searchsorted(candidates, starts))
     return cost, candidates[best]
 
 

@@ -292,6 +292,7 @@ class RootChecks(Check):
             # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
             # trailing window lacks are taken after the row instead.
             lo, hi = window_around(motion, span - 1, span - count, rows.bounds, at)
+            assert rows.feet is not None, "RootChecks reads feet (Check.reads)"
             flight = _window_count(in_flight(rows.feet)[:, None], lo, hi)[:, 0]
             off |= (flight >= FLIGHT_FRACTION * (hi - lo)) != self.runs
         return off
