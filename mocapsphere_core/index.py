@@ -404,7 +404,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         reuse: dict[str, tuple[IndexEntry, dict]] = {}
         asf_seen: dict = {}  # _companion's records of this run
         tasks = []
-        for path, rel in zip(files, rels):
+        for path, rel in zip(files, rels):  # loop over files: what can be reused (hashes them)
+            _check_cancel(cancel)
             old = previous.get(rel)
             if old is not None:
                 try:

@@ -348,3 +348,7 @@ def test_a_cancelled_build_stops_early_and_writes_nothing(tmp_path, workers, mon
     assert len(calls) >= 1 and len(read) < 20  # most files were never read (40 without the cancel)
     assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()} == before  # nothing written
     assert [e.frames for e in load_index(out).entries] == [30] * 40  # the previous index, intact
+    log.write_text("")
+    with pytest.raises(IndexCancelled):  # set before the run: not a file read, not even hashed
+        build_index(data, out, workers=workers, cancel=cancel)
+    assert log.read_text() == ""
