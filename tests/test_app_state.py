@@ -346,3 +346,30 @@ def test_a_host_waiting_to_end_blocks_on_the_loads_not_on_frames(monkeypatch):
     host._ending_since -= base.SETTLE_S + 1  # a load that does not finish does not hold the run
     assert host.may_end() and cache.busy()
     release.set()
+
+
+def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(state, monkeypatch):
+    """Above ``BACKGROUND_SWEEP_FRAMES`` the precision-recall sweep leaves the UI thread: it runs on a
+    second result of the same query (the engine is called again), lands through ``poll`` with the curve
+    the inline sweep gives, and is discarded when the curve is reset meanwhile (a new query, an edit)."""
+    from app.state import evaluation
+
+    assert state.set_method("paper")
+    state.select(11)  # walk_07_01
+    state.set_selection(1, 316)
+    state.suggest_poses(3)
+    assert state.run_query() and state.calls["query"] == 1
+    inline = {k: v.copy() for k, v in state.evaluation.pr_curve.items()}
+    monkeypatch.setattr(evaluation, "BACKGROUND_SWEEP_FRAMES", 0)
+    assert state.run_query()
+    assert state.evaluation.pr_curve is None and state.evaluation.sweeping  # not before a poll
+    state.evaluation.wait(60)
+    assert state.calls["query"] == 3  # the shown result, and the sweep's own
+    assert not state.evaluation.sweeping and set(state.evaluation.pr_curve) == set(inline)
+    for k in inline:
+        np.testing.assert_array_equal(state.evaluation.pr_curve[k], inline[k])
+    assert state.suggest_delta() == best_f1_delta(inline)  # Suggest delta waits for a running sweep
+    state.run_query()
+    state.evaluation.pr_curve = None  # what an edit of the key poses does while it runs
+    state.evaluation.wait(60)
+    assert state.evaluation.pr_curve is None and not state.evaluation.sweeping

@@ -48,6 +48,8 @@ def _evaluation(state) -> None:
     imgui.text(f"precision {p:.2f}   recall {r:.2f}   F1 {f:.2f}")
     curve = state.evaluation.pr_curve
     if curve is None:
+        if state.evaluation.sweeping:
+            imgui.text_disabled("sweeping over delta...")
         return
     avail = imgui.get_content_region_avail()
     size = imgui.ImVec2(avail.x / 2 - 4, max(avail.y, 120))

@@ -53,6 +53,7 @@ class BrowserState:
         """Advance clocks and pick up finished background work; called once per UI frame."""
         if self.library.poll() is not None:
             folders.index_ready(self)
+        self.evaluation.poll()
         self.playback.clock.advance(dt)
         self.results.grid_clock.advance(dt)
 

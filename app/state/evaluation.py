@@ -4,6 +4,10 @@ shared message log; the caller passes the query clip (testable alone: tests/test
 
 from __future__ import annotations
 
+import queue
+import threading
+from typing import Any, Callable
+
 import numpy as np
 
 from app.state.library import Library
@@ -21,14 +25,37 @@ def prf(retrieved: set[str], relevant: set[str]) -> tuple[float, float, float]:
     return precision, recall, f1
 
 
+#: A library of more frames than this sweeps over delta in the background, on a result of its own: at
+#: 4M frames the 78-delta sweep of a walk query verified 5,952 of 7,840 motions and held the UI thread
+#: 0.9-1.1 s after every query (CMU's 96k frames: a few ms, kept inline).
+BACKGROUND_SWEEP_FRAMES = 1_000_000
+
+
 class Evaluation:
-    """``pr_curve``: the last run's sweep (``delta``, ``precision``, ``recall``, ``f1`` arrays) or ``None``."""
+    """``pr_curve``: the last run's sweep (``delta``, ``precision``, ``recall``, ``f1`` arrays) or ``None``;
+    ``sweeping``: a sweep is running in the background (:data:`BACKGROUND_SWEEP_FRAMES`). Setting
+    ``pr_curve`` (a new query, an edit, an undo) discards a sweep still running: only the sweep of the
+    result shown ever lands."""
 
     def __init__(self, library: Library, results: Results, messages: MessageLog):
         self.library = library
         self.results = results
         self.messages = messages
-        self.pr_curve: dict[str, np.ndarray] | None = None
+        self._pr_curve: dict[str, np.ndarray] | None = None
+        self._generation = 0  # bumped by every pr_curve assignment; a background sweep carries its own
+        self._finished: queue.Queue[tuple[int, Any, str | None]] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self.sweeping = False
+
+    @property
+    def pr_curve(self) -> dict[str, np.ndarray] | None:
+        return self._pr_curve
+
+    @pr_curve.setter
+    def pr_curve(self, value: dict[str, np.ndarray] | None) -> None:
+        self._generation += 1
+        self.sweeping = False
+        self._pr_curve = value
 
     def query_label(self, query_entry: int | None) -> str | None:
         return None if query_entry is None or self.library.index is None else self.library.entry_label(query_entry)
@@ -43,6 +70,44 @@ class Evaluation:
     def _retrieved(self, rows) -> set[str]:
         return {self.library.entry_path(r.entry) for r in rows if r.entry >= 0}
 
+    def _sweep_in_background(self, twin: Callable[[], Any], labels: dict, label: str, deltas) -> None:
+        generation = self._generation
+        self.sweeping = True
+
+        def work() -> None:
+            try:
+                rows = ev.sweep_delta(twin(), labels, label, deltas)
+                curve = {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
+                self._finished.put((generation, curve, None))
+            except Exception as exc:  # noqa: BLE001 - a method's sweep bug is a warning, the results stay
+                self._finished.put((generation, None, describe(exc)))
+
+        self._thread = threading.Thread(target=work, name="pr-sweep", daemon=True)
+        self._thread.start()
+
+    def poll(self) -> None:
+        """Take a finished background sweep (once per frame): its curve if it is still the result
+        shown's, else nothing."""
+        while True:
+            try:
+                generation, curve, error = self._finished.get_nowait()
+            except queue.Empty:
+                return
+            if generation != self._generation:
+                continue  # the query, its poses or the method changed while it ran
+            self.sweeping = False
+            if error is not None:
+                self.messages.warn(f"delta sweep: {error}")
+            else:
+                self._pr_curve = curve
+
+    def wait(self, timeout: float) -> None:
+        """Wait up to ``timeout`` seconds for a background sweep, then :meth:`poll` (an action that reads
+        the curve, Suggest delta, gets the same answer however soon it is asked)."""
+        if self._thread is not None and self._thread.is_alive():
+            self._thread.join(timeout)
+        self.poll()
+
     def scores(self, query_entry: int | None) -> tuple[float, float, float] | None:
         """(precision, recall, F1) of the rows shown against the query clip's label (None: no label, no run)."""
         rel = self.relevant_files(query_entry)
@@ -50,10 +115,13 @@ class Evaluation:
             return None
         return prf(self._retrieved(self.results.rows), rel)
 
-    def sweep(self, query_entry: int | None, method: str) -> None:
+    def sweep(self, query_entry: int | None, method: str, twin: Callable[[], Any] | None = None) -> None:
         """The precision-recall sweep of the result shown (``pr_curve``): the core's own sweep (one
         ``match_kinds`` pass per delta); a result without ``match_kinds`` (the ``--ray`` engine's)
-        is swept through its rows at 40 deltas."""
+        is swept through its rows at 40 deltas. ``twin``: makes another result of the same query; on a
+        library of more than :data:`BACKGROUND_SWEEP_FRAMES` frames the sweep runs on a thread over
+        that one (a result caches what each delta verifies, so two threads never share one), and
+        ``pr_curve`` is set by :meth:`poll` when it is done."""
         self.pr_curve = None
         result, label = self.results.result, self.query_label(query_entry)
         rel = self.relevant_files(query_entry)
@@ -62,6 +130,9 @@ class Evaluation:
         if hasattr(result, "match_kinds"):
             lib = self.library
             labels = {e.path: lab for i, e in enumerate(lib.entries()) if (lab := lib.entry_label(i))}
+            if twin is not None and lib.index is not None and lib.index.total_frames > BACKGROUND_SWEEP_FRAMES:
+                self._sweep_in_background(twin, labels, label, ev.default_deltas(result))
+                return
             try:
                 rows = ev.sweep_delta(result, labels, label, ev.default_deltas(result))
             except Exception as exc:  # noqa: BLE001 - a method's sweep bug is a warning, the results stay

@@ -26,6 +26,8 @@ from mocapsphere_core.query import Query
 if TYPE_CHECKING:
     from app.state.browser import BrowserState
 
+#: How long Suggest delta waits for a background delta sweep (evaluation.BACKGROUND_SWEEP_FRAMES).
+SWEEP_WAIT_S = 30.0
 # The core's method names -> the combo's labels, the default method first (the registry is the one list).
 METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
            for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
@@ -98,6 +100,7 @@ def suggest_delta(state: BrowserState) -> float | None:
         with state.change("automatic radii"):
             return _reset_radii(state)
     d, how = None, ""
+    state.evaluation.wait(SWEEP_WAIT_S)  # a background sweep of a large library: the same answer as later
     if state.evaluation.pr_curve is not None:
         d = best_f1_delta(state.evaluation.pr_curve)
         how = "best F1 against the clip's label"
@@ -157,8 +160,9 @@ def run(state: BrowserState) -> bool:
         return False
     state.history.seal()  # a slider move after this run is its own undo step
     t0 = time.perf_counter()
+    features = query_features(state)
     try:
-        result = state.engine(lib.index, q, clip_features=query_features(state))
+        result = state.engine(lib.index, q, clip_features=features)
     except Exception as exc:  # noqa: BLE001 - a matcher's bug is a message, the browser goes on
         state.messages.error(f"query failed: {describe(exc)}")
         return False
@@ -169,7 +173,8 @@ def run(state: BrowserState) -> bool:
         if q.delta is None:
             ss.auto_delta = float(result.auto_delta)
     res.show(result, ss.delta, ss.method)
-    state.evaluation.sweep(ss.query_entry, ss.method)
+    index, engine = lib.index, state.engine
+    state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: engine(index, q, clip_features=features))
     if res.rows:
         res.view_mode = "grid"  # show what was found, side by side
     at = (f"radius x{ss.threshold_value():.2f} (mean radius {ss.delta:.3f})"
