@@ -332,7 +332,8 @@ def test_a_host_waiting_to_end_blocks_on_the_loads_not_on_frames(monkeypatch):
     release = threading.Event()
     cache = MotionCache(lambda path: (release.wait(10), path)[1])
     host = object.__new__(base.Host)
-    host.state = types.SimpleNamespace(library=types.SimpleNamespace(motions=cache))
+    host.state = types.SimpleNamespace(library=types.SimpleNamespace(motions=cache),
+                                       evaluation=types.SimpleNamespace(sweeping=False))
     host._ending_since = None
     cache.get("tile")
     waited = []
@@ -373,3 +374,25 @@ def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(s
     state.evaluation.pr_curve = None  # what an edit of the key poses does while it runs
     state.evaluation.wait(60)
     assert state.evaluation.pr_curve is None and not state.evaluation.sweeping
+
+
+def test_a_host_waiting_to_end_also_waits_for_a_background_sweep(state, monkeypatch):
+    """A run that ends after its frames also lets a running delta sweep land (bounded by SETTLE_S), so
+    a headless screenshot shows the curve, not "sweeping over delta..."."""
+    import time
+
+    from app.hosts import base
+    from app.state import evaluation
+
+    monkeypatch.setattr(evaluation, "BACKGROUND_SWEEP_FRAMES", 0)
+    assert state.set_method("paper")
+    state.select(11)
+    state.set_selection(1, 316)
+    state.suggest_poses(3)
+    assert state.run_query() and state.evaluation.sweeping
+    host = object.__new__(base.Host)
+    host.state, host._ending_since = state, None
+    deadline = time.monotonic() + 60  # a bound, so that a bug fails instead of hanging
+    while not host.may_end():
+        assert time.monotonic() < deadline
+    assert state.evaluation.pr_curve is not None and not state.evaluation.sweeping

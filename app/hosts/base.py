@@ -94,8 +94,10 @@ class Host:
         return t0, t_ui, t_scene
 
     def may_end(self) -> bool:
-        """Whether a run that has drawn its frames may end now: no motion is loading any more, or it
-        has waited ``SETTLE_S`` (it never hangs on a load). While motions load it blocks up to
+        """Whether a run that has drawn its frames may end now: no motion is loading any more and no
+        delta sweep is running in the background (``evaluation.BACKGROUND_SWEEP_FRAMES``: a headless
+        screenshot of a large library's Evaluation panel showed "sweeping over delta..."), or it has
+        waited ``SETTLE_S`` (it never hangs on a load). While motions load it blocks up to
         ``WAIT_SLICE_S`` for them instead of returning at once: a headless host then drew frames flat
         out while it waited, holding the interpreter lock, and the loader thread starved (a CMU walk
         grid's 07_02 loaded in 2.6 s instead of 0.4 s, 09_12 in 2.4 s instead of 0.3 s; the whole run
@@ -105,7 +107,12 @@ class Host:
             self._ending_since = now
         if now - self._ending_since > SETTLE_S:
             return True
-        return self.state.library.motions.wait_idle(WAIT_SLICE_S)
+        if not self.state.library.motions.wait_idle(WAIT_SLICE_S):
+            return False
+        evaluation = self.state.evaluation
+        if evaluation.sweeping:
+            evaluation.wait(WAIT_SLICE_S)
+        return not evaluation.sweeping
 
     def on_quit(self) -> None:
         """What both hosts do as they close: the autosave of the query as it is now, even when the

@@ -10,6 +10,8 @@ from imgui_bundle import imgui, implot
 
 from app.panels.common import ERROR_COLOR, WARN_COLOR
 
+_fitted_curve: int | None = None  # id() of the curve the "over delta" plot was last fitted to
+
 
 def draw(ui, state) -> None:
     if not ui.begin("Evaluation"):
@@ -53,11 +55,16 @@ def _evaluation(state) -> None:
         return
     avail = imgui.get_content_region_avail()
     size = imgui.ImVec2(avail.x / 2 - 4, max(avail.y, 120))
+    global _fitted_curve
+    new_curve, _fitted_curve = id(curve) != _fitted_curve, id(curve)
     if implot.begin_plot("over delta", size):
         implot.setup_axes("delta", "", implot.AxisFlags_.auto_fit, implot.AxisFlags_.lock)
         implot.setup_legend(implot.Location_.south_east)
         implot.setup_axis_limits(implot.ImAxis_.y1, 0, 1.05)
         d = np.ascontiguousarray(curve["delta"], np.float64)
+        if new_curve and len(d):  # auto_fit fits to the data a frame late: a new curve's first frame
+            # showed the default 0..1 (a headless screenshot right after a background sweep landed)
+            implot.setup_axis_limits(implot.ImAxis_.x1, float(d.min()), float(d.max()), implot.Cond_.always)
         for name in ("precision", "recall", "f1"):
             implot.plot_line(name, d, np.ascontiguousarray(curve[name], np.float64))
         changed, x, *_ = implot.drag_line_x(0, state.session.delta, imgui.ImVec4(1, 1, 1, 0.9), 2)
