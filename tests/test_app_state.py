@@ -371,6 +371,10 @@ def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(s
         np.testing.assert_array_equal(state.evaluation.pr_curve[k], inline[k])
     assert state.suggest_delta() == best_f1_delta(inline)  # Suggest delta waits for a running sweep
     state.run_query()
+    state.set_delta(state.session.delta * 1.1)  # an undo step recorded while the sweep runs
+    state.evaluation.wait(60)
+    assert state.undo() and state.evaluation.pr_curve is not None  # undoing the slider keeps the curve
+    state.run_query()
     state.evaluation.pr_curve = None  # what an edit of the key poses does while it runs
     state.evaluation.wait(60)
     assert state.evaluation.pr_curve is None and not state.evaluation.sweeping

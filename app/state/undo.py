@@ -111,8 +111,10 @@ def restore(state: BrowserState, snap: QuerySnapshot) -> None:
     pb = state.playback
     if pb.selected == snap.selected and pb.motion is not None:
         pb.put_range(snap.selection)
+    same_result = snap.result is state.results.result
     state.results.put_back(snap.result, state.session.delta, state.session.method)
-    state.evaluation.pr_curve = snap.pr_curve
+    if not same_result:  # the curve is the result's: the same result keeps it, or its sweep still running
+        state.evaluation.pr_curve = snap.pr_curve  # (a step taken before a background sweep landed holds None)
     state.dirty = True
 
 
