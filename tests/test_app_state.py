@@ -356,9 +356,7 @@ def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(s
     from app.state import evaluation
 
     assert state.set_method("paper")
-    state.select(11)  # walk_07_01
-    state.set_selection(1, 316)
-    state.suggest_poses(3)
+    walk_query(state)
     assert state.run_query() and state.calls["query"] == 1
     inline = {k: v.copy() for k, v in state.evaluation.pr_curve.items()}
     monkeypatch.setattr(evaluation, "BACKGROUND_SWEEP_FRAMES", 0)
@@ -390,9 +388,7 @@ def test_a_host_waiting_to_end_also_waits_for_a_background_sweep(state, monkeypa
 
     monkeypatch.setattr(evaluation, "BACKGROUND_SWEEP_FRAMES", 0)
     assert state.set_method("paper")
-    state.select(11)
-    state.set_selection(1, 316)
-    state.suggest_poses(3)
+    walk_query(state)
     assert state.run_query() and state.evaluation.sweeping
     host = object.__new__(base.Host)
     host.state, host._ending_since = state, None
