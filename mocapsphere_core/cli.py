@@ -62,7 +62,7 @@ def cmd_index(args) -> int:
                             progress=None if args.quiet else _progress_printer(), notice=_notice,
                             frame_time=(1.0 / args.fps) if args.fps is not None else None,
                             include_tpose=args.include_tpose, skeletons=args.skeletons,
-                            fps_table=args.fps_table, asf=args.asf)
+                            fps_table=args.fps_table, asf=args.asf, rehash=args.rehash)
     except IndexKept as kept:
         _print_skipped(kept.errors)
         print(f"mocapsphere: {kept}", file=sys.stderr)
@@ -220,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="CSV with columns file,fps: per-file frame rates (win over --fps)")
     p.add_argument("--asf", type=validate.text_arg,
                    help="ASF skeleton for .amc files whose folder has no SS.asf and not exactly one .asf")
+    p.add_argument("--rehash", action="store_true",
+                   help="hash every file that looks unchanged instead of trusting its status (size, "
+                        "mtime, ctime, inode; e.g. after the clock was set back)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_engine_arguments(p, shard_frames=True)
     p.set_defaults(func=cmd_index)

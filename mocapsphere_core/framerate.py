@@ -181,12 +181,21 @@ def describe_contradiction(c: dict) -> str:
 
 
 def library_rate_contradictions(index) -> list[dict]:
-    """:func:`rate_contradictions` over a :class:`~.index.LibraryIndex` (speeds from its
-    entries, pose descriptors from its feature matrix)."""
-    entries = index.entries
+    """:func:`rate_contradictions` over a :class:`~.index.LibraryIndex`: the list its manifest
+    records (``index.rate_notes``, found when the index was written), else computed from its entries'
+    speeds and its feature matrix (2.1 s at 7,840 files, which every open of a 4M-frame library paid)."""
+    if index.rate_notes is not None:
+        return list(index.rate_notes)
+    return entries_rate_contradictions(index.entries, (index.motion_features(i) for i in range(len(index.entries))))
+
+
+def entries_rate_contradictions(entries, features) -> list[dict]:
+    """:func:`rate_contradictions` of index entries (``path``, ``speeds``, ``frame_time``,
+    ``first_frame``, ``frames``) and an iterable of their ``(frames, 24)`` features, in order."""
+    entries = list(entries)
     if sum(1 for e in entries if e.speeds) < 4:
         return []  # too few clips with speeds to compare (indexes written before speeds existed)
-    descriptors = np.stack([pose_descriptor(index.motion_features(i)[e.first_frame:] if e.frames > e.first_frame
-                                            else index.motion_features(i)) for i, e in enumerate(entries)])
+    descriptors = np.stack([pose_descriptor(f[e.first_frame:] if e.frames > e.first_frame else f)
+                            for e, f in zip(entries, features)])
     return rate_contradictions([e.path for e in entries], [e.speeds for e in entries],
                                descriptors, [1.0 / e.frame_time for e in entries])

@@ -18,8 +18,8 @@ replaces the old one by ``os.replace``. A crash at any point leaves the previous
 files it names intact; the next run removes whatever a dead one left. Loading memory-maps every
 array, verifies ``features`` at once and every other array on its first use, and never unpickles.
 An index of format v1 (features only) is recognised (:class:`OldIndexFormat`) and rebuilt by
-:func:`open_index` with a one-line notice. Re-running reuses every motion whose size, mtime and
-SHA-1 are unchanged.
+:func:`open_index` with a one-line notice. Re-running reuses every motion whose file is unchanged
+(:mod:`.file_identity`: its status when that settles it, else its SHA-1).
 """
 
 from __future__ import annotations
@@ -33,19 +33,20 @@ import time
 import uuid
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 
 import numpy as np
 
-from . import heap, index_folder, layout, safe_io, validate
+from . import file_identity, heap, index_folder, layout, safe_io, validate
 from .clipfeatures import read_motion_clip
 from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
 from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_clip
-from .framerate import frame_time_for, motion_speeds, read_fps_table
+from .framerate import (entries_rate_contradictions, frame_time_for, library_rate_contradictions, motion_speeds,
+                        read_fps_table)
 from .readers import find_asf
 from .skeletons import SkeletonKind, load_role_table
 
@@ -70,6 +71,9 @@ class IndexEntry:
         skeleton: the role-table kind detected.
         first_frame: first frame used for retrieval (1 when frame 0 is a synthetic T-pose).
         size, mtime_ns, sha1: of the file when it was read, for invalidation.
+        ctime_ns, inode, seen_ns: its status then, and when the run that last read or hashed it began
+            (:mod:`.file_identity`: a current file is then not hashed again); None in an index
+            written before they existed.
     """
 
     path: str
@@ -84,6 +88,9 @@ class IndexEntry:
     # The skeleton file an AMC motion was read with ({path, size, mtime_ns, sha1}): an edited .asf
     # changes every one of its motions, so reuse checks it like the motion file itself.
     companion: dict | None = None
+    ctime_ns: int | None = None
+    inode: int | None = None
+    seen_ns: int | None = None
 
     @property
     def duration(self) -> float:
@@ -124,6 +131,9 @@ class LibraryIndex:
         errors: files that failed, with their messages.
         settings: the options it was built with.
         skipped: files below the library not read, by reason (``discover.Discovery.records()``).
+        rate_notes: the files whose motion contradicts their frame rate
+            (``framerate.rate_contradictions``), found when the index was written; None when not
+            recorded (an in-memory index, or one written before they were): computed on demand.
 
     Frame arrays: :meth:`array` gives ``(total_frames, k)`` float32 by name (memory-mapped when loaded
     from disk); :attr:`features` is ``array("features")``, the paper's ``(total_frames, 24)``.
@@ -132,7 +142,7 @@ class LibraryIndex:
     def __init__(self, data_dir: Path, path: Path | None, entries: list[IndexEntry],
                  arrays: dict[str, np.ndarray | _StoredArray], starts: np.ndarray,
                  errors: list[IndexError_] | None = None, settings: dict | None = None,
-                 skipped: list[dict] | None = None):
+                 skipped: list[dict] | None = None, rate_notes: list[dict] | None = None):
         self.data_dir = Path(data_dir)
         self.path = None if path is None else Path(path)
         self.entries = entries
@@ -143,6 +153,7 @@ class LibraryIndex:
         self.errors = list(errors or [])
         self.settings = dict(settings or {})
         self.skipped = list(skipped or [])
+        self.rate_notes = None if rate_notes is None else list(rate_notes)
         self._tables: tuple[np.ndarray, np.ndarray] | None = None
         self._derived: dict = {}
         total = int(self.starts[-1])
@@ -284,7 +295,7 @@ def _extract(task: tuple[str, str, dict]) -> tuple[str, dict | None, dict | None
         fields = dict(path=rel, frames=clip.num_frames, frame_time=clip.frame_time,
                       skeleton=clip.skeleton, first_frame=clip.first_frame,
                       size=info.st_size, mtime_ns=info.st_mtime_ns, sha1=sha1, speeds=_speeds(source),
-                      companion=_companion(abs_path, settings))
+                      companion=_companion(abs_path, settings), **file_identity.status_fields(info))
         return rel, fields, arrays, None
     except MocapError as exc:
         return rel, None, None, str(exc)
@@ -359,7 +370,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 include_tpose: bool = False, skeletons: str | Path | None = None,
                 lock_timeout: float = 600.0, notice: Callable[[str], None] | None = None,
                 fps_table: str | Path | None = None, asf: str | Path | None = None,
-                cancel=None) -> LibraryIndex:
+                cancel=None, rehash: bool = False) -> LibraryIndex:
     """Index every BVH file below ``data_dir``, re-reading only new or changed files.
 
     Args:
@@ -379,6 +390,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         cancel: an object with ``is_set()`` (a ``threading.Event``): once set, the run stops after the
             files being read and raises :class:`IndexCancelled`; nothing is written (the index in
             ``out`` is what it was). The browser sets it when it quits while a folder indexes.
+        rehash: hash every file that looks unchanged (:func:`.file_identity.check`), however old its
+            status; by default a file whose status settles it is not read.
     Returns:
         The new index. Files that failed are listed in ``errors``; the good ones are indexed.
     """
@@ -395,29 +408,23 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         load_role_table(skeletons)  # a bad table is the caller's error, not every file's
     index_folder.prepare(out)  # never writes into a folder holding someone else's files
     with _Lock(out, lock_timeout):
+        # Before anything is read: a file written after this instant is never trusted on its status
+        # alone by the next run (file_identity.RACY_NS).
+        run_start = time.time_ns()
         index_folder.clean_temporaries(out)  # of a run that died or failed (a full disk)
         existing, existing_motions = _load_existing(out, notice)
         previous = _load_reusable(existing, data_dir, settings)
         discovery = find_motion_files(data_dir, skip=out)
         files = discovery.files
         rels = [f.relative_to(data_dir).as_posix() for f in files]
-        reuse: dict[str, tuple[IndexEntry, dict]] = {}
-        asf_seen: dict = {}  # _companion's records of this run
-        tasks = []
-        for path, rel in zip(files, rels):  # loop over files: what can be reused (hashes them)
-            _check_cancel(cancel)
-            old = previous.get(rel)
-            if old is not None:
-                try:
-                    info = path.stat()
-                except OSError:
-                    info = None
-                if (info is not None and info.st_size == old[0].size and info.st_mtime_ns == old[0].mtime_ns
-                        and _sha1_file(path) == old[0].sha1
-                        and _companion(path, settings, asf_seen) == old[0].companion):
-                    reuse[rel] = old
-                    continue
-            tasks.append((str(path), rel, settings))
+        reuse, tasks = _split_reuse(files, rels, previous, settings, rehash=rehash, run_start=run_start,
+                                    cancel=cancel)
+        if tasks and not reuse:
+            # Nothing of the old index is used: drop its maps now (no reference to them may remain).
+            # Their verification read every page, which otherwise stayed in this process's resident set
+            # for the whole build: at 4M frames with every file changed, build tree PSS 1,255 -> 681 MiB.
+            previous.clear()
+            existing = None
         results = _run_tasks(tasks, workers, progress, done=len(reuse), total=len(files), cancel=cancel)
         entries, blocks, errors = [], {name: [] for name in FRAME_ARRAYS}, []
         for rel in rels:
@@ -425,7 +432,7 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 entry, arrays = reuse[rel]
             elif rel in results and results[rel][0] is not None:
                 fields, arrays = results[rel]
-                entry = IndexEntry(**fields)
+                entry = IndexEntry(**fields, seen_ns=run_start)
             else:
                 errors.append(IndexError_(rel, results[rel][1] if rel in results else "not read"))
                 continue
@@ -435,16 +442,28 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         if errors and not entries and existing_motions:
             raise IndexKept(f"all {len(errors)} files failed; the previous index of {existing_motions} "
                             f"motions is kept unchanged", out, errors=errors)
-        if (existing is not None and len(reuse) == len(entries) and entries == existing.entries
+        if (existing is not None and len(reuse) == len(entries)
+                and (entries == existing.entries
+                     or [_content(e) for e in entries] == [_content(e) for e in existing.entries])
                 and errors == existing.errors and existing.settings == settings
                 and all(layout.has_layout(n, a.data) for n, a in existing._arrays.items())):
-            # Nothing changed: writing again would only need room for a second copy (a full disk).
-            # Files nobody names (a run that died after its manifest was in place) still go.
+            # No motion changed: writing the arrays again would only need room for a second copy (a
+            # full disk). Files nobody names (a run that died after its manifest was in place) still go.
             keep = {MANIFEST, LOCK, *existing.array_files()}
-            del blocks, reuse, previous, existing
+            del blocks, reuse, previous
+            if entries != existing.entries or existing.rate_notes is None:
+                # Only what the files' status records (hashed this run), or the frame-rate notes of an
+                # index written before they were recorded: the same arrays under a new manifest.
+                try:
+                    _write_manifest(out, _array_records(existing), data_dir=existing.data_dir, entries=entries,
+                                    errors=errors, settings=settings, skipped=discovery.records(),
+                                    rate_notes=library_rate_contradictions(existing))
+                    return load_index(out)
+                except OSError:
+                    pass  # (a full disk): the old manifest stays, and the next run tries again
             for stale in _stale_names(out, keep):
                 index_folder.remove_quietly(stale)
-            return load_index(out)
+            return existing  # loaded and verified above: reading the manifest again cost 1.2 s at 4M
         _check_cancel(cancel)  # the last point before anything is written
         # From here only `blocks` holds the per-motion arrays, and the writer drops each block once it
         # is on disk: the frame arrays are never in memory twice (stacking them first, then saving,
@@ -453,12 +472,35 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         reuse.clear()
         previous.clear()
         existing = arrays = None  # (arrays: the last motion's, when any)
+        # Found now, once per write (it compares every file with its pose neighbours), and recorded:
+        # the CLI's summary and the browser print it after every run and every open.
+        rate_notes = entries_rate_contradictions(entries, blocks["features"])
         _write_files(out, {name: (blocks.pop(name), len(FRAME_ARRAYS[name].columns)) for name in FRAME_ARRAYS},
                      data_dir=data_dir.resolve(), entries=entries, errors=errors, settings=settings,
-                     skipped=discovery.records())
+                     skipped=discovery.records(), rate_notes=rate_notes)
         del blocks
         heap.release_freed_memory()  # the blocks' pages, before the reload maps the files (heap.py)
     return load_index(out)
+
+
+def _split_reuse(files, rels, previous: dict, settings: dict, *, rehash: bool, run_start: int, cancel
+                 ) -> tuple[dict[str, tuple[IndexEntry, dict]], list[tuple[str, str, dict]]]:
+    """``(reuse, tasks)``: the files whose entry in ``previous`` still holds (rel -> (entry, arrays)),
+    by :func:`.file_identity.check` and their ``.asf``; a task to read for every other file."""
+    reuse: dict[str, tuple[IndexEntry, dict]] = {}
+    asf_seen: dict = {}  # _companion's records of this run
+    tasks = []
+    for path, rel in zip(files, rels):  # loop over files: what can be reused (stat, maybe hash)
+        _check_cancel(cancel)
+        old = previous.get(rel)
+        if old is not None:
+            verdict, info = file_identity.check(path, old[0], rehash=rehash)
+            if verdict != file_identity.CHANGED and _companion(path, settings, asf_seen) == old[0].companion:
+                reuse[rel] = (old[0] if verdict == file_identity.SAME else _rehashed(old[0], info, run_start),
+                              old[1])
+                continue
+        tasks.append((str(path), rel, settings))
+    return reuse, tasks
 
 
 #: Files per task batch sent to a worker. A worker holds its batch's results until the batch is done,
@@ -523,21 +565,34 @@ def _companion(path, settings: dict, seen: dict | None = None) -> dict | None:
     return record
 
 
-def _sha1_file(path: Path) -> str | None:
-    """Content hash of a file about to be reused: a rewrite within one mtime tick, or one whose
-    mtime was put back, keeps size and mtime but not the hash (hashing costs far less than parsing)."""
-    digest = hashlib.sha1()
-    try:
-        fd, _ = safe_io.open_regular(path)
-    except MocapError:
-        return None
-    try:
-        with os.fdopen(fd, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    except OSError:
-        return None
-    return digest.hexdigest()
+_sha1_file = file_identity.sha1_file
+
+#: The entry fields that only record a file's status (:mod:`.file_identity`), not what was read.
+_STATUS_FIELDS = ("ctime_ns", "inode", "seen_ns")
+
+
+def _content(entry: IndexEntry) -> IndexEntry:
+    """``entry`` without its status fields: equal for two records of the same motion data."""
+    return replace(entry, **dict.fromkeys(_STATUS_FIELDS))
+
+
+def _rehashed(entry: IndexEntry, info, run_start: int) -> IndexEntry:
+    """``entry`` of a file just hashed unchanged, with its status now (so the next run need not hash
+    it), unless even that status would not be trusted (a file modified moments before this run):
+    then the entry as it was, and the next run hashes it again."""
+    fresh = replace(entry, **file_identity.status_fields(info), seen_ns=run_start)
+    return fresh if file_identity.trusted(fresh, info) else entry
+
+
+def _array_records(index: LibraryIndex) -> dict[str, dict]:
+    """The manifest's ``arrays`` of a loaded index whose settings are this build's."""
+    records = {}
+    for name, stored in index._arrays.items():
+        spec = FRAME_ARRAYS.get(name)
+        records[name] = {"file": stored.path.name, "shape": list(stored.data.shape), "sha256": stored.sha256,
+                         "version": spec.version if spec else None,
+                         "columns": list(spec.columns) if spec else None}
+    return records
 
 
 def _size(path: str) -> int:
@@ -608,11 +663,11 @@ def write_index(index: LibraryIndex, out: Path) -> None:
     is refused before the first byte when the free space is known to be too small."""
     arrays = {name: ([index.array(name)], int(index.array(name).shape[1])) for name in index.array_names}
     _write_files(out, arrays, data_dir=index.data_dir, entries=index.entries, errors=index.errors,
-                 settings=index.settings, skipped=index.skipped)
+                 settings=index.settings, skipped=index.skipped, rate_notes=index.rate_notes)
 
 
 def _write_files(out: Path, arrays: dict[str, tuple[list[np.ndarray], int]], *, data_dir: Path, entries,
-                 errors, settings: dict, skipped) -> None:
+                 errors, settings: dict, skipped, rate_notes: list[dict] | None = None) -> None:
     """:func:`write_index` of frame arrays given as ``name -> (per-motion (frames, width) blocks,
     width)``, in motion order; each list is consumed as its file is written (layout.save_blocks)."""
     run = uuid.uuid4().hex[:12]
@@ -625,7 +680,7 @@ def _write_files(out: Path, arrays: dict[str, tuple[list[np.ndarray], int]], *, 
         index_folder.ensure_space(out, needed)
         written = _write_arrays(out, run, arrays, rows, made)
         _write_manifest(out, written, data_dir=data_dir, entries=entries, errors=errors, settings=settings,
-                        skipped=skipped)
+                        skipped=skipped, rate_notes=rate_notes)
     except OSError as exc:
         # The old manifest still names the old arrays: drop what this write made, keep those.
         named = _named_files(out / MANIFEST)
@@ -664,7 +719,7 @@ def _write_arrays(out: Path, run: str, arrays: dict, rows: dict, made: list) -> 
 
 
 def _write_manifest(out: Path, arrays: dict[str, dict], *, data_dir: Path, entries, errors, settings: dict,
-                    skipped) -> None:
+                    skipped, rate_notes: list[dict] | None = None) -> None:
     """The manifest naming ``arrays`` replaces the old one (atomically); then files nobody names go."""
     body = {
         "format": INDEX_FORMAT,
@@ -677,6 +732,8 @@ def _write_manifest(out: Path, arrays: dict[str, dict], *, data_dir: Path, entri
         "skipped": skipped,
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
+    if rate_notes is not None:
+        body["rate_contradictions"] = rate_notes
     text = json.dumps(body, indent=1)
     manifest = {"manifest_sha256": hashlib.sha256(text.encode()).hexdigest(), **body}
     _atomic_write(out / MANIFEST, lambda h: h.write(json.dumps(manifest, indent=1).encode()),
@@ -844,7 +901,7 @@ def _load_index(path: str | Path, *, mmap: bool, verify: bool) -> LibraryIndex:
             raise MocapError(f"feature matrix has {shape[1]} columns, expected {FEATURE_DIM}", file)
         arrays[name] = _StoredArray(name, file, data, sha, verify)
     index = LibraryIndex(Path(manifest["data_dir"]), folder, entries, arrays, starts, errors,
-                         manifest["settings"], manifest.get("skipped", []))
+                         manifest["settings"], manifest.get("skipped", []), manifest.get("rate_contradictions"))
     index.array("features")  # verified now: every method reads it
     return index
 

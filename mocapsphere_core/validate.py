@@ -220,8 +220,11 @@ MOTION_FIELDS: dict[str, Check] = {
                              and is_hex(40)(v["sha1"]) is None
                              else "must be an object {path, size, mtime_ns, sha1}"),
 }
+MOTION_FIELDS.update({"ctime_ns": is_optional(is_int(-(1 << 63), (1 << 63) - 1)),
+                      "inode": is_optional(is_int(0, (1 << 64) - 1)),
+                      "seen_ns": is_optional(is_int(-(1 << 63), (1 << 63) - 1))})
 #: Motion fields an older manifest of the same version may lack (added since; absent = unknown).
-OPTIONAL_MOTION_FIELDS = ("companion",)
+OPTIONAL_MOTION_FIELDS = ("companion", "ctime_ns", "inode", "seen_ns")
 ERROR_FIELDS: dict[str, Check] = {"path": is_str, "error": is_str}
 SETTINGS_FIELDS: dict[str, Check] = {
     "feature": is_nonempty_str,
@@ -233,6 +236,9 @@ SETTINGS_FIELDS: dict[str, Check] = {
         else "must be an object of file -> frames per second"),
     "asf": is_optional(is_nonempty_str),
 }
+#: One frame-rate note of the manifest (``framerate.rate_contradictions``).
+RATE_NOTE_FIELDS: dict[str, Check] = {"path": is_str, "fps": is_positive_finite, "likely_fps": is_positive_finite,
+                                      "limb_ratio": is_positive_finite, "root_ratio": is_optional(is_positive_finite)}
 SKIPPED_FIELDS: dict[str, Check] = {"what": is_str, "reason": is_str, "count": is_int(0, 1 << 62), "example": is_str}
 
 
@@ -325,7 +331,15 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
             return f"must give 'features' {feature_dim} columns"
         return None
 
+    def rate_contradictions(v):
+        if not isinstance(v, list):
+            return "must be a list"
+        for i, item in enumerate(v):
+            check_record(item, RATE_NOTE_FIELDS, f"rate_contradictions[{i}]", fail)
+        return None
+
     fields: dict[str, Check] = {
+        "rate_contradictions": rate_contradictions,
         "manifest_sha256": is_hex(64),
         "format": is_nonempty_str,
         "version": is_int(0, 1 << 31),
@@ -337,7 +351,8 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
         "written": is_str,
         "skipped": skipped,
     }
-    check_record(body, fields, "manifest", fail, optional=("written", "skipped"), extra=is_json)
+    check_record(body, fields, "manifest", fail, optional=("written", "skipped", "rate_contradictions"),
+                 extra=is_json)
     total = sum(m["frames"] for m in body["motions"])
     if total > MAX_FRAMES:
         raise fail(f"{total} frames in all (at most {MAX_FRAMES})")

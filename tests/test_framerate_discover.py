@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import subprocess
 import sys
@@ -13,7 +15,8 @@ import pytest
 import synthetic as syn
 from mocapsphere_core.discover import describe_skipped, find_motion_files, motion_format
 from mocapsphere_core.errors import MocapError
-from mocapsphere_core.framerate import (describe_contradiction, frame_time_for, library_rate_contradictions,
+from mocapsphere_core.framerate import (describe_contradiction, entries_rate_contradictions, frame_time_for,
+                                        library_rate_contradictions,
                                         pose_neighbours, read_fps_table, snap_rate)
 from mocapsphere_core.index import build_index, load_index
 
@@ -118,6 +121,10 @@ def test_wrong_rates_in_the_cmu_library_are_caught(tmp_path):
     index = build_index(lib, tmp_path / "idx")
     found = {c["path"]: c for c in library_rate_contradictions(index)}
     assert set(found) == {"07_03_amc2bvh.bvh", "09_04_x.bvh"}
+    # Found once, as the index was written, and recorded in its manifest: a later open reads them.
+    recorded = json.loads((tmp_path / "idx" / "manifest.json").read_text())["rate_contradictions"]
+    assert recorded == list(found.values()) == entries_rate_contradictions(
+        index.entries, (index.motion_features(i) for i in range(len(index.entries))))
     assert found["07_03_amc2bvh.bvh"]["likely_fps"] == 120 and found["09_04_x.bvh"]["likely_fps"] == 120
     assert "likely 120 fps" in describe_contradiction(found["07_03_amc2bvh.bvh"])
     clean = build_index(CMU, tmp_path / "clean")
@@ -127,3 +134,43 @@ def test_wrong_rates_in_the_cmu_library_are_caught(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "frame rates: 2 of 71 files contradict their rate" in out.stdout
     assert "07_03_amc2bvh.bvh: moves" in out.stdout
+
+
+def test_frame_rate_notes_are_recorded_and_an_open_does_not_compute_them(tmp_path, monkeypatch):
+    """The notes are found when the index is written; loading it and printing its notes compares no
+    poses (2.1 s at 7,840 files). An index written before they were recorded gets them on its next
+    run, in a new manifest over the same array files."""
+    from mocapsphere_core import framerate
+    from mocapsphere_core.index_notes import index_notes
+
+    lib = tmp_path / "lib"
+    for i in range(6):
+        syn.write_file(lib / f"m{i}.bvh", syn.write_bvh(syn.humanoid("cmu_cgspeed_mb"), _moving(8 + i, i), 1 / 30))
+    out = tmp_path / "idx"
+    build_index(lib, out, workers=1)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["rate_contradictions"] == []
+
+    def no_poses(*args, **kwargs):
+        raise AssertionError("pose neighbours compared on open")
+
+    monkeypatch.setattr(framerate, "pose_neighbours", no_poses)
+    assert index_notes(load_index(out)) == [] and build_index(lib, out, workers=1).rate_notes == []
+    monkeypatch.undo()
+    del manifest["rate_contradictions"]  # as an older build wrote it
+    body = {k: v for k, v in manifest.items() if k != "manifest_sha256"}
+    manifest["manifest_sha256"] = hashlib.sha256(json.dumps(body, indent=1).encode()).hexdigest()
+    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    arrays = {p.name: p.stat().st_mtime_ns for p in out.glob("*.npy")}
+    assert load_index(out).rate_notes is None
+    assert build_index(lib, out, workers=1).rate_notes == []
+    assert json.loads((out / "manifest.json").read_text())["rate_contradictions"] == []
+    assert {p.name: p.stat().st_mtime_ns for p in out.glob("*.npy")} == arrays
+
+
+def _moving(frames, seed):
+    root = syn.humanoid("cmu_cgspeed_mb")
+    motion = syn.tpose_motion(root, frames)
+    rot = np.array([c.endswith("rotation") for n, _ in syn.flatten(root) for c in n.channels])
+    motion[1:, rot] += np.random.default_rng(seed).uniform(-25, 25, (frames - 1, rot.sum()))
+    return motion

@@ -352,3 +352,38 @@ def test_a_cancelled_build_stops_early_and_writes_nothing(tmp_path, workers, mon
     with pytest.raises(IndexCancelled):  # set before the run: not a file read, not even hashed
         build_index(data, out, workers=workers, cancel=cancel)
     assert log.read_text() == ""
+
+
+def _mapped(folder) -> set[str]:
+    """Names of the files below ``folder`` this process has mapped (``/proc/self/maps``)."""
+    prefix = str(folder.resolve()) + os.sep
+    with open("/proc/self/maps") as maps:
+        return {os.path.basename(line.split(None, 5)[5].strip()) for line in maps
+                if len(line.split(None, 5)) == 6 and line.split(None, 5)[5].startswith(prefix)}
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/maps"), reason="needs /proc/self/maps (Linux)")
+def test_a_run_that_reuses_nothing_unmaps_the_old_index_before_reading(library, tmp_path, monkeypatch):
+    """Every file changed: while the files are read, no array of the old index is mapped any more (its
+    verification had read every page into this process: +551 MiB of a 4M-frame rebuild). A run that
+    reuses some files keeps them mapped (it copies their rows)."""
+    out = tmp_path / "idx"
+    build_index(library, out, workers=1)
+    old_arrays = {p.name for p in out.glob("*.npy")}
+    seen = []
+    real = _index_module._run_tasks
+
+    def spy(tasks, *args, **kwargs):
+        seen.append(_mapped(out) & old_arrays)
+        return real(tasks, *args, **kwargs)
+
+    monkeypatch.setattr(_index_module, "_run_tasks", spy)
+    humanoid_file(library / "a.bvh", frames=7, seed=5)  # one changed, two reused
+    build_index(library, out, workers=1)
+    assert seen[-1] == old_arrays
+    old_arrays = {p.name for p in out.glob("*.npy")}
+    for name, kind, frames in (("a.bvh", "cmu_cgspeed_mb", 8), ("b.bvh", "bandai_namco", 5),
+                               ("sub/c.BVH", "mixamo", 10)):
+        humanoid_file(library / name, kind, frames=frames, seed=7)  # every file changed
+    build_index(library, out, workers=1)
+    assert seen[-1] == set()

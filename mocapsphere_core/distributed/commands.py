@@ -42,7 +42,8 @@ def cmd_index_sharded(args, progress) -> int:
     start = time.perf_counter()
     options = dict(shard_frames=args.shard_frames or DEFAULT_SHARD_FRAMES, progress=progress,
                    frame_time=(1.0 / args.fps) if args.fps else None, include_tpose=args.include_tpose,
-                   skeletons=args.skeletons, fps_table=args.fps_table, asf=args.asf)
+                   skeletons=args.skeletons, fps_table=args.fps_table, asf=args.asf,
+                   rehash=args.rehash)
     if args.engine == "ray":
         from .ray_engine import build_with_ray
 

@@ -43,12 +43,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import layout
+from .. import file_identity, layout
 from ..errors import MocapError
 from ..frame_arrays import FRAME_ARRAYS
 from ..skeletons import load_role_table
 from ..index import (IndexEntry, IndexError_, LibraryIndex, Progress, _fsync_dir, _fsync_write, _Lock,
-                     _row_starts, _run_tasks, _sha1_file, default_index_dir, find_bvh_files,
+                     _row_starts, _run_tasks, default_index_dir, find_bvh_files,
                      index_settings, load_index, write_index)
 
 CATALOGUE = "catalogue.json"
@@ -256,13 +256,11 @@ def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str
     return old, [s.name for s in catalogue.shards]
 
 
-def _unchanged(path: Path, entry: IndexEntry) -> bool:
-    """Reuse rule of ``build_index``: size, mtime and SHA-1 all as when the file was read."""
-    try:
-        info = path.stat()
-    except OSError:
-        return False
-    return info.st_size == entry.size and info.st_mtime_ns == entry.mtime_ns and _sha1_file(path) == entry.sha1
+def _unchanged(path: Path, entry: IndexEntry, rehash: bool = False) -> bool:
+    """Reuse rule of ``build_index`` (:func:`..file_identity.check`): the file's status when it
+    settles it, else its SHA-1. A shard kept as it is keeps its entries' status records, so a file
+    hashed here is hashed again next run until its shard is written anew."""
+    return file_identity.check(path, entry, rehash=rehash)[0] != file_identity.CHANGED
 
 
 def assign_shards(frames: dict[str, int], previous: dict[str, str], shard_frames: int,
@@ -354,14 +352,15 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
                         workers: int | None = None, progress: Progress | None = None,
                         frame_time: float | None = None, include_tpose: bool = False,
                         skeletons: str | Path | None = None, fps_table: str | Path | None = None,
-                        asf: str | Path | None = None, lock_timeout: float = 600.0) -> Catalogue:
+                        asf: str | Path | None = None, lock_timeout: float = 600.0,
+                        rehash: bool = False) -> Catalogue:
     """Index every BVH file below ``data_dir`` into shards, re-reading only new or changed files.
 
     Args:
         out: the sharded index folder; default :func:`default_sharded_dir`.
         shard_frames: most frames per new shard.
         engine: reads files and writes shards (:class:`LocalEngine` of ``workers`` processes by default).
-        progress, frame_time, include_tpose, skeletons, fps_table, asf, lock_timeout: as for
+        progress, frame_time, include_tpose, skeletons, fps_table, asf, lock_timeout, rehash: as for
             ``index.build_index`` (the settings are the same, so a split index continues).
     Returns:
         The new catalogue (failed files in ``errors``; the good ones are indexed).
@@ -380,13 +379,14 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
     engine = engine or LocalEngine(workers)
     root = data_dir.resolve()
     with _Lock(out, lock_timeout):
+        run_start = time.time_ns()  # before any file is read (file_identity.RACY_NS)
         old, old_names = _previous(out, data_dir, settings)
         files = find_bvh_files(data_dir, skip=out)
         members: dict[str, Member] = {}
         tasks, errors = [], []
         for path in files:
             rel = path.relative_to(data_dir).as_posix()
-            if rel in old and _unchanged(path, old[rel][1]):
+            if rel in old and _unchanged(path, old[rel][1], rehash):
                 members[rel] = old[rel][1:]
             else:
                 tasks.append((str(path), rel, settings))
@@ -397,7 +397,7 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
             if fields is None:
                 errors.append(IndexError_(rel, value))
                 continue
-            members[rel] = (IndexEntry(**fields), value)
+            members[rel] = (IndexEntry(**fields, seen_ns=run_start), value)
             reread.add(rel)
         errors.sort(key=lambda e: e.path)
         previous = {rel: old[rel][0] for rel in members if rel in old}
