@@ -17,6 +17,7 @@ it is reported with that rate. Clips that stand still (root under 0.05 body heig
 from __future__ import annotations
 
 import csv
+from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 
 import numpy as np
@@ -192,10 +193,19 @@ def library_rate_contradictions(index) -> list[dict]:
 def entries_rate_contradictions(entries, features) -> list[dict]:
     """:func:`rate_contradictions` of index entries (``path``, ``speeds``, ``frame_time``,
     ``first_frame``, ``frames``) and an iterable of their ``(frames, 24)`` features, in order."""
+    return entries_rate_check(entries, features)()
+
+
+def entries_rate_check(entries, features) -> Callable[[], list[dict]]:
+    """:func:`entries_rate_contradictions` in two steps: the pose descriptors now (``(files, 48)``,
+    from ``features``), the neighbour search when the returned function is called. The indexer calls
+    it once the frame arrays are written and their blocks' pages handed back, so the search's 32 MB
+    blocks do not add to the build's peak (4M frames: build tree PSS 742 MiB searched before the write,
+    738 after it without the trim, 681 with it; 671 when the notes were computed after the reload)."""
     entries = list(entries)
     if sum(1 for e in entries if e.speeds) < 4:
-        return []  # too few clips with speeds to compare (indexes written before speeds existed)
+        return lambda: []  # too few clips with speeds to compare (indexes written before speeds existed)
     descriptors = np.stack([pose_descriptor(f[e.first_frame:] if e.frames > e.first_frame else f)
                             for e, f in zip(entries, features)])
-    return rate_contradictions([e.path for e in entries], [e.speeds for e in entries],
-                               descriptors, [1.0 / e.frame_time for e in entries])
+    return lambda: rate_contradictions([e.path for e in entries], [e.speeds for e in entries],
+                                       descriptors, [1.0 / e.frame_time for e in entries])

@@ -45,7 +45,7 @@ from .discover import find_motion_files
 from .errors import MocapError
 from .features import FEATURE_DIM
 from .frame_arrays import FRAME_ARRAYS, array_signature, compute_frame_arrays, source_from_clip
-from .framerate import (entries_rate_contradictions, frame_time_for, library_rate_contradictions, motion_speeds,
+from .framerate import (entries_rate_check, frame_time_for, library_rate_contradictions, motion_speeds,
                         read_fps_table)
 from .readers import find_asf
 from .skeletons import SkeletonKind, load_role_table
@@ -472,9 +472,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
         reuse.clear()
         previous.clear()
         existing = arrays = None  # (arrays: the last motion's, when any)
-        # Found now, once per write (it compares every file with its pose neighbours), and recorded:
-        # the CLI's summary and the browser print it after every run and every open.
-        rate_notes = entries_rate_contradictions(entries, blocks["features"])
+        # Found once per write (every file against its pose neighbours: 2.1 s at 7,840 files) and
+        # recorded: the CLI's summary and the browser print them after every run and every open.
+        rate_notes = entries_rate_check(entries, blocks["features"])
         _write_files(out, {name: (blocks.pop(name), len(FRAME_ARRAYS[name].columns)) for name in FRAME_ARRAYS},
                      data_dir=data_dir.resolve(), entries=entries, errors=errors, settings=settings,
                      skipped=discovery.records(), rate_notes=rate_notes)
@@ -567,20 +567,17 @@ def _companion(path, settings: dict, seen: dict | None = None) -> dict | None:
 
 _sha1_file = file_identity.sha1_file
 
-#: The entry fields that only record a file's status (:mod:`.file_identity`), not what was read.
-_STATUS_FIELDS = ("ctime_ns", "inode", "seen_ns")
-
-
 def _content(entry: IndexEntry) -> IndexEntry:
-    """``entry`` without its status fields: equal for two records of the same motion data."""
-    return replace(entry, **dict.fromkeys(_STATUS_FIELDS))
+    """``entry`` without the fields that only record its file's status (:mod:`.file_identity`):
+    equal for two records of the same motion data."""
+    return replace(entry, ctime_ns=None, inode=None, seen_ns=None)
 
 
 def _rehashed(entry: IndexEntry, info, run_start: int) -> IndexEntry:
     """``entry`` of a file just hashed unchanged, with its status now (so the next run need not hash
     it), unless even that status would not be trusted (a file modified moments before this run):
     then the entry as it was, and the next run hashes it again."""
-    fresh = replace(entry, **file_identity.status_fields(info), seen_ns=run_start)
+    fresh = replace(entry, ctime_ns=int(info.st_ctime_ns), inode=int(info.st_ino), seen_ns=run_start)
     return fresh if file_identity.trusted(fresh, info) else entry
 
 
@@ -588,6 +585,8 @@ def _array_records(index: LibraryIndex) -> dict[str, dict]:
     """The manifest's ``arrays`` of a loaded index whose settings are this build's."""
     records = {}
     for name, stored in index._arrays.items():
+        if not isinstance(stored, _StoredArray):
+            raise MocapError(f"frame array '{name}' is not stored in an index folder", index.path)
         spec = FRAME_ARRAYS.get(name)
         records[name] = {"file": stored.path.name, "shape": list(stored.data.shape), "sha256": stored.sha256,
                          "version": spec.version if spec else None,
@@ -667,9 +666,12 @@ def write_index(index: LibraryIndex, out: Path) -> None:
 
 
 def _write_files(out: Path, arrays: dict[str, tuple[list[np.ndarray], int]], *, data_dir: Path, entries,
-                 errors, settings: dict, skipped, rate_notes: list[dict] | None = None) -> None:
+                 errors, settings: dict, skipped,
+                 rate_notes: list[dict] | Callable[[], list[dict]] | None = None) -> None:
     """:func:`write_index` of frame arrays given as ``name -> (per-motion (frames, width) blocks,
-    width)``, in motion order; each list is consumed as its file is written (layout.save_blocks)."""
+    width)``, in motion order; each list is consumed as its file is written (layout.save_blocks).
+    ``rate_notes``: the manifest's frame-rate notes, or a function giving them, called once the
+    arrays are written (``framerate.entries_rate_check``)."""
     run = uuid.uuid4().hex[:12]
     rows = {name: sum(len(b) for b in blocks) for name, (blocks, _) in arrays.items()}
     needed = sum(4 * rows[name] * width + 128 for name, (_, width) in arrays.items()) \
@@ -679,6 +681,9 @@ def _write_files(out: Path, arrays: dict[str, tuple[list[np.ndarray], int]], *, 
         out.mkdir(parents=True, exist_ok=True)  # callers other than build_index (shards) rely on it
         index_folder.ensure_space(out, needed)
         written = _write_arrays(out, run, arrays, rows, made)
+        if callable(rate_notes):
+            heap.release_freed_memory()  # the consumed blocks' pages first: the search's blocks add to them
+            rate_notes = rate_notes()
         _write_manifest(out, written, data_dir=data_dir, entries=entries, errors=errors, settings=settings,
                         skipped=skipped, rate_notes=rate_notes)
     except OSError as exc:
