@@ -218,9 +218,11 @@ def test_the_build_writes_from_blocks_and_hands_the_freed_heap_back_before_the_r
     monkeypatch.setattr(index_module, "load_index", lambda *a, **k: events.append(("load",)) or real_load(*a, **k))
     index = build_index(library, tmp_path / "idx", workers=1)
     saves = [e for e in events if e[0] == "save"]
-    # one file per frame array, each from one block per motion; the trim after every write, before the reload
+    # one file per frame array, each from one block per motion; trims only after every write: before
+    # the frame-rate notes' neighbour search (index._write_files) and before the reload
     assert sorted(e[1] for e in saves) == sorted(FRAME_ARRAYS) and all(e[2] == len(index.entries) for e in saves)
-    assert [e[0] for e in events[-2:]] == ["trim", "load"] and ("trim",) not in events[:-2]
+    last_save = max(i for i, e in enumerate(events) if e[0] == "save")
+    assert ("trim",) not in events[:last_save] and events[last_save + 1:] == [("trim",), ("trim",), ("load",)]
 
 
 def test_a_failed_write_leaves_no_temporary_file(library, tmp_path, monkeypatch):
