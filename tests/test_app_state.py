@@ -332,7 +332,7 @@ def test_a_host_waiting_to_end_blocks_on_the_loads_not_on_frames(monkeypatch):
     release = threading.Event()
     cache = MotionCache(lambda path: (release.wait(10), path)[1])
     host = object.__new__(base.Host)
-    host.state = types.SimpleNamespace(library=types.SimpleNamespace(motions=cache),
+    host.state = types.SimpleNamespace(library=types.SimpleNamespace(motions=cache), query_job=None,
                                        evaluation=types.SimpleNamespace(sweeping=False))
     host._ending_since = None
     cache.get("tile")
@@ -396,3 +396,57 @@ def test_a_host_waiting_to_end_also_waits_for_a_background_sweep(state, monkeypa
     while not host.may_end():
         assert time.monotonic() < deadline
     assert state.evaluation.pr_curve is not None and not state.evaluation.sweeping
+
+
+def test_a_large_librarys_query_runs_on_a_thread_and_lands_through_update(state, monkeypatch):
+    """Above ``BACKGROUND_QUERY_FRAMES`` a query the user runs (Enter, the Run button) leaves the UI
+    thread: ``run_query_soon`` returns before the engine does, the frame loop's ``update`` shows its
+    result (the rows an inline run gives), a second Enter meanwhile starts nothing, and a result whose
+    query was edited while it ran is dropped. A smaller library runs it inline."""
+    import threading
+
+    from app.state import query
+
+    walk_query(state)
+    assert state.run_query_soon() and state.query_job is None  # the test library: inline
+    inline = [(r.file, r.match) for r in state.results.rows]
+    monkeypatch.setattr(query, "BACKGROUND_QUERY_FRAMES", 0)
+    gate, counted = threading.Event(), state.engine
+    state.engine = lambda *a, **k: gate.wait(60) and counted(*a, **k)
+    state.results.clear()
+    assert state.run_query_soon() and state.query_job is not None  # returned with the engine blocked
+    assert not state.run_query_soon() and "still running" in state.messages[-1].text
+    state.update(0.0)
+    assert state.results.result is None  # nothing to show yet
+    gate.set()
+    assert state.query_job.done.wait(60)
+    state.update(0.0)
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == inline
+    assert "query ran in" in state.messages[-1].text
+    gate.clear()
+    state.results.clear()
+    assert state.run_query_soon()
+    state.mark_new_pose(WALK_POSES[0] + 3)  # an edit while it runs: the result answers another query
+    gate.set()
+    assert state.query_job.done.wait(60)
+    state.update(0.0)
+    assert state.results.result is None and "dropped" in state.messages[-1].text
+
+
+def test_a_host_waiting_to_end_waits_for_a_background_query(state, monkeypatch):
+    """A headless run that ends after its frames lets a query on a thread land first."""
+    import time
+
+    from app.hosts import base
+    from app.state import query
+
+    monkeypatch.setattr(query, "BACKGROUND_QUERY_FRAMES", 0)
+    walk_query(state)
+    assert state.run_query_soon() and state.query_job is not None
+    host = object.__new__(base.Host)
+    host.state, host._ending_since = state, None
+    deadline = time.monotonic() + 60
+    while not host.may_end():
+        state.update(0.0)  # what the frame loop does between two may_end calls
+        assert time.monotonic() < deadline
+    assert state.query_job is None and state.results.rows

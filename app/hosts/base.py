@@ -94,9 +94,10 @@ class Host:
         return t0, t_ui, t_scene
 
     def may_end(self) -> bool:
-        """Whether a run that has drawn its frames may end now: no motion is loading any more and no
-        delta sweep is running in the background (``evaluation.BACKGROUND_SWEEP_FRAMES``: a headless
-        screenshot of a large library's Evaluation panel showed "sweeping over delta..."), or it has
+        """Whether a run that has drawn its frames may end now: no motion is loading any more, no query
+        is computing on a thread (``query.run_soon``) and no delta sweep is running in the background
+        (``evaluation.BACKGROUND_SWEEP_FRAMES``: a headless screenshot of a large library's Evaluation
+        panel showed "sweeping over delta..."), or it has
         waited ``SETTLE_S`` (it never hangs on a load). While motions load it blocks up to
         ``WAIT_SLICE_S`` for them instead of returning at once: a headless host then drew frames flat
         out while it waited, holding the interpreter lock, and the loader thread starved (a CMU walk
@@ -108,6 +109,10 @@ class Host:
         if now - self._ending_since > SETTLE_S:
             return True
         if not self.state.library.motions.wait_idle(WAIT_SLICE_S):
+            return False
+        job = self.state.query_job  # a query on a thread (query.run_soon): it lands at the next update
+        if job is not None:
+            job.done.wait(WAIT_SLICE_S)
             return False
         evaluation = self.state.evaluation
         if evaluation.sweeping:

@@ -62,7 +62,7 @@ def handle(ui, state) -> None:
     if pressed(K.e, False) and not ctrl and s.session.key_poses:
         s.mark_example(len(s.session.key_poses) - 1)
     if pressed(K.enter, False) or pressed(K.keypad_enter, False):
-        s.run_query()
+        s.run_query_soon()
     if pressed(K.minus):
         s.set_delta(s.session.delta * 0.97)
     if pressed(K.equal):

@@ -35,11 +35,11 @@ def draw(ui, state) -> None:
                 "poses, ranking by match quality; delta is the mean radius and scales them all.\n"
                 "paper (exact): the paper's method, one ball radius delta for every pose.")
     threshold(ui, state)
-    ready = bool(state.session.key_poses) and state.library.index is not None
+    ready = bool(state.session.key_poses) and state.library.index is not None and state.query_job is None
     if not ready:
         imgui.begin_disabled()
-    if imgui.button("Run query (Enter)", imgui.ImVec2(-1, 0)):
-        state.run_query()
+    if imgui.button("Run query (Enter)" if state.query_job is None else "Query running...", imgui.ImVec2(-1, 0)):
+        state.run_query_soon()
     ui.mark("run_query")
     if not ready:
         imgui.end_disabled()

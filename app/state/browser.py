@@ -42,6 +42,7 @@ class BrowserState:
         # function that is chosen at run time, every other core call is a plain import
         self.engine: Callable[..., ResultLike] = core_run_query
         self.history = UndoHistory()
+        self.query_job: query.QueryJob | None = None  # a query computing on a thread (query.run_soon)
         # autosave and query files
         self.autosave_path = autosave_path if autosave_path is not None else cache_dir() / "autosave-query.json"
         self.dirty = False  # the query changed since the last autosave
@@ -53,6 +54,7 @@ class BrowserState:
         """Advance clocks and pick up finished background work; called once per UI frame."""
         if self.library.poll() is not None:
             folders.index_ready(self)
+        query.poll(self)
         self.evaluation.poll()
         self.playback.clock.advance(dt)
         self.results.grid_clock.advance(dt)
@@ -80,6 +82,7 @@ class BrowserState:
     suggest_delta = query.suggest_delta
     build_query = query.build_query
     run_query = query.run
+    run_query_soon = query.run_soon
     query_dict = persistence.query_dict
     save_query = persistence.save_query
     load_query = persistence.load_query

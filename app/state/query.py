@@ -12,11 +12,14 @@ fixes every threshold: the slider is then that delta.
 
 from __future__ import annotations
 
+import threading
 import time
-from typing import TYPE_CHECKING
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 from app.state.keyposes import pose_centres, query_features
 from app.state.messages import USER_ERRORS, describe
+from app.state.evaluation import BACKGROUND_SWEEP_FRAMES
 from app.state.session import slider_scales
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
 from mocapsphere_core.methods import DEFAULT_METHOD
@@ -28,6 +31,11 @@ if TYPE_CHECKING:
 
 #: How long Suggest delta waits for a background delta sweep (evaluation.BACKGROUND_SWEEP_FRAMES).
 SWEEP_WAIT_S = 30.0
+#: Above this many library frames, a query the user runs (Enter, the Run button: :func:`run_soon`)
+#: computes on a thread and lands through ``BrowserState.update``: at 4.1M frames it held the UI thread
+#: 0.40-0.87 s (the walk queries). Scripts, method switches and loaded query files run it inline (their
+#: next step reads its result). The same size as the delta sweep's, for the same reason.
+BACKGROUND_QUERY_FRAMES = BACKGROUND_SWEEP_FRAMES
 # The core's method names -> the combo's labels, the default method first (the registry is the one list).
 METHODS = {name: m.label + (" (default)" if name == DEFAULT_METHOD else "")
            for name, m in sorted(REGISTRY.items(), key=lambda item: item[0] != DEFAULT_METHOD)}
@@ -147,33 +155,117 @@ def build_query(state: BrowserState) -> Query:
                  method=ss.method, frame_range=state.query_frame_range(), radius_scale=scale)
 
 
-def run(state: BrowserState) -> bool:
-    """Compute the distances once (the expensive step); later delta moves only threshold."""
-    lib, ss, res = state.library, state.session, state.results
-    if lib.index is None:
+@dataclass
+class QueryJob:
+    """A query computing on a thread (:func:`run_soon`): what it was started with, and once ``done``
+    is set its ``result`` or ``error`` and how long it took."""
+
+    query: Query
+    index: Any
+    features: Any
+    done: threading.Event = field(default_factory=threading.Event)
+    result: Any = None
+    error: BaseException | None = None
+    ms: float = 0.0
+
+
+def _prepare(state: BrowserState) -> tuple[Query, Any] | None:
+    """``(query, clip features)`` of the session, or None (with a message) when none can run."""
+    if state.library.index is None:
         state.messages.warn("no library open")
-        return False
+        return None
     try:
         q = build_query(state)
     except USER_ERRORS as exc:
         state.messages.warn(describe(exc))
-        return False
+        return None
     state.history.seal()  # a slider move after this run is its own undo step
+    return q, query_features(state)
+
+
+def run(state: BrowserState) -> bool:
+    """Compute the distances once (the expensive step); later delta moves only threshold."""
+    prepared = _prepare(state)
+    if prepared is None:
+        return False
+    q, features = prepared
+    index = state.library.index
     t0 = time.perf_counter()
-    features = query_features(state)
     try:
-        result = state.engine(lib.index, q, clip_features=features)
+        result = state.engine(index, q, clip_features=features)
     except Exception as exc:  # noqa: BLE001 - a matcher's bug is a message, the browser goes on
         state.messages.error(f"query failed: {describe(exc)}")
         return False
-    res.last_query_ms = (time.perf_counter() - t0) * 1000
+    _show(state, q, features, index, result, (time.perf_counter() - t0) * 1000)
+    return True
+
+
+def run_soon(state: BrowserState) -> bool:
+    """:func:`run`, on a thread for a library of more than :data:`BACKGROUND_QUERY_FRAMES` frames (the
+    result lands through :func:`poll`; the browser goes on drawing meanwhile). True when the query ran
+    or started."""
+    lib = state.library
+    if lib.index is None or lib.index.total_frames <= BACKGROUND_QUERY_FRAMES:
+        return run(state)
+    if state.query_job is not None:
+        state.messages.info("a query is still running")
+        return False
+    prepared = _prepare(state)
+    if prepared is None:
+        return False
+    job = QueryJob(prepared[0], lib.index, prepared[1])
+    engine = state.engine
+
+    def work() -> None:
+        t0 = time.perf_counter()
+        try:
+            job.result = engine(job.index, job.query, clip_features=job.features)
+            job.ms = (time.perf_counter() - t0) * 1000  # what "query ran in" says, as for an inline run
+            # The matches at the delta the panel will show: the verified method's time-warped check of
+            # every retrieved motion (kept by the result) runs here too, not on the UI thread as it lands
+            # (at 4.1M frames a walk's 1,728 matches took 260-370 ms there).
+            job.result.at_delta(float(job.result.delta))
+        except Exception as exc:  # noqa: BLE001 - reported by poll, on the UI thread
+            job.error = exc
+        job.done.set()
+
+    state.query_job = job
+    threading.Thread(target=work, name="query", daemon=True).start()
+    return True
+
+
+def poll(state: BrowserState) -> None:
+    """Show a background query's result once it is done (called once per frame). A result whose query
+    no longer is the session's (key poses, range, threshold or method edited meanwhile) or whose
+    library is no longer open is dropped with a message: it answers another question."""
+    job = state.query_job
+    if job is None or not job.done.is_set():
+        return
+    state.query_job = None
+    if job.error is not None:
+        state.messages.error(f"query failed: {describe(job.error)}")
+        return
+    try:
+        current = build_query(state)
+    except USER_ERRORS:
+        current = None
+    if current != job.query or state.library.index is not job.index:
+        state.messages.info("the query changed while it ran; its result was dropped (run it again)")
+        return
+    _show(state, job.query, job.features, job.index, job.result, job.ms)
+
+
+def _show(state: BrowserState, q: Query, features, index, result, ms: float) -> None:
+    """Put a finished query's result on screen: the slider, the rows, the delta sweep, the message."""
+    ss, res = state.session, state.results
+    res.last_query_ms = ms
     ss.auto_delta = None
     if slider_scales(ss.method):  # the slider starts where the engine put it
         ss.delta = float(result.delta)
         if q.delta is None:
             ss.auto_delta = float(result.auto_delta)
     res.show(result, ss.delta, ss.method)
-    index, engine = lib.index, state.engine
+    engine = state.engine
     state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: engine(index, q, clip_features=features))
     if res.rows:
         res.view_mode = "grid"  # show what was found, side by side
@@ -181,4 +273,3 @@ def run(state: BrowserState) -> bool:
           if ss.threshold_kind() == "scale" else f"delta {ss.delta:.3f}")
     state.messages.info(f"query ran in {res.last_query_ms:.0f} ms ({ss.method}): {len(res.rows)} results at {at}"
                         + ("" if res.rows else "; nothing matches: raise the threshold"))
-    return True
