@@ -29,6 +29,7 @@ import hashlib
 import json
 import os
 import re
+import threading
 import time
 import uuid
 from collections.abc import Callable, Iterable
@@ -156,6 +157,7 @@ class LibraryIndex:
         self.rate_notes = None if rate_notes is None else list(rate_notes)
         self._tables: tuple[np.ndarray, np.ndarray] | None = None
         self._derived: dict = {}
+        self._derived_lock = threading.Lock()
         total = int(self.starts[-1])
         for name, arr in self._arrays.items():
             data = arr.data if isinstance(arr, _StoredArray) else arr
@@ -243,15 +245,23 @@ class LibraryIndex:
     def derived(self, key, compute: Callable[[], object]):
         """A value computed from this index once and kept with it (row norms, weighted tables...):
         ``compute()`` on the first call with ``key``. Bounded: a few entries per index object."""
-        if key not in self._derived:
-            if len(self._derived) >= 8:
-                self._derived.pop(next(iter(self._derived)))
-            self._derived[key] = compute()
-        return self._derived[key]
+        value = self._derived.get(key, _MISSING)
+        if value is _MISSING:
+            value = compute()
+            # The browser queries on threads (a background query, a delta sweep) over one index: two may
+            # compute one key (the same value), but the table must not change size mid-eviction.
+            with self._derived_lock:
+                if key not in self._derived and len(self._derived) >= 8:
+                    self._derived.pop(next(iter(self._derived)))
+                self._derived[key] = value
+        return value
 
     def retrieval_mask(self) -> np.ndarray:
         """``(total_frames,)`` bool: False on frames before each motion's ``first_frame``."""
         return self.row_tables()[0]
+
+
+_MISSING = object()  # LibraryIndex.derived: no value yet (None is a value)
 
 
 def _row_starts(entries) -> np.ndarray:
