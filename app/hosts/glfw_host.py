@@ -19,8 +19,8 @@ from app.state import cache_dir
 
 def _idle(host) -> bool:
     """True when a frame would look like the last one: no playback, no indexing, no motion loading.
-    A background delta sweep does not count: the window then redraws at 4 Hz, leaving the interpreter
-    to the sweep's thread, and shows its curve within a quarter second of it landing."""
+    A background query or delta sweep does not count: the window then redraws at 4 Hz, leaving the
+    interpreter to its thread, and shows its result within a quarter second of it landing."""
     s, ui = host.state, host.ui
     grid_playing = ui.view_mode == "grid" and s.results.grid_clock.playing and bool(s.results.rows)
     return not (s.playback.clock.playing or grid_playing or s.library.indexing or s.library.motions.busy()
