@@ -43,6 +43,8 @@ def draw(ui, state) -> None:
     ui.mark("run_query")
     if not ready:
         imgui.end_disabled()
+    if state.query_job is not None:  # on a thread (query.run_soon): the rows below are the last run's
+        imgui.text_disabled(f"running the query over {state.query_job.index.total_frames:,} frames...")
     if state.results.result is None:
         imgui.text_wrapped("Mark key poses on a clip, then run the query. Moving delta afterwards "
                            "updates the results live.")
