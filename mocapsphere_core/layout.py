@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Iterable, Iterator
+from typing import Literal
 
 import numpy as np
 
@@ -24,7 +25,7 @@ import numpy as np
 COLUMN_MAJOR = frozenset({"features", "channels"})
 
 
-def order_of(name: str) -> str:
+def order_of(name: str) -> Literal["C", "F"]:
     """``"F"`` for a column-major array name, ``"C"`` otherwise."""
     return "F" if name in COLUMN_MAJOR else "C"
 
@@ -65,16 +66,21 @@ def stack(name: str, blocks: Iterable[np.ndarray], width: int) -> np.ndarray:
     return out
 
 
-def row_major_chunks(array: np.ndarray, rows: int = 65536):
+def _bytes(array: np.ndarray) -> memoryview:
+    """The bytes of the C-contiguous ``array``, as a flat ``"B"`` memoryview (no copy)."""
+    return memoryview(array).cast("B")  # type: ignore[arg-type]  # numpy stubs give __buffer__ only on 3.12+
+
+
+def row_major_chunks(array: np.ndarray, rows: int = 65536) -> Iterator[memoryview]:
     """The bytes of ``array`` in row-major order, a block of ``rows`` rows at a time (no whole-array
     copy of a column-major array). Checksums are taken over these, whatever the stored layout, so a
     column-major index and a row-major one of the same rows have the same checksums (and code that
     hashes ``np.ascontiguousarray(array)`` reads either)."""
     if array.flags.c_contiguous:
-        yield memoryview(array).cast("B")
+        yield _bytes(array)
         return
     for a in range(0, array.shape[0], rows):  # loop over row blocks, not rows
-        yield memoryview(np.ascontiguousarray(array[a:a + rows])).cast("B")
+        yield _bytes(np.ascontiguousarray(array[a:a + rows]))
 
 
 #: Rows per chunk of :func:`save_blocks` (24 columns: 25 MB of float32, the only whole-chunk copy).
@@ -86,7 +92,8 @@ def _row_chunks(blocks: list[np.ndarray], width: int, rows: int) -> Iterator[tup
     ``blocks``, in order. Consumes ``blocks`` (each block is dropped from the list once copied), so
     the caller's per-motion arrays can be freed while the chunks are written."""
     blocks.reverse()  # pop() from the end: the first block first
-    row, pending, have = 0, [], 0
+    pending: list[np.ndarray] = []
+    row, have = 0, 0
     while blocks or pending:
         if blocks and have < rows:
             b = blocks.pop()
@@ -125,12 +132,12 @@ def save_blocks(handle, name: str, blocks: list[np.ndarray], width: int) -> str:
     start = handle.tell()
     digest = hashlib.sha256()
     for row, chunk in _row_chunks(blocks, width, SAVE_CHUNK_ROWS):  # loop over chunks, not frames
-        digest.update(memoryview(chunk).cast("B"))
+        digest.update(_bytes(chunk))
         if not fortran:
-            handle.write(memoryview(chunk).cast("B"))
+            handle.write(_bytes(chunk))
             continue
         for j in range(width):  # loop over columns
             handle.seek(start + 4 * (j * n + row))
-            handle.write(memoryview(np.ascontiguousarray(chunk[:, j])).cast("B"))
+            handle.write(_bytes(np.ascontiguousarray(chunk[:, j])))
     handle.seek(start + 4 * n * width)
     return digest.hexdigest()
