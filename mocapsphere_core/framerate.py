@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Callable
 from pathlib import Path, PurePosixPath
+from typing import cast
 
 import numpy as np
 
@@ -148,8 +149,9 @@ def rate_contradictions(paths: list[str], speeds: list[dict | None], descriptors
     desc = np.asarray(descriptors, np.float64)[known]
     k = min(NEIGHBOURS, len(known) - 1)
     near = pose_neighbours(desc, k)
-    limb = np.array([speeds[i]["limb"] for i in known])
-    root = np.array([speeds[i]["root"] for i in known])
+    have = cast(list[dict], speeds)  # read at the known files only, none of them None
+    limb = np.array([have[i]["limb"] for i in known])
+    root = np.array([have[i]["root"] for i in known])
     out = []
     lo, hi = RATIO_RANGE
     ratios = limb / np.median(limb[near], axis=1)  # per file, against its neighbours' median

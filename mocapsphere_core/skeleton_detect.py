@@ -70,7 +70,8 @@ def parse_name(name: str) -> NameParts:
     ``"L5"`` (an Xsens vertebra) -> (0, ``""``): a letter glued to digits is no side.
     """
     name = _SMPL_PREFIX.sub("", name.rsplit(":", 1)[-1].strip())
-    side, side_token, words = 0, "", []
+    words: list[str] = []
+    side, side_token = 0, ""
     for part in re.split(r"[^A-Za-z0-9]+", name):
         if not part:
             continue
@@ -295,6 +296,7 @@ def _reach(tree: _Tree, rest: np.ndarray) -> np.ndarray:
             if p >= 0:
                 reach[p] = max(reach[p], reach[j] + bone[j])
         tree.reach = reach
+    assert tree.reach is not None  # set just above when it was not
     return tree.reach
 
 
