@@ -111,7 +111,7 @@ def read_bvh(path: str | Path, *, frame_time: float | None = None,
     return parse_bvh(raw, path, frame_time=frame_time, allow_truncated=allow_truncated)
 
 
-def parse_bvh(data: str | bytes, path: str | Path = "<string>", *, frame_time: float | None = None,
+def parse_bvh(data: str | bytes | bytearray, path: str | Path = "<string>", *, frame_time: float | None = None,
               allow_truncated: bool = False) -> BvhMotion:
     """Parse BVH text (or bytes). See :func:`read_bvh` for the options."""
     header = parse_header(data, path, frame_time=frame_time)
@@ -317,14 +317,14 @@ def _parse_hierarchy(lines: list[str], path: str) -> Hierarchy:
     """Parse the HIERARCHY block, one line at a time (lines are 0-based here, 1-based in errors)."""
     names: list[str] = []
     parents: list[int] = []
-    offsets: list[tuple[float, float, float] | None] = []
+    offsets: list[tuple[float, ...] | None] = []  # 3 numbers each (checked)
     channels: list[tuple[str, ...] | None] = []
-    end_sites: dict[int, tuple[float, float, float]] = {}
+    end_sites: dict[int, tuple[float, ...]] = {}
     # Stack of open blocks: joint index, or -2 for an End Site whose parent is the joint below it.
     stack: list[int] = []
     pending: int | None = None  # joint/end site declared, its "{" not yet seen
     seen_hierarchy = False
-    end_site_offset: tuple[float, float, float] | None = None
+    end_site_offset: tuple[float, ...] | None = None
 
     for number, raw in enumerate(lines, start=1):
         tokens = raw.split()

@@ -46,7 +46,8 @@ class _LazyMotion:
 
     def __init__(self, header: BvhHeader, keep_bytes: bool, frame_time: float | None):
         self.path, self.hierarchy, self.frame_time = header.path, header.hierarchy, header.frame_time
-        self._rows, self._override, self._motion = header.rows, frame_time, None
+        self._rows, self._override = header.rows, frame_time
+        self._motion: np.ndarray | None = None
         self._header = header if keep_bytes else None
 
     @property
@@ -99,7 +100,8 @@ class ClipFeatures:
 def _sample_lines(header: BvhHeader, rows: np.ndarray, block_bytes: int) -> bytes:
     """The frame lines numbered ``rows`` (sorted, 0-based), joined by newlines, found block by block
     with the same cuts as :func:`bvh.iter_motion_blocks` (newline positions by numpy, no parsing)."""
-    raw, out, pos, row = header.raw, [], header.start, 0
+    out: list[bytes] = []
+    raw, pos, row = header.raw, header.start, 0
     while pos < header.end and len(out) < len(rows):
         cut = raw.find(b"\n", min(pos + block_bytes, header.end), header.end)
         cut = header.end if cut < 0 else cut

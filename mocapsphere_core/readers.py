@@ -19,7 +19,7 @@ from .errors import MocapError
 MAX_DECOMPRESSED = 1 << 30
 
 
-def read_file_bytes(path: str | Path) -> bytes:
+def read_file_bytes(path: str | Path) -> bytearray:
     """The file's bytes as stored (no decompression), through ``safe_io.read_bytes``: FIFOs,
     devices and folders are refused without blocking, a file that cannot fit in memory before
     it is read."""
@@ -28,7 +28,7 @@ def read_file_bytes(path: str | Path) -> bytes:
     return read_bytes(path, "motion file", memory_factor=2.0)[0]
 
 
-def decompressed(raw: bytes, path: str | Path) -> bytes:
+def decompressed(raw: bytes | bytearray, path: str | Path) -> bytes | bytearray:
     """``raw`` itself, or its gzip content when the name ends in ``.gz``."""
     if not str(path).lower().endswith(".gz"):
         return raw
@@ -85,8 +85,8 @@ def load_asf(path: str | Path) -> AsfSkeleton:
     return _ASF_CACHE[key]
 
 
-def read_motion_file(path: str | Path, *, frame_time: float | None = None,
-                     asf: str | Path | None = None, allow_truncated: bool = False) -> tuple[bytes, BvhMotion]:
+def read_motion_file(path: str | Path, *, frame_time: float | None = None, asf: str | Path | None = None,
+                     allow_truncated: bool = False) -> tuple[bytes | bytearray, BvhMotion]:
     """Read one motion file.
 
     Args:
