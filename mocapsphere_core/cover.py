@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from typing import cast
 
 import numpy as np
 
@@ -256,6 +257,7 @@ class _Columns:
         """``(k, b)`` columns of rows ``a .. a + b``."""
         if self.columns is not None:
             return self.columns[:, a:a + b]
+        assert self.buffer is not None  # no columns: the buffer was allocated
         out = self.buffer[:, :b]
         np.copyto(out, self.rows[a:a + b].T, casting="unsafe")
         return out
@@ -350,7 +352,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
         sources = [_Columns(features, block_rows)] + [_Columns(x, block_rows) for x, _ in extra]
         squares = [np.empty((e, block_rows), np.float32) for e in widths] if feature_sq is not None else []
         part = np.empty((rows_total, block_rows), dtype=np.float32)
-        spare = np.empty((rows_total, block_rows), dtype=np.float32) if extra else None
+        # None without extra sources, when it is never read
+        spare = cast(np.ndarray, np.empty((rows_total, block_rows), dtype=np.float32) if extra else None)
         own = np.empty((p, block_rows), dtype=np.float32)
         flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
         for a in range(lo, hi, block_rows):  # loop over blocks, not frames

@@ -26,7 +26,7 @@ NUMBER_FORMAT = "%.12g"  # float64 channel values to 12 significant digits (sour
 def hierarchy_text(h: Hierarchy) -> str:
     """The HIERARCHY block of ``h``, joints in file order (parents come first)."""
     children: list[list[int]] = [[] for _ in range(h.num_joints)]
-    roots = []
+    roots: list[int] = []
     for j, p in enumerate(np.asarray(h.parents).tolist()):
         (roots if p < 0 else children[p]).append(j)
     out = ["HIERARCHY"]
