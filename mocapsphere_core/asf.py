@@ -24,6 +24,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -117,11 +118,12 @@ def _text(data: str | bytes, path: str) -> list[str]:
     if isinstance(data, bytes):
         if b"\x00" in data:
             raise MocapError("binary data (NUL bytes), not a text file", path)
+        raw = data  # the bytes, for the error's line number
         try:
-            data = data.decode("utf-8")
+            data = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise MocapError(f"invalid UTF-8 (byte 0x{data[exc.start]:02x})", path,
-                             data.count(b"\n", 0, exc.start) + 1) from None
+            raise MocapError(f"invalid UTF-8 (byte 0x{raw[exc.start]:02x})", path,
+                             raw.count(b"\n", 0, exc.start) + 1) from None
     return data.replace("\r\n", "\n").replace("\r", "\n").split("\n")
 
 
@@ -131,8 +133,8 @@ def parse_asf(data: str | bytes, path: str | Path = "<string>") -> AsfSkeleton:
     lines = _text(data, path)
     section = None
     scale, degrees = 1.0, True
-    root = {"order": ("tx", "ty", "tz", "rx", "ry", "rz"), "axis": "XYZ",
-            "position": np.zeros(3), "orientation": np.zeros(3)}
+    root: dict[str, Any] = {"order": ("tx", "ty", "tz", "rx", "ry", "rz"), "axis": "XYZ",
+                            "position": np.zeros(3), "orientation": np.zeros(3)}
     raw_bones: list[dict] = []
     bone: dict | None = None
     children: dict[str, list[str]] = {}
