@@ -15,12 +15,15 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import TYPE_CHECKING, Callable, cast
 
 import numpy as np
 
 from .errors import MocapError
 from .skeletons import SkeletonRoles
+
+if TYPE_CHECKING:
+    from .bvh import BvhMotion
 
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 
@@ -61,7 +64,7 @@ class FrameSource:
         if self._all_positions is None:
             from .kinematics import world_positions
 
-            self._all_positions = world_positions(self.bvh)
+            self._all_positions = world_positions(cast("BvhMotion", self.bvh))  # or its lazy stand-in
         return self._all_positions
 
 

@@ -49,11 +49,11 @@ def describe_file(path: Path, *, frame_time=None, skeletons=(), asf=None) -> tup
         lines.append("  " + ", ".join(f"{r}={names[roles.joints[r]]}" for r in JOINT_ROLES))
     sub = roles.subset(roles.feature_joints())
     pos = motion.positions[motion.first_frame:]
-    j = sub.joints
-    leg = np.median(np.linalg.norm(pos[:, j["hip_left"]] - pos[:, j["knee_left"]], axis=1)
-                    + np.linalg.norm(pos[:, j["knee_left"]] - pos[:, j["ankle_left"]], axis=1))
+    fj = sub.joints  # feature joints by role
+    leg = np.median(np.linalg.norm(pos[:, fj["hip_left"]] - pos[:, fj["knee_left"]], axis=1)
+                    + np.linalg.norm(pos[:, fj["knee_left"]] - pos[:, fj["ankle_left"]], axis=1))
     feats = motion.features[motion.first_frame:]
-    speeds = motion_speeds(feats, pos[:, j["root"]], float(leg), motion.frame_time)
+    speeds = motion_speeds(feats, pos[:, fj["root"]], float(leg), motion.frame_time)
     lines.append(f"  speeds: limbs {speeds['limb']:.2f} rad/s, root {speeds['root']:.2f} body heights/s")
     return lines, {"path": str(path), "speeds": speeds, "descriptor": pose_descriptor(feats), "fps": fps}
 

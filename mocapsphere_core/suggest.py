@@ -121,7 +121,7 @@ def _phase_medoids(f: np.ndarray, p: int, frame_time: float) -> list[int]:
         return [n // 2]
     edges = np.searchsorted(arc, arc[-1] * np.arange(1, p) / p)
     bounds = np.r_[0, edges, n]
-    picks = []
+    picks: list[int] = []
     for a, b in zip(bounds[:-1], bounds[1:]):
         if b <= a:
             continue
@@ -177,6 +177,7 @@ def suggest_key_poses(features, frame_time: float, *, poses: int = DEFAULT_POSES
     for k, t0 in enumerate(picks):
         frames = [t0]
         if period is not None:
+            assert err is not None  # set with the period above
             steady = np.flatnonzero(err <= np.median(err) * 2.0) if err.size else np.zeros(0, int)
             reach = max(1, period // 6)
             for c in range(-len(f) // period - 1, len(f) // period + 2):
