@@ -11,6 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
+
 import numpy as np
 
 from ..cover import check_delta, row_norms_sq
@@ -210,8 +212,9 @@ class CoverResult:
         self.delta = check_delta(delta)
         self.auto_delta = check_delta(auto_delta) if auto_delta is not None else self.delta
         self._valid, self._row_motion = index.row_tables()
-        self._pass_cache = (None, None)
-        self._found = (None, None)
+        # (delta, its _Pass / its _search answer) for the last delta; (None, None) before the first
+        self._pass_cache: tuple[float | None, Any] = (None, None)
+        self._found: tuple[float | None, Any] = (None, None)
 
     # -- what a method provides ---------------------------------------------------------------
 

@@ -267,7 +267,8 @@ def run_robust(index: IndexLike, query, clip: QueryClip, *, weights=None) -> Rob
     centres = clip.feature_centres(index)
     feats = index.features
     clip_rows = np.asarray(clip.features, np.float32)
-    extra, clip_extra = (), ()
+    extra: tuple[tuple[np.ndarray, np.ndarray], ...] = ()  # (array, its column weights) per extra source
+    clip_extra: tuple[tuple[np.ndarray, np.ndarray], ...] = ()
     if w.any():
         ch = clip.array("channels")
         centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)

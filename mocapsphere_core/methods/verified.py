@@ -296,7 +296,8 @@ class VerifiedResult(RobustResult):
         the query only, so shard-by-shard answers merge into the one-process order."""
         return (float(self.verified[match.entry]), -match.score, match.file)
 
-    def json_row(self, match) -> dict:
+    # The base's is a staticmethod; both are called on instances only, with (match)
+    def json_row(self, match) -> dict:  # type: ignore[override]
         """A result row with the match's ``verified`` cost beside robust's fields."""
         return {**super().json_row(match), "verified": round(float(self.verified[match.entry]), 6)}
 
