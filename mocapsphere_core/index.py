@@ -32,11 +32,12 @@ import re
 import threading
 import time
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
@@ -50,6 +51,9 @@ from .framerate import (entries_rate_check, frame_time_for, library_rate_contrad
                         read_fps_table)
 from .readers import find_asf
 from .skeletons import SkeletonKind, load_role_table
+
+if TYPE_CHECKING:
+    from .motion import Motion
 
 INDEX_FORMAT = "mocapsphere-index"
 INDEX_VERSION = 2
@@ -141,7 +145,7 @@ class LibraryIndex:
     """
 
     def __init__(self, data_dir: Path, path: Path | None, entries: list[IndexEntry],
-                 arrays: dict[str, np.ndarray | _StoredArray], starts: np.ndarray,
+                 arrays: Mapping[str, np.ndarray | _StoredArray], starts: np.ndarray,
                  errors: list[IndexError_] | None = None, settings: dict | None = None,
                  skipped: list[dict] | None = None, rate_notes: list[dict] | None = None):
         self.data_dir = Path(data_dir)
@@ -436,7 +440,9 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
             previous.clear()
             existing = None
         results = _run_tasks(tasks, workers, progress, done=len(reuse), total=len(files), cancel=cancel)
-        entries, blocks, errors = [], {name: [] for name in FRAME_ARRAYS}, []
+        blocks: dict[str, list[np.ndarray]] = {name: [] for name in FRAME_ARRAYS}
+        arrays: dict | None  # each motion's, then None once they are in `blocks`
+        entries, errors = [], []
         for rel in rels:
             if rel in reuse:
                 entry, arrays = reuse[rel]
@@ -456,7 +462,8 @@ def build_index(data_dir: str | Path, out: str | Path | None = None, *, workers:
                 and (entries == existing.entries
                      or [_content(e) for e in entries] == [_content(e) for e in existing.entries])
                 and errors == existing.errors and existing.settings == settings
-                and all(layout.has_layout(n, a.data) for n, a in existing._arrays.items())):
+                and all(layout.has_layout(n, cast(_StoredArray, a).data)  # loaded: every array is stored
+                        for n, a in existing._arrays.items())):
             # No motion changed: writing the arrays again would only need room for a second copy (a
             # full disk). Files nobody names (a run that died after its manifest was in place) still go.
             keep = {MANIFEST, LOCK, *existing.array_files()}
@@ -791,6 +798,8 @@ class OldIndexFormat(MocapError):
     """An index of an older format: :func:`open_index` and :func:`build_index` rebuild it.
     ``version``: the format it has; ``manifest``: its parsed manifest."""
 
+    path: str  # always set: the manifest's
+
     def __init__(self, manifest_path: Path, version, manifest: dict):
         super().__init__(f"index format v{version} (this build reads v{INDEX_VERSION}): rebuild it with "
                          f"`mocapsphere index`", manifest_path)
@@ -973,7 +982,7 @@ def index_from_features(blocks: Iterable[tuple[str, np.ndarray, float, int]], da
     return LibraryIndex(Path(data_dir).resolve(), None, entries, stacked, _row_starts(entries))
 
 
-def index_from_motions(motions: Iterable[tuple[str, object]], data_dir: str | Path = ".") -> LibraryIndex:
+def index_from_motions(motions: Iterable[tuple[str, Motion]], data_dir: str | Path = ".") -> LibraryIndex:
     """An in-memory index of already loaded ``motion.Motion`` objects ``(path, motion)``, with every
     registered frame array computed as the indexer does (tests and benchmarks on real files)."""
     from .frame_arrays import compute_frame_arrays, source_from_motion
