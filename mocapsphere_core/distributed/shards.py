@@ -200,7 +200,7 @@ def load_sharded(path: str | Path, *, mmap: bool = True, verify: bool = True) ->
     """The whole sharded index as one :class:`LibraryIndex` in this process: entries sorted by path as
     a single-process index has them, every frame array gathered from the shards (read into memory)."""
     catalogue = load_catalogue(path)
-    parts = []  # (entry, shard index, entry number)
+    parts: list[tuple[IndexEntry, LibraryIndex, int]] = []  # (entry, shard index, entry number)
     shards = [load_shard(catalogue, s, mmap=mmap, verify=verify) for s in catalogue.shards]
     for shard in shards:
         parts.extend((e, shard, i) for i, e in enumerate(shard.entries))
@@ -318,9 +318,9 @@ def write_shard(out: Path, name: str, data_dir: Path, settings: dict, members: l
     rel_folder = f"{SHARDS_DIR}/{name}-{uuid.uuid4().hex[:12]}"
     folder = out / rel_folder
     opened: dict = {}
-    members = sorted(((e, _resolve(src, opened)) for e, src in members), key=lambda m: m[0].path)
-    entries = [e for e, _ in members]
-    arrays = {n: _stack(n, [a[n] for _, a in members]) for n in members[0][1]}
+    resolved = sorted(((e, _resolve(src, opened)) for e, src in members), key=lambda m: m[0].path)
+    entries = [e for e, _ in resolved]
+    arrays = {n: _stack(n, [a[n] for _, a in resolved]) for n in resolved[0][1]}
     index = LibraryIndex(data_dir, folder, entries, arrays, _row_starts(entries), [], settings)
     write_index(index, folder)
     return ShardInfo(name, rel_folder, len(entries), index.total_frames, _sha256_file(folder / "manifest.json"))
@@ -404,15 +404,16 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
         groups = assign_shards({rel: m[0].frames for rel, m in members.items()}, previous, shard_frames,
                                old_names)
         kept = _kept_shards(out, old_names)
-        shards, jobs = {}, []
+        by_name: dict[str, ShardInfo] = {}
+        jobs = []
         for name, rels in groups.items():
             before = {rel for rel, (s, _, _) in old.items() if s == name}
             if name in kept and before == set(rels) and not reread & set(rels):
-                shards[name] = kept[name]  # untouched: the same folder, the same checksum
+                by_name[name] = kept[name]  # untouched: the same folder, the same checksum
             else:
                 jobs.append((out, name, root, settings, [members[r] for r in rels]))
-        shards.update((info.name, info) for info in engine.write_shards(jobs))
-        shards = [shards[name] for name in groups]
+        by_name.update((info.name, info) for info in engine.write_shards(jobs))
+        shards = [by_name[name] for name in groups]
         del members, old, results, jobs
         write_catalogue(out, root, settings, shard_frames, shards, errors)
     return load_catalogue(out)
@@ -433,6 +434,7 @@ def split_index(index_path: str | Path, out: str | Path | None = None, *,
     same library with the same settings, so ``mocapsphere index --engine ray`` continues it.
     """
     index = load_index(index_path)
+    assert index.path is not None  # loaded from its folder
     out = Path(out) if out is not None else index.path.with_name(index.path.name + "-shards")
     if out.resolve() == Path(index.path).resolve():
         raise MocapError("the sharded index needs a folder of its own (--out)", out)
