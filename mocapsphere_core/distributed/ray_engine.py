@@ -28,11 +28,15 @@ import time
 import uuid
 from dataclasses import asdict
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 from ..errors import MocapError
 from . import RAY_INSTALL_HINT
 from .shard_query import clip_owner, clip_payload, merge_answers, ranked_rows, run_on_shard
 from .shards import ShardInfo, load_catalogue, load_shard, load_shard_at
+
+if TYPE_CHECKING:
+    from ..methods.base import CoverResult
 
 #: Files per indexing task: enough to amortise a task's ~ms overhead, small enough to balance.
 BATCH_FILES = 8
@@ -220,9 +224,10 @@ class ShardActor:
         info = ShardInfo(**shard)  # the version the driver opened, checksum included
         self.name = info.name
         self.index = load_shard_at(root, info)
-        self.query_id = None
-        self.result = None
-        self.seconds = {}  # method -> seconds of its last call's own work (benchmarks: cluster overhead)
+        self.query_id: str | None = None
+        self.result: CoverResult | None = None
+        # method -> seconds of its last call's own work (benchmarks: cluster overhead)
+        self.seconds: dict[str, float] = {}
 
     def pid(self) -> int:
         return os.getpid()
@@ -233,7 +238,7 @@ class ShardActor:
 
         return clip_payload(self.index, Query.from_dict(query, source=source))
 
-    def start(self, query_id: str, query: dict, source: str | None, payload: dict) -> int:
+    def start(self, query_id: str, query: dict, source: str | None, payload: dict) -> dict:
         """Run the query on this shard with the shipped clip and keep its result (the previous one
         is dropped: one query's distances per actor bound its memory)."""
         from ..query import Query
@@ -271,7 +276,8 @@ class ShardActor:
         """``(frames,)`` int16 cover labels of the motion ``path`` at ``delta``, or None."""
         if self.query_id != query_id or self.result is None:
             return None
-        return self.result.labels_for(self.index.find(path), delta)
+        entry = cast(int, self.index.find(path))  # the driver asks the shard that holds the path
+        return self.result.labels_for(entry, delta)
 
     def peak_rss_mb(self) -> float:
         """This worker process's peak resident memory (MiB)."""
@@ -302,7 +308,8 @@ class RayLibrary:
                                             scheduling_strategy="SPREAD")(ShardActor)
         self.names = [s.name for s in self.catalogue.shards]
         self.actors = [self._new_actor(n) for n in self.names]
-        self._query = None  # (query id, query dict, source, clip features ref) to repeat on a new actor
+        # (query id, query dict, source, clip features ref) to repeat on a new actor
+        self._query: tuple[str, dict, str | None, Any] | None = None
 
     @property
     def data_dir(self) -> Path:
@@ -428,7 +435,7 @@ class RayResult:
         self.library = library
         self.query_id = query_id
         summary = summary or {}
-        self.delta = summary.get("delta")
+        self.delta = cast(float, summary.get("delta"))  # every summary has one (the actors' start)
         self.auto_delta = summary.get("auto_delta")
         self.poses = summary.get("poses")
         if index is None:  # the whole library's entries, by path
