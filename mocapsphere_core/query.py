@@ -25,6 +25,7 @@ import json
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -94,9 +95,9 @@ class Query:
         unknown = [k for k in d if k not in QUERY_FIELDS]
         if unknown:
             raise fail(f"unknown field(s) {', '.join(map(_short, unknown))}; allowed: {', '.join(QUERY_FIELDS)}")
-        for k in REQUIRED_FIELDS:
-            if k not in d:
-                raise fail(f"missing field '{k}'")
+        for key in REQUIRED_FIELDS:
+            if key not in d:
+                raise fail(f"missing field '{key}'")
 
         clip = d["clip"]
         if not isinstance(clip, str) or not clip.strip():
@@ -107,7 +108,8 @@ class Query:
             raise fail(f"'key_poses' must be a list of lists of frame numbers, got {_short(poses)}")
         if not poses:
             raise fail("'key_poses' is empty: mark at least one key pose")
-        key_poses, owner = [], {}
+        owner: dict[int, int] = {}  # frame -> its pose
+        key_poses = []
         for k, frames in enumerate(poses):
             if not isinstance(frames, (list, tuple)):
                 raise fail(f"key pose {k + 1} must be a list of frame numbers, got {_short(frames)}")
@@ -151,7 +153,7 @@ class Query:
 
     def to_dict(self) -> dict:
         """The JSON object of this query (``from_dict(q.to_dict()) == q``)."""
-        d = {"clip": self.clip, "key_poses": [list(f) for f in self.key_poses], "method": self.method}
+        d: dict[str, Any] = {"clip": self.clip, "key_poses": [list(f) for f in self.key_poses], "method": self.method}
         if self.delta is not None:
             d["delta"] = self.delta
         if self.radius_scale is not None:
