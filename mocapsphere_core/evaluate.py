@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import io
 from pathlib import Path, PurePosixPath
+from typing import Any
 
 import numpy as np
 
@@ -145,6 +146,7 @@ def write_sweep_csv(rows: np.ndarray, path) -> None:
 
     buf = io.StringIO(newline="")
     w = csv.writer(buf)
+    assert SWEEP_DTYPE.names is not None  # a structured dtype: its field names
     w.writerow(SWEEP_DTYPE.names)
     for r in rows:
         w.writerow([f"{r['delta']:.6g}", f"{r['precision']:.6f}", f"{r['recall']:.6f}",
@@ -257,7 +259,7 @@ def leave_one_out(index, labels: dict[str, str], *, methods=None, progress=None)
     out = []
     queries = loo_queries(index, labels)
     for n, (i, lab) in enumerate(queries):
-        rec = {"file": str(index.entries[i].path), "label": lab, "default_method": DEFAULT_METHOD}
+        rec: dict[str, Any] = {"file": str(index.entries[i].path), "label": lab, "default_method": DEFAULT_METHOD}
         for m in methods:
             q, feats = loo_query(index, i, m)
             result = run_query(index, q, clip_features=feats)
@@ -298,8 +300,8 @@ def loo_table(records: list[dict], columns=LOO_COLUMNS, exclude_from_mean=("othe
     classes = sorted({r["label"] for r in records})
     head = "| class | n | " + " | ".join(f"{t} mean / median" for _, t in columns) + " |"
     lines = [head, "|" + " --- |" * (2 + len(columns))]
-    means = {k: [] for k, _ in columns}
-    means_wo = {k: [] for k, _ in columns}
+    means: dict[str, list[float]] = {k: [] for k, _ in columns}  # column -> per-class means
+    means_wo: dict[str, list[float]] = {k: [] for k, _ in columns}
     for c in classes:
         rs = [r for r in records if r["label"] == c]
         cells = []
