@@ -9,11 +9,13 @@ request (bad argument, unreadable query, missing index, full disk...). Errors pr
 from __future__ import annotations
 
 import argparse
+import io
 import json
 import os
 import sys
 import time
 from pathlib import Path
+from typing import cast
 
 from . import validate
 from .errors import MocapError
@@ -286,7 +288,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     for stream in (sys.stdout, sys.stderr):  # a strict encoding never turns a name into a traceback
         try:
-            stream.reconfigure(errors="backslashreplace")
+            # A replaced stream may have no reconfigure: the AttributeError is caught
+            cast(io.TextIOWrapper, stream).reconfigure(errors="backslashreplace")
         except (AttributeError, ValueError):
             pass
     args = build_parser().parse_args(argv)
