@@ -301,12 +301,11 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
     def error(item, i):
         check_record(item, error_checks, f"errors[{i}]", fail)
 
-    def skipped(v):
-        if not isinstance(v, list):
-            return "must be a list"
-        for i, item in enumerate(v):
-            check_record(item, SKIPPED_FIELDS, f"skipped[{i}]", fail)
-        return None
+    def records_of(fields: dict[str, Check], where: str) -> Check:
+        """A check of a list of records with ``fields`` (``skipped``, ``rate_contradictions``)."""
+        def item(record, i: int) -> None:
+            check_record(record, fields, f"{where}[{i}]", fail)
+        return _list_of(item)
 
     def settings(v):
         check_record(v, SETTINGS_FIELDS, "settings", fail, optional=tuple(SETTINGS_FIELDS), extra=is_json)
@@ -332,15 +331,8 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
             return f"must give 'features' {feature_dim} columns"
         return None
 
-    def rate_contradictions(v):
-        if not isinstance(v, list):
-            return "must be a list"
-        for i, item in enumerate(v):
-            check_record(item, RATE_NOTE_FIELDS, f"rate_contradictions[{i}]", fail)
-        return None
-
     fields: dict[str, Check] = {
-        "rate_contradictions": rate_contradictions,
+        "rate_contradictions": records_of(RATE_NOTE_FIELDS, "rate_contradictions"),
         "manifest_sha256": is_hex(64),
         "format": is_nonempty_str,
         "version": is_int(0, 1 << 31),
@@ -350,7 +342,7 @@ def manifest(body: dict, path, *, motion_fields: tuple[str, ...], error_fields: 
         "motions": _list_of(motion),
         "errors": _list_of(error),
         "written": is_str,
-        "skipped": skipped,
+        "skipped": records_of(SKIPPED_FIELDS, "skipped"),
     }
     check_record(body, fields, "manifest", fail, optional=("written", "skipped", "rate_contradictions"),
                  extra=is_json)

@@ -400,6 +400,14 @@ EDITS = {
     "skipped rows of strings": lambda b: b.update(skipped=["x"]),
     "fps_table a bool": lambda b: b["settings"].update(fps_table=True),
     "speeds a list": lambda b: b["motions"][0].update(speeds=[1, 2]),
+    "string inode": lambda b: b["motions"][0].update(inode="7"),
+    "negative inode": lambda b: b["motions"][0].update(inode=-1),
+    "float seen_ns": lambda b: b["motions"][0].update(seen_ns=1.5),
+    "rate notes a dict": lambda b: b.update(rate_contradictions={"a": 1}),
+    "rate note without fps": lambda b: b.update(rate_contradictions=[{"path": "a.bvh", "likely_fps": 120,
+                                                                      "limb_ratio": 4.0, "root_ratio": None}]),
+    "rate note fps 0": lambda b: b.update(rate_contradictions=[{"path": "a.bvh", "fps": 0, "likely_fps": 120,
+                                                                 "limb_ratio": 4.0, "root_ratio": None}]),
 }
 
 
