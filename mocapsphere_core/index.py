@@ -592,8 +592,11 @@ def _content(entry: IndexEntry) -> IndexEntry:
 
 def _rehashed(entry: IndexEntry, info, run_start: int) -> IndexEntry:
     """``entry`` of a file just hashed unchanged, with its status now (so the next run need not hash
-    it), unless even that status would not be trusted (a file modified moments before this run):
-    then the entry as it was, and the next run hashes it again."""
+    it), unless its status was already trusted (``--rehash``: nothing to record) or even the new one
+    would not be (a file modified moments before this run): then the entry as it was, and in the
+    second case the next run hashes it again."""
+    if file_identity.trusted(entry, info):
+        return entry
     fresh = replace(entry, ctime_ns=int(info.st_ctime_ns), inode=int(info.st_ino), seen_ns=run_start)
     return fresh if file_identity.trusted(fresh, info) else entry
 

@@ -153,10 +153,13 @@ def test_an_index_without_status_fields_is_hashed_once_then_trusted(library, tmp
 
 
 def test_rehash_hashes_every_file(library, tmp_path):
+    """``--rehash`` hashes every file, and writes nothing when every status was already trusted."""
     out = tmp_path / "idx"
     run_index(library, out, 0)
     assert run_index(library, out, 0)["opened"] == []
+    before = folder_state(out)
     assert run_index(library, out, 0, "--rehash")["opened"] == ["m0.bvh", "m1.bvh", "m2.bvh"]
+    assert folder_state(out) == before
 
 
 def _stat(size=10, mtime=100, ctime=100, ino=7):

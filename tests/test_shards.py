@@ -113,6 +113,37 @@ def test_incremental_rereads_only_the_changed_file_and_rewrites_its_shard(tmp_pa
     assert [e.path for e in load_sharded(out).entries] == sorted(f"bvh/{f.name}" for f in chosen[1:])
 
 
+def test_a_file_hashed_unchanged_gets_its_status_recorded_by_rewriting_its_shard(tmp_path, small_library,
+                                                                                   monkeypatch):
+    """The reuse test of ``file_identity`` in a sharded index: a chmod moves a file's ctime, so the next
+    run hashes it (not parsed: the same bytes) and writes its shard again with the new status (from the
+    arrays the shard holds); the run after that hashes nothing and writes nothing."""
+    from mocapsphere_core import file_identity
+
+    lib, chosen = small_library
+    out = tmp_path / "sharded"
+    monkeypatch.setattr(file_identity, "RACY_NS", 0)  # no wait for the margin in a test
+    hashed = []
+    real = file_identity.sha1_file
+    monkeypatch.setattr(file_identity, "sha1_file", lambda p: hashed.append(p.name) or real(p))
+    calls, written = [], []
+    first = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
+    build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
+    assert hashed == [] and calls[-1] == [] and written[-1] == []  # status trusted: nothing hashed
+    copied = lib / "bvh" / chosen[-1].name
+    os.chmod(copied, 0o600)
+    second = build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
+    owner = next(s.name for s in second.shards
+                 if copied.name in [Path(e.path).name for e in shards_mod.load_shard(second, s).entries])
+    assert hashed == [copied.name] and calls[-1] == [] and written[-1] == [owner]
+    entry = next(e for e in load_sharded(out).entries if e.path.endswith(copied.name))
+    assert entry.ctime_ns == copied.stat().st_ctime_ns
+    assert [s.name for s in second.shards] == [s.name for s in first.shards]
+    hashed.clear()
+    build_sharded_index(lib, out, shard_frames=3000, engine=_CountingEngine(calls, written))
+    assert hashed == [] and calls[-1] == [] and written[-1] == []
+
+
 def test_crash_before_the_catalogue_leaves_the_previous_index(tmp_path, small_library, monkeypatch):
     lib, chosen = small_library
     out = tmp_path / "sharded"

@@ -48,7 +48,7 @@ from ..errors import MocapError
 from ..frame_arrays import FRAME_ARRAYS
 from ..skeletons import load_role_table
 from ..index import (IndexEntry, IndexError_, LibraryIndex, Progress, _fsync_dir, _fsync_write, _Lock,
-                     _row_starts, _run_tasks, default_index_dir, find_bvh_files,
+                     _rehashed, _row_starts, _run_tasks, default_index_dir, find_bvh_files,
                      index_settings, load_index, write_index)
 
 CATALOGUE = "catalogue.json"
@@ -256,13 +256,6 @@ def _previous(out: Path, data_dir: Path, settings: dict) -> tuple[dict, list[str
     return old, [s.name for s in catalogue.shards]
 
 
-def _unchanged(path: Path, entry: IndexEntry, rehash: bool = False) -> bool:
-    """Reuse rule of ``build_index`` (:func:`..file_identity.check`): the file's status when it
-    settles it, else its SHA-1. A shard kept as it is keeps its entries' status records, so a file
-    hashed here is hashed again next run until its shard is written anew."""
-    return file_identity.check(path, entry, rehash=rehash)[0] != file_identity.CHANGED
-
-
 def assign_shards(frames: dict[str, int], previous: dict[str, str], shard_frames: int,
                   names: list[str]) -> dict[str, list[str]]:
     """Shard name -> member paths (sorted).
@@ -356,6 +349,10 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
                         rehash: bool = False) -> Catalogue:
     """Index every BVH file below ``data_dir`` into shards, re-reading only new or changed files.
 
+    A file is unchanged by :func:`..file_identity.check`, as for ``index.build_index``: its status when
+    that settles it, else its SHA-1. A shard with a file hashed unchanged is written again with that
+    file's status recorded (from the arrays it holds, nothing read), so the next run need not hash it.
+
     Args:
         out: the sharded index folder; default :func:`default_sharded_dir`.
         shard_frames: most frames per new shard.
@@ -384,12 +381,18 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
         files = find_bvh_files(data_dir, skip=out)
         members: dict[str, Member] = {}
         tasks, errors = [], []
+        refreshed = set()  # hashed unchanged, their status recorded anew: their shard is written again
         for path in files:
             rel = path.relative_to(data_dir).as_posix()
-            if rel in old and _unchanged(path, old[rel][1], rehash):
-                members[rel] = old[rel][1:]
-            else:
-                tasks.append((str(path), rel, settings))
+            if rel in old:
+                verdict, info = file_identity.check(path, old[rel][1], rehash=rehash)
+                if verdict != file_identity.CHANGED:
+                    entry = old[rel][1] if verdict == file_identity.SAME else _rehashed(old[rel][1], info, run_start)
+                    if entry is not old[rel][1]:
+                        refreshed.add(rel)
+                    members[rel] = (entry, old[rel][2])
+                    continue
+            tasks.append((str(path), rel, settings))
         results = engine.extract(tasks, progress, len(members), len(files))
         reread = set()
         for _, rel, _ in tasks:
@@ -408,7 +411,7 @@ def build_sharded_index(data_dir: str | Path, out: str | Path | None = None, *,
         jobs = []
         for name, rels in groups.items():
             before = {rel for rel, (s, _, _) in old.items() if s == name}
-            if name in kept and before == set(rels) and not reread & set(rels):
+            if name in kept and before == set(rels) and not (reread | refreshed) & set(rels):
                 by_name[name] = kept[name]  # untouched: the same folder, the same checksum
             else:
                 jobs.append((out, name, root, settings, [members[r] for r in rels]))
