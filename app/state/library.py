@@ -6,6 +6,7 @@ view or the results (testable alone: tests/test_app_parts.py).
 from __future__ import annotations
 
 import os
+import posixpath
 import queue
 import threading
 import traceback
@@ -169,7 +170,9 @@ class Library:
             return None
         cache = self._entry_labels
         if cache is None or cache[0] is not self.index:
-            labs = [self.labels.get(e.path) or self.labels.get(Path(e.path).name) for e in self.index.entries]
+            # posixpath, not Path: entry paths are POSIX strings, and 7,840 Path objects took ~0.1 s
+            labs = [self.labels.get(e.path) or self.labels.get(posixpath.basename(e.path))
+                    for e in self.index.entries]
             cache = self._entry_labels = (self.index, labs)
         return cache[1][i]
 
@@ -179,7 +182,7 @@ class Library:
             return ""
         cache = self._entry_names
         if cache is None or cache[0] is not self.index:
-            stems = [Path(e.path).stem for e in self.index.entries]
+            stems = [posixpath.splitext(posixpath.basename(e.path))[0] for e in self.index.entries]
             prefix = os.path.commonprefix(stems) if len(stems) > 1 else ""
             cut = max(prefix.rfind("_"), prefix.rfind("-"))
             prefix = prefix[:cut + 1] if cut >= 3 else ""
