@@ -450,3 +450,34 @@ def test_a_host_waiting_to_end_waits_for_a_background_query(state, monkeypatch):
         state.update(0.0)  # what the frame loop does between two may_end calls
         assert time.monotonic() < deadline
     assert state.query_job is None and state.results.rows
+
+
+def test_a_method_switch_on_a_large_library_queries_on_a_thread_and_undoes(state, monkeypatch):
+    """Switching the method re-runs the query; above ``BACKGROUND_QUERY_FRAMES`` on a thread, replacing
+    a query still running for the old method. Undo brings back the old method's result; a script's
+    next action sees the new result (``script.dispatch`` lets it land first)."""
+    import threading
+
+    from app.state import query
+
+    walk_query(state)
+    assert state.run_query() and state.session.method == DEFAULT_METHOD
+    before = [(r.file, r.match) for r in state.results.rows]
+    assert state.set_method("paper")
+    paper = [(r.file, r.match) for r in state.results.rows]  # inline (a small library): the reference
+    assert state.undo() and state.session.method == DEFAULT_METHOD
+    monkeypatch.setattr(query, "BACKGROUND_QUERY_FRAMES", 0)
+    gate, counted = threading.Event(), state.engine
+    state.engine = lambda *a, **k: gate.wait(60) and counted(*a, **k)
+    assert state.run_query_soon()
+    old_job = state.query_job
+    assert state.set_method("paper") and state.query_job is not old_job  # the old method's query replaced
+    assert state.results.result is None
+    gate.set()
+    assert state.query_job.done.wait(60) and old_job.done.wait(60)
+    state.update(0.0)
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == paper
+    assert state.undo() and state.session.method == DEFAULT_METHOD
+    assert [(r.file, r.match) for r in state.results.rows] == before  # the step holds the state before
+    state.dispatch({"method": "paper"})
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == paper

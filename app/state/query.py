@@ -86,7 +86,7 @@ def set_method(state: BrowserState, method: str) -> bool:
 
 def _switch_method(state: BrowserState, method: str) -> None:
     ss = state.session
-    ran = state.results.result is not None
+    ran = state.results.result is not None or state.query_job is not None
     if not slider_scales(method):  # a scaled slider is no delta: the paper gets its own delta back
         ss.delta = ss.paper_delta or suggest_delta_from_poses(pose_centres(state)) or ss.delta
     else:
@@ -98,7 +98,7 @@ def _switch_method(state: BrowserState, method: str) -> None:
     state.dirty = True
     state.messages.info(f"method: {METHODS[method]}")
     if ran:
-        run(state)
+        run_soon(state)  # on a large library on a thread: the undo step holds the state before it
 
 
 def suggest_delta(state: BrowserState) -> float | None:
@@ -203,13 +203,20 @@ def run(state: BrowserState) -> bool:
 def run_soon(state: BrowserState) -> bool:
     """:func:`run`, on a thread for a library of more than :data:`BACKGROUND_QUERY_FRAMES` frames (the
     result lands through :func:`poll`; the browser goes on drawing meanwhile). True when the query ran
-    or started."""
+    or started. The same query while one runs starts nothing; another one (a method switched meanwhile)
+    takes its place: the one running is left to finish unseen."""
     lib = state.library
     if lib.index is None or lib.index.total_frames <= BACKGROUND_QUERY_FRAMES:
         return run(state)
-    if state.query_job is not None:
-        state.messages.info("a query is still running")
-        return False
+    running = state.query_job
+    if running is not None and not running.done.is_set():
+        try:
+            same = build_query(state) == running.query and lib.index is running.index
+        except USER_ERRORS:
+            same = False
+        if same:
+            state.messages.info("a query is still running")
+            return False
     prepared = _prepare(state)
     if prepared is None:
         return False
@@ -232,6 +239,14 @@ def run_soon(state: BrowserState) -> bool:
     state.query_job = job
     threading.Thread(target=work, name="query", daemon=True).start()
     return True
+
+
+def finish(state: BrowserState, timeout: float = 600.0) -> None:
+    """Wait for a query on a thread and show it now: a script's next action reads its result."""
+    job = state.query_job
+    if job is not None:
+        job.done.wait(timeout)
+        poll(state)
 
 
 def poll(state: BrowserState) -> None:

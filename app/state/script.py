@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from app.state import query
 from app.state.messages import describe
 
 if TYPE_CHECKING:
@@ -57,5 +58,6 @@ def dispatch(state: BrowserState, action: dict) -> None:
         return
     try:
         fn(arg)
+        query.finish(state)  # an action that started a query on a thread (a method switch) lands first
     except Exception as exc:  # noqa: BLE001 - a scripted action fails like a click: a message
         state.messages.error(f"action {name}: {describe(exc)}")
