@@ -607,11 +607,16 @@ def _array_records(index: LibraryIndex) -> dict[str, dict]:
     for name, stored in index._arrays.items():
         if not isinstance(stored, _StoredArray):
             raise MocapError(f"frame array '{name}' is not stored in an index folder", index.path)
-        spec = FRAME_ARRAYS.get(name)
-        records[name] = {"file": stored.path.name, "shape": list(stored.data.shape), "sha256": stored.sha256,
-                         "version": spec.version if spec else None,
-                         "columns": list(spec.columns) if spec else None}
+        records[name] = _array_record(name, stored.path.name, list(stored.data.shape), stored.sha256)
     return records
+
+
+def _array_record(name: str, file: str, shape: list[int], sha256: str) -> dict:
+    """One entry of the manifest's ``arrays``: the file, its shape and checksum, and the spec's version
+    and columns (``frame_arrays.FRAME_ARRAYS``; None for an array no spec names)."""
+    spec = FRAME_ARRAYS.get(name)
+    return {"file": file, "shape": shape, "sha256": sha256, "version": spec.version if spec else None,
+            "columns": list(spec.columns) if spec else None}
 
 
 def _size(path: str) -> int:
@@ -736,10 +741,7 @@ def _write_arrays(out: Path, run: str, arrays: dict, rows: dict, made: list) -> 
         digest: list[str] = []
         _atomic_write(out / file, lambda h, b=blocks, n=name, w=width: digest.append(layout.save_blocks(h, n, b, w)))
         del blocks
-        spec = FRAME_ARRAYS.get(name)
-        written[name] = {"file": file, "shape": [rows[name], width], "sha256": digest[0],
-                         "version": spec.version if spec else None,
-                         "columns": list(spec.columns) if spec else None}
+        written[name] = _array_record(name, file, [rows[name], width], digest[0])
     return written
 
 

@@ -95,21 +95,33 @@ def window_around(motion: np.ndarray, before: np.ndarray, after: np.ndarray,
             np.minimum(j + 1 + np.asarray(after, np.int64), stop))
 
 
-def window_sum(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``(n,)`` or ``(n, k)`` float64: the sum of ``values`` (``(m,)`` or ``(m, k)`` rows) over rows
-    ``lo..hi - 1`` of each of the ``n`` windows (:func:`window_around`), from one prefix sum."""
-    v = np.asarray(values, np.float64)
-    csum = np.zeros((len(v) + 1,) + v.shape[1:])
-    np.cumsum(v, axis=0, out=csum[1:])  # csum[j] = sum(values[:j])
+class PrefixSum:
+    """The prefix sum of ``(m,)`` or ``(m, k)`` values, taken once: :func:`window_sum` (and the trailing
+    sums built on it) of the same rows over any windows read it instead of summing again (a walk
+    query's checks asked each sum three times: ~2.4 ms per sum at 471k rows). ``csum[j]`` =
+    ``sum(values[:j])`` in float64."""
+
+    def __init__(self, values: np.ndarray):
+        v = np.asarray(values, np.float64)
+        self.csum = np.zeros((len(v) + 1,) + v.shape[1:])
+        np.cumsum(v, axis=0, out=self.csum[1:])
+
+
+def window_sum(values: np.ndarray | PrefixSum, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``(n,)`` or ``(n, k)`` float64: the sum of ``values`` (``(m,)`` or ``(m, k)`` rows, or their
+    :class:`PrefixSum`) over rows ``lo..hi - 1`` of each of the ``n`` windows (:func:`window_around`),
+    from one prefix sum."""
+    csum = (values if isinstance(values, PrefixSum) else PrefixSum(values)).csum
     return csum[hi] - csum[lo]
 
 
-def trailing_sum(values: np.ndarray, motion: np.ndarray, span: np.ndarray,
+def trailing_sum(values: np.ndarray | PrefixSum, motion: np.ndarray, span: np.ndarray,
                  back: np.ndarray | None = None, at=None) -> np.ndarray:
     """Sum of ``values`` over the ``span`` rows ending at each row, never reaching into another motion.
 
     Args:
-        values: ``(n,)`` per-row values, motions laid end to end (rows of one motion adjacent).
+        values: ``(n,)`` per-row values, motions laid end to end (rows of one motion adjacent), or
+            their :class:`PrefixSum` (several sums of one column).
         motion: ``(n,)`` motion of each row.
         span: ``(n,)`` int rows to look back per row (``>= 1``), e.g. the query's duration in rows.
         back: :func:`trailing_window`'s ``back`` of ``(motion, span)`` when the caller has it (several
@@ -133,8 +145,8 @@ def trailing_heading_change(turn: np.ndarray, step: np.ndarray, motion: np.ndarr
     return trailing_sum(np.asarray(turn, np.float64) * np.asarray(step, np.float64), motion, span, back, at)
 
 
-def trailing_direction(ahead: np.ndarray, aside: np.ndarray, motion: np.ndarray, span: np.ndarray,
-                       back: np.ndarray | None = None, at=None) -> np.ndarray:
+def trailing_direction(ahead: np.ndarray | PrefixSum, aside: np.ndarray | PrefixSum, motion: np.ndarray,
+                       span: np.ndarray, back: np.ndarray | None = None, at=None) -> np.ndarray:
     """``(n,)`` radians: mean travel direction (:func:`travel_direction`) over the ``span`` rows ending
     at each row (``back``, ``at`` as :func:`trailing_sum`)."""
     if back is None:

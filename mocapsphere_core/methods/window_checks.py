@@ -105,8 +105,8 @@ import numpy as np
 from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
 from ..hand_activity import RAISED_FRACTION, hand_lead, hand_reversals, wrist_paths, wrist_raised
-from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, angle_between, heading_change,
-                           motion_bounds, trailing_direction, trailing_heading_change, trailing_window,
+from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, PrefixSum, angle_between,
+                           heading_change, motion_bounds, trailing_direction, trailing_sum, trailing_window,
                            travel_direction, turns, window_around, window_sum)
 
 CHECK_CONSISTENCY = 0.5
@@ -165,6 +165,19 @@ class CheckRows:
     def step_at(self, at) -> np.ndarray:
         """``step`` of rows ``at`` (None: every row)."""
         return self.step if at is None else self.step[at]
+
+    @cached_property
+    def _sums(self) -> dict[str, PrefixSum]:
+        return {}
+
+    def prefix(self, name: str) -> PrefixSum:
+        """The :class:`..root_checks.PrefixSum` of ``"ahead"``, ``"aside"`` (channel columns) or ``"turn"``
+        (the heading turned per row: turn rad/s x ``step`` s), once for every window of every check."""
+        if name not in self._sums:
+            column = {"ahead": AHEAD, "aside": ASIDE, "turn": TURN}[name]
+            values = np.asarray(self.channels[:, column], np.float64)
+            self._sums[name] = PrefixSum(values * np.asarray(self.step, np.float64) if name == "turn" else values)
+        return self._sums[name]
 
 
 @dataclass(frozen=True)
@@ -251,19 +264,20 @@ class RootChecks(Check):
         """``(angle, mismatch, direction, span, count)`` at rows ``at`` (None: all): the angle between the
         library's travel direction and the query's, the relative heading mismatch (None unless the
         query turns), the trailing window's rows wanted and held. Every sum is taken from one prefix
-        sum over all rows, so a row's values do not depend on which other rows are asked."""
-        channels, motion = rows.channels, rows.motion
+        sum over all rows (kept by ``rows``: :meth:`CheckRows.prefix`), so a row's values do not depend
+        on which other rows are asked."""
+        motion = rows.motion
         span = _rows(self.duration, rows.step_at(at))
         back, count = trailing_window(motion, span, rows.bounds, at)  # one window for every sum below
         if self.direction_over is None:
-            direction = trailing_direction(channels[:, AHEAD], channels[:, ASIDE], motion, span, back, at)
+            direction = trailing_direction(rows.prefix("ahead"), rows.prefix("aside"), motion, span, back, at)
         else:
             lo, hi = self.direction_over.rows(self.duration, rows, at)
-            direction = np.arctan2(window_sum(channels[:, ASIDE], lo, hi), window_sum(channels[:, AHEAD], lo, hi))
+            direction = np.arctan2(window_sum(rows.prefix("aside"), lo, hi), window_sum(rows.prefix("ahead"), lo, hi))
         angle = angle_between(direction, self.direction)
         mismatch = None
-        if self.heading is not None:
-            change = trailing_heading_change(channels[:, TURN], rows.step, motion, span, back, at)
+        if self.heading is not None:  # root_checks.trailing_heading_change, from the kept prefix sum
+            change = trailing_sum(rows.prefix("turn"), motion, span, back, at)
             mismatch = np.abs(change - self.heading) / max(abs(self.heading), HEADING_UNIT)
         return angle, mismatch, direction, span, count
 
@@ -278,7 +292,7 @@ class RootChecks(Check):
         a query that keeps its heading, it is not on the same side of straight ahead), its context
         turns where the query's does not, or it runs where the query does not (or the other way)."""
         angle, mismatch, direction, span, count = self._measures(rows, at)
-        channels, motion = rows.channels, rows.motion
+        motion = rows.motion
         off = angle > DIRECTION_TOLERANCE
         if mismatch is not None:
             off |= mismatch > HEADING_TOLERANCE
@@ -286,8 +300,7 @@ class RootChecks(Check):
             off |= (angle_between(direction, 0.0) < STRAIGHT_AHEAD) != (abs(self.direction) < STRAIGHT_AHEAD)
         if self.straight is not None:
             lo, hi = self.straight.rows(self.duration, rows, at)
-            turn = np.asarray(channels[:, TURN], np.float64) * np.asarray(rows.step, np.float64)
-            off |= np.abs(window_sum(turn, lo, hi)) >= TURN_MIN
+            off |= np.abs(window_sum(rows.prefix("turn"), lo, hi)) >= TURN_MIN
         if self.runs is not None:
             # Over a full window even at a motion's start (a share of 3 rows is noise): the rows the
             # trailing window lacks are taken after the row instead.
