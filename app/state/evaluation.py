@@ -4,12 +4,11 @@ shared message log; the caller passes the query clip (testable alone: tests/test
 
 from __future__ import annotations
 
-import queue
-import threading
 from typing import Any, Callable
 
 import numpy as np
 
+from app.state.background import Task
 from app.state.library import Library
 from app.state.messages import MessageLog, describe
 from app.state.results import Results
@@ -43,8 +42,8 @@ class Evaluation:
         self.messages = messages
         self._pr_curve: dict[str, np.ndarray] | None = None
         self._generation = 0  # bumped by every pr_curve assignment; a background sweep carries its own
-        self._finished: queue.Queue[tuple[int, Any, str | None]] = queue.Queue()
-        self._thread: threading.Thread | None = None
+        self._task: Task | None = None  # the background sweep of generation _task_generation
+        self._task_generation = 0
         self.sweeping = False
 
     @property
@@ -71,41 +70,33 @@ class Evaluation:
         return {self.library.entry_path(r.entry) for r in rows if r.entry >= 0}
 
     def _sweep_in_background(self, twin: Callable[[], Any], labels: dict, label: str, deltas) -> None:
-        generation = self._generation
+        def work() -> dict[str, np.ndarray]:
+            rows = ev.sweep_delta(twin(), labels, label, deltas)
+            return {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
+
         self.sweeping = True
-
-        def work() -> None:
-            try:
-                rows = ev.sweep_delta(twin(), labels, label, deltas)
-                curve = {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
-                self._finished.put((generation, curve, None))
-            except Exception as exc:  # noqa: BLE001 - a method's sweep bug is a warning, the results stay
-                self._finished.put((generation, None, describe(exc)))
-
-        self._thread = threading.Thread(target=work, name="pr-sweep", daemon=True)
-        self._thread.start()
+        self._task, self._task_generation = Task(work, name="pr-sweep"), self._generation
 
     def poll(self) -> None:
         """Take a finished background sweep (once per frame): its curve if it is still the result
         shown's, else nothing."""
-        while True:
-            try:
-                generation, curve, error = self._finished.get_nowait()
-            except queue.Empty:
-                return
-            if generation != self._generation:
-                continue  # the query, its poses or the method changed while it ran
-            self.sweeping = False
-            if error is not None:
-                self.messages.warn(f"delta sweep: {error}")
-            else:
-                self._pr_curve = curve
+        task = self._task
+        if task is None or not task.done.is_set():
+            return
+        self._task = None
+        if self._task_generation != self._generation:
+            return  # the query, its poses or the method changed while it ran
+        self.sweeping = False
+        if task.error is not None:  # a method's sweep bug is a warning, the results stay
+            self.messages.warn(f"delta sweep: {describe(task.error)}")
+        else:
+            self._pr_curve = task.value
 
     def wait(self, timeout: float) -> None:
         """Wait up to ``timeout`` seconds for a background sweep, then :meth:`poll` (an action that reads
         the curve, Suggest delta, gets the same answer however soon it is asked)."""
-        if self._thread is not None and self._thread.is_alive():
-            self._thread.join(timeout)
+        if self._task is not None:
+            self._task.wait(timeout)
         self.poll()
 
     def scores(self, query_entry: int | None) -> tuple[float, float, float] | None:

@@ -12,13 +12,12 @@ fixes every threshold: the slider is then that delta.
 
 from __future__ import annotations
 
-import threading
 import time
-from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Callable
 
 from app.state.keyposes import pose_centres, query_features
 from app.state.messages import USER_ERRORS, describe
+from app.state.background import Task
 from app.state.evaluation import BACKGROUND_SWEEP_FRAMES
 from app.state.session import slider_scales
 from app.state.suggestions import best_f1_delta, suggest_delta_from_poses
@@ -155,18 +154,23 @@ def build_query(state: BrowserState) -> Query:
                  method=ss.method, frame_range=state.query_frame_range(), radius_scale=scale)
 
 
-@dataclass
-class QueryJob:
+class QueryJob(Task):
     """A query computing on a thread (:func:`run_soon`): what it was started with, and once ``done``
-    is set its ``result`` or ``error`` and how long it took."""
+    is set its ``value`` (the result) or ``error`` and how long the engine took (``ms``)."""
 
-    query: Query
-    index: Any
-    features: Any
-    done: threading.Event = field(default_factory=threading.Event)
-    result: Any = None
-    error: BaseException | None = None
-    ms: float = 0.0
+    def __init__(self, query: Query, index: Any, features: Any, engine: Callable[..., Any]):
+        self.query, self.index, self.features, self.ms = query, index, features, 0.0
+        super().__init__(lambda: self._compute(engine), name="query")
+
+    def _compute(self, engine: Callable[..., Any]) -> Any:
+        t0 = time.perf_counter()
+        result = engine(self.index, self.query, clip_features=self.features)
+        self.ms = (time.perf_counter() - t0) * 1000  # what "query ran in" says, as for an inline run
+        # The matches at the delta the panel will show: the verified method's time-warped check of
+        # every retrieved motion (kept by the result) runs here too, not on the UI thread as it lands
+        # (at 4.1M frames a walk's 1,728 matches took 260-370 ms there).
+        result.at_delta(float(result.delta))
+        return result
 
 
 def _prepare(state: BrowserState) -> tuple[Query, Any] | None:
@@ -220,24 +224,7 @@ def run_soon(state: BrowserState) -> bool:
     prepared = _prepare(state)
     if prepared is None:
         return False
-    job = QueryJob(prepared[0], lib.index, prepared[1])
-    engine = state.engine
-
-    def work() -> None:
-        t0 = time.perf_counter()
-        try:
-            job.result = engine(job.index, job.query, clip_features=job.features)
-            job.ms = (time.perf_counter() - t0) * 1000  # what "query ran in" says, as for an inline run
-            # The matches at the delta the panel will show: the verified method's time-warped check of
-            # every retrieved motion (kept by the result) runs here too, not on the UI thread as it lands
-            # (at 4.1M frames a walk's 1,728 matches took 260-370 ms there).
-            job.result.at_delta(float(job.result.delta))
-        except Exception as exc:  # noqa: BLE001 - reported by poll, on the UI thread
-            job.error = exc
-        job.done.set()
-
-    state.query_job = job
-    threading.Thread(target=work, name="query", daemon=True).start()
+    state.query_job = QueryJob(prepared[0], lib.index, prepared[1], state.engine)
     return True
 
 
@@ -267,7 +254,7 @@ def poll(state: BrowserState) -> None:
     if current != job.query or state.library.index is not job.index:
         state.messages.info("the query changed while it ran; its result was dropped (run it again)")
         return
-    _show(state, job.query, job.features, job.index, job.result, job.ms)
+    _show(state, job.query, job.features, job.index, job.value, job.ms)
 
 
 def _show(state: BrowserState, q: Query, features, index, result, ms: float) -> None:
