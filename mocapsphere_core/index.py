@@ -576,13 +576,11 @@ def _companion(path, settings: dict, seen: dict | None = None) -> dict | None:
     key = (str(asf.resolve()), info.st_size, info.st_mtime_ns)
     if seen is not None and key in seen:
         return seen[key]
-    record = {"path": key[0], "size": key[1], "mtime_ns": key[2], "sha1": _sha1_file(asf) or "0" * 40}
+    record = {"path": key[0], "size": key[1], "mtime_ns": key[2], "sha1": file_identity.sha1_file(asf) or "0" * 40}
     if seen is not None:
         seen[key] = record
     return record
 
-
-_sha1_file = file_identity.sha1_file
 
 def _content(entry: IndexEntry) -> IndexEntry:
     """``entry`` without the fields that only record its file's status (:mod:`.file_identity`):

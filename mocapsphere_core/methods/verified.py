@@ -165,8 +165,8 @@ def _best_with_penalty(dtw: np.ndarray, starts: np.ndarray, checks, rows) -> tup
     bounds its verified cost from above (``U`` = that row's DTW cost + its penalty), so only rows whose
     DTW cost alone is at most ``U`` can hold the lowest sum. Exactly the result of penalising every
     row (a row's penalty does not depend on which rows are asked). Measured on a 4M-frame library's walk
-    queries (471k and 435k rows): 28.3 -> 19.7 ms and 26.9 -> 17.4 ms; what is left is the prefix
-    sums over every row, which each window needs."""
+    queries (471k and 435k rows): 28.3 -> 19.7 ms and 26.9 -> 17.4 ms; the prefix sums over every
+    row that each window needs are taken once for all three askings (``CheckRows.prefix``)."""
     def penalised(at: np.ndarray) -> np.ndarray | None:  # dtw[at] plus each check's penalty, in turn
         cost = None
         for check in checks:
