@@ -224,6 +224,13 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
 #: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block's columns
 #: and its (centres, block) product stay in the L2 cache (measured best of 2048-32768 at 4M frames).
 MIN_BLOCK_ROWS = 8192
+#: Rows per span of :func:`pose_minimum`'s elementwise passes (its BLAS products still run on
+#: ``block_rows`` sub-blocks, so their rounding, and every output bit, is that of ``block_rows``):
+#: numpy's per-call cost on (poses, 8192) blocks was most of the kernel. Measured at 4M frames, 4
+#: poses, two threads, same process: 8192-row passes 160 ms, 32768-row 87 ms (docs/scale.md, eighth
+#: pass). Capped by SPAN_ENTRIES so that a query with many centres keeps its buffers to a few MiB.
+SPAN_ROWS = 32768
+SPAN_ENTRIES = 1 << 20
 
 
 def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
@@ -347,17 +354,19 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
     best = np.empty(n, dtype=np.int16)
     value = np.empty(n, dtype=np.float32)
     extra_w = [np.asarray(w, np.float32)[:, None] for _, w in extra]  # (e_i, 1)
+    # Elementwise passes over spans of whole product blocks (see SPAN_ROWS).
+    span = max(block_rows, min(SPAN_ROWS, SPAN_ENTRIES // max(1, rows_total)) // block_rows * block_rows)
 
     def work(lo: int, hi: int) -> None:
-        sources = [_Columns(features, block_rows)] + [_Columns(x, block_rows) for x, _ in extra]
-        squares = [np.empty((e, block_rows), np.float32) for e in widths] if feature_sq is not None else []
-        part = np.empty((rows_total, block_rows), dtype=np.float32)
+        sources = [_Columns(features, span)] + [_Columns(x, span) for x, _ in extra]
+        squares = [np.empty((e, span), np.float32) for e in widths] if feature_sq is not None else []
+        part = np.empty((rows_total, span), dtype=np.float32)
         # None without extra sources, when it is never read
-        spare = cast(np.ndarray, np.empty((rows_total, block_rows), dtype=np.float32) if extra else None)
-        own = np.empty((p, block_rows), dtype=np.float32)
-        flags = np.empty((max(p - 1, 1), block_rows), dtype=bool)
-        for a in range(lo, hi, block_rows):  # loop over blocks, not frames
-            b = min(a + block_rows, hi) - a
+        spare = cast(np.ndarray, np.empty((rows_total, span), dtype=np.float32) if extra else None)
+        own = np.empty((p, span), dtype=np.float32)
+        flags = np.empty((max(p - 1, 1), span), dtype=bool)
+        for a in range(lo, hi, span):  # loop over spans, not frames
+            b = min(a + span, hi) - a
             if row_sq is not None:
                 sq = row_sq[a:a + b]
             elif feature_sq is not None:
@@ -372,10 +381,12 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
             prod = part[:, :b]
             for i, (src, operand) in enumerate(zip(sources, operands)):
                 target = prod if i == 0 else spare[:, :b]
-                if rows_total == 1:  # one centre: BLAS takes a vector product, whose rounding
-                    np.matmul(src.row_block(a, b), operand[0], out=target[0])  # follows the rows
-                else:
-                    np.matmul(operand, src.block(a, b), out=target)  # (M, b) = -2 c.a
+                for s in range(0, b, block_rows):  # loop over BLAS blocks within the span
+                    c = min(s + block_rows, b) - s
+                    if rows_total == 1:  # one centre: BLAS takes a vector product, whose rounding
+                        np.matmul(src.row_block(a + s, c), operand[0], out=target[0, s:s + c])  # follows the rows
+                    else:
+                        np.matmul(operand, src.block(a + s, c), out=target[:, s:s + c])  # (M, c) = -2 c.a
                 if i:
                     prod += target
             prod += csq
@@ -409,9 +420,9 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
                 np.sum(above, axis=0, dtype=np.int16, out=pose)
                 pose += 1
 
-    def work_one_blas_thread(span) -> None:
+    def work_one_blas_thread(rows: tuple[int, int]) -> None:
         with blas.one_thread():
-            work(*span)
+            work(*rows)
 
     threads = min(os.cpu_count() or 1, n // THREAD_ROWS)
     if threads <= 1:

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial.distance import cdist
 
+from mocapsphere_core import cover
 from mocapsphere_core.cover import cover_labels, nearest_pose, nearest_pose_distances
 from mocapsphere_core.errors import MocapError
 
@@ -70,3 +71,33 @@ def test_zero_negatives_is_maximum_with_zero():
     got = zero_negatives(x.copy())
     np.testing.assert_array_equal(got, want)  # NaN where NaN
     assert not np.signbit(got[:6]).any()  # -0.0 comes out +0.0, as from np.maximum
+
+
+@pytest.mark.parametrize("counts", [(1, 1, 1), (2, 2, 1), (1, 5, 1, 1, 1)])  # padded, padded, per-pose rows
+@pytest.mark.parametrize("tables", ["none", "row_sq", "feature_sq"])
+def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
+    """The elementwise passes run over spans of several BLAS blocks (cover.SPAN_ROWS); every output bit
+    must be that of one pass per block (SPAN_ROWS = block_rows), across spans, a ragged last span and
+    the thread split."""
+    rng = np.random.default_rng(len(counts))
+    n = 70_001  # 3 spans of 32768 rows at most, the last ragged; 2 threads at THREAD_ROWS = 20000
+    feats = np.asfortranarray(rng.normal(size=(n, 24)).astype(np.float32))
+    ch = np.asfortranarray(rng.normal(size=(n, 4)).astype(np.float32))
+    w = np.float32([1.0, 6.0, 6.0, 0.5])
+    centres = [rng.normal(size=(c, 28)).astype(np.float32) for c in counts]
+    kwargs = {"scales": np.linspace(0.8, 1.4, len(counts)).astype(np.float32), "extra": ((ch, w),),
+              "valid": rng.random(n) > 0.01, "block_rows": 512}
+    if tables == "row_sq":
+        kwargs["row_sq"] = cover.row_norms_sq(feats) + cover.row_norms_sq(ch * w[None, :])
+    elif tables == "feature_sq":
+        kwargs["feature_sq"] = cover.row_norms_sq(feats)
+    monkeypatch.setattr(cover, "THREAD_ROWS", 20_000)
+    got = cover.pose_minimum(feats, centres, **kwargs)
+    monkeypatch.setattr(cover, "SPAN_ROWS", 512)  # one elementwise pass per product block
+    want = cover.pose_minimum(feats, centres, **kwargs)
+    assert all(np.array_equal(a, b) for a, b in zip(want, got))
+    assert np.isinf(got[1][~kwargs["valid"]]).all() and np.isfinite(got[1][kwargs["valid"]]).all()
+    # a span never holds more than SPAN_ENTRIES product entries: the cap still gives whole blocks
+    monkeypatch.setattr(cover, "SPAN_ROWS", 32768)
+    monkeypatch.setattr(cover, "SPAN_ENTRIES", 3000)
+    assert all(np.array_equal(a, b) for a, b in zip(want, cover.pose_minimum(feats, centres, **kwargs)))
