@@ -48,6 +48,21 @@ def browser(cache):
     host.close()
 
 
+@pytest.fixture
+def queried(browser, tmp_path):
+    """The browser with a query result: the one the first test builds by hand (07_01, frames 1-140, four
+    poses), loaded from a query file when that test did not run first (``-k``, a different order)."""
+    state = browser.state
+    if state.results.result is None:
+        q = tmp_path / "walk.json"
+        q.write_text(json.dumps({"clip": "bvh/07_01.bvh", "key_poses": [[26], [68], [88], [129]],
+                                 "frame_range": [1, 140]}))
+        assert state.load_query(q)
+        browser.frame()
+    assert state.results.result is not None and state.results.rows
+    return browser
+
+
 def _frame_x(host, frame):
     x, y, w, h = host.ui.hits["timeline"]
     n = host.state.playback.clock.frames - 1
@@ -165,8 +180,8 @@ def _assert_matches_cli(state, q, cli=None):
     assert len(shown) > 0
 
 
-def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
-    host, state = browser, browser.state
+def test_paper_method_from_the_combo_matches_cli(queried, tmp_path):
+    host, state = queried, queried.state
     assert state.session.method == DEFAULT_METHOD and state.results.result is not None
     scale = state.session.radius_scale
     host.frame()
@@ -191,8 +206,8 @@ def test_paper_method_from_the_combo_matches_cli(browser, tmp_path):
     _assert_matches_cli(state, q)
 
 
-def test_grid_plays_results_on_one_clock(browser):
-    host, state = browser, browser.state
+def test_grid_plays_results_on_one_clock(queried):
+    host, state = queried, queried.state
     assert state.results.rows
     host.ui.view_mode = "grid"
     for _ in range(30):  # let the loader thread fill the tiles
@@ -211,10 +226,10 @@ def test_grid_plays_results_on_one_clock(browser):
     assert state.results.grid_clock.time == pytest.approx(t0 + 0.1)
 
 
-def test_keyboard_play_step_and_errors_never_crash(browser, tmp_path):
+def test_keyboard_play_step_and_errors_never_crash(queried, tmp_path):
     from imgui_bundle import imgui
 
-    host, state = browser, browser.state
+    host, state = queried, queried.state
     state.playback.clock.playing = False
     f = state.playback.clock.frame
     host.key(imgui.Key.right_arrow)
@@ -237,8 +252,8 @@ def test_keyboard_play_step_and_errors_never_crash(browser, tmp_path):
     assert "not a readable folder" in state.messages[-1].text
 
 
-def test_contact_sheet_screenshot_and_exports_from_the_ui(browser, tmp_path):
-    host, state = browser, browser.state
+def test_contact_sheet_screenshot_and_exports_from_the_ui(queried, tmp_path):
+    host, state = queried, queried.state
     assert state.results.rows
     host.ui.request_contact_sheet = str(tmp_path / "sheet.png")
     host.ui.request_screenshot = str(tmp_path / "shot.png")
