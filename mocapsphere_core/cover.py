@@ -226,10 +226,12 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
 MIN_BLOCK_ROWS = 8192
 #: Rows per span of :func:`pose_minimum`'s elementwise passes (its BLAS products still run on
 #: ``block_rows`` sub-blocks, so their rounding, and every output bit, is that of ``block_rows``):
-#: numpy's per-call cost on (poses, 8192) blocks was most of the kernel. Measured at 4M frames, 4
-#: poses, two threads, same process: 8192-row passes 160 ms, 32768-row 87 ms (docs/scale.md, eighth
-#: pass). Capped by SPAN_ENTRIES so that a query with many centres keeps its buffers to a few MiB.
-SPAN_ROWS = 32768
+#: numpy's per-call cost on (poses, 8192) blocks was most of the kernel. Measured at 4M frames, two
+#: threads, one process, spans interleaved (7 runs, median; 4 poses / 4 poses x 2 centres): 8192 rows
+#: 160 / 155 ms, 16384 129 / 135, 32768 100 / 118, 65536 86 / 110, 131072 92 / 110 (docs/scale.md,
+#: eighth pass). SPAN_ENTRIES caps a span's (centres, rows) buffers (4 MiB each) for queries with many
+#: centres.
+SPAN_ROWS = 65536
 SPAN_ENTRIES = 1 << 20
 
 
