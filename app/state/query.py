@@ -128,7 +128,10 @@ def _reset_radii(state: BrowserState) -> float | None:
     fixed, ss.robust_delta, ss.radius_scale = ss.robust_delta, None, 1.0
     state.dirty = True
     if fixed is not None and state.results.result is not None:  # the result has uniform radii: run again
-        run(state)
+        run_soon(state)
+        if state.query_job is not None:  # a large library: the radii come with the result
+            state.messages.info("automatic radii: the query runs again with them")
+            return None
     elif ss.auto_delta:
         set_delta(state, ss.auto_delta)
     else:
