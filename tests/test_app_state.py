@@ -157,13 +157,17 @@ def test_suggest_poses_and_delta(state):
 def test_save_load_export_and_autosave(state, tmp_path):
     walk_query(state)
     state.run_query()
-    n = len(state.results.rows)
+    n, rows = len(state.results.rows), [(r.file, r.match, r.segment) for r in state.results.rows]
     assert n > 0 and state.save_query(tmp_path / "q.json")
+    assert "frame_range" not in json.loads((tmp_path / "q.json").read_text())  # no range was selected
     state.autosave()
     assert json.loads(state.autosave_path.read_text())["key_poses"] == [[f] for f in WALK_POSES]
     state.clear_poses()
     assert state.load_query(tmp_path / "q.json")
-    assert [kp.frames for kp in state.session.key_poses] == [[f] for f in WALK_POSES] and len(state.results.rows) == n
+    assert [kp.frames for kp in state.session.key_poses] == [[f] for f in WALK_POSES]
+    # the query the file holds, as `mocapsphere query` runs it: no frame range made up around the poses
+    assert state.build_query().frame_range is None
+    assert [(r.file, r.match, r.segment) for r in state.results.rows] == rows
     assert state.export_results(tmp_path / "r.csv") and state.export_results(tmp_path / "r.json")
     assert (tmp_path / "r.csv").read_text().count("\n") == n + 1
     assert len(json.loads((tmp_path / "r.json").read_text())["results"]) == n
@@ -431,6 +435,49 @@ def test_a_large_librarys_query_runs_on_a_thread_and_lands_through_update(state,
     assert state.query_job.done.wait(60)
     state.update(0.0)
     assert state.results.result is None and "dropped" in state.messages[-1].text
+
+
+def test_a_loaded_query_file_and_automatic_radii_run_on_a_thread_on_a_large_library(state, monkeypatch, tmp_path):
+    """Loading a query file runs it like Enter (on a thread above ``BACKGROUND_QUERY_FRAMES``), and so
+    does going back to the automatic radii from a file's fixed delta: both land through ``update`` with
+    the rows an inline run gives, and a script's next action waits for them."""
+    import threading
+
+    from app.state import query
+
+    walk_query(state)
+    assert state.run_query() and state.save_query(tmp_path / "q.json")
+    inline = [(r.file, r.match) for r in state.results.rows]
+    fixed = json.loads((tmp_path / "q.json").read_text())
+    fixed.pop("radius_scale", None)
+    fixed["delta"] = 0.9  # a fixed threshold under the scaling method
+    (tmp_path / "fixed.json").write_text(json.dumps(fixed))
+    monkeypatch.setattr(query, "BACKGROUND_QUERY_FRAMES", 0)
+    gate, counted = threading.Event(), state.engine
+    state.engine = lambda *a, **k: gate.wait(60) and counted(*a, **k)
+    state.results.clear()
+    assert state.load_query(tmp_path / "q.json") and state.query_job is not None  # returned, engine blocked
+    assert state.results.result is None
+    gate.set()
+    assert state.query_job.done.wait(60)
+    state.update(0.0)
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == inline
+    assert state.load_query(tmp_path / "fixed.json")
+    assert state.query_job.done.wait(60)
+    state.update(0.0)
+    assert state.session.robust_delta == 0.9 and state.results.result is not None
+    gate.clear()
+    assert state.suggest_delta() is None and state.query_job is not None  # back to the automatic radii
+    assert "runs again" in state.messages[-1].text and state.session.robust_delta is None
+    gate.set()
+    assert state.query_job.done.wait(60)
+    state.update(0.0)
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == inline
+    assert state.session.delta == pytest.approx(state.session.auto_delta)
+    gate.clear()
+    threading.Timer(0.2, gate.set).start()
+    state.dispatch({"load_query": str(tmp_path / "q.json")})  # a script's next action reads the result
+    assert state.query_job is None and [(r.file, r.match) for r in state.results.rows] == inline
 
 
 def test_a_host_waiting_to_end_waits_for_a_background_query(state, monkeypatch):

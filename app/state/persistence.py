@@ -87,8 +87,8 @@ def apply_query(state: BrowserState, d: dict, *, run: bool, source: str) -> bool
         if not state.select(e):
             return False
         _set_query(state, e, q)
-    if run:
-        state.run_query()
+    if run:  # on a thread for a large library, like Enter (query.run_soon); a script waits for it
+        state.run_query_soon()
     return True
 
 
@@ -111,11 +111,12 @@ def _set_query(state: BrowserState, e: int, q: Query) -> None:
         ss.delta = delta
     allf = [f for p in q.key_poses for f in p]
     clock = state.playback.clock
-    if q.frame_range is not None:  # the saved range, exactly
+    # The saved range exactly; none when the file has none: the selection is the query's frame range
+    # (clips.query_frame_range), so a range made up here would run another query than the CLI on the file.
+    if q.frame_range is not None:
         state.set_selection(*q.frame_range)
-    elif allf:
-        pad = 10
-        state.set_selection(max(0, min(allf) - pad), min(clock.frames - 1, max(allf) + pad))
+    else:
+        state.set_selection(None)
     if allf:
         clock.seek(allf[0])
     state.results.clear()
