@@ -496,6 +496,8 @@ def main(argv=None) -> int:
               ("peak memory, query process RSS (both methods)", big["query_rss"], TARGETS["memory_mib"], "MiB")]
     for name, value, limit, unit in checks:
         verdict = "MET" if value < limit else f"MISSED by {value / limit:.2f}x"
+        if args.reuse_index and name.startswith("build"):  # an incremental run over a kept index
+            verdict = "not a build (--reuse-index: an index run over the kept index); no verdict"
         print(f"- {big['frames']:,} frames, {name}: {value:.1f} {unit} (target < {limit:.0f} {unit}) {verdict}")
 
     if not args.no_crossover:
