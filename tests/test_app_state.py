@@ -353,25 +353,30 @@ def test_a_host_waiting_to_end_blocks_on_the_loads_not_on_frames(monkeypatch):
     release.set()
 
 
-def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(state, monkeypatch):
+@pytest.mark.parametrize("method", ["paper", DEFAULT_METHOD])
+def test_a_large_librarys_delta_sweep_runs_in_the_background_on_its_own_result(state, monkeypatch, method):
     """Above ``BACKGROUND_SWEEP_FRAMES`` the precision-recall sweep leaves the UI thread: it runs on a
-    second result of the same query (the engine is called again), lands through ``poll`` with the curve
-    the inline sweep gives, and is discarded when the curve is reset meanwhile (a new query, an edit)."""
+    second result of the same query (``CoverResult.twin``: the same per-row arrays, its own per-delta
+    caches; the query does not run again), lands through ``poll`` with the curve the inline sweep
+    gives, and is discarded when the curve is reset meanwhile (a new query, an edit)."""
     from app.state import evaluation
 
-    assert state.set_method("paper")
+    assert state.set_method(method) or method == DEFAULT_METHOD
     walk_query(state)
     assert state.run_query() and state.calls["query"] == 1
     inline = {k: v.copy() for k, v in state.evaluation.pr_curve.items()}
     monkeypatch.setattr(evaluation, "BACKGROUND_SWEEP_FRAMES", 0)
     assert state.run_query()
     assert state.evaluation.pr_curve is None and state.evaluation.sweeping  # not before a poll
+    shown = state.results.result
     state.evaluation.wait(60)
-    assert state.calls["query"] == 3  # the shown result, and the sweep's own
+    assert state.calls["query"] == 2  # the shown result only: the sweep thresholds its twin
+    assert state.results.result is shown and shown._found[0] == state.session.delta  # its caches untouched
     assert not state.evaluation.sweeping and set(state.evaluation.pr_curve) == set(inline)
     for k in inline:
         np.testing.assert_array_equal(state.evaluation.pr_curve[k], inline[k])
-    assert state.suggest_delta() == best_f1_delta(inline)  # Suggest delta waits for a running sweep
+    if method == "paper":  # (the default's Suggest goes back to its automatic radii)
+        assert state.suggest_delta() == best_f1_delta(inline)  # Suggest delta waits for a running sweep
     state.run_query()
     state.set_delta(state.session.delta * 1.1)  # an undo step recorded while the sweep runs
     state.evaluation.wait(60)

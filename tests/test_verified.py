@@ -200,6 +200,31 @@ def test_slider_scale_equals_radius_scale_and_is_recorded(wave_library):
     assert again.scale_of() == pytest.approx(1.5)
 
 
+@pytest.mark.parametrize("method", ["paper", "robust", "verified"])
+def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, method):
+    """``CoverResult.twin``: the same per-row arrays (not copied), its own per-delta caches and (verified)
+    its own copy of the costs found so far: thresholding it at other deltas leaves the result as it was,
+    and both answer every delta alike."""
+    index = wave_library
+    q, feats = loo_query(index, 0, method)
+    result = run_query(index, q, clip_features=feats)
+    shown = result.to_json()
+    verified = result.verified.copy() if method == "verified" else None
+    twin = result.twin()
+    assert type(twin) is type(result) and twin.frame_values() is result.frame_values()
+    for scale in (0.5, 4.0, 1.3):
+        assert twin.to_json(scale * result.delta) == result.twin().to_json(scale * result.delta)
+    assert result._found[0] == result.delta and result.to_json() == shown  # its caches untouched
+    if method == "verified":
+        assert twin.verified is not result.verified and np.array_equal(result.verified, verified, equal_nan=True)
+        twin._verify(np.arange(len(index.entries)))  # every motion, as a wide sweep delta would
+        assert not np.isnan(twin.verified).any() and np.array_equal(result.verified, verified, equal_nan=True)
+        known = ~np.isnan(verified)
+        assert np.array_equal(twin.verified[known], verified[known])  # what it was given
+    for scale in (0.5, 4.0):
+        assert twin.to_json(scale * result.delta) == result.to_json(scale * result.delta)
+
+
 def test_verified_is_the_default_and_paper_and_robust_stay():
     assert DEFAULT_METHOD == "verified"
     for name in ("paper", "robust", "verified"):

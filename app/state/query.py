@@ -270,8 +270,12 @@ def _show(state: BrowserState, q: Query, features, index, result, ms: float) -> 
         if q.delta is None:
             ss.auto_delta = float(result.auto_delta)
     res.show(result, ss.delta, ss.method)
-    engine = state.engine
-    state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: engine(index, q, clip_features=features))
+    if hasattr(result, "twin"):  # the sweep's own result over the same per-row arrays (no second query),
+        twin = result.twin()  # taken here: the UI thread is the one that writes this result's caches
+        state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: twin)
+    else:
+        engine = state.engine
+        state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: engine(index, q, clip_features=features))
     if res.rows:
         res.view_mode = "grid"  # show what was found, side by side
     at = (f"radius x{ss.threshold_value():.2f} (mean radius {ss.delta:.3f})"

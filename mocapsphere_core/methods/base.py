@@ -9,6 +9,7 @@ JSON the CLI prints. A subclass provides the per-delta covered rows and their cl
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
@@ -215,6 +216,15 @@ class CoverResult:
         # (delta, its _Pass / its _search answer) for the last delta; (None, None) before the first
         self._pass_cache: tuple[float | None, Any] = (None, None)
         self._found: tuple[float | None, Any] = (None, None)
+
+    def twin(self) -> CoverResult:
+        """Another result of the same query over the same per-row arrays (shared, never written after
+        the query), with its own per-delta caches: what a second thread thresholds while this one is
+        in use (the app's background delta sweep), without running the query again. Take it on the
+        thread that uses this result: a subclass copies what it has computed so far."""
+        other = copy.copy(self)
+        other._pass_cache, other._found = (None, None), (None, None)
+        return other
 
     # -- what a method provides ---------------------------------------------------------------
 

@@ -56,6 +56,8 @@ does not depend on the slider and is computed once per motion, the first time it
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
@@ -214,6 +216,13 @@ class VerifiedResult(RobustResult):
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
         self._patterns: tuple | None = None
+
+    def twin(self) -> VerifiedResult:
+        """:meth:`CoverResult.twin`, with copies of the verified costs and checks found so far (they
+        are written as deltas retrieve new motions)."""
+        other = cast(VerifiedResult, super().twin())
+        other.verified, other.off_course = self.verified.copy(), self.off_course.copy()
+        return other
 
     def patterns(self):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
