@@ -95,8 +95,8 @@ def main(argv=None) -> int:
         state.open_library(folder, options=options)
         if args.script:
             actions.insert(0, {"wait_index": None})
-    if args.query:
-        actions += [{"wait_index": None}, {"load_query": args.query}]
+    if args.query:  # before the script's own actions, which may read its result (an export, a screenshot)
+        actions[:0] = [{"wait_index": None}, {"load_query": args.query}]
     script = Script(actions) if actions else None
     frames = args.frames if args.frames is not None else (30 if (args.screenshot or args.script) else None)
     if args.headless:
