@@ -109,18 +109,21 @@ def test_a_query_file_given_with_a_script_runs_before_it_and_answers_like_the_cl
     out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "sample", "--copy", str(lib)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
-    q = syn.write_file(lib / "walk.json", json.dumps({"clip": "walk_02_01.bvh.gz", "key_poses": [[141], [173], [206], [238]]}))
-    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "index", str(lib), "--out", str(tmp_path / "idx"),
-                          "--quiet"], capture_output=True, text=True, timeout=300)
+    q = syn.write_file(lib / "walk.json", json.dumps({"clip": "walk_02_01.bvh.gz",
+                                                      "key_poses": [[141], [173], [206], [238]]}))
+    cli_cmd = [sys.executable, "-m", "mocapsphere_core.cli"]
+    out = subprocess.run(cli_cmd + ["index", str(lib), "--out", str(tmp_path / "idx"), "--quiet"],
+                         capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
-    out = subprocess.run([sys.executable, "-m", "mocapsphere_core.cli", "query", str(tmp_path / "idx"), str(q), "--json"],
+    out = subprocess.run(cli_cmd + ["query", str(tmp_path / "idx"), str(q), "--json"],
                          capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr
     cli = [(r["file"], r["match"], r["segments"]) for r in json.loads(out.stdout)["results"]]
     script = syn.write_file(tmp_path / "s.json", json.dumps([{"export": str(tmp_path / "r.json")}]))
     env = {**__import__("os").environ, "MOCAPSPHERE_CACHE": str(tmp_cache)}
-    out = subprocess.run([sys.executable, "-m", "app", str(lib), "--headless", "--query", str(q), "--script", str(script),
-                          "--frames", "1", "--no-restore"], capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
+    out = subprocess.run([sys.executable, "-m", "app", str(lib), "--headless", "--query", str(q), "--script",
+                          str(script), "--frames", "1", "--no-restore"],
+                         capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     app = [(r["file"], r["match"], r["segments"]) for r in json.loads((tmp_path / "r.json").read_text())["results"]]
     assert app == cli and len(app) >= 3
