@@ -163,7 +163,7 @@ def cmd_loo(args) -> int:
     print(f"\n{len(records)} leave-one-out queries in {time.perf_counter() - start:.1f} s "
           f"(classes with >= 3 files; F1 over files at each method's automatic threshold, and at the paper's "
           f"best delta; AP = average precision of the ranking of every file: matches in rank order, then the "
-          f"rest by their closest frame)")
+          f"rest by each method's threshold-free closeness to the query: its file_values)")
     if args.json:
         write_output(args.json, json.dumps(records, indent=1) + "\n", "leave-one-out JSON")
     return 0

@@ -229,7 +229,7 @@ def average_precision(ranking, relevant) -> float:
 
     Args:
         ranking: ``(motions,)`` entry numbers, best first (``CoverResult.ranking``: the method's
-            matches in rank order, then the files it does not retrieve by their closest frame, so
+            matches in rank order, then the files it does not retrieve by its ``file_values``, so
             no threshold decides where a relevant file lands).
         relevant: ``(motions,)`` bool per entry.
     """

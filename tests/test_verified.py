@@ -225,6 +225,23 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
         assert twin.to_json(scale * result.delta) == result.to_json(scale * result.delta)
 
 
+def test_files_not_retrieved_rank_by_their_mean_closeness_to_every_key_pose(wave_library):
+    """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the mean over key poses of its
+    closest valid frame to that pose, relative to the pose's radius, against a per-file loop."""
+    index = wave_library
+    q, feats = loo_query(index, 0, "verified")
+    result = run_query(index, q, clip_features=feats)
+    d = np.asarray(result.distances, np.float64)
+    want = []
+    for i, e in enumerate(index.entries):  # loop over files: the reference
+        rows = slice(int(index.starts[i]) + e.first_frame, int(index.starts[i + 1]))
+        want.append(float(np.mean(d[rows].min(axis=0) / result.radii)))
+    np.testing.assert_allclose(result.file_values(), want, rtol=1e-6)
+    matched = [m.entry for m in result.at_delta()]
+    rest = result.ranking()[len(matched):]
+    assert np.all(np.diff(result.file_values()[rest]) >= 0)
+
+
 def test_verified_is_the_default_and_paper_and_robust_stay():
     assert DEFAULT_METHOD == "verified"
     for name in ("paper", "robust", "verified"):

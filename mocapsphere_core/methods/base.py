@@ -418,7 +418,7 @@ class CoverResult:
 
     def ranking(self, delta=None) -> np.ndarray:
         """``(motions,)`` int64: EVERY entry, best first: the matches at ``delta`` in rank order, then
-        the others by their closest frame (:meth:`file_values`), then path. Average precision over
+        the others by :meth:`file_values` (here their closest frame), then path. Average precision over
         this list needs no threshold for the files the threshold does not retrieve."""
         matched = [m.entry for m in self.at_delta(delta)]
         seen = np.zeros(len(self.entries), dtype=bool)

@@ -40,7 +40,8 @@ over a descriptor that stage 1 does not see: where the hands are (the ``hands`` 
 :mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; the threshold-free ranking of every file (average precision) puts the
-retrieved files in that order, then the others by their closest frame. Every match is verified, so
+retrieved files in that order, then the others by their mean closeness to the key poses
+(:meth:`VerifiedResult.file_values`). Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
 **Checks over the query's duration** (:mod:`.window_checks`), beside the DTW cost, at every
@@ -223,6 +224,23 @@ class VerifiedResult(RobustResult):
         other = cast(VerifiedResult, super().twin())
         other.verified, other.off_course = self.verified.copy(), self.off_course.copy()
         return other
+
+    def file_values(self) -> np.ndarray:
+        """``(motions,)`` float64, threshold-free: how :meth:`ranking` orders the files the threshold does
+        not retrieve. The mean over the key poses of each file's closest frame to that pose, relative to
+        the pose's radius: a file that comes near every key pose somewhere ranks above one that holds a
+        single pose closely (the base's rule, the closest frame to any pose). mAP cmu / bandai1 /
+        bandai2 0.812 / 0.755 / 0.866 -> 0.814 / 0.761 / 0.871; the worst of the pose minimums or their
+        root mean square gave the same within 0.002 (docs/quality.md, eighth pass). Reads the per-pose
+        distances (:attr:`distances`, ``(total_frames, p)``, computed on first use): for evaluation."""
+        d = np.array(self.distances, dtype=np.float32)
+        d[~np.isfinite(self.relative)] = np.inf  # rows before a motion's first_frame
+        out = np.full(len(self.entries), np.inf)
+        nonempty = np.flatnonzero(np.diff(self.starts) > 0)
+        if nonempty.size:
+            per_pose = np.minimum.reduceat(d, self.starts[nonempty], axis=0).astype(np.float64)  # (files, p)
+            out[nonempty] = (per_pose / self.radii[None, :]).mean(axis=1)
+        return out
 
     def patterns(self):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
