@@ -225,21 +225,32 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
         assert twin.to_json(scale * result.delta) == result.to_json(scale * result.delta)
 
 
-def test_files_not_retrieved_rank_by_their_mean_closeness_to_every_key_pose(wave_library):
-    """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the mean over key poses of its
-    closest valid frame to that pose, relative to the pose's radius, against a per-file loop."""
+def test_files_not_retrieved_rank_by_their_mean_closeness_to_the_query_window(wave_library, monkeypatch):
+    """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the mean over the query window's
+    ``RANK_POSES`` evenly spaced poses of its closest valid frame to each, in mean radii, against a
+    per-file loop; the same in blocks of whole motions as in one block."""
+    from mocapsphere_core.methods import verified
+
     index = wave_library
     q, feats = loo_query(index, 0, "verified")
     result = run_query(index, q, clip_features=feats)
-    d = np.asarray(result.distances, np.float64)
+    lo, hi = q.frame_range
+    assert len(result.rank_poses) == min(verified.RANK_POSES, hi - lo + 1)
+    first = index.starts[index.find(q.clip)]
+    np.testing.assert_array_equal(result.rank_poses[0, :24], index.features[first + lo])  # the window's first frame
+    rows = np.concatenate([np.asarray(index.features), np.asarray(index.array("channels")) * result.weights], axis=1)
     want = []
     for i, e in enumerate(index.entries):  # loop over files: the reference
-        rows = slice(int(index.starts[i]) + e.first_frame, int(index.starts[i + 1]))
-        want.append(float(np.mean(d[rows].min(axis=0) / result.radii)))
-    np.testing.assert_allclose(result.file_values(), want, rtol=1e-6)
+        own = rows[int(index.starts[i]) + e.first_frame:int(index.starts[i + 1])]
+        d = np.linalg.norm(own[:, None, :] - result.rank_poses[None, :, :], axis=2)  # (frames, poses)
+        want.append(float(d.min(axis=0).mean()) / result.delta)
+    got = result.file_values()
+    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-3)  # the expanded float32 form near 0 (cover.py)
     matched = [m.entry for m in result.at_delta()]
     rest = result.ranking()[len(matched):]
-    assert np.all(np.diff(result.file_values()[rest]) >= 0)
+    assert np.all(np.diff(got[rest]) >= 0)
+    monkeypatch.setattr(verified, "RANK_BLOCK_ROWS", 7)  # a block per motion or two
+    np.testing.assert_allclose(result.file_values(), got, rtol=1e-6, atol=1e-5)  # BLAS rounds by block
 
 
 def test_verified_is_the_default_and_paper_and_robust_stay():

@@ -40,7 +40,7 @@ over a descriptor that stage 1 does not see: where the hands are (the ``hands`` 
 :mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; the threshold-free ranking of every file (average precision) puts the
-retrieved files in that order, then the others by their mean closeness to the key poses
+retrieved files in that order, then the others by their mean closeness to the query window's poses
 (:meth:`VerifiedResult.file_values`). Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
@@ -62,7 +62,7 @@ from typing import cast
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
-from ..cover import check_delta, pose_minimum
+from ..cover import check_delta, nearest_pose_distances, pose_minimum
 from ..dtw import laid_out_dtw, motion_layout
 from ..errors import MocapError
 from ..hand_activity import hand_lead
@@ -81,6 +81,12 @@ NAME = "verified"
 DIRECTION_POWER = 2.0
 #: Frames per second of the verification (library rows and template are strided to about this).
 VERIFY_HZ = 30.0
+#: Poses of the query window (evenly spaced frames) that the threshold-free ranking of the files not
+#: retrieved measures every file against (:meth:`VerifiedResult.file_values`). LOO mAP cmu / bandai1 /
+#: bandai2 with 8: 0.818 / 0.765 / 0.872, 16: 0.821 / 0.765 / 0.872, 32 and 64: 0.822 / 0.766 / 0.872.
+RANK_POSES = 32
+#: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float32 distances).
+RANK_BLOCK_ROWS = 1 << 15
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
 VERIFY_HANDS = 4.0
 VERIFY_CHANNELS = {"speed": 1.0, "ahead": 4.0, "aside": 4.0, "turn": 0.5}
@@ -207,9 +213,12 @@ class VerifiedResult(RobustResult):
     method = NAME
 
     def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
-                 auto_radii: np.ndarray | None = None, **kwargs):
+                 auto_radii: np.ndarray | None = None, rank_poses: np.ndarray | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
+        # (k, D) poses of the query window, in the stage-1 space: the threshold-free ranking's yardstick
+        self.rank_poses = (np.concatenate([c[:1] for c in self.centres]) if rank_poses is None
+                           else np.asarray(rank_poses, np.float32))
         # The automatic radii (scale 1) decide which key poses are interchangeable: not the slider, so
         # a result re-thresholded in the app and the same query run at that scale by the CLI agree.
         self.auto_radii = self.radii if auto_radii is None else np.asarray(auto_radii, np.float64)
@@ -227,19 +236,32 @@ class VerifiedResult(RobustResult):
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64, threshold-free: how :meth:`ranking` orders the files the threshold does
-        not retrieve. The mean over the key poses of each file's closest frame to that pose, relative to
-        the pose's radius: a file that comes near every key pose somewhere ranks above one that holds a
-        single pose closely (the base's rule, the closest frame to any pose). mAP cmu / bandai1 /
-        bandai2 0.812 / 0.755 / 0.866 -> 0.814 / 0.761 / 0.871; the worst of the pose minimums or their
-        root mean square gave the same within 0.002 (docs/quality.md, eighth pass). Reads the per-pose
-        distances (:attr:`distances`, ``(total_frames, p)``, computed on first use): for evaluation."""
-        d = np.array(self.distances, dtype=np.float32)
-        d[~np.isfinite(self.relative)] = np.inf  # rows before a motion's first_frame
-        out = np.full(len(self.entries), np.inf)
-        nonempty = np.flatnonzero(np.diff(self.starts) > 0)
-        if nonempty.size:
-            per_pose = np.minimum.reduceat(d, self.starts[nonempty], axis=0).astype(np.float64)  # (files, p)
-            out[nonempty] = (per_pose / self.radii[None, :]).mean(axis=1)
+        not retrieve. Per file, the mean over the query window's :data:`RANK_POSES` poses
+        (:attr:`rank_poses`) of its closest valid frame to each, in mean radii: a file that comes near
+        the query's poses throughout ranks above one that holds a single pose closely (the base's rule,
+        the closest frame to any key pose). mAP cmu / bandai1 / bandai2 0.812 / 0.755 / 0.866 -> 0.822 /
+        0.766 / 0.872 (docs/quality.md, eighth pass). Whole motions in blocks of about
+        :data:`RANK_BLOCK_ROWS` rows, so the ``(rows, RANK_POSES)`` distances stay a few MiB at any
+        library size; for evaluation (``mocapsphere loo``), not for a query."""
+        starts, entries = self.starts, len(self.entries)
+        out = np.full(entries, np.inf)
+        if entries == 0 or int(starts[-1]) == 0:
+            return out
+        centres = [pose[None, :] for pose in self.rank_poses]
+        feats, chan = self.index.features, self.index.array("channels")
+        begins = np.searchsorted(starts, np.arange(0, int(starts[-1]), RANK_BLOCK_ROWS), side="right") - 1
+        cuts = np.unique(np.append(np.minimum(begins, entries - 1), entries))  # motion numbers
+        for m0, m1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
+            a, b = int(starts[m0]), int(starts[m1])
+            nonempty = np.flatnonzero(np.diff(starts[m0:m1 + 1]) > 0)
+            if nonempty.size == 0:
+                continue
+            rows = np.concatenate([np.asarray(feats[a:b], np.float32),
+                                   np.asarray(chan[a:b], np.float32) * self.weights[None, :]], axis=1)
+            d = nearest_pose_distances(rows, centres)  # (b - a, RANK_POSES)
+            d[~np.isfinite(self.relative[a:b])] = np.inf  # rows before a motion's first_frame
+            per_pose = np.minimum.reduceat(d, starts[m0:m1][nonempty] - a, axis=0)  # (files, RANK_POSES)
+            out[m0 + nonempty] = per_pose.astype(np.float64).mean(axis=1) / self.delta
         return out
 
     def patterns(self):
@@ -359,9 +381,11 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     step = stride_for(clip.frame_time)
     vw = verify_weights(w)
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
+    window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
+    rank_poses = np.concatenate([np.asarray(clip.features, np.float32)[window], ch[window] * w[None, :]], axis=1)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
-                          template=template, verify_w=vw, auto_radii=auto,
+                          template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
                                               (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
 
