@@ -225,10 +225,11 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
         assert twin.to_json(scale * result.delta) == result.to_json(scale * result.delta)
 
 
-def test_files_not_retrieved_rank_by_their_mean_closeness_to_the_query_window(wave_library, monkeypatch):
-    """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the mean over the query window's
-    ``RANK_POSES`` evenly spaced poses of its closest valid frame to each, in mean radii, against a
-    per-file loop; the same in blocks of whole motions as in one block."""
+def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch):
+    """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the symmetric chamfer distance to
+    the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame,
+    plus the mean over ``RANK_POSES`` evenly spaced valid frames of the file of their closest window
+    pose), in mean radii, against a per-file loop; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
 
     index = wave_library
@@ -243,7 +244,8 @@ def test_files_not_retrieved_rank_by_their_mean_closeness_to_the_query_window(wa
     for i, e in enumerate(index.entries):  # loop over files: the reference
         own = rows[int(index.starts[i]) + e.first_frame:int(index.starts[i + 1])]
         d = np.linalg.norm(own[:, None, :] - result.rank_poses[None, :, :], axis=2)  # (frames, poses)
-        want.append(float(d.min(axis=0).mean()) / result.delta)
+        sample = np.rint(np.linspace(0, len(own) - 1, verified.RANK_POSES)).astype(int)  # the file's poses
+        want.append((float(d.min(axis=0).mean()) + float(d[sample].min(axis=1).mean())) / result.delta)
     got = result.file_values()
     np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-3)  # the expanded float32 form near 0 (cover.py)
     matched = [m.entry for m in result.at_delta()]

@@ -236,19 +236,26 @@ class VerifiedResult(RobustResult):
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64, threshold-free: how :meth:`ranking` orders the files the threshold does
-        not retrieve. Per file, the mean over the query window's :data:`RANK_POSES` poses
-        (:attr:`rank_poses`) of its closest valid frame to each, in mean radii: a file that comes near
-        the query's poses throughout ranks above one that holds a single pose closely (the base's rule,
-        the closest frame to any key pose). mAP cmu / bandai1 / bandai2 0.812 / 0.755 / 0.866 -> 0.822 /
-        0.766 / 0.872 (docs/quality.md, eighth pass). Whole motions in blocks of about
-        :data:`RANK_BLOCK_ROWS` rows, so the ``(rows, RANK_POSES)`` distances stay a few MiB at any
-        library size; for evaluation (``mocapsphere loo``), not for a query."""
+        not retrieve. The symmetric chamfer distance between a file and the query window, in mean radii:
+        the mean over the window's :data:`RANK_POSES` poses (:attr:`rank_poses`) of the file's closest
+        valid frame to each, plus the mean over :data:`RANK_POSES` evenly spaced valid frames of the file
+        of their closest window pose. A file that comes near the query's poses throughout, and holds
+        little else, ranks above one that holds a single pose closely (the base's rule: the closest
+        frame to any key pose). mAP cmu / bandai1 / bandai2 0.812 / 0.755 / 0.866 -> 0.827 / 0.782 /
+        0.872 (docs/quality.md, eighth pass). Whole motions in blocks of about :data:`RANK_BLOCK_ROWS`
+        rows, so the ``(rows, RANK_POSES)`` distances stay a few MiB at any library size; for
+        evaluation (``mocapsphere loo``), not for a query."""
         starts, entries = self.starts, len(self.entries)
         out = np.full(entries, np.inf)
         if entries == 0 or int(starts[-1]) == 0:
             return out
         centres = [pose[None, :] for pose in self.rank_poses]
         feats, chan = self.index.features, self.index.array("channels")
+
+        def rows_of(picked) -> np.ndarray:  # (k, D) stage-1 rows of the library
+            return np.concatenate([np.asarray(feats[picked], np.float32),
+                                   np.asarray(chan[picked], np.float32) * self.weights[None, :]], axis=1)
+
         begins = np.searchsorted(starts, np.arange(0, int(starts[-1]), RANK_BLOCK_ROWS), side="right") - 1
         cuts = np.unique(np.append(np.minimum(begins, entries - 1), entries))  # motion numbers
         for m0, m1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
@@ -256,13 +263,20 @@ class VerifiedResult(RobustResult):
             nonempty = np.flatnonzero(np.diff(starts[m0:m1 + 1]) > 0)
             if nonempty.size == 0:
                 continue
-            rows = np.concatenate([np.asarray(feats[a:b], np.float32),
-                                   np.asarray(chan[a:b], np.float32) * self.weights[None, :]], axis=1)
-            d = nearest_pose_distances(rows, centres)  # (b - a, RANK_POSES)
+            d = nearest_pose_distances(rows_of(slice(a, b)), centres)  # (b - a, RANK_POSES)
             d[~np.isfinite(self.relative[a:b])] = np.inf  # rows before a motion's first_frame
             per_pose = np.minimum.reduceat(d, starts[m0:m1][nonempty] - a, axis=0)  # (files, RANK_POSES)
-            out[m0 + nonempty] = per_pose.astype(np.float64).mean(axis=1) / self.delta
-        return out
+            out[m0 + nonempty] = per_pose.astype(np.float64).mean(axis=1)
+        # The other direction: RANK_POSES frames of each file (repeats in a file of fewer valid frames).
+        first = starts[:-1] + np.array([e.first_frame for e in self.entries], np.int64)
+        valid = np.flatnonzero(first < starts[1:])
+        if valid.size:
+            span = (starts[1:] - 1 - first)[valid]
+            steps = np.rint(np.linspace(0.0, 1.0, RANK_POSES)[None, :] * span[:, None]).astype(np.int64)
+            picked = first[valid, None] + steps  # (files, RANK_POSES) rows
+            d = nearest_pose_distances(rows_of(picked.ravel()), [np.asarray(self.rank_poses, np.float32)])
+            out[valid] += d.reshape(len(valid), RANK_POSES).astype(np.float64).mean(axis=1)
+        return out / self.delta
 
     def patterns(self):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
