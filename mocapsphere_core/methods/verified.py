@@ -40,7 +40,7 @@ over a descriptor that stage 1 does not see: where the hands are (the ``hands`` 
 :mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; the threshold-free ranking of every file (average precision) puts the
-retrieved files in that order, then the others by their mean closeness to the query window's poses
+retrieved files in that order, then the others by their chamfer distance to the query window's poses
 (:meth:`VerifiedResult.file_values`). Every match is verified, so
 a motion's rank key depends on its own rows and the query only (shards merge exactly).
 
@@ -81,9 +81,10 @@ NAME = "verified"
 DIRECTION_POWER = 2.0
 #: Frames per second of the verification (library rows and template are strided to about this).
 VERIFY_HZ = 30.0
-#: Poses of the query window (evenly spaced frames) that the threshold-free ranking of the files not
-#: retrieved measures every file against (:meth:`VerifiedResult.file_values`). LOO mAP cmu / bandai1 /
-#: bandai2 with 8: 0.818 / 0.765 / 0.872, 16: 0.821 / 0.765 / 0.872, 32 and 64: 0.822 / 0.766 / 0.872.
+#: Poses of the query window, and frames of each file (evenly spaced), of the chamfer distance that
+#: ranks the files not retrieved (:meth:`VerifiedResult.file_values`). LOO mAP cmu / bandai1 / bandai2,
+#: the window's direction alone, with 8: 0.818 / 0.765 / 0.872, 16: 0.821 / 0.765 / 0.872, 32 and 64:
+#: 0.822 / 0.766 / 0.872; both directions at 32: 0.827 / 0.782 / 0.872.
 RANK_POSES = 32
 #: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float32 distances).
 RANK_BLOCK_ROWS = 1 << 15
