@@ -4,8 +4,6 @@ shared message log; the caller passes the query clip (testable alone: tests/test
 
 from __future__ import annotations
 
-from typing import Any, Callable
-
 import numpy as np
 
 from app.state.background import Task
@@ -13,6 +11,7 @@ from app.state.library import Library
 from app.state.messages import MessageLog, describe
 from app.state.results import Results
 from mocapsphere_core import evaluate as ev
+from mocapsphere_core.methods import CoverResult
 
 
 def prf(retrieved: set[str], relevant: set[str]) -> tuple[float, float, float]:
@@ -69,9 +68,9 @@ class Evaluation:
     def _retrieved(self, rows) -> set[str]:
         return {self.library.entry_path(r.entry) for r in rows if r.entry >= 0}
 
-    def _sweep_in_background(self, twin: Callable[[], Any], labels: dict, label: str, deltas) -> None:
+    def _sweep_in_background(self, twin, labels: dict, label: str, deltas) -> None:
         def work() -> dict[str, np.ndarray]:
-            rows = ev.sweep_delta(twin(), labels, label, deltas)
+            rows = ev.sweep_delta(twin, labels, label, deltas)
             return {k: np.asarray(rows[k]) for k in ("delta", "precision", "recall", "f1")}
 
         self.sweeping = True
@@ -106,23 +105,24 @@ class Evaluation:
             return None
         return prf(self._retrieved(self.results.rows), rel)
 
-    def sweep(self, query_entry: int | None, method: str, twin: Callable[[], Any] | None = None) -> None:
+    def sweep(self, query_entry: int | None, method: str) -> None:
         """The precision-recall sweep of the result shown (``pr_curve``): the core's own sweep (one
         ``match_kinds`` pass per delta); a result without ``match_kinds`` (the ``--ray`` engine's)
-        is swept through its rows at 40 deltas. ``twin``: makes another result of the same query; on a
-        library of more than :data:`BACKGROUND_SWEEP_FRAMES` frames the sweep runs on a thread over
-        that one (a result caches what each delta verifies, so two threads never share one), and
-        ``pr_curve`` is set by :meth:`poll` when it is done."""
+        is swept through its rows at 40 deltas. On a library of more than :data:`BACKGROUND_SWEEP_FRAMES`
+        frames the sweep runs on a thread over the shown result's ``twin()``, taken here on the UI
+        thread (the same per-row arrays, its own per-delta caches: a result caches what each delta
+        verifies, so two threads never share one), and ``pr_curve`` is set by :meth:`poll` when it is
+        done."""
         self.pr_curve = None
         result, label = self.results.result, self.query_label(query_entry)
         rel = self.relevant_files(query_entry)
         if label is None or not rel or result is None:
             return
-        if hasattr(result, "match_kinds"):
+        if isinstance(result, CoverResult):  # the core's (the --ray engine's has no per-delta pass)
             lib = self.library
             labels = {e.path: lab for i, e in enumerate(lib.entries()) if (lab := lib.entry_label(i))}
-            if twin is not None and lib.index is not None and lib.index.total_frames > BACKGROUND_SWEEP_FRAMES:
-                self._sweep_in_background(twin, labels, label, ev.default_deltas(result))
+            if lib.index is not None and lib.index.total_frames > BACKGROUND_SWEEP_FRAMES:
+                self._sweep_in_background(result.twin(), labels, label, ev.default_deltas(result))
                 return
             try:
                 rows = ev.sweep_delta(result, labels, label, ev.default_deltas(result))

@@ -203,7 +203,7 @@ def run(state: BrowserState) -> bool:
     except Exception as exc:  # noqa: BLE001 - a matcher's bug is a message, the browser goes on
         state.messages.error(f"query failed: {describe(exc)}")
         return False
-    _show(state, q, features, index, result, (time.perf_counter() - t0) * 1000)
+    _show(state, q, result, (time.perf_counter() - t0) * 1000)
     return True
 
 
@@ -257,10 +257,10 @@ def poll(state: BrowserState) -> None:
     if current != job.query or state.library.index is not job.index:
         state.messages.info("the query changed while it ran; its result was dropped (run it again)")
         return
-    _show(state, job.query, job.features, job.index, job.value, job.ms)
+    _show(state, job.query, job.value, job.ms)
 
 
-def _show(state: BrowserState, q: Query, features, index, result, ms: float) -> None:
+def _show(state: BrowserState, q: Query, result, ms: float) -> None:
     """Put a finished query's result on screen: the slider, the rows, the delta sweep, the message."""
     ss, res = state.session, state.results
     res.last_query_ms = ms
@@ -270,12 +270,7 @@ def _show(state: BrowserState, q: Query, features, index, result, ms: float) -> 
         if q.delta is None:
             ss.auto_delta = float(result.auto_delta)
     res.show(result, ss.delta, ss.method)
-    if hasattr(result, "twin"):  # the sweep's own result over the same per-row arrays (no second query),
-        twin = result.twin()  # taken here: the UI thread is the one that writes this result's caches
-        state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: twin)
-    else:
-        engine = state.engine
-        state.evaluation.sweep(ss.query_entry, ss.method, twin=lambda: engine(index, q, clip_features=features))
+    state.evaluation.sweep(ss.query_entry, ss.method)
     if res.rows:
         res.view_mode = "grid"  # show what was found, side by side
     at = (f"radius x{ss.threshold_value():.2f} (mean radius {ss.delta:.3f})"
