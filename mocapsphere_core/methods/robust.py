@@ -241,11 +241,18 @@ class RobustResult(CoverResult):
     def json_extra(self, delta):
         return {"radii": [round(float(r), 6) for r in self.radii_at(delta)]}
 
+    def stage1_rows(self, rows) -> np.ndarray:
+        """``(k, D)`` float32 library ``rows`` (a slice or row numbers) in the centres' space: the
+        features, then the weighted channels when the centres carry them (robust: when a weight is
+        not 0; verified: always)."""
+        feats = np.asarray(self.index.features[rows], np.float32)
+        if np.asarray(self.centres[0]).shape[-1] == feats.shape[1]:
+            return feats
+        chan = np.asarray(self.index.array("channels")[rows], np.float32)
+        return np.concatenate([feats, chan * self.weights[None, :]], axis=1)
+
     def _all_distances(self):
-        feats = np.asarray(self.index.features, np.float32)
-        if self.weights.any():
-            feats = np.concatenate([feats, self.index.array("channels") * self.weights[None, :]], axis=1)
-        return nearest_pose_distances(feats, self.centres)
+        return nearest_pose_distances(self.stage1_rows(slice(None)), self.centres)
 
 
 def library_row_sq(index, w: np.ndarray) -> np.ndarray:

@@ -214,12 +214,11 @@ class VerifiedResult(RobustResult):
     method = NAME
 
     def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
-                 auto_radii: np.ndarray | None = None, rank_poses: np.ndarray | None = None, **kwargs):
+                 rank_poses: np.ndarray, auto_radii: np.ndarray | None = None, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
         # (k, D) poses of the query window, in the stage-1 space: the threshold-free ranking's yardstick
-        self.rank_poses = (np.concatenate([c[:1] for c in self.centres]) if rank_poses is None
-                           else np.asarray(rank_poses, np.float32))
+        self.rank_poses = np.asarray(rank_poses, np.float32)
         # The automatic radii (scale 1) decide which key poses are interchangeable: not the slider, so
         # a result re-thresholded in the app and the same query run at that scale by the CLI agree.
         self.auto_radii = self.radii if auto_radii is None else np.asarray(auto_radii, np.float64)
@@ -251,12 +250,6 @@ class VerifiedResult(RobustResult):
         if entries == 0 or int(starts[-1]) == 0:
             return out
         centres = [pose[None, :] for pose in self.rank_poses]
-        feats, chan = self.index.features, self.index.array("channels")
-
-        def rows_of(picked) -> np.ndarray:  # (k, D) stage-1 rows of the library
-            return np.concatenate([np.asarray(feats[picked], np.float32),
-                                   np.asarray(chan[picked], np.float32) * self.weights[None, :]], axis=1)
-
         begins = np.searchsorted(starts, np.arange(0, int(starts[-1]), RANK_BLOCK_ROWS), side="right") - 1
         cuts = np.unique(np.append(np.minimum(begins, entries - 1), entries))  # motion numbers
         for m0, m1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
@@ -264,7 +257,7 @@ class VerifiedResult(RobustResult):
             nonempty = np.flatnonzero(np.diff(starts[m0:m1 + 1]) > 0)
             if nonempty.size == 0:
                 continue
-            d = nearest_pose_distances(rows_of(slice(a, b)), centres)  # (b - a, RANK_POSES)
+            d = nearest_pose_distances(self.stage1_rows(slice(a, b)), centres)  # (b - a, RANK_POSES)
             d[~np.isfinite(self.relative[a:b])] = np.inf  # rows before a motion's first_frame
             per_pose = np.minimum.reduceat(d, starts[m0:m1][nonempty] - a, axis=0)  # (files, RANK_POSES)
             out[m0 + nonempty] = per_pose.astype(np.float64).mean(axis=1)
@@ -275,7 +268,7 @@ class VerifiedResult(RobustResult):
             span = (starts[1:] - 1 - first)[valid]
             steps = np.rint(np.linspace(0.0, 1.0, RANK_POSES)[None, :] * span[:, None]).astype(np.int64)
             picked = first[valid, None] + steps  # (files, RANK_POSES) rows
-            d = nearest_pose_distances(rows_of(picked.ravel()), [np.asarray(self.rank_poses, np.float32)])
+            d = nearest_pose_distances(self.stage1_rows(picked.ravel()), [self.rank_poses])
             out[valid] += d.reshape(len(valid), RANK_POSES).astype(np.float64).mean(axis=1)
         return out / self.delta
 
