@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: docs/quality.md, "Summary": the default method at its automatic setting, mean over classes of F1
 #: and of average precision.
-LOO = {"cmu": (0.749, 0.827), "bandai1": (0.695, 0.782), "bandai2": (0.835, 0.872)}
+LOO = {"cmu": (0.749, 0.840), "bandai1": (0.695, 0.782), "bandai2": (0.835, 0.872)}
 
 #: README, "Retrieval quality on the shared data": the hand-marked examples with ``method`` and
 #: ``delta`` removed (the default method at its automatic setting), F1 over files.

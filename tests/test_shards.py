@@ -266,6 +266,34 @@ def test_shard_by_shard_answers_equal_one_process(tmp_path, small_library, cmu_f
                 assert json.dumps(shards.to_json(delta)) == json.dumps(local.to_json(delta)), (clip, method, scale)
 
 
+
+def test_shard_answers_of_a_query_that_moves_about_equal_one_process(tmp_path, cmu_files):
+    """A dance (the verified method ranks its matches by their pose distance, computed for each
+    shard's own matches only) merged from shards is byte-identical to one process, at several
+    deltas, pose distances in the rows included."""
+    from mocapsphere_core.distributed.shard_query import LocalShards
+    from mocapsphere_core.evaluate import loo_query
+
+    lib = tmp_path / "lib"
+    (lib / "bvh").mkdir(parents=True)
+    names = ("05_02.bvh", "05_03.bvh", "05_05.bvh", "05_06.bvh", "05_07.bvh", "07_01.bvh", "01_01.bvh")
+    for f in cmu_files:
+        if f.name in names:
+            (lib / "bvh" / f.name).symlink_to(f)
+    single = build_index(lib, tmp_path / "single", workers=1)
+    catalogue = build_sharded_index(lib, tmp_path / "sharded", shard_frames=2500, workers=1)
+    assert len(catalogue.shards) >= 3
+    q, _ = loo_query(single, single.find("bvh/05_03.bvh"), "verified")
+    local = run_query(single, q)
+    assert local.by_poses and len(local.at_delta()) >= 3
+    shards = LocalShards(tmp_path / "sharded")
+    shards.query(q)
+    for scale in (None, 0.8, 1.0, 1.5):
+        delta = None if scale is None else scale * local.delta
+        want = local.to_json(delta)
+        assert want["ranked_by"] == "pose_distance" and all("pose_distance" in r for r in want["results"])
+        assert json.dumps(shards.to_json(delta)) == json.dumps(want), scale
+
 def test_browser_ray_flag_without_ray_says_how_to_install(cmu_dir):
     script = f"""
 import sys

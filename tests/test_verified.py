@@ -148,6 +148,26 @@ def test_direction_weights_follow_how_consistently_the_query_travels():
     np.testing.assert_array_equal(query_weights(standing, (0, 49)), weight_vector(None))
 
 
+
+def test_how_a_query_travels_stands_one_way_or_about():
+    """``window_checks.travel_kind``, which picks a query's checks and how its matches are ranked: a
+    walk in one direction travels one way, a clip wandering about at the same speed moves about (so
+    does hand-led travel: its direction weights are 0), a slow clip stands whatever its weights."""
+    from mocapsphere_core.methods.window_checks import MOVES_ABOUT, ONE_WAY, STANDS, travel_kind
+
+    walk = np.tile([1.4, 1.0, 0.0, 0.0], (50, 1)).astype(np.float32)
+    wander = walk.copy()
+    wander[:, 1] = np.cos(np.linspace(0, 4 * np.pi, 50))
+    wander[:, 2] = np.sin(np.linspace(0, 4 * np.pi, 50))
+    assert travel_kind(walk, (0, 49), query_weights(walk, (0, 49))) == ONE_WAY
+    assert travel_kind(wander, (0, 49), query_weights(wander, (0, 49))) == MOVES_ABOUT
+    hand_led = query_weights(walk, (0, 49))
+    hand_led[1:3] = 0.0
+    assert travel_kind(walk, (0, 49), hand_led) == MOVES_ABOUT
+    slow = walk * np.float32(0.1)
+    assert travel_kind(slow, (0, 49), query_weights(slow, (0, 49))) == STANDS
+    assert travel_kind(wander, (10, 20), np.zeros(4, np.float32)) == MOVES_ABOUT  # over the window only
+
 # -- retrieval on synthetic humanoids ---------------------------------------------------------------
 
 def _wave(root, side: str, frames: int, fps=30.0):
@@ -217,6 +237,7 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
     assert result._found[0] == result.delta and result.to_json() == shown  # its caches untouched
     if method == "verified":
         assert twin.verified is not result.verified and np.array_equal(result.verified, verified, equal_nan=True)
+        assert twin.pose_distance is not result.pose_distance  # written as a moving-about query's deltas retrieve
         twin._verify(np.arange(len(index.entries)))  # every motion, as a wide sweep delta would
         assert not np.isnan(twin.verified).any() and np.array_equal(result.verified, verified, equal_nan=True)
         known = ~np.isnan(verified)
@@ -225,14 +246,22 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
         assert twin.to_json(scale * result.delta) == result.to_json(scale * result.delta)
 
 
-def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch):
+@pytest.mark.parametrize("fps", [30.0, 120.0])
+def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch, fps):
     """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the symmetric chamfer distance to
-    the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame,
-    plus the mean over ``RANK_POSES`` evenly spaced valid frames of the file of their closest window
-    pose), in mean radii, against a per-file loop; the same in blocks of whole motions as in one."""
+    the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame
+    at about ``VERIFY_HZ``: every 4th frame at 120 Hz, plus the mean over ``RANK_POSES`` evenly spaced
+    valid frames of the file of their closest window pose), in mean radii, rounded to
+    ``POSE_DECIMALS``, against a per-file loop in float64; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
 
-    index = wave_library
+    if fps == 30.0:
+        index = wave_library
+    else:
+        root = syn.humanoid("cmu_cgspeed_mb")
+        index = index_from_motions([("left.bvh", _wave(root, "left", 360, fps)),
+                                    ("left_slow.bvh", _wave(root, "left", 500, fps)),
+                                    ("right.bvh", _wave(root, "right", 360, fps))])
     q, feats = loo_query(index, 0, "verified")
     result = run_query(index, q, clip_features=feats)
     lo, hi = q.frame_range
@@ -240,20 +269,40 @@ def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(
     first = index.starts[index.find(q.clip)]
     np.testing.assert_array_equal(result.rank_poses[0, :24], index.features[first + lo])  # the window's first frame
     rows = np.concatenate([np.asarray(index.features), np.asarray(index.array("channels")) * result.weights], axis=1)
+    rows, poses = rows.astype(np.float64), result.rank_poses.astype(np.float64)
+    stride = {30.0: 1, 120.0: 4}[fps]
     want = []
     for i, e in enumerate(index.entries):  # loop over files: the reference
         own = rows[int(index.starts[i]) + e.first_frame:int(index.starts[i + 1])]
-        d = np.linalg.norm(own[:, None, :] - result.rank_poses[None, :, :], axis=2)  # (frames, poses)
+        d = np.linalg.norm(own[:, None, :] - poses[None, :, :], axis=2)  # (frames, poses)
         sample = np.rint(np.linspace(0, len(own) - 1, verified.RANK_POSES)).astype(int)  # the file's poses
-        want.append((float(d.min(axis=0).mean()) + float(d[sample].min(axis=1).mean())) / result.delta)
+        want.append((float(d[::stride].min(axis=0).mean()) + float(d[sample].min(axis=1).mean())) / result.delta)
     got = result.file_values()
-    np.testing.assert_allclose(got, want, rtol=1e-4, atol=1e-3)  # the expanded float32 form near 0 (cover.py)
+    np.testing.assert_allclose(got, np.round(want, verified.POSE_DECIMALS), rtol=0, atol=1.5e-6)  # a last digit
     matched = [m.entry for m in result.at_delta()]
     rest = result.ranking()[len(matched):]
     assert np.all(np.diff(got[rest]) >= 0)
     monkeypatch.setattr(verified, "RANK_BLOCK_ROWS", 7)  # a block per motion or two
-    np.testing.assert_allclose(result.file_values(), got, rtol=1e-6, atol=1e-5)  # BLAS rounds by block
+    np.testing.assert_array_equal(result.file_values(), got)
 
+
+def test_pose_distances_of_chosen_motions_are_their_file_values(wave_library, monkeypatch):
+    """``VerifiedResult.pose_distances`` of any increasing set of motions (consecutive or not, in one
+    block or a block per motion or two) equals ``file_values`` at those motions, to the last digit:
+    a motion's value does not depend on which others are asked with it (float32 distances near 0,
+    the exact copy's, changed with the block)."""
+    from mocapsphere_core.methods import verified
+
+    index = wave_library
+    q, feats = loo_query(index, 0, "verified")
+    result = run_query(index, q, clip_features=feats)
+    every = result.file_values()
+    assert np.array_equal(result.pose_distance, every)  # kept for the ranking of the matches
+    for block in (verified.RANK_BLOCK_ROWS, 7):
+        monkeypatch.setattr(verified, "RANK_BLOCK_ROWS", block)
+        for motions in ([0], [1, 3], [0, 2, 3, 4], [4], list(range(len(index.entries)))):
+            np.testing.assert_array_equal(result.pose_distances(np.array(motions)), every[motions])
+    assert result.pose_distances(np.zeros(0, np.int64)).shape == (0,)
 
 def test_verified_is_the_default_and_paper_and_robust_stay():
     assert DEFAULT_METHOD == "verified"
@@ -290,6 +339,36 @@ def test_real_left_hand_wave_finds_every_left_wave_and_no_right_hand_gesture(ban
     assert {m.file for m in result.at_delta()} <= {m.file for m in robust.at_delta()}
     assert all(result.off_course[index.find(f)] for f in dropped)
 
+
+
+def test_a_query_that_moves_about_ranks_its_matches_by_pose_distance(cmu):
+    """A CMU dance (it travels in changing directions: ``travel_kind`` MOVES_ABOUT) ranks its matches
+    by their chamfer distance to its window (``pose_distances``, the values that rank the files it
+    does not retrieve), recorded in each JSON row; a straight walk keeps the verified cost's order."""
+    index, _ = cmu
+    dance = index.find("bvh/05_03.bvh")
+    q, feats = loo_query(index, dance, "verified")
+    result = run_query(index, q, clip_features=feats)
+    assert result.by_poses
+    matches = result.at_delta()
+    assert len(matches) >= 10 and matches[0].file == "bvh/05_03.bvh"  # the query itself is closest
+    entries = [m.entry for m in matches]
+    values = result.pose_distance[entries]
+    assert np.all(np.diff(values) >= 0) and not np.isnan(values).any()
+    assert np.isnan(np.delete(result.pose_distance, entries)).all()  # only the matches were measured
+    assert np.any(np.diff(result.verified[entries]) < 0)  # not the verified order
+    np.testing.assert_array_equal(values, result.file_values()[entries])
+    shown = result.to_json()
+    assert shown["ranked_by"] == "pose_distance"
+    assert [r["pose_distance"] for r in shown["results"]] == [round(float(v), 6) for v in values]
+    walk = index.find("bvh/07_01.bvh")
+    q, feats = loo_query(index, walk, "verified")
+    straight = run_query(index, q, clip_features=feats)
+    assert not straight.by_poses
+    shown = straight.to_json()
+    assert shown["ranked_by"] == "verified" and not any("pose_distance" in r for r in shown["results"])
+    costs = [r["verified"] for r in shown["results"]]
+    assert costs == sorted(costs)
 
 # -- interchangeable key poses ------------------------------------------------------------------------
 

@@ -39,10 +39,12 @@ warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each
 over a descriptor that stage 1 does not see: where the hands are (the ``hands`` frame array,
 :mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
-the query come first; the threshold-free ranking of every file (average precision) puts the
-retrieved files in that order, then the others by their chamfer distance to the query window's poses
-(:meth:`VerifiedResult.file_values`). Every match is verified, so
-a motion's rank key depends on its own rows and the query only (shards merge exactly).
+the query come first; a query that moves about (:func:`.window_checks.travel_kind`: a dance, a climb,
+a dribble) ranks them by their chamfer distance to the query window's poses instead
+(:meth:`VerifiedResult.pose_distances`, :meth:`VerifiedResult.sort_key`). The threshold-free ranking
+of every file (average precision) puts the retrieved files in that order, then the others by that
+chamfer distance (:meth:`VerifiedResult.file_values`). Every match is verified (and measured), so a
+motion's rank key depends on its own rows and the query only (shards merge exactly).
 
 **Checks over the query's duration** (:mod:`.window_checks`), beside the DTW cost, at every
 library row a path ends on: for a query that travels in one direction, which way it travels and how
@@ -62,7 +64,7 @@ from typing import cast
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
-from ..cover import check_delta, nearest_pose_distances, pose_minimum
+from ..cover import check_delta, pose_minimum
 from ..dtw import laid_out_dtw, motion_layout
 from ..errors import MocapError
 from ..hand_activity import hand_lead
@@ -72,7 +74,7 @@ from ..radii import auto_radii
 from .base import QueryClip, features_row_sq, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
-from .window_checks import CheckRows, query_checks
+from .window_checks import MOVES_ABOUT, CheckRows, query_checks, travel_kind
 from ..root_checks import TRAVEL_SPEED
 from ..sequence import interchangeable_patterns
 
@@ -82,10 +84,16 @@ DIRECTION_POWER = 2.0
 #: Frames per second of the verification (library rows and template are strided to about this).
 VERIFY_HZ = 30.0
 #: Poses of the query window, and frames of each file (evenly spaced), of the chamfer distance that
-#: ranks the files not retrieved (:meth:`VerifiedResult.file_values`). LOO mAP cmu / bandai1 / bandai2,
-#: the window's direction alone, with 8: 0.818 / 0.765 / 0.872, 16: 0.821 / 0.765 / 0.872, 32 and 64:
-#: 0.822 / 0.766 / 0.872; both directions at 32: 0.827 / 0.782 / 0.872.
+#: ranks the files not retrieved, and the matches of a query that moves about
+#: (:meth:`VerifiedResult.pose_distances`). LOO mAP cmu / bandai1 / bandai2 (eighth pass: the tail
+#: only), the window's direction alone, with 8: 0.818 / 0.765 / 0.872, 16: 0.821 / 0.765 / 0.872, 32
+#: and 64: 0.822 / 0.766 / 0.872; both directions at 32: 0.827 / 0.782 / 0.872. Ninth pass, with the
+#: matches of a query that moves about ranked by it, window poses x file frames 16 x 32 / 32 x 32 /
+#: 64 x 64 / 128 x 128 / 32 x every frame: cmu 0.843 / 0.840 / 0.843 / 0.843 / 0.842 (the Bandai sets
+#: within 0.001): flat, 32 stays.
 RANK_POSES = 32
+#: Decimals the pose distances keep (``VerifiedResult.pose_distances``): those of the JSON rows.
+POSE_DECIMALS = 6
 #: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float32 distances).
 RANK_BLOCK_ROWS = 1 << 15
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
@@ -197,6 +205,21 @@ def _best_with_penalty(dtw: np.ndarray, starts: np.ndarray, checks, rows) -> tup
     return cost, candidates[best]
 
 
+def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
+    """``(n, k)`` float64 ``||a||^2 - 2 a.b`` of ``(n, D)`` ``rows`` against ``(k, D)`` float64 ``poses``:
+    the squared distance less ``||b||^2`` (the same down a column: added after a minimum over rows).
+    One float64 BLAS product; the squared distance rounds by ~1e-15 (:meth:`VerifiedResult.pose_distances`)."""
+    x = np.asarray(rows, np.float64)
+    out = x @ (-2.0 * poses.T)
+    out += np.einsum("ij,ij->i", x, x)[:, None]
+    return out
+
+
+def _root(squares: np.ndarray) -> np.ndarray:
+    """Square roots of squared distances, rounding's negatives clamped to 0."""
+    return np.sqrt(np.maximum(squares, 0.0))
+
+
 def stride_for(frame_time: float) -> int:
     """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
     return max(1, int(round(1.0 / (float(frame_time) * VERIFY_HZ))))
@@ -214,7 +237,8 @@ class VerifiedResult(RobustResult):
     method = NAME
 
     def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
-                 rank_poses: np.ndarray, auto_radii: np.ndarray | None = None, **kwargs):
+                 rank_poses: np.ndarray, auto_radii: np.ndarray | None = None, by_poses: bool = False,
+                 **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
         # (k, D) poses of the query window, in the stage-1 space: the threshold-free ranking's yardstick
@@ -225,6 +249,9 @@ class VerifiedResult(RobustResult):
         self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
+        # A query that moves about ranks its matches by pose_distances (sort_key), nan until known.
+        self.by_poses = bool(by_poses)
+        self.pose_distance = np.full(len(self.entries), np.nan)
         self._patterns: tuple | None = None
 
     def twin(self) -> VerifiedResult:
@@ -232,45 +259,63 @@ class VerifiedResult(RobustResult):
         are written as deltas retrieve new motions)."""
         other = cast(VerifiedResult, super().twin())
         other.verified, other.off_course = self.verified.copy(), self.off_course.copy()
+        other.pose_distance = self.pose_distance.copy()
         return other
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64, threshold-free: how :meth:`ranking` orders the files the threshold does
-        not retrieve. The symmetric chamfer distance between a file and the query window, in mean radii:
-        the mean over the window's :data:`RANK_POSES` poses (:attr:`rank_poses`) of the file's closest
-        valid frame to each, plus the mean over :data:`RANK_POSES` evenly spaced valid frames of the file
-        of their closest window pose. A file that comes near the query's poses throughout, and holds
-        little else, ranks above one that holds a single pose closely (the base's rule: the closest
-        frame to any key pose). mAP cmu / bandai1 / bandai2 0.812 / 0.755 / 0.866 -> 0.827 / 0.782 /
-        0.872 (docs/quality.md, eighth pass). Whole motions in blocks of about :data:`RANK_BLOCK_ROWS`
-        rows, so the ``(rows, RANK_POSES)`` distances stay a few MiB at any library size; for
-        evaluation (``mocapsphere loo``), not for a query."""
-        starts, entries = self.starts, len(self.entries)
-        out = np.full(entries, np.inf)
-        if entries == 0 or int(starts[-1]) == 0:
+        not retrieve: every motion's :meth:`pose_distances` (kept for :meth:`sort_key`). A file that
+        comes near the query's poses throughout, and holds little else, ranks above one that holds a
+        single pose closely (the base's rule: the closest frame to any key pose). mAP cmu / bandai1 /
+        bandai2 0.812 / 0.755 / 0.866 -> 0.827 / 0.782 / 0.872 (docs/quality.md, eighth pass). For
+        evaluation (``mocapsphere loo``), not for a query: a pass over the whole library."""
+        every = self.pose_distances(np.arange(len(self.entries)))
+        unknown = np.isnan(self.pose_distance)
+        self.pose_distance[unknown] = every[unknown]  # the same values: pose_distances is exact
+        return every
+
+    def pose_distances(self, motions: np.ndarray) -> np.ndarray:
+        """``(len(motions),)`` float64 for increasing motion numbers ``motions``: the symmetric chamfer
+        distance between each motion and the query window, in mean radii: the mean over the window's
+        :data:`RANK_POSES` poses (:attr:`rank_poses`) of the motion's closest valid frame to each (its
+        valid frames at about ``VERIFY_HZ``, like the verification), plus the mean over
+        :data:`RANK_POSES` evenly spaced valid frames of the motion of their closest window pose (``inf``
+        for a motion with no valid frame), rounded to :data:`POSE_DECIMALS`.
+
+        A function of the motion's own rows and the query only, to the last digit kept: the squared
+        distances are float64 (:func:`chamfer_squares`), whose rounding (~1e-8 near 0, where float32's
+        expanded form errs by ~1e-3 and changed with the rows beside a motion in a block) is far below
+        the digits kept, so shard-by-shard answers and any subset of motions agree with one pass over
+        all. Whole motions in blocks of about :data:`RANK_BLOCK_ROWS` rows, so the ``(rows, RANK_POSES)``
+        products stay a few MiB at any library size."""
+        motions = np.asarray(motions, np.int64)
+        out = np.full(motions.size, np.inf)
+        if motions.size == 0:
             return out
-        centres = [pose[None, :] for pose in self.rank_poses]
-        begins = np.searchsorted(starts, np.arange(0, int(starts[-1]), RANK_BLOCK_ROWS), side="right") - 1
-        cuts = np.unique(np.append(np.minimum(begins, entries - 1), entries))  # motion numbers
-        for m0, m1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
-            a, b = int(starts[m0]), int(starts[m1])
-            nonempty = np.flatnonzero(np.diff(starts[m0:m1 + 1]) > 0)
-            if nonempty.size == 0:
-                continue
-            d = nearest_pose_distances(self.stage1_rows(slice(a, b)), centres)  # (b - a, RANK_POSES)
-            d[~np.isfinite(self.relative[a:b])] = np.inf  # rows before a motion's first_frame
-            per_pose = np.minimum.reduceat(d, starts[m0:m1][nonempty] - a, axis=0)  # (files, RANK_POSES)
-            out[m0 + nonempty] = per_pose.astype(np.float64).mean(axis=1)
-        # The other direction: RANK_POSES frames of each file (repeats in a file of fewer valid frames).
-        first = starts[:-1] + np.array([e.first_frame for e in self.entries], np.int64)
-        valid = np.flatnonzero(first < starts[1:])
+        poses = np.asarray(self.rank_poses, np.float64)
+        poses_sq = np.einsum("ij,ij->i", poses, poses)
+        rows, motion, _ = self._verify_rows(motions)  # valid rows, strided to about VERIFY_HZ
+        if rows.size:
+            group = np.searchsorted(motions, motion)  # position in ``motions`` of each row's motion
+            bounds = np.flatnonzero(np.diff(group, prepend=-1))  # first row of each motion held
+            cuts = np.unique(np.append(bounds[np.searchsorted(bounds, np.arange(0, rows.size, RANK_BLOCK_ROWS),
+                                                              side="right") - 1], rows.size))
+            for a, b in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
+                firsts = bounds[(bounds >= a) & (bounds < b)]
+                squares = chamfer_squares(self.stage1_rows(rows[a:b]), poses)  # (b - a, RANK_POSES)
+                closest = np.minimum.reduceat(squares, firsts - a, axis=0)  # (motions, RANK_POSES)
+                out[group[firsts]] = _root(closest + poses_sq[None, :]).mean(axis=1)
+        # The other direction: RANK_POSES frames of each motion (repeats in one of fewer valid frames).
+        lo, hi = self.starts[motions], self.starts[motions + 1]
+        first = lo + np.array([self.entries[m].first_frame for m in motions.tolist()], np.int64)
+        valid = np.flatnonzero(first < hi)
         if valid.size:
-            span = (starts[1:] - 1 - first)[valid]
+            span = (hi - 1 - first)[valid]
             steps = np.rint(np.linspace(0.0, 1.0, RANK_POSES)[None, :] * span[:, None]).astype(np.int64)
-            picked = first[valid, None] + steps  # (files, RANK_POSES) rows
-            d = nearest_pose_distances(self.stage1_rows(picked.ravel()), [self.rank_poses])
-            out[valid] += d.reshape(len(valid), RANK_POSES).astype(np.float64).mean(axis=1)
-        return out / self.delta
+            picked = first[valid, None] + steps  # (motions, RANK_POSES) rows
+            squares = chamfer_squares(self.stage1_rows(picked.ravel()), poses) + poses_sq[None, :]
+            out[valid] += _root(squares.min(axis=1)).reshape(len(valid), RANK_POSES).mean(axis=1)
+        return np.round(out / self.delta, POSE_DECIMALS)
 
     def patterns(self):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
@@ -345,19 +390,42 @@ class VerifiedResult(RobustResult):
 
     def at_delta(self, delta=None):
         """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
-        self._verify(np.flatnonzero(self.match_kinds(delta)))
+        matched = np.flatnonzero(self.match_kinds(delta))
+        self._verify(matched)
+        if self.by_poses:
+            todo = matched[np.isnan(self.pose_distance[matched])]
+            self.pose_distance[todo] = self.pose_distances(todo)
         return super().at_delta(delta)
 
     def sort_key(self, match):
-        """Verified cost (lower first), then robust's score, then path: a function of the motion and
-        the query only, so shard-by-shard answers merge into the one-process order."""
-        return (float(self.verified[match.entry]), -match.score, match.file)
+        """Verified cost (lower first), then robust's score, then path; for a query that moves about
+        (:attr:`by_poses`) its pose distance (:meth:`pose_distances`) first. A function of the motion
+        and the query only, so shard-by-shard answers merge into the one-process order.
+
+        Why a query that moves about ranks by poses: the verification compares where the hands are
+        and how the root travels, frame by frame; a dance, a climb or a dribble moves its hands and
+        travels take by take differently (the reason its direction weights fade), while another take
+        of the activity keeps to its poses. LOO mAP cmu 0.827 -> 0.840 (dance 0.610 -> 0.675, walk
+        0.919 -> 0.933, climb 0.855 -> 0.840), the Bandai sets unchanged (0.782 / 0.872: 3 of
+        bandai1's 165 queries move about, none of bandai2's); every query ranked so: bandai2 0.872
+        -> 0.853 (its raises, which stand, lose 0.05-0.07); F1 does not change (docs/quality.md,
+        ninth pass)."""
+        key = (float(self.verified[match.entry]), -match.score, match.file)
+        return (float(self.pose_distance[match.entry]),) + key if self.by_poses else key
 
     # The base's is a staticmethod; both are called on instances only, with (match)
     def json_row(self, match) -> dict:  # type: ignore[override]
-        """A result row with the match's ``verified`` cost beside robust's fields."""
-        return {**super().json_row(match), "verified": round(float(self.verified[match.entry]), 6)}
+        """A result row with the match's ``verified`` cost beside robust's fields (and its
+        ``pose_distance`` when the matches are ranked by it)."""
+        row = {**super().json_row(match), "verified": round(float(self.verified[match.entry]), 6)}
+        if self.by_poses:
+            row["pose_distance"] = round(float(self.pose_distance[match.entry]), 6)
+        return row
 
+    def json_extra(self, delta):
+        """Robust's header, with what ranks the matches: ``"ranked_by"``: ``"verified"`` or
+        ``"pose_distance"``."""
+        return {**super().json_extra(delta), "ranked_by": "pose_distance" if self.by_poses else "verified"}
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     """The verified method over ``index`` for ``query`` and its ``clip`` (see the module docstring)."""
@@ -394,6 +462,7 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
                           template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
+                          by_poses=travel_kind(ch, (lo, hi), w) == MOVES_ABOUT,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
                                               (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
 

@@ -409,6 +409,23 @@ def context_range(frame_range, clip_range, frame_time: float) -> tuple[int, int]
     return max(first, lo - reach), min(last, hi + reach)
 
 
+#: How a query's window travels (:func:`travel_kind`).
+ONE_WAY, MOVES_ABOUT, STANDS = "one way", "moves about", "stands"
+
+
+def travel_kind(channels: np.ndarray, frame_range, stage1: np.ndarray) -> str:
+    """How the query travels over its window ``frame_range`` (inclusive) of its clip's ``(frames, 4)``
+    channels, given its stage-1 channel weights ``stage1`` (``verified.query_weights``): ``STANDS``
+    (mean ``speed`` below ``root_checks.TRAVEL_SPEED``), ``ONE_WAY`` (it travels, direction factor >=
+    ``CHECK_CONSISTENCY``: a walk, a run) or ``MOVES_ABOUT`` (it travels in changing directions, or
+    hand-led, whose direction weights are 0: a dance, a climb, a dribble). It decides the checks
+    (:func:`query_checks`) and how the verified method ranks its matches."""
+    lo, hi = frame_range
+    if float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) < TRAVEL_SPEED:
+        return STANDS
+    return ONE_WAY if stage1[AHEAD] / weight_vector(None)[AHEAD] >= CHECK_CONSISTENCY else MOVES_ABOUT
+
+
 def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, frame_range, clip_range,
                  frame_time: float, stage1: np.ndarray, stride: int) -> tuple:
     """The checks of a query (module docstring) from its clip's ``(frames, 4)`` channels,
@@ -419,9 +436,9 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     duration = (hi - lo + 1) * float(frame_time)
     context = query_context(frame_range, clip_range, frame_time)
     a, b = context_range(frame_range, clip_range, frame_time)
-    travels = float(np.asarray(channels[lo:hi + 1, SPEED], np.float64).mean()) >= TRAVEL_SPEED
-    consistent = stage1[AHEAD] / weight_vector(None)[AHEAD] >= CHECK_CONSISTENCY
-    if travels and consistent:
+    how = travel_kind(channels, frame_range, stage1)
+    travels = how != STANDS
+    if how == ONE_WAY:
         change = heading_change(channels, frame_time, lo, hi)
         keeps = not turns(change)  # its direction is judged over the context, else over the window
         straight = keeps and abs(heading_change(channels, frame_time, a, b)) < TURN_MIN
