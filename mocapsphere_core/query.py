@@ -152,8 +152,10 @@ class Query:
                    frame_range=frame_range, source=None if source is None else str(source))
 
     def to_dict(self) -> dict:
-        """The JSON object of this query (``from_dict(q.to_dict()) == q``)."""
-        d: dict[str, Any] = {"clip": self.clip, "key_poses": [list(f) for f in self.key_poses], "method": self.method}
+        """The JSON object of this query (``from_dict(q.to_dict()) == q``); frame numbers as Python ints
+        (a query built from ``suggest.suggest_key_poses`` holds numpy integers, which ``json`` refuses)."""
+        d: dict[str, Any] = {"clip": self.clip, "key_poses": [[int(x) for x in f] for f in self.key_poses],
+                             "method": self.method}
         if self.delta is not None:
             d["delta"] = self.delta
         if self.radius_scale is not None:
@@ -161,7 +163,7 @@ class Query:
         if self.name is not None:
             d["name"] = self.name
         if self.frame_range is not None:
-            d["frame_range"] = list(self.frame_range)
+            d["frame_range"] = [int(x) for x in self.frame_range]
         return d
 
     def resolve_clip(self, data_dir=None) -> Path:

@@ -328,3 +328,13 @@ def test_the_real_index_and_every_method_result_satisfy_the_typed_protocols():
         res = run_query(index, Query.from_dict(d))
         assert isinstance(res, ResultLike) and res.method == name
         assert res.auto_delta > 0 and sorted(res.ranking().tolist()) == [0]
+
+
+def test_a_query_of_suggested_numpy_frames_writes_plain_json():
+    """``Query.to_dict`` of a query whose frames are numpy integers (``suggest.suggest_key_poses`` gives
+    them) is JSON with Python ints, and reads back as the same query."""
+    q = Query(clip="a.bvh", key_poses=[[np.int64(3), np.int64(9)], [np.intp(20)]],
+              frame_range=(np.int64(1), np.int64(30)))
+    text = json.dumps(q.to_dict())
+    assert json.loads(text)["key_poses"] == [[3, 9], [20]] and json.loads(text)["frame_range"] == [1, 30]
+    assert Query.from_dict(json.loads(text)) == q
