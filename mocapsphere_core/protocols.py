@@ -61,6 +61,7 @@ class ResultLike(Protocol):
     entries: list
     files: list[str]
     poses: int
+    ranked_by: str  # what orders the matches: "score", "verified", "pose_distance"
 
     def at_delta(self, delta=None) -> list: ...
 

@@ -102,8 +102,12 @@ def test_the_results_and_the_evaluation_alone(folder):
     assert curve is not None and set(curve) == {"delta", "precision", "recall", "f1"}
     i = int(np.argmin(np.abs(curve["delta"] - 0.9)))
     assert curve["recall"][i] == 1.0 and curve["precision"][i] == pytest.approx(p)  # the sweep agrees with the rows
+    assert res.ranking_note() == "similar first, then ranked by score"
+    q = Query(clip=WALK, key_poses=[[f] for f in WALK_POSES])  # the default method: its own ranking
+    res.show(run_query(lib.index, q), run_query(lib.index, q).delta, q.method)
+    assert res.ranking_note() == "ranked by verified cost (time-warped check)"
     res.clear()
-    assert res.result is None and res.rows == [] and ev.scores(9) is None
+    assert res.result is None and res.rows == [] and ev.scores(9) is None and res.ranking_note() == ""
 
 
 def test_the_undo_history_alone_merges_a_drag_and_seals_after_a_run():

@@ -359,14 +359,15 @@ def test_a_query_that_moves_about_ranks_its_matches_by_pose_distance(cmu):
     assert np.any(np.diff(result.verified[entries]) < 0)  # not the verified order
     np.testing.assert_array_equal(values, result.file_values()[entries])
     shown = result.to_json()
-    assert shown["ranked_by"] == "pose_distance"
+    assert shown["ranked_by"] == result.ranked_by == "pose_distance"
     assert [r["pose_distance"] for r in shown["results"]] == [round(float(v), 6) for v in values]
     walk = index.find("bvh/07_01.bvh")
     q, feats = loo_query(index, walk, "verified")
     straight = run_query(index, q, clip_features=feats)
     assert not straight.by_poses
     shown = straight.to_json()
-    assert shown["ranked_by"] == "verified" and not any("pose_distance" in r for r in shown["results"])
+    assert shown["ranked_by"] == straight.ranked_by == "verified"
+    assert not any("pose_distance" in r for r in shown["results"])
     costs = [r["verified"] for r in shown["results"]]
     assert costs == sorted(costs)
 

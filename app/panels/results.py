@@ -31,8 +31,11 @@ def draw(ui, state) -> None:
     ui.mark("method")
     if changed and m != current:
         state.set_method(METHOD_NAMES[m])
-    help_marker("robust (default): a radius per pose chosen automatically, minimum durations, cyclic\n"
-                "poses, ranking by match quality; delta is the mean radius and scales them all.\n"
+    help_marker("verified (default): robust's retrieval with travel-direction weights from the query, each\n"
+                "match then checked over time (hands, root motion, turns) and ranked by that check; a query\n"
+                "that moves about (a dance, a climb) ranks its matches by pose distance instead.\n"
+                "robust: a radius per pose chosen automatically, minimum durations, cyclic poses,\n"
+                "ranking by match quality; the slider scales every radius.\n"
                 "paper (exact): the paper's method, one ball radius delta for every pose.")
     threshold(ui, state)
     ready = bool(state.session.key_poses) and state.library.index is not None and state.query_job is None
@@ -63,6 +66,7 @@ def draw(ui, state) -> None:
     help_marker("similar: the motion's cover sequence contains the whole Remark Sequence 1..p;\n"
                 "main similar: it contains it with one pose left out.\n"
                 "Strip: frames coloured by the pose whose cover domain holds them; outlined: matched segments.")
+    imgui.text_disabled(fit_text(state.results.ranking_note(), imgui.get_content_region_avail().x))
     imgui.begin_child("rows")
     clipper = imgui.ListClipper()
     clipper.begin(len(state.results.rows), 38)

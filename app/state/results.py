@@ -16,6 +16,9 @@ from app.state.messages import MessageLog, describe
 from mocapsphere_core.protocols import ResultLike
 
 GRID_TILES = 9  # 3x3 side-by-side grid
+#: How the results list says what orders it (the core result's ``ranked_by``).
+RANKED_BY = {"score": "ranked by score", "verified": "ranked by verified cost (time-warped check)",
+             "pose_distance": "ranked by pose distance (query moves about)"}
 
 
 @dataclass
@@ -54,6 +57,15 @@ class Results:
         self.grid_page = 0
         self.tiles = GRID_TILES
         self._labels: dict[tuple[int, float], np.ndarray] = {}
+        self._method = ""  # of the rows shown (refresh)
+
+    def ranking_note(self) -> str:
+        """What orders the rows, in words (empty without a result; the paper method's rows put similar
+        before main similar, :meth:`rows_at`)."""
+        if self.result is None:
+            return ""
+        note = RANKED_BY.get(self.result.ranked_by, f"ranked by {self.result.ranked_by}")
+        return "similar first, then " + note if self._method == "paper" else note
 
     def show(self, result: ResultLike | None, delta: float, method: str) -> None:
         """Show ``result`` (a new run, or one brought back by undo) at ``delta``: rows, first page."""
@@ -89,6 +101,7 @@ class Results:
             return
         t0 = time.perf_counter()
         self.rows = self.rows_at(delta, method)
+        self._method = method
         self.last_delta_ms = (time.perf_counter() - t0) * 1000
         if self.result_selected is not None and self.result_selected >= len(self.rows):
             self.result_selected = None

@@ -249,7 +249,8 @@ class ShardActor:
         self.query_id = query_id
         self.seconds["start"] = time.perf_counter() - began
         r = self.result
-        return {"motions": len(self.index.entries), "delta": r.delta, "auto_delta": r.auto_delta, "poses": r.poses}
+        return {"motions": len(self.index.entries), "delta": r.delta, "auto_delta": r.auto_delta, "poses": r.poses,
+                "ranked_by": r.ranked_by}
 
     def answer(self, query_id: str, delta):
         """``(header, [(rank key, row)])`` of the kept result at ``delta``; None when this actor does
@@ -438,6 +439,7 @@ class RayResult:
         self.delta = cast(float, summary.get("delta"))  # every summary has one (the actors' start)
         self.auto_delta = summary.get("auto_delta")
         self.poses = summary.get("poses")
+        self.ranked_by = summary.get("ranked_by", "score")  # every actor's summary has one (start)
         if index is None:  # the whole library's entries, by path
             self.entries = sorted((e for shard in library.shards for e in shard.entries), key=lambda e: e.path)
         else:
@@ -514,7 +516,8 @@ def browser_query_function(address: str | None, sharded_path):
                                  f"not of {index.data_dir}", sharded_path)
         library = state["library"]
         result = library.query(query)
-        summary = {"delta": result.delta, "auto_delta": result.auto_delta, "poses": result.poses}
+        summary = {"delta": result.delta, "auto_delta": result.auto_delta, "poses": result.poses,
+                   "ranked_by": result.ranked_by}
         return BrowserResult(library, result.query_id, summary, index)
 
     return run

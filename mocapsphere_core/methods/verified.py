@@ -251,6 +251,7 @@ class VerifiedResult(RobustResult):
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
         # A query that moves about ranks its matches by pose_distances (sort_key), nan until known.
         self.by_poses = bool(by_poses)
+        self.ranked_by = "pose_distance" if self.by_poses else "verified"
         self.pose_distance = np.full(len(self.entries), np.nan)
         self._patterns: tuple | None = None
 
@@ -425,7 +426,7 @@ class VerifiedResult(RobustResult):
     def json_extra(self, delta):
         """Robust's header, with what ranks the matches: ``"ranked_by"``: ``"verified"`` or
         ``"pose_distance"``."""
-        return {**super().json_extra(delta), "ranked_by": "pose_distance" if self.by_poses else "verified"}
+        return {**super().json_extra(delta), "ranked_by": self.ranked_by}
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     """The verified method over ``index`` for ``query`` and its ``clip`` (see the module docstring)."""
