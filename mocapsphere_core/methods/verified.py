@@ -94,7 +94,7 @@ VERIFY_HZ = 30.0
 RANK_POSES = 32
 #: Decimals the pose distances keep (``VerifiedResult.pose_distances``): those of the JSON rows.
 POSE_DECIMALS = 6
-#: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float32 distances).
+#: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float64 squares, 8 MiB).
 RANK_BLOCK_ROWS = 1 << 15
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
 VERIFY_HANDS = 4.0
@@ -232,6 +232,9 @@ class VerifiedResult(RobustResult):
         template: ``(m, 10)`` float32 verification descriptor of the query's frame range.
         verified: ``(motions,)`` float64 verified cost (mean per-frame distance along the best warp
             path), ``nan`` until a motion is first retrieved, ``inf`` when no path fits.
+        by_poses: the query moves about (``window_checks.travel_kind``): its matches rank by
+            ``pose_distance``, ``(motions,)`` float64 (:meth:`pose_distances`), ``nan`` until a motion
+            is first retrieved (or :meth:`file_values` measures every motion).
     """
 
     method = NAME
@@ -427,6 +430,7 @@ class VerifiedResult(RobustResult):
         """Robust's header, with what ranks the matches: ``"ranked_by"``: ``"verified"`` or
         ``"pose_distance"``."""
         return {**super().json_extra(delta), "ranked_by": self.ranked_by}
+
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     """The verified method over ``index`` for ``query`` and its ``clip`` (see the module docstring)."""
