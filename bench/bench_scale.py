@@ -36,6 +36,7 @@ import argparse
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -141,6 +142,13 @@ def frames_per_copy() -> int:
         start = head.find(b"Frames:")
         total += int(head[start + 7:head.find(b"\n", start)].strip()) if start >= 0 else 0
     return total
+
+
+def files_read(stdout: str) -> int | None:
+    """How many files an index run read, from ``mocapsphere index``'s summary line ("... (N files read,
+    M unchanged) ..."); None when the line says nothing of it."""
+    found = re.search(r"\((\d+) files? read, \d+ unchanged\)", stdout or "")
+    return int(found.group(1)) if found else None
 
 
 def make_library(work: Path, target_frames: int) -> tuple[Path, int, int]:
@@ -494,10 +502,13 @@ def main(argv=None) -> int:
     checks = [("build (BVH -> index)", big["build"]["wall"], TARGETS["build_s"], "s"),
               ("peak memory, build tree PSS", big["build"]["pss"], TARGETS["memory_mib"], "MiB"),
               ("peak memory, query process RSS (both methods)", big["query_rss"], TARGETS["memory_mib"], "MiB")]
+    read = files_read(big["build"]["stdout"])
     for name, value, limit, unit in checks:
         verdict = "MET" if value < limit else f"MISSED by {value / limit:.2f}x"
-        if args.reuse_index and name.startswith("build"):  # an incremental run over a kept index
-            verdict = "not a build (--reuse-index: an index run over the kept index); no verdict"
+        if args.reuse_index and name.startswith("build") and read != big["files"]:
+            # an index run over the kept index that did not read every file is no build
+            verdict = (f"not a build (--reuse-index: the index run read {read} of {big['files']} files); "
+                       "no verdict")
         print(f"- {big['frames']:,} frames, {name}: {value:.1f} {unit} (target < {limit:.0f} {unit}) {verdict}")
 
     if not args.no_crossover:

@@ -46,6 +46,11 @@ def _progress_printer(stream=None):
     return show
 
 
+def _count(n: int, noun: str) -> str:
+    """``"1 file"``, ``"2 files"``."""
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def _print_skipped(errors) -> None:
     for error in errors:
         print(f"skipped {printable(error.path)}: {printable(error.error)}", file=sys.stderr)
@@ -59,9 +64,16 @@ def cmd_index(args) -> int:
     if wants_shards(args):
         return cmd_index_sharded(args, None if args.quiet else _progress_printer())
     start = time.perf_counter()
+    shown = None if args.quiet else _progress_printer()
+    read: list[str] = []  # files this run read (parsed), as the summary line reports them
+
+    def progress(done: int, total: int, rel: str) -> None:
+        read.append(rel)
+        if shown is not None:
+            shown(done, total, rel)
+
     try:
-        index = build_index(args.data_dir, args.out, workers=args.workers,
-                            progress=None if args.quiet else _progress_printer(), notice=_notice,
+        index = build_index(args.data_dir, args.out, workers=args.workers, progress=progress, notice=_notice,
                             frame_time=(1.0 / args.fps) if args.fps is not None else None,
                             include_tpose=args.include_tpose, skeletons=args.skeletons,
                             fps_table=args.fps_table, asf=args.asf, rehash=args.rehash)
@@ -72,6 +84,7 @@ def cmd_index(args) -> int:
     seconds = time.perf_counter() - start
     _print_skipped(index.errors)
     print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
+          f"({_count(len(read), 'file')} read, {len(index.entries) + len(index.errors) - len(read)} unchanged) "
           f"-> {printable(index.path)}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
     for _, line in index_notes(index):
         print(printable(line))

@@ -106,6 +106,24 @@ def test_incremental_rerun_reads_only_changed_and_new(library, tmp_path):
     np.testing.assert_array_equal(index.motion_features(2), load_motion(library / "sub/c.BVH").features)
 
 
+def test_the_index_command_says_how_many_files_it_read(library, tmp_path, capsys):
+    """``mocapsphere index``'s summary line counts the files the run read (parsed) and those it kept:
+    all three, then none, then the one changed."""
+    from mocapsphere_core.cli import main
+
+    out = tmp_path / "idx"
+    args = ["index", str(library), "--out", str(out), "--quiet", "--workers", "1"]
+    said = []
+    for change in (None, None, "a.bvh"):
+        if change:
+            humanoid_file(library / change, frames=8, seed=9)
+        assert main(args) == 0
+        said.append(capsys.readouterr().out.splitlines()[0])
+    assert "(3 files read, 0 unchanged)" in said[0]
+    assert "(0 files read, 3 unchanged)" in said[1]
+    assert "(1 file read, 2 unchanged)" in said[2]
+
+
 def test_same_size_and_mtime_but_new_content_is_reread(library, tmp_path):
     out = tmp_path / "idx"
     build_index(library, out, workers=1)
