@@ -31,6 +31,9 @@ import numpy as np
 from .bvh import BvhMotion, Hierarchy
 from .errors import MocapError
 
+#: Every byte but the ASCII control bytes other than tab and newline (what ``parse_amc`` rejects).
+_NOT_CONTROL = bytes(b for b in range(256) if not (b < 32 and b not in (9, 10) or b == 127))
+
 #: CMU's capture rate; AMC files do not state one.
 DEFAULT_AMC_FPS = 120.0
 _AXES = {"x": 0, "y": 1, "z": 2}
@@ -288,6 +291,14 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
         degrees = True
     first_line = header.count(b"\n") + 1
     body = raw[body_start.start():]
+    # Control bytes: a vertical tab or form feed inside a number split it into two tokens for the
+    # parse below after the per-line value counts (spaces) had passed it (found by fuzzing); others
+    # are junk too. Rejected here, where the line numbers are still the file's.
+    control = body.translate(None, _NOT_CONTROL)
+    if control:
+        at = body.find(control[:1])
+        raise MocapError(f"byte 0x{control[0]:02x} in frame data (not a number or space)", path,
+                         first_line + body.count(b"\n", 0, at))
     # Normalise: one space between tokens, no blank lines, no comment lines.
     body = body.replace(b"\t", b" ")
     if b"  " in body:  # the regexes cost more than the rest of the parse: only when needed

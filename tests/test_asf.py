@@ -266,12 +266,25 @@ def test_gzip_hostile(tmp_path):
             read_motion_file(tmp_path / name)
 
 
+@pytest.mark.parametrize("byte", [b"\x0b", b"\x0c", b"\x01", b"\x7f"])
+def test_a_control_byte_in_amc_frame_data_is_named_with_its_line(byte):
+    """A vertical tab or form feed inside a number passed the per-line value count (spaces) and then
+    split the number in two, so the values no longer filled the table (a ValueError from numpy, found
+    by fuzzing the shared ASF/AMC pair); every control byte is now a located MocapError."""
+    asf = parse_asf(ASF.format(angle="deg", axis=0))
+    amc = ":FULLY-SPECIFIED\n:DEGREES\n1\nroot 0 0 0 0 0 0\nupper 1\nlower 0 0\n2\nroot 0 0 0 0 0 0\nupper 1" + \
+        byte.decode("latin-1") + "5\nlower 0 0\n"
+    with pytest.raises(MocapError, match=f"byte 0x{byte[0]:02x} in frame data") as info:
+        read_asf_amc(amc.encode("latin-1"), asf, "bad.amc")
+    assert (info.value.path, info.value.line) == ("bad.amc", 9)  # the second frame's upper line
+
+
 def test_mutated_amc_only_ever_raises_mocap_error():
     """Random byte edits, deletions and truncations of an AMC: parsed, or a MocapError; nothing else."""
     asf = parse_asf(ASF.format(angle="deg", axis=10))
     rng = np.random.default_rng(11)
     base = _amc([((i, 1, 2, 3, 4, 5), (i,), (1, 2)) for i in range(40)]).encode()
-    alphabet = b"0123456789 .-e\n\r\tx#:\x00\xff"
+    alphabet = b"0123456789 .-e\n\r\tx#:\x00\xff\x0b\x0c"
     outcomes = {"ok": 0, "error": 0}
     for _ in range(400):
         data = bytearray(base)
