@@ -229,11 +229,14 @@ def parse_asf(data: str | bytes, path: str | Path = "<string>") -> AsfSkeleton:
         if b["name"] in bones or b["name"] == "root":
             raise MocapError(f"bone {b['name']!r} defined twice", path, b["line"])
         direction = b["direction"]
-        norm = float(np.linalg.norm(direction))
-        if norm < 1e-12 and b["length"] != 0:
+        # Scaled by its largest component first: the norm of a finite (1e200, 0, 0) overflowed to inf,
+        # and the bone's direction became (0, 0, 0) without a word (found by fuzzing).
+        peak = float(np.abs(direction).max())
+        if peak < 1e-12 and b["length"] != 0:
             raise MocapError(f"bone {b['name']!r} has a zero direction", path, b["line"])
+        unit = direction / peak / float(np.linalg.norm(direction / peak)) if peak > 0 else direction
         to_deg = 1.0 if degrees else 180.0 / np.pi
-        bones[b["name"]] = AsfBone(b["name"], direction / (norm if norm else 1.0), b["length"] / scale,
+        bones[b["name"]] = AsfBone(b["name"], unit, b["length"] / scale,
                                    b.get("axis", np.zeros(3)) * to_deg, b.get("axis_order", "XYZ"),
                                    b["dofs"])
     for parent, kids in children.items():

@@ -7,6 +7,7 @@ import gzip
 import shutil
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -303,6 +304,60 @@ def test_mutated_amc_only_ever_raises_mocap_error():
         except MocapError as exc:
             assert exc.path == "m.amc" and exc.reason
             outcomes["error"] += 1
+    assert outcomes["ok"] > 0 and outcomes["error"] > 0
+
+
+@pytest.mark.shared_data
+def test_the_shared_asf_amc_pair_mutated_only_ever_raises_mocap_error():
+    """The real CMU pair (``../shared/data/asf-amc``: 62 values per frame, 29 bones), its ASF or its
+    first 40 AMC frames mutated (byte edits including control bytes, keyword and bad-number insertions,
+    deletions, truncations, one to three stacked): parsed into finite features, or a MocapError with the
+    path; nothing else, and no numpy overflow warning on the way. ``MOCAPSPHERE_FUZZ_CASES`` / 6 cases
+    (500 by default). Found by it: a vertical tab in a number raised numpy's ValueError (3 of 14,882
+    cases), and a bone direction of (1e200, 0, 0) overflowed its norm and became (0, 0, 0)."""
+    import os
+    import random
+
+    folder = Path(__file__).resolve().parents[2] / "shared" / "data" / "asf-amc"
+    if not (folder / "11.asf").is_file():
+        pytest.skip("../shared/data/asf-amc not present")
+    asf_text = (folder / "11.asf").read_bytes()
+    amc_lines = (folder / "11_01.amc").read_bytes().split(b"\n")
+    first = next(i for i, line in enumerate(amc_lines) if line.strip() == b"1")
+    amc_text = b"\n".join(amc_lines[:first + 40 * 30]) + b"\n"  # the header and 40 frames of 29 bones + 1
+    rng = random.Random(int(os.environ.get("MOCAPSPHERE_FUZZ_SEED", "0")))
+    tokens = [b"nan", b"inf", b"1e400", b"", b":", b"begin", b"end", b"\x00", b"\xff", b"\x0b", b"\x0c", b"root",
+              b"lfemur", b"dof rx", b"limits (-inf inf)", b"length 0", b"axis 0 0 0 XYZ", b"1" * 300, b":DEGREES"]
+
+    def mutate(data: bytes) -> bytes:
+        out = bytearray(data)
+        for _ in range(rng.randint(1, 3)):
+            if not out:
+                break
+            at, op = rng.randrange(len(out)), rng.randrange(4)
+            if op == 0:
+                out[at] = rng.randrange(256)
+            elif op == 1:
+                del out[at:at + rng.randint(1, 100)]
+            elif op == 2:
+                out[at:at] = rng.choice(tokens)
+            else:
+                del out[at:]
+        return bytes(out)
+
+    outcomes = {"ok": 0, "error": 0}
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # an overflow is a silent wrong answer, not a result
+        for _ in range(max(60, int(os.environ.get("MOCAPSPHERE_FUZZ_CASES", "3000")) // 6)):
+            asf_bytes, amc_bytes = (mutate(asf_text), amc_text) if rng.random() < 0.5 else (asf_text, mutate(amc_text))
+            try:
+                bvh = read_asf_amc(amc_bytes, parse_asf(asf_bytes, "11.asf"), "11_01.amc")
+                assert np.isfinite(bvh.motion).all()
+                assert np.isfinite(motion_from_bvh(bvh).features).all()
+                outcomes["ok"] += 1
+            except MocapError as exc:
+                assert exc.path in ("11.asf", "11_01.amc") and exc.reason
+                outcomes["error"] += 1
     assert outcomes["ok"] > 0 and outcomes["error"] > 0
 
 
