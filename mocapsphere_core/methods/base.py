@@ -120,6 +120,12 @@ def features_row_sq(index) -> np.ndarray:
     return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
 
 
+def first_frames(index) -> np.ndarray:
+    """``(motions,)`` int64 each motion's ``first_frame`` (its rows before it are never covered), kept
+    per index object: one Python pass over the entries, not one per query or per delta."""
+    return index.derived("first_frames", lambda: np.array([e.first_frame for e in index.entries], np.int64))
+
+
 def invalid_rows(index) -> np.ndarray:
     """``(k,)`` int64 rows before each motion's ``first_frame`` (never covered), kept per index object."""
     return index.derived("invalid_rows", lambda: np.flatnonzero(~index.row_tables()[0]))

@@ -33,7 +33,8 @@ from ..cover import check_delta, nearest_pose_distances, pose_minimum, row_norms
 from ..radii import auto_radii
 from ..sequence import part_sequences, remark_sequence
 from ..protocols import IndexLike
-from .base import CoverResult, QueryClip, features_row_sq, index_motion_parity, invalid_rows, run_rows
+from .base import (CoverResult, QueryClip, features_row_sq, first_frames, index_motion_parity, invalid_rows,
+                   run_rows)
 from .registry import Method, register_method
 
 NAME = "robust"
@@ -155,7 +156,7 @@ class RobustResult(CoverResult):
         self._min_run = index.derived("robust_min_run", lambda: min_run_frames(index.frame_times()))
         self._motion_parity = index_motion_parity(index)
         self._valid_count = index.derived("valid_count", lambda: np.diff(self.starts) - np.minimum(
-            np.array([e.first_frame for e in self.entries], np.int64), np.diff(self.starts)))
+            first_frames(index), np.diff(self.starts)))
 
     def radii_at(self, delta=None) -> np.ndarray:
         """``(p,)`` the per-pose radii at scale ``delta`` (proportional to the automatic ones)."""

@@ -71,7 +71,7 @@ from ..hand_activity import hand_lead
 from ..layout import take_rows
 from ..protocols import IndexLike
 from ..radii import auto_radii
-from .base import QueryClip, features_row_sq, invalid_rows
+from .base import QueryClip, features_row_sq, first_frames, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 from .window_checks import MOVES_ABOUT, CheckRows, query_checks, travel_kind
@@ -311,7 +311,7 @@ class VerifiedResult(RobustResult):
                 out[group[firsts]] = _root(closest + poses_sq[None, :]).mean(axis=1)
         # The other direction: RANK_POSES frames of each motion (repeats in one of fewer valid frames).
         lo, hi = self.starts[motions], self.starts[motions + 1]
-        first = lo + np.array([self.entries[m].first_frame for m in motions.tolist()], np.int64)
+        first = lo + first_frames(self.index)[motions]
         valid = np.flatnonzero(first < hi)
         if valid.size:
             span = (hi - 1 - first)[valid]
@@ -371,7 +371,7 @@ class VerifiedResult(RobustResult):
         ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion by
         motion, the motion of each and the seconds between it and the next."""
         ft = self.index.frame_times()[motions]
-        lo = self.starts[motions] + np.array([self.entries[i].first_frame for i in motions.tolist()], np.int64)
+        lo = self.starts[motions] + first_frames(self.index)[motions]
         hi = self.starts[motions + 1]
         step = np.array([stride_for(t) for t in ft], np.int64)
         count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
