@@ -234,9 +234,11 @@ def parse_asf(data: str | bytes, path: str | Path = "<string>") -> AsfSkeleton:
         peak = float(np.abs(direction).max())
         if peak < 1e-12 and b["length"] != 0:
             raise MocapError(f"bone {b['name']!r} has a zero direction", path, b["line"])
-        unit = direction / peak / float(np.linalg.norm(direction / peak)) if peak > 0 else direction
+        if peak > 0:  # (a zero direction of a zero-length bone stays as it is)
+            scaled = direction / peak
+            direction = scaled / float(np.linalg.norm(scaled))
         to_deg = 1.0 if degrees else 180.0 / np.pi
-        bones[b["name"]] = AsfBone(b["name"], unit, b["length"] / scale,
+        bones[b["name"]] = AsfBone(b["name"], direction, b["length"] / scale,
                                    b.get("axis", np.zeros(3)) * to_deg, b.get("axis_order", "XYZ"),
                                    b["dofs"])
     for parent, kids in children.items():

@@ -65,10 +65,11 @@ def cmd_index(args) -> int:
         return cmd_index_sharded(args, None if args.quiet else _progress_printer())
     start = time.perf_counter()
     shown = None if args.quiet else _progress_printer()
-    read: list[str] = []  # files this run read (parsed), as the summary line reports them
+    read = 0  # files this run read (parsed): build_index reports each one through `progress`
 
     def progress(done: int, total: int, rel: str) -> None:
-        read.append(rel)
+        nonlocal read
+        read += 1
         if shown is not None:
             shown(done, total, rel)
 
@@ -84,7 +85,7 @@ def cmd_index(args) -> int:
     seconds = time.perf_counter() - start
     _print_skipped(index.errors)
     print(f"{len(index.entries)} motions, {index.total_frames} frames indexed in {seconds:.2f} s "
-          f"({_count(len(read), 'file')} read, {len(index.entries) + len(index.errors) - len(read)} unchanged) "
+          f"({_count(read, 'file')} read, {len(index.entries) + len(index.errors) - read} unchanged) "
           f"-> {printable(index.path)}" + (f" ({len(index.errors)} files failed)" if index.errors else ""))
     for _, line in index_notes(index):
         print(printable(line))
