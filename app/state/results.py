@@ -21,6 +21,12 @@ RANKED_BY = {"score": "ranked by score", "verified": "ranked by verified cost (t
              "pose_distance": "ranked by pose distance (query moves about)"}
 
 
+def similar_first(method: str) -> bool:
+    """Whether the rows of ``method`` list every similar match before the main similar ones (the paper's
+    rule; the other methods rank by match quality alone)."""
+    return method == "paper"
+
+
 @dataclass
 class ResultRow:
     """One retrieved motion as the results panel shows it."""
@@ -65,7 +71,7 @@ class Results:
         if self.result is None:
             return ""
         note = RANKED_BY.get(self.result.ranked_by, f"ranked by {self.result.ranked_by}")
-        return "similar first, then " + note if self._method == "paper" else note
+        return "similar first, then " + note if similar_first(self._method) else note
 
     def show(self, result: ResultLike | None, delta: float, method: str) -> None:
         """Show ``result`` (a new run, or one brought back by undo) at ``delta``: rows, first page."""
@@ -116,7 +122,7 @@ class Results:
                           segments=[(int(s[0]), int(s[1])) for s in m.segments],
                           label=lib.entry_label(int(m.entry)), name=lib.entry_name(int(m.entry)))
                 for m in self.result.at_delta(delta)]
-        if method == "paper":  # paper: similar first; the other methods rank by match quality alone
+        if similar_first(method):
             order = {"similar": 0, "main_similar": 1}
             rows.sort(key=lambda r: order.get(r.match, 2))  # stable: keeps the core's ranking inside a kind
         return rows
