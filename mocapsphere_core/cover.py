@@ -32,7 +32,7 @@ _LARGE_BLOCK = 16384
 
 
 def zero_negatives(x: np.ndarray) -> np.ndarray:
-    """``x`` (float32, any shape) with its entries below 0 (rounding residues of an expanded squared
+    """``x`` (float32 or float64, any shape) with its entries below 0 (rounding residues of an expanded squared
     distance) set to 0, in place, before a square root. A masked copy rather than
     ``np.maximum(x, 0.0, out=x)``: against a scalar that takes 0.46 ns per entry here (numpy 2.4,
     AVX2), the masked copy 0.33 ns (0.18 ns on a DTW block), with the same values (-0.0 becomes 0.0

@@ -64,7 +64,7 @@ from typing import cast
 import numpy as np
 
 from ..channels import CHANNEL_NAMES, weight_vector
-from ..cover import check_delta, pose_minimum
+from ..cover import check_delta, pose_minimum, zero_negatives
 from ..dtw import laid_out_dtw, motion_layout
 from ..errors import MocapError
 from ..hand_activity import hand_lead
@@ -215,11 +215,6 @@ def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def _root(squares: np.ndarray) -> np.ndarray:
-    """Square roots of squared distances, rounding's negatives clamped to 0."""
-    return np.sqrt(np.maximum(squares, 0.0))
-
-
 def stride_for(frame_time: float) -> int:
     """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
     return max(1, int(round(1.0 / (float(frame_time) * VERIFY_HZ))))
@@ -308,7 +303,7 @@ class VerifiedResult(RobustResult):
                 firsts = bounds[(bounds >= a) & (bounds < b)]
                 squares = chamfer_squares(self.stage1_rows(rows[a:b]), poses)  # (b - a, RANK_POSES)
                 closest = np.minimum.reduceat(squares, firsts - a, axis=0)  # (motions, RANK_POSES)
-                out[group[firsts]] = _root(closest + poses_sq[None, :]).mean(axis=1)
+                out[group[firsts]] = np.sqrt(zero_negatives(closest + poses_sq[None, :])).mean(axis=1)
         # The other direction: RANK_POSES frames of each motion (repeats in one of fewer valid frames).
         lo, hi = self.starts[motions], self.starts[motions + 1]
         first = lo + first_frames(self.index)[motions]
@@ -318,7 +313,7 @@ class VerifiedResult(RobustResult):
             steps = np.rint(np.linspace(0.0, 1.0, RANK_POSES)[None, :] * span[:, None]).astype(np.int64)
             picked = first[valid, None] + steps  # (motions, RANK_POSES) rows
             squares = chamfer_squares(self.stage1_rows(picked.ravel()), poses) + poses_sq[None, :]
-            out[valid] += _root(squares.min(axis=1)).reshape(len(valid), RANK_POSES).mean(axis=1)
+            out[valid] += np.sqrt(zero_negatives(squares.min(axis=1))).reshape(len(valid), RANK_POSES).mean(axis=1)
         return np.round(out / self.delta, POSE_DECIMALS)
 
     def patterns(self):
