@@ -217,7 +217,13 @@ def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
 
 def stride_for(frame_time: float) -> int:
     """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
-    return max(1, int(round(1.0 / (float(frame_time) * VERIFY_HZ))))
+    return int(strides_for(np.array([frame_time]))[0])
+
+
+def strides_for(frame_times: np.ndarray) -> np.ndarray:
+    """``(k,)`` int64 :func:`stride_for` of each of ``(k,)`` frame times (ties round to even, as
+    Python's ``round``)."""
+    return np.maximum(1, np.rint(1.0 / (np.asarray(frame_times, np.float64) * VERIFY_HZ))).astype(np.int64)
 
 
 class VerifiedResult(RobustResult):
@@ -368,7 +374,7 @@ class VerifiedResult(RobustResult):
         ft = self.index.frame_times()[motions]
         lo = self.starts[motions] + first_frames(self.index)[motions]
         hi = self.starts[motions + 1]
-        step = np.array([stride_for(t) for t in ft], np.int64)
+        step = strides_for(ft)
         count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
         offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
         return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
