@@ -19,14 +19,14 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: docs/quality.md, "Summary": the default method at its automatic setting, mean over classes of F1
 #: and of average precision.
-LOO = {"cmu": (0.749, 0.840), "bandai1": (0.695, 0.782), "bandai2": (0.835, 0.872)}
+LOO = {"cmu": (0.745, 0.841), "bandai1": (0.692, 0.779), "bandai2": (0.838, 0.875)}
 
 #: README, "Retrieval quality on the shared data": the hand-marked examples with ``method`` and
 #: ``delta`` removed (the default method at its automatic setting), F1 over files.
 EXAMPLE_F1 = {
     ("cmu", "walk"): 0.837, ("cmu", "run"): 1.000, ("cmu", "jump"): 1.000,
     ("bandai", "walk"): 0.931, ("bandai", "walk-back"): 0.846, ("bandai", "bow"): 0.750,
-    ("bandai", "guide"): 0.645, ("bandai", "run"): 0.629, ("bandai", "dash"): 0.400,
+    ("bandai", "guide"): 0.625, ("bandai", "run"): 0.629, ("bandai", "dash"): 0.400,
     ("bandai", "bye"): 0.333,
 }
 

@@ -81,8 +81,15 @@ from ..sequence import interchangeable_patterns
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
 DIRECTION_POWER = 2.0
-#: Frames per second of the verification (library rows and template are strided to about this).
-VERIFY_HZ = 30.0
+#: Frames per second of the verification (library rows and template are strided to about this: CMU's
+#: 120 Hz every 6th frame, 20 Hz; Bandai's 30 Hz every 2nd, 15 Hz; 19 rather than 20 so that 30 Hz
+#: data sits at 1.58 rows, not on the 1.5 tie that a frame time of 0.033334 s would round the other
+#: way). Tenth pass, LOO F1 / mAP cmu, bandai1, bandai2 at 30 Hz (CMU every 4th frame, Bandai every
+#: frame): 0.749 / 0.840, 0.695 / 0.782, 0.835 / 0.872; these strides: 0.745 / 0.841, 0.692 / 0.779,
+#: 0.838 / 0.875 (within +-0.004; no class moves by more than 0.026): about the same ranking from
+#: 2.25x (CMU) to 4x (Bandai) fewer DTW cells; at 4M frames the verified query 4.95x -> 3.51x one pass
+#: over the features (docs/scale.md, tenth pass). Third pass: every 8th CMU frame (15 Hz): cmu F1 -0.02.
+VERIFY_HZ = 19.0
 #: Poses of the query window, and frames of each file (evenly spaced), of the chamfer distance that
 #: ranks the files not retrieved, and the matches of a query that moves about
 #: (:meth:`VerifiedResult.pose_distances`). LOO mAP cmu / bandai1 / bandai2 (eighth pass: the tail
