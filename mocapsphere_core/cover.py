@@ -298,7 +298,11 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
         features: ``(n, d)`` float32 rows (a memmap is read block by block; column-major is fastest).
         centres: per pose ``(m_k, d + e)`` centres (``e`` = total columns of ``extra``).
         scales: optional ``(p,)`` positive per-pose divisors: pose ``k``'s distance counts as
-            ``d_k / scales[k]`` (the robust method's relative distance ``d / r``).
+            ``d_k / scales[k]`` (the robust method's relative distance ``d / r``). The minimum over
+            poses is then taken on ``d_k^2 / s_k^2`` and one square root taken of it: measured at 4M
+            frames (4 poses, 28 columns), 101-103 -> 85-87 ms, the clamp and the root of every pose's
+            row being a third of the elementwise passes; values within 1 float32 ulp of ``sqrt(d^2) /
+            s`` (1.5e-7 relative), 1 of 4.1M poses differing (a near tie), LOO JSON byte-identical.
         extra: ``(array (n, e_i), weights (e_i,))`` pairs appended to each row as ``weights * array``
             (motion channels beside the limb features), never materialised for the whole library.
         row_sq: optional ``(n,)`` float32 squared norm of each full row (features and weighted
@@ -348,7 +352,7 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
         scales = np.asarray(scales, dtype=np.float32)
         if scales.shape != (p,) or not np.all(scales > 0):
             raise MocapError(f"scales must be {p} positive numbers, got {scales!r}")
-        scale_col = scales[:, None]
+        inv_scale_sq = (np.float32(1.0) / (scales * scales))[:, None]
     sq_weights = [np.asarray(w, dtype=np.float32) ** 2 for _, w in extra]
     if block_rows is None:
         block_rows = MIN_BLOCK_ROWS if blas.AVAILABLE else max(
@@ -401,10 +405,11 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
                 for k in range(p):  # loop over poses: a reduction over that pose's rows
                     np.min(prod[bounds[k]:bounds[k + 1]], axis=0, out=dist[k])
             dist += sq  # ||a||^2 is the same for all centres, so it is added after the min
-            zero_negatives(dist)
-            np.sqrt(dist, out=dist)
-            if scales is not None:
-                dist /= scale_col
+            if scales is None:
+                zero_negatives(dist)
+                np.sqrt(dist, out=dist)
+            else:  # the minimum over poses on (d / s)^2 and one root of it (see ``scales``)
+                dist *= inv_scale_sq
             # Prefix minimums (row k = min over poses 1..k+1), the last one written straight into the
             # output: the first pose reaching the minimum (ties: the lower pose) is 1 + the number of
             # prefixes still above it. Whole-row passes only; no argmin along the short pose axis.
@@ -421,6 +426,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
                 np.greater(dist[:p - 1], out, out=above)
                 np.sum(above, axis=0, dtype=np.int16, out=pose)
                 pose += 1
+            if scales is not None:
+                np.sqrt(zero_negatives(out), out=out)
 
     def work_one_blas_thread(rows: tuple[int, int]) -> None:
         with blas.one_thread():
