@@ -324,3 +324,21 @@ def test_the_result_comparison_tolerates_rounding_only():
             assert_same_results(other, want)
     with pytest.raises(AssertionError):
         assert_same_results({"delta": 0.5, "results": []}, want)
+
+
+def test_value_changes_in_blocks_is_the_row_by_row_answer(monkeypatch):
+    """``robust.value_changes`` (where ``(relative <= limit) * key`` changes from the row before), in
+    blocks of 97 rows (block boundaries inside covered runs, on changes and off the cover), against
+    ``np.diff`` over the whole array."""
+    monkeypatch.setattr(robust, "CHANGE_BLOCK", 97)
+    rng = np.random.default_rng(7)
+    n = 5000
+    relative = rng.uniform(0, 2, n).astype(np.float32)
+    relative[1000:3000] = 0.5  # long covered runs across block boundaries
+    key = np.repeat(rng.integers(1, 9, n // 50).astype(np.uint8), 50)
+    value = (relative <= np.float32(1.0)) * key
+    want = np.flatnonzero(np.diff(value, prepend=np.uint8(0)) != 0)
+    rows, values = robust.value_changes(relative, np.float32(1.0), key)
+    np.testing.assert_array_equal(rows, want)
+    np.testing.assert_array_equal(values, value[want])
+    assert rows.dtype == np.int64 and values.dtype == key.dtype
