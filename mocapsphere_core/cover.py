@@ -377,8 +377,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
                 sq = row_sq[a:a + b]
             elif feature_sq is not None:
                 sq = feature_sq[a:a + b]
-                for src, w_col, buf in zip(sources[1:], extra_w, squares):
-                    sq = sq + _weighted_sq(src.block(a, b), w_col, buf[:, :b])
+                for src, w_col, buf in zip(sources[1:], extra_w, squares):  # summed into the scratch rows
+                    sq = np.add(sq, _weighted_sq(src.block(a, b), w_col, buf[:, :b]), out=buf[0, :b])
             else:
                 sq = np.einsum("ij,ij->i", *(2 * [sources[0].row_block(a, b)]))
                 for src, w2 in zip(sources[1:], sq_weights):
