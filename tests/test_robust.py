@@ -274,7 +274,7 @@ def test_radius_scale_multiplies_the_automatic_radii():
 def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(monkeypatch, block):
     # The per-delta pass finds runs on masks, block by block (a run may cross a block); the rule's
     # plain statement (drop_short_runs over the covered rows) must give the same rows, labels and
-    # motions on any input.
+    # motions on any input, at several limits in turn on one result.
     from mocapsphere_core.methods import robust
     from mocapsphere_core.methods.base import motion_parity
     from mocapsphere_core.methods.robust import drop_short_runs
@@ -291,12 +291,12 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(m
         res._min_run = rng.integers(1, 6, 5)
         res._motion_parity = motion_parity(res._row_motion)
         res.delta = 1.0
-        limit = float(rng.random() * 1.5)
-        got = res.covered(limit)
-        rows = np.flatnonzero(res.relative <= np.float32(limit))
-        want = drop_short_runs(rows, res.nearest[rows], res._row_motion[rows], res._min_run)
-        for a, b in zip(got, want):
-            np.testing.assert_array_equal(a, b)
+        for limit in rng.random(4) * 1.5:
+            got = res.covered(float(limit))
+            rows = np.flatnonzero(res.relative <= np.float32(limit))
+            want = drop_short_runs(rows, res.nearest[rows], res._row_motion[rows], res._min_run)
+            for a, b in zip(got, want):
+                np.testing.assert_array_equal(a, b)
 
 
 def test_motion_parity_flips_at_every_motion_change_even_across_empty_motions():
