@@ -387,6 +387,14 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
             prod = part[:, :b]
             for i, (src, operand) in enumerate(zip(sources, operands)):
                 target = prod if i == 0 else spare[:, :b]
+                # An extra source's product (the channels: 4 columns) is one BLAS call per span: in
+                # block_rows pieces its calls cost more than their arithmetic (4M frames, 4-8 centres:
+                # 71-106 -> 60-93 ms, bit-identical on the bench's 11 queries). The features' product
+                # stays in pieces: for 8 centres its rounding follows the piece's width.
+                if i and rows_total > 1:
+                    np.matmul(operand, src.block(a, b), out=target)
+                    prod += target
+                    continue
                 for s in range(0, b, block_rows):  # loop over BLAS blocks within the span
                     c = min(s + block_rows, b) - s
                     if rows_total == 1:  # one centre: BLAS takes a vector product, whose rounding
