@@ -115,13 +115,14 @@ def value_changes(relative: np.ndarray, limit, key: np.ndarray) -> tuple[np.ndar
     n = relative.size
     size = min(n, CHANGE_BLOCK)
     mask = np.empty(size, dtype=bool)
+    flags = mask.view(np.uint8)  # 0 / 1 bytes: a uint8 product (bool x uint8 casts: value_changes at 4M frames 4.7-6.8 -> 3.1-3.7 ms)
     value = np.zeros(size + 1, dtype=key.dtype)  # value[0]: the previous block's last value
     change = np.empty(size, dtype=bool)
     rows, values = [np.zeros(0, np.int64)], [np.zeros(0, key.dtype)]
     for a in range(0, n, CHANGE_BLOCK):  # loop over blocks, each vectorised
         k = min(n, a + CHANGE_BLOCK) - a
         np.less_equal(relative[a:a + k], limit, out=mask[:k])
-        np.multiply(mask[:k], key[a:a + k], out=value[1:k + 1])
+        np.multiply(flags[:k], key[a:a + k], out=value[1:k + 1])
         np.not_equal(value[1:k + 1], value[:k], out=change[:k])
         at = np.flatnonzero(change[:k])
         rows.append(at + a)
@@ -172,7 +173,7 @@ class RobustResult(CoverResult):
         motion), so a threshold pass finds runs with one comparison of neighbours."""
         key = self.nearest.astype(np.uint8 if self.nearest.size == 0 or int(self.nearest.max()) < 127
                                   else np.uint32)
-        key <<= 1
+        np.add(key, key, out=key)  # doubled by an add: ``key <<= 1`` took 3x as long (4M rows: 1.4 ms)
         key |= self._motion_parity
         return key
 
