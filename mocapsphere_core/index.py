@@ -160,6 +160,7 @@ class LibraryIndex:
         self.skipped = list(skipped or [])
         self.rate_notes = None if rate_notes is None else list(rate_notes)
         self._tables: tuple[np.ndarray, np.ndarray] | None = None
+        self._frame_times: np.ndarray | None = None
         self._derived: dict = {}
         self._derived_lock = threading.Lock()
         total = int(self.starts[-1])
@@ -228,8 +229,13 @@ class LibraryIndex:
         return None
 
     def frame_times(self) -> np.ndarray:
-        """``(motions,)`` float64 seconds per frame of each motion."""
-        return np.array([e.frame_time for e in self.entries], dtype=np.float64)
+        """``(motions,)`` float64 seconds per frame of each motion (read-only; built once per index object:
+        the pass over 7,840 entries took 0.6-0.9 ms, paid by every verification of a re-threshold)."""
+        if self._frame_times is None:  # not a derived() entry: those are evicted, this is 63 KB
+            times = np.array([e.frame_time for e in self.entries], dtype=np.float64)
+            times.flags.writeable = False
+            self._frame_times = times
+        return self._frame_times
 
     def row_tables(self) -> tuple[np.ndarray, np.ndarray]:
         """``(valid (total_frames,) bool, motion (total_frames,) int32)``: False on rows before each
