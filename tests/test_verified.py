@@ -250,8 +250,8 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
 def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch, fps):
     """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the symmetric chamfer distance to
     the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame
-    at about ``VERIFY_HZ``: every 6th frame at 120 Hz, every 2nd at 30 Hz, plus the mean over ``RANK_POSES`` evenly spaced
-    valid frames of the file of their closest window pose), in mean radii, rounded to
+    at about ``VERIFY_HZ``: every 6th frame at 120 Hz, every 2nd at 30 Hz, plus the mean over
+    ``RANK_POSES`` evenly spaced valid frames of the file of their closest window pose), in mean radii, rounded to
     ``POSE_DECIMALS``, against a per-file loop in float64; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
 

@@ -115,7 +115,8 @@ def value_changes(relative: np.ndarray, limit, key: np.ndarray) -> tuple[np.ndar
     n = relative.size
     size = min(n, CHANGE_BLOCK)
     mask = np.empty(size, dtype=bool)
-    flags = mask.view(np.uint8)  # 0 / 1 bytes: a uint8 product (bool x uint8 casts: value_changes at 4M frames 4.7-6.8 -> 3.1-3.7 ms)
+    # 0 / 1 bytes, so the product is uint8 x uint8 (bool x uint8 casts: 4M frames 4.7-6.8 -> 3.1-3.7 ms)
+    flags = mask.view(np.uint8)
     value = np.zeros(size + 1, dtype=key.dtype)  # value[0]: the previous block's last value
     change = np.empty(size, dtype=bool)
     rows, values = [np.zeros(0, np.int64)], [np.zeros(0, key.dtype)]
