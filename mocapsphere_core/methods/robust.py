@@ -100,8 +100,10 @@ def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, mi
     return rows[keep], labels[keep], groups[keep]
 
 
-#: Rows per block of :func:`value_changes` (its temporaries stay in the L2 cache).
-CHANGE_BLOCK = 1 << 16
+#: Rows per block of :func:`value_changes` (its temporaries, ~0.75 MiB, stay in the caches). Measured at
+#: 4M frames (tenth pass; cmu-walk / bandai-bye / bandai-dash queries): 2^16 3.5 / 2.9-3.3 / 2.3-3.4 ms,
+#: 2^18 2.9 / 2.5-2.6 / 2.0-3.0 ms, 2^20 2.8 / 2.8 / 2.9 ms, 2^22 3.5 / 3.2 / 3.1 ms.
+CHANGE_BLOCK = 1 << 18
 
 
 def value_changes(relative: np.ndarray, limit, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
