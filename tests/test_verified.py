@@ -250,8 +250,8 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
 def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch, fps):
     """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the symmetric chamfer distance to
     the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame
-    at about ``VERIFY_HZ``: every 6th frame at 120 Hz, every 2nd at 30 Hz, plus the mean over
-    ``RANK_POSES`` evenly spaced valid frames of the file of their closest window pose), in mean radii, rounded to
+    at about ``VERIFY_HZ``: every 4th frame at 120 Hz, plus the mean over ``RANK_POSES`` evenly spaced
+    valid frames of the file of their closest window pose), in mean radii, rounded to
     ``POSE_DECIMALS``, against a per-file loop in float64; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
 
@@ -270,7 +270,7 @@ def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(
     np.testing.assert_array_equal(result.rank_poses[0, :24], index.features[first + lo])  # the window's first frame
     rows = np.concatenate([np.asarray(index.features), np.asarray(index.array("channels")) * result.weights], axis=1)
     rows, poses = rows.astype(np.float64), result.rank_poses.astype(np.float64)
-    stride = {30.0: 2, 120.0: 6}[fps]
+    stride = {30.0: 1, 120.0: 4}[fps]
     want = []
     for i, e in enumerate(index.entries):  # loop over files: the reference
         own = rows[int(index.starts[i]) + e.first_frame:int(index.starts[i + 1])]
@@ -284,6 +284,36 @@ def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(
     assert np.all(np.diff(got[rest]) >= 0)
     monkeypatch.setattr(verified, "RANK_BLOCK_ROWS", 7)  # a block per motion or two
     np.testing.assert_array_equal(result.file_values(), got)
+
+
+@pytest.mark.parametrize("fps", [30.0, 120.0])
+def test_the_dtw_reads_every_other_verified_row_of_template_and_motions(wave_library, fps):
+    """The verified cost (checks aside) is the subsequence DTW of the template, the query window's every
+    ``DTW_EVERY``-th verified row, against the motion's every ``DTW_EVERY``-th verified row from its
+    ``first_frame``: about 15 Hz for 30 Hz and 120 Hz data alike (every 2nd / every 8th frame), so a
+    library mixing frame rates is compared at one rate; the checks read every verified row."""
+    from mocapsphere_core.methods import verified
+
+    if fps == 30.0:
+        index = wave_library
+    else:
+        root = syn.humanoid("cmu_cgspeed_mb")
+        index = index_from_motions([("left.bvh", _wave(root, "left", 360, fps)),
+                                    ("left_slow.bvh", _wave(root, "left", 500, fps)),
+                                    ("right.bvh", _wave(root, "right", 360, fps))])
+    stride = {30.0: 1, 120.0: 4}[fps] * verified.DTW_EVERY
+    q, feats = loo_query(index, 0, "verified")
+    result = run_query(index, q, clip_features=feats)
+    lo, hi = q.frame_range
+    assert len(result.template) == len(range(max(lo, index.entries[0].first_frame), hi + 1, stride))
+    result.checks = ()  # the DTW alone
+    result._verify(np.arange(len(index.entries)))
+    hands, channels = np.asarray(index.array("hands")), np.asarray(index.array("channels"))
+    for i, e in enumerate(index.entries):  # loop over files: the reference
+        rows = np.arange(int(index.starts[i]) + e.first_frame, int(index.starts[i + 1]), stride)
+        columns = verified._verify_columns(hands[rows], channels[rows], result.verify_w)
+        want = float(dtw.subsequence_dtw(result.template, columns, np.zeros(len(rows), int)).min())
+        assert result.verified[i] == pytest.approx(want, rel=1e-5, abs=1e-6)
 
 
 def test_pose_distances_of_chosen_motions_are_their_file_values(wave_library, monkeypatch):

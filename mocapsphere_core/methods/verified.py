@@ -37,7 +37,8 @@ out "down (3), up, down (1)".
 Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dynamic time
 warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,
 over a descriptor that stage 1 does not see: where the hands are (the ``hands`` frame array,
-:mod:`..descriptors`) and the root motion channels, all at about ``VERIFY_HZ`` frames per second.
+:mod:`..descriptors`) and the root motion channels, on every ``DTW_EVERY``-th row of rows strided to about
+``VERIFY_HZ`` frames per second (the checks read every such row).
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; a query that moves about (:func:`.window_checks.travel_kind`: a dance, a climb,
 a dribble) ranks them by their chamfer distance to the query window's poses instead
@@ -81,15 +82,15 @@ from ..sequence import interchangeable_patterns
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
 DIRECTION_POWER = 2.0
-#: Frames per second of the verification (library rows and template are strided to about this: CMU's
-#: 120 Hz every 6th frame, 20 Hz; Bandai's 30 Hz every 2nd, 15 Hz; 19 rather than 20 so that 30 Hz
-#: data sits at 1.58 rows, not on the 1.5 tie that a frame time of 0.033334 s would round the other
-#: way). Tenth pass, LOO F1 / mAP cmu, bandai1, bandai2 at 30 Hz (CMU every 4th frame, Bandai every
-#: frame): 0.749 / 0.840, 0.695 / 0.782, 0.835 / 0.872; these strides: 0.745 / 0.841, 0.692 / 0.779,
-#: 0.838 / 0.875 (within +-0.004; no class moves by more than 0.026): about the same ranking from
-#: 2.25x (CMU) to 4x (Bandai) fewer DTW cells; at 4M frames the verified query 4.95x -> 3.51x one pass
-#: over the features (docs/scale.md, tenth pass). Third pass: every 8th CMU frame (15 Hz): cmu F1 -0.02.
-VERIFY_HZ = 19.0
+#: Frames per second of the verification's rows (library rows and template are strided to about this:
+#: CMU's 120 Hz every 4th frame, Bandai's 30 Hz every frame): what the checks and the pose distances read.
+VERIFY_HZ = 30.0
+#: The DTW reads every this many of those rows (template and library alike: about 15 Hz for all data).
+#: Tenth pass, LOO F1 / mAP cmu, bandai1, bandai2 with 1: 0.749 / 0.840, 0.695 / 0.782, 0.835 / 0.872;
+#: with 2: 0.746 / 0.839, 0.694 / 0.781, 0.837 / 0.874, for 4x fewer DTW cells. The checks at 15 Hz too
+#: cost cmu F1 0.027 (climbs 0.848 -> 0.764); DTW and checks at 19 Hz (CMU every 6th frame, Bandai every
+#: 2nd) were as good but verify 120 Hz and 30 Hz files at different rates (docs/quality.md, tenth pass).
+DTW_EVERY = 2
 #: Poses of the query window, and frames of each file (evenly spaced), of the chamfer distance that
 #: ranks the files not retrieved, and the matches of a query that moves about
 #: (:meth:`VerifiedResult.pose_distances`). LOO mAP cmu / bandai1 / bandai2 (eighth pass: the tail
@@ -237,7 +238,8 @@ class VerifiedResult(RobustResult):
     """Stage 1 (robust cover retrieval) plus per-motion verified costs for the ranking.
 
     Attributes:
-        template: ``(m, 10)`` float32 verification descriptor of the query's frame range.
+        template: ``(m, 10)`` float32 verification descriptor of the query's frame range (every
+            ``DTW_EVERY``-th verified row).
         verified: ``(motions,)`` float64 verified cost (mean per-frame distance along the best warp
             path), ``nan`` until a motion is first retrieved, ``inf`` when no path fits.
         by_poses: the query moves about (``window_checks.travel_kind``): its matches rank by
@@ -346,7 +348,8 @@ class VerifiedResult(RobustResult):
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
-        DTW over their rows, strided to about ``VERIFY_HZ``, plus the checks' penalties."""
+        DTW over every ``DTW_EVERY``-th of their rows strided to about ``VERIFY_HZ``, plus the checks'
+        penalties (read on every such row)."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
@@ -354,13 +357,17 @@ class VerifiedResult(RobustResult):
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        # Gathered once from the maps; the DTW reads them laid out (pad rows before each motion), the
-        # checks as they are.
+        # Gathered once from the maps; the checks read them as they are, the DTW every DTW_EVERY-th row
+        # of each motion laid out (pad rows before each motion); a row it skips costs inf.
         hands, channels = take_rows(self.index.array("hands"), rows), take_rows(self.index.array("channels"), rows)
-        layout = motion_layout(motion)
-        columns = take_rows(_verify_columns(hands, channels, self.verify_w), layout.source)
-        dtw = laid_out_dtw(self.template, columns, layout.pad_rows)[layout.position].astype(np.float64)
-        first_rows = layout.source[layout.run_starts]  # each motion's first row (its pads hold it)
+        first_rows = np.flatnonzero(np.diff(motion, prepend=-1))  # each motion's first row
+        runs = np.diff(np.append(first_rows, len(rows)))
+        sub = np.flatnonzero((np.arange(len(rows)) - np.repeat(first_rows, runs)) % DTW_EVERY == 0)
+        layout = motion_layout(motion[sub])
+        columns = take_rows(_verify_columns(take_rows(hands, sub), take_rows(channels, sub), self.verify_w),
+                            layout.source)
+        dtw = np.full(len(rows), np.inf)
+        dtw[sub] = laid_out_dtw(self.template, columns, layout.pad_rows)[layout.position]
         check_rows = None
         if self.checks:
             feet = take_rows(self.index.array("feet"), rows) if any("feet" in c.reads for c in self.checks) else None
@@ -469,7 +476,7 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
                                                    valid=clip_valid)
     step = stride_for(clip.frame_time)
     vw = verify_weights(w)
-    template = _verify_columns(clip.array("hands")[lo:hi + 1:step], ch[lo:hi + 1:step], vw)
+    template = _verify_columns(clip.array("hands")[lo:hi + 1:step * DTW_EVERY], ch[lo:hi + 1:step * DTW_EVERY], vw)
     window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
     rank_poses = np.concatenate([np.asarray(clip.features, np.float32)[window], ch[window] * w[None, :]], axis=1)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
