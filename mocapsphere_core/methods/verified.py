@@ -308,7 +308,7 @@ class VerifiedResult(RobustResult):
             return out
         poses = np.asarray(self.rank_poses, np.float64)
         poses_sq = np.einsum("ij,ij->i", poses, poses)
-        rows, motion, _ = self._verify_rows(motions)  # valid rows, strided to about VERIFY_HZ
+        rows, motion, _, _ = self._verify_rows(motions)  # valid rows, strided to about VERIFY_HZ
         if rows.size:
             group = np.searchsorted(motions, motion)  # position in ``motions`` of each row's motion
             bounds = np.flatnonzero(np.diff(group, prepend=-1))  # first row of each motion held
@@ -353,16 +353,15 @@ class VerifiedResult(RobustResult):
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
-        rows, motion, seconds = self._verify_rows(todo)
+        rows, motion, seconds, offset = self._verify_rows(todo)
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
         # Gathered once from the maps; the checks read them as they are, the DTW every DTW_EVERY-th row
         # of each motion laid out (pad rows before each motion); a row it skips costs inf.
         hands, channels = take_rows(self.index.array("hands"), rows), take_rows(self.index.array("channels"), rows)
-        first_rows = np.flatnonzero(np.diff(motion, prepend=-1))  # each motion's first row
-        runs = np.diff(np.append(first_rows, len(rows)))
-        sub = np.flatnonzero((np.arange(len(rows)) - np.repeat(first_rows, runs)) % DTW_EVERY == 0)
+        first_rows = np.flatnonzero(offset == 0)  # each motion's first row
+        sub = np.flatnonzero(offset % DTW_EVERY == 0)
         layout = motion_layout(motion[sub])
         columns = take_rows(_verify_columns(take_rows(hands, sub), take_rows(channels, sub), self.verify_w),
                             layout.source)
@@ -381,10 +380,11 @@ class VerifiedResult(RobustResult):
                 off |= check.fails(check_rows, best)
             self.off_course[motion[best]] = off
 
-    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(rows (n,) int64, motion (n,), seconds (n,) float64)``: the library rows verified for
-        ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion by
-        motion, the motion of each and the seconds between it and the next."""
+    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(rows (n,) int64, motion (n,), seconds (n,) float64, offset (n,) int64)``: the library rows
+        verified for ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion
+        by motion, the motion of each, the seconds between it and the next, and its number within its
+        motion's rows (0 on each motion's first)."""
         ft = self.index.frame_times()[motions]
         lo = self.starts[motions] + first_frames(self.index)[motions]
         hi = self.starts[motions + 1]
@@ -392,7 +392,7 @@ class VerifiedResult(RobustResult):
         count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
         offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
         return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
-                np.repeat(ft * step, count))
+                np.repeat(ft * step, count), offset)
 
     def filter_matches(self, delta, kinds, segs):
         """Robust's rules, then drop the matches whose best path fails a check (:mod:`.window_checks`)."""
