@@ -196,6 +196,16 @@ def wave_library():
     return index_from_motions(motions)
 
 
+def _waves_at(fps: float, wave_library):
+    """The 30 Hz ``wave_library``, or at another rate two left waves (one slower) and a right wave."""
+    if fps == 30.0:
+        return wave_library
+    root = syn.humanoid("cmu_cgspeed_mb")
+    return index_from_motions([("left.bvh", _wave(root, "left", 360, fps)),
+                               ("left_slow.bvh", _wave(root, "left", 500, fps)),
+                               ("right.bvh", _wave(root, "right", 360, fps))])
+
+
 def test_left_wave_finds_left_waves_time_warped_included_and_no_right_wave(wave_library):
     index = wave_library
     q, feats = loo_query(index, 0, "verified")
@@ -255,13 +265,7 @@ def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(
     ``POSE_DECIMALS``, against a per-file loop in float64; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
 
-    if fps == 30.0:
-        index = wave_library
-    else:
-        root = syn.humanoid("cmu_cgspeed_mb")
-        index = index_from_motions([("left.bvh", _wave(root, "left", 360, fps)),
-                                    ("left_slow.bvh", _wave(root, "left", 500, fps)),
-                                    ("right.bvh", _wave(root, "right", 360, fps))])
+    index = _waves_at(fps, wave_library)
     q, feats = loo_query(index, 0, "verified")
     result = run_query(index, q, clip_features=feats)
     lo, hi = q.frame_range
@@ -294,13 +298,7 @@ def test_the_dtw_reads_every_other_verified_row_of_template_and_motions(wave_lib
     library mixing frame rates is compared at one rate; the checks read every verified row."""
     from mocapsphere_core.methods import verified
 
-    if fps == 30.0:
-        index = wave_library
-    else:
-        root = syn.humanoid("cmu_cgspeed_mb")
-        index = index_from_motions([("left.bvh", _wave(root, "left", 360, fps)),
-                                    ("left_slow.bvh", _wave(root, "left", 500, fps)),
-                                    ("right.bvh", _wave(root, "right", 360, fps))])
+    index = _waves_at(fps, wave_library)
     stride = {30.0: 1, 120.0: 4}[fps] * verified.DTW_EVERY
     q, feats = loo_query(index, 0, "verified")
     result = run_query(index, q, clip_features=feats)
