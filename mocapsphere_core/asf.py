@@ -28,10 +28,11 @@ from typing import Any
 
 import numpy as np
 
-from .bvh import BvhMotion, Hierarchy
+from .bvh import BvhMotion, Hierarchy, check_frame_bytes
 from .errors import MocapError
 
-#: Every byte but the ASCII control bytes other than tab and newline (what ``parse_amc`` rejects).
+#: Every byte but the ASCII control bytes other than tab and newline (what ``parse_amc`` accepts in
+#: frame data: bone names may hold any other byte, unlike BVH numbers).
 _NOT_CONTROL = bytes(b for b in range(256) if not (b < 32 and b not in (9, 10) or b == 127))
 
 #: CMU's capture rate; AMC files do not state one.
@@ -299,11 +300,7 @@ def parse_amc(data: str | bytes, asf: AsfSkeleton, path: str | Path = "<string>"
     # Control bytes: a vertical tab or form feed inside a number split it into two tokens for the
     # parse below after the per-line value counts (spaces) had passed it (found by fuzzing); others
     # are junk too. Rejected here, where the line numbers are still the file's.
-    control = body.translate(None, _NOT_CONTROL)
-    if control:
-        at = body.find(control[:1])
-        raise MocapError(f"byte 0x{control[0]:02x} in frame data (not a number or space)", path,
-                         first_line + body.count(b"\n", 0, at))
+    check_frame_bytes(body, _NOT_CONTROL, path, first_line)
     # Normalise: one space between tokens, no blank lines, no comment lines.
     body = body.replace(b"\t", b" ")
     if b"  " in body:  # the regexes cost more than the rest of the parse: only when needed

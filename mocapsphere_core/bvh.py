@@ -276,16 +276,23 @@ def check_frame_count(header: BvhHeader, allow_truncated: bool = False) -> None:
         warnings.warn(f"{path}: truncated, keeping {rows} of {declared} frames", stacklevel=3)
 
 
+def check_frame_bytes(data: bytes, allowed: bytes, path: str, first_line: int) -> None:
+    """Raise a located :class:`MocapError` at the first byte of frame data ``data`` (starting on line
+    ``first_line`` of ``path``) that is not in ``allowed``; one C-speed ``translate`` when there is none.
+    The BVH and AMC readers' one check of their frame bytes."""
+    junk = data.translate(None, allowed)  # what is left once the allowed bytes are deleted
+    if junk:
+        at = data.find(junk[:1])
+        raise MocapError(f"byte 0x{junk[0]:02x} in frame data (not a number or space)", path,
+                         first_line + data.count(b"\n", 0, at))
+
+
 def _parse_rows(data: bytes, first_line: int, num_channels: int, path: str) -> np.ndarray:
     """``(rows, channels)`` float64 of frame lines ``data`` (no trailing newline; line ``first_line``)."""
     rows = data.count(b"\n") + 1
     # loadtxt decodes as Latin-1 and takes bytes such as 0xA0, 0x85 or 0x1C for spaces, so
     # binary junk or invalid UTF-8 could pass as separators: frame data must be plain text.
-    junk = data.translate(None, _TEXT_BYTES)  # what is left once text bytes are deleted (C speed)
-    if junk:
-        at = data.find(junk[:1])
-        line = first_line + data.count(b"\n", 0, at)
-        raise MocapError(f"byte 0x{junk[0]:02x} in frame data (not a number or space)", path, line)
+    check_frame_bytes(data, _TEXT_BYTES, path, first_line)
     # loadtxt's C reader parses and checks every row's length in one pass (about 1.7x faster
     # than fromstring alone, bit-identical values). It skips blank lines, so the shape check
     # against the newline count also catches those; any failure is located by _find_bad_row.
