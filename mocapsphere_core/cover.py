@@ -248,6 +248,18 @@ def row_norms_sq(features, block_rows: int = 65536) -> np.ndarray:
     return out
 
 
+def column_squares(array, block_rows: int = 65536) -> np.ndarray:
+    """``(k, n)`` float32 squares of the columns of an ``(n, k)`` array, row-major (each column's
+    squares contiguous, so a block of rows is a view): a query-independent table for
+    :func:`pose_minimum`'s ``extra_squares``."""
+    arr = np.asarray(array)
+    out = np.empty((arr.shape[1], arr.shape[0]), dtype=np.float32)
+    for a in range(0, arr.shape[0], block_rows):  # loop over blocks, not frames
+        block = np.asarray(arr[a:a + block_rows], dtype=np.float32).T
+        np.multiply(block, block, out=out[:, a:a + block.shape[1]])
+    return out
+
+
 class _Columns:
     """One ``(n, k)`` float32 source of :func:`pose_minimum` read as ``(k, b)`` blocks of its columns.
 
@@ -290,8 +302,8 @@ def _weighted_sq(columns: np.ndarray, w_col: np.ndarray, out: np.ndarray) -> np.
     return rows[0]
 
 
-def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, feature_sq=None, valid=None,
-                 invalid=None, block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, feature_sq=None, extra_squares=None,
+                 valid=None, invalid=None, block_rows: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Per row, the nearest pose and its distance, without the ``(n, p)`` distance matrix.
 
     Args:
@@ -311,6 +323,10 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
             per-index table); each block then adds its extra columns' weighted squares, so weights
             that change with every query need no ``(n,)`` table of their own (bit-identical to
             ``feature_sq + row_norms_sq(x * w)``).
+        extra_squares: with ``feature_sq``, per extra source an ``(e_i, n)`` float32 table of its
+            squared columns (:func:`column_squares`, per index): a block's weighted squares are then one
+            thin product ``w^2 @ squares`` instead of four elementwise passes over its columns
+            (rounded as ``w^2 x^2``, not ``(w x)^2``: within a few float32 ulps of the per-block sum).
         valid: optional ``(n,)`` bool; False rows get ``inf`` (never covered).
         invalid: optional int array of the rows that get ``inf`` (the same, when they are few and
             known in advance: a per-index table saves a pass over the mask).
@@ -360,6 +376,12 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
     best = np.empty(n, dtype=np.int16)
     value = np.empty(n, dtype=np.float32)
     extra_w = [np.asarray(w, np.float32)[:, None] for _, w in extra]  # (e_i, 1)
+    if extra_squares is not None:
+        extra_squares = [np.asarray(t) for t in extra_squares]
+        if len(extra_squares) != len(extra) or feature_sq is None or any(
+                t.shape != (e, n) for t, e in zip(extra_squares, widths)):
+            raise MocapError("extra_squares needs feature_sq and one (columns, rows) table per extra source")
+    w2_rows = [(np.asarray(w, np.float32) ** 2)[None, :] for _, w in extra]  # (1, e_i)
     # Elementwise passes over spans of whole product blocks (see SPAN_ROWS).
     span = max(block_rows, min(SPAN_ROWS, SPAN_ENTRIES // max(1, rows_total)) // block_rows * block_rows)
 
@@ -376,6 +398,11 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
             b = min(a + span, hi) - a
             if row_sq is not None:
                 sq = row_sq[a:a + b]
+            elif extra_squares is not None:
+                sq = feature_sq[a:a + b]
+                for table, w2, buf in zip(extra_squares, w2_rows, squares):
+                    np.matmul(w2, table[:, a:a + b], out=buf[:1, :b])
+                    sq = np.add(sq, buf[0, :b], out=buf[0, :b])
             elif feature_sq is not None:
                 sq = feature_sq[a:a + b]
                 for src, w_col, buf in zip(sources[1:], extra_w, squares):  # summed into the scratch rows

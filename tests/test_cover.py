@@ -74,7 +74,7 @@ def test_zero_negatives_is_maximum_with_zero():
 
 
 @pytest.mark.parametrize("counts", [(1, 1, 1), (2, 2, 1), (1, 5, 1, 1, 1)])  # padded, padded, per-pose rows
-@pytest.mark.parametrize("tables", ["none", "row_sq", "feature_sq"])
+@pytest.mark.parametrize("tables", ["none", "row_sq", "feature_sq", "extra_squares"])
 def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
     """The elementwise passes run over spans of several BLAS blocks (cover.SPAN_ROWS); every output bit
     must be that of one pass per block (SPAN_ROWS = block_rows), across spans, a ragged last span and
@@ -91,6 +91,9 @@ def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
         kwargs["row_sq"] = cover.row_norms_sq(feats) + cover.row_norms_sq(ch * w[None, :])
     elif tables == "feature_sq":
         kwargs["feature_sq"] = cover.row_norms_sq(feats)
+    elif tables == "extra_squares":
+        kwargs["feature_sq"] = cover.row_norms_sq(feats)
+        kwargs["extra_squares"] = (cover.column_squares(ch),)
     monkeypatch.setattr(cover, "THREAD_ROWS", 20_000)
     got = cover.pose_minimum(feats, centres, **kwargs)
     monkeypatch.setattr(cover, "SPAN_ROWS", 512)  # one elementwise pass per product block
@@ -101,3 +104,29 @@ def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
     monkeypatch.setattr(cover, "SPAN_ROWS", 32768)
     monkeypatch.setattr(cover, "SPAN_ENTRIES", 3000)
     assert all(np.array_equal(a, b) for a, b in zip(want, cover.pose_minimum(feats, centres, **kwargs)))
+
+
+def test_pose_minimum_with_squared_channel_tables_matches_float64():
+    """``extra_squares`` (the per-index table of squared channels) gives the nearest poses and relative
+    distances of a float64 reference, to a few float32 ulps; a table of the wrong shape is refused."""
+    rng = np.random.default_rng(7)
+    n = 9000
+    feats = np.asfortranarray(rng.normal(size=(n, 24)).astype(np.float32))
+    ch = np.asfortranarray(rng.normal(size=(n, 4)).astype(np.float32))
+    w = np.float32([1.0, 6.0, 0.0, 0.5])
+    centres = [rng.normal(size=(c, 28)).astype(np.float32) for c in (1, 3, 2)]
+    scales = np.float32([0.9, 1.2, 1.5])
+    squares = cover.column_squares(ch)
+    assert squares.shape == (4, n) and squares.flags.c_contiguous
+    np.testing.assert_array_equal(squares, (ch * ch).T)
+    best, value = cover.pose_minimum(feats, centres, scales=scales, extra=((ch, w),),
+                                     feature_sq=cover.row_norms_sq(feats), extra_squares=(squares,), block_rows=512)
+    rows = np.concatenate([feats, ch * w[None, :]], axis=1).astype(np.float64)
+    per_pose = np.stack([np.sqrt(((rows[:, None, :] - c.astype(np.float64)[None]) ** 2).sum(-1)).min(1) / s
+                         for c, s in zip(centres, scales)], axis=1)
+    np.testing.assert_allclose(value, per_pose.min(1), rtol=2e-5, atol=2e-5)
+    clear = np.sort(per_pose, axis=1)[:, 1] - per_pose.min(1) > 1e-4  # no near tie
+    np.testing.assert_array_equal(best[clear], per_pose.argmin(1)[clear] + 1)
+    with pytest.raises(MocapError, match="extra_squares"):
+        cover.pose_minimum(feats, centres, scales=scales, extra=((ch, w),), feature_sq=cover.row_norms_sq(feats),
+                           extra_squares=(squares[:, :10],))

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..cover import check_delta, row_norms_sq
+from ..cover import check_delta, column_squares, row_norms_sq
 from ..errors import MocapError
 from ..protocols import IndexLike
 from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_runs
@@ -118,6 +118,12 @@ def features_row_sq(index) -> np.ndarray:
     """``(total_frames,)`` float32 ``||f||^2`` of the index's features, computed once per index object
     (query-independent; the distance kernel adds it after its minimum over centres)."""
     return index.derived("features_row_sq", lambda: row_norms_sq(index.features))
+
+
+def channel_squares(index) -> np.ndarray:
+    """``(4, total_frames)`` float32 squares of the index's ``channels`` columns, computed once per index
+    object (query-independent; :func:`..cover.pose_minimum`'s ``extra_squares``)."""
+    return index.derived("channel_squares", lambda: column_squares(index.array("channels")))
 
 
 def first_frames(index) -> np.ndarray:

@@ -72,7 +72,7 @@ from ..hand_activity import hand_lead
 from ..layout import take_rows
 from ..protocols import IndexLike
 from ..radii import auto_radii
-from .base import QueryClip, features_row_sq, first_frames, invalid_rows
+from .base import QueryClip, channel_squares, features_row_sq, first_frames, invalid_rows
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 from .window_checks import MOVES_ABOUT, CheckRows, query_checks, travel_kind
@@ -465,9 +465,13 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
         auto * float(query.radius_scale or 1.0)
     check_delta(float(radii.mean()))
     # The weights change with every query: the channels' part of ||row||^2 is summed per block
-    # (a (total_frames,) table per weight vector was 16 MB and 75 ms each at 4M frames).
+    # (a (total_frames,) table per weight vector was 16 MB and 75 ms each at 4M frames), as one thin
+    # product of w^2 with the per-index table of squared channels (64 MB at 4M frames): 58 -> 48 ms
+    # at 4M frames against four elementwise passes per block (values within a few float32 ulps, no
+    # nearest pose changed; LOO JSON byte-identical).
     nearest, relative = pose_minimum(feats, centres, scales=radii, extra=((index.array("channels"), w),),
-                                     invalid=invalid_rows(index), feature_sq=features_row_sq(index))
+                                     invalid=invalid_rows(index), feature_sq=features_row_sq(index),
+                                     extra_squares=(channel_squares(index),))
     clip_nearest = clip_relative = None
     if MIN_RELATIVE_COVERAGE > 0:
         clip_rows = np.asarray(clip.features, np.float32)
