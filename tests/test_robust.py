@@ -270,16 +270,19 @@ def test_radius_scale_multiplies_the_automatic_radii():
     assert isinstance(res, RobustResult) and res.delta == pytest.approx(0.7 * auto.delta)
 
 
-@pytest.mark.parametrize("block", [7, 1 << 16])
-def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(monkeypatch, block):
-    # The per-delta pass finds runs on masks, block by block (a run may cross a block); the rule's
-    # plain statement (drop_short_runs over the covered rows) must give the same rows, labels and
-    # motions on any input, at several limits in turn on one result.
-    from mocapsphere_core.methods import robust
+@pytest.mark.parametrize("block,skip", [(7, 3), (1 << 16, 16), (1 << 16, 128)])
+def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(monkeypatch, block, skip):
+    # The per-delta pass finds runs on masks, block by block (a run may cross a block), and the later
+    # passes read only the blocks of `skip` rows their limit reaches; the rule's plain statement
+    # (drop_short_runs over the covered rows) must give the same rows, labels and motions on any input,
+    # at several limits in turn on one result.
+    from mocapsphere_core.methods import robust, value_changes
     from mocapsphere_core.methods.base import motion_parity
     from mocapsphere_core.methods.robust import drop_short_runs
 
-    monkeypatch.setattr(robust, "CHANGE_BLOCK", block)
+    monkeypatch.setattr(value_changes, "CHANGE_BLOCK", block)
+    monkeypatch.setattr(value_changes, "SKIP_MAX_FRACTION", 1.0)  # skip whenever a block can be skipped
+    monkeypatch.setattr(robust, "SKIP_ROWS", skip)
     rng = np.random.default_rng(0)
     for _ in range(60):
         n = int(rng.integers(1, 300))
@@ -290,6 +293,7 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(m
         res._row_motion = np.sort(rng.integers(0, 5, n)).astype(np.int32)
         res._min_run = rng.integers(1, 6, 5)
         res._motion_parity = motion_parity(res._row_motion)
+        res._block_min = None
         res.delta = 1.0
         for limit in rng.random(4) * 1.5:
             got = res.covered(float(limit))
@@ -297,6 +301,7 @@ def test_minimum_duration_on_whole_index_masks_equals_the_rule_on_covered_rows(m
             want = drop_short_runs(rows, res.nearest[rows], res._row_motion[rows], res._min_run)
             for a, b in zip(got, want):
                 np.testing.assert_array_equal(a, b)
+            assert res._block_min is not None and res._block_min.size == -(-n // skip)  # kept by the first
 
 
 def test_motion_parity_flips_at_every_motion_change_even_across_empty_motions():
@@ -327,10 +332,12 @@ def test_the_result_comparison_tolerates_rounding_only():
 
 
 def test_value_changes_in_blocks_is_the_row_by_row_answer(monkeypatch):
-    """``robust.value_changes`` (where ``(relative <= limit) * key`` changes from the row before), in
+    """``value_changes`` (where ``(relative <= limit) * key`` changes from the row before), in
     blocks of 97 rows (block boundaries inside covered runs, on changes and off the cover), against
     ``np.diff`` over the whole array."""
-    monkeypatch.setattr(robust, "CHANGE_BLOCK", 97)
+    from mocapsphere_core.methods import value_changes as vc
+
+    monkeypatch.setattr(vc, "CHANGE_BLOCK", 97)
     rng = np.random.default_rng(7)
     n = 5000
     relative = rng.uniform(0, 2, n).astype(np.float32)
@@ -338,7 +345,35 @@ def test_value_changes_in_blocks_is_the_row_by_row_answer(monkeypatch):
     key = np.repeat(rng.integers(1, 9, n // 50).astype(np.uint8), 50)
     value = (relative <= np.float32(1.0)) * key
     want = np.flatnonzero(np.diff(value, prepend=np.uint8(0)) != 0)
-    rows, values = robust.value_changes(relative, np.float32(1.0), key)
+    rows, values = vc.value_changes(relative, np.float32(1.0), key)
     np.testing.assert_array_equal(rows, want)
     np.testing.assert_array_equal(values, value[want])
     assert rows.dtype == np.int64 and values.dtype == key.dtype
+
+
+@pytest.mark.parametrize("skip", [1, 5, 64, 128])
+def test_skipping_value_changes_reads_only_the_reached_blocks_for_the_same_answer(monkeypatch, skip):
+    """The re-threshold pass that reads only the blocks whose minimum is within the limit gives exactly
+    the whole pass's changes: runs ending on a block's last row, a read block after skipped ones, a
+    covered run up to the last row, a last block shorter than the others; the first pass's block
+    minimums are those of the rows; above ``SKIP_MAX_FRACTION`` of the blocks it declines (None)."""
+    from mocapsphere_core.methods import value_changes as vc
+
+    rng = np.random.default_rng(skip)
+    for n in (1, skip, 3 * skip + 1, 997, 4096):
+        relative = np.repeat(rng.uniform(0, 3, n // 4 + 1).astype(np.float32), 4)[:n]
+        relative[rng.random(n) < 0.05] = np.inf
+        relative[-min(n, 3):] = 0.1  # covered to the last row
+        key = np.repeat(rng.integers(1, 9, n // 6 + 1).astype(np.uint8), 6)[:n]
+        block_min = np.empty(-(-n // skip), np.float32)
+        first = vc.value_changes(relative, np.float32(1.0), key, block_min, skip)
+        assert all(np.array_equal(a, b) for a, b in zip(first, vc.value_changes(relative, np.float32(1.0), key)))
+        np.testing.assert_array_equal(block_min, [relative[a:a + skip].min() for a in range(0, n, skip)])
+        monkeypatch.setattr(vc, "SKIP_MAX_FRACTION", 1.0)
+        for limit in np.float32([0.0, 0.3, 0.9, 1.7, 3.5]):
+            want = vc.value_changes(relative, limit, key)
+            got = vc.skipping_value_changes(relative, limit, key, block_min, skip)
+            assert got is not None and all(np.array_equal(a, b) and a.dtype == b.dtype for a, b in zip(got, want))
+        monkeypatch.setattr(vc, "SKIP_MAX_FRACTION", 0.3)
+        reached = (block_min <= np.float32(3.5)).mean()
+        assert (vc.skipping_value_changes(relative, np.float32(3.5), key, block_min, skip) is None) == (reached > 0.3)

@@ -36,6 +36,7 @@ from ..protocols import IndexLike
 from .base import (CoverResult, QueryClip, features_row_sq, first_frames, index_motion_parity, invalid_rows,
                    run_rows)
 from .registry import Method, register_method
+from .value_changes import SKIP_ROWS, skipping_value_changes, value_changes
 
 NAME = "robust"
 MIN_RUN_S = 0.1
@@ -100,40 +101,6 @@ def drop_short_runs(rows: np.ndarray, labels: np.ndarray, groups: np.ndarray, mi
     return rows[keep], labels[keep], groups[keep]
 
 
-#: Rows per block of :func:`value_changes` (its temporaries, ~0.75 MiB, stay in the caches). Measured at
-#: 4M frames (tenth pass; cmu-walk / bandai-bye / bandai-dash queries): 2^16 3.5 / 2.9-3.3 / 2.3-3.4 ms,
-#: 2^18 2.9 / 2.5-2.6 / 2.0-3.0 ms, 2^20 2.8 / 2.8 / 2.9 ms, 2^22 3.5 / 3.2 / 3.1 ms.
-CHANGE_BLOCK = 1 << 18
-
-
-def value_changes(relative: np.ndarray, limit, key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(rows (k,) int64, values (k,))``: where ``value = (relative <= limit) * key`` differs from the
-    previous row's (the row before row 0 counts as 0), and the value there.
-
-    With ``key`` = ``2 * pose + motion parity`` (never 0), value is 0 off the cover and changes exactly
-    where a covered run starts or ends (a gap, a new pose, a new motion): the rows with a non-zero
-    value are the run starts, each run ending before the next change. One pass over ``relative``
-    ``(n,)`` float32 and ``key`` ``(n,)``, block by block."""
-    n = relative.size
-    size = min(n, CHANGE_BLOCK)
-    mask = np.empty(size, dtype=bool)
-    # 0 / 1 bytes, so the product is uint8 x uint8 (bool x uint8 casts: 4M frames 4.7-6.8 -> 3.1-3.7 ms)
-    flags = mask.view(np.uint8)
-    value = np.zeros(size + 1, dtype=key.dtype)  # value[0]: the previous block's last value
-    change = np.empty(size, dtype=bool)
-    rows, values = [np.zeros(0, np.int64)], [np.zeros(0, key.dtype)]
-    for a in range(0, n, CHANGE_BLOCK):  # loop over blocks, each vectorised
-        k = min(n, a + CHANGE_BLOCK) - a
-        np.less_equal(relative[a:a + k], limit, out=mask[:k])
-        np.multiply(flags[:k], key[a:a + k], out=value[1:k + 1])
-        np.not_equal(value[1:k + 1], value[:k], out=change[:k])
-        at = np.flatnonzero(change[:k])
-        rows.append(at + a)
-        values.append(value[1:][at])
-        value[0] = value[k]
-    return np.concatenate(rows), np.concatenate(values)
-
-
 class RobustResult(CoverResult):
     """The robust method over one index.
 
@@ -154,6 +121,7 @@ class RobustResult(CoverResult):
         super().__init__(index, query, len(centres), float(self.radii.mean()), auto_delta)
         self.centres, self.weights = centres, weights
         self.nearest, self.relative = nearest, relative
+        self._block_min: np.ndarray | None = None  # per SKIP_ROWS rows, the smallest relative (first pass)
         self.cyclic = cyclic
         self.clip_nearest, self.clip_relative = clip_nearest, clip_relative
         self._clip_min_run = int(min_run_frames(clip_frame_time))
@@ -185,7 +153,7 @@ class RobustResult(CoverResult):
         # fewer items than the 1-30% covered rows, whose per-row masks and gathers were most of a
         # re-threshold; runs shorter than their motion's minimum are dropped.
         n = self.relative.size
-        bounds, at = value_changes(self.relative, self._limit(delta), self._run_key)
+        bounds, at = self._value_changes(self._limit(delta))
         inside = np.flatnonzero(at)
         after = np.empty(bounds.size, dtype=np.int64)  # the next change after each, or n
         after[:-1] = bounds[1:]
@@ -197,6 +165,21 @@ class RobustResult(CoverResult):
         if not keep.all():
             starts, ends, labels, motion = starts[keep], ends[keep], labels[keep], motion[keep]
         return starts, ends, labels, motion
+
+    def _value_changes(self, limit) -> tuple[np.ndarray, np.ndarray]:
+        """:func:`.value_changes.value_changes` of the relative distances at ``limit``: the first call
+        reads every row and keeps the block minimums, later ones read only the blocks they reach
+        (:func:`.value_changes.skipping_value_changes`; the same answer)."""
+        block_min = self._block_min
+        if block_min is not None:
+            found = skipping_value_changes(self.relative, limit, self._run_key, block_min, SKIP_ROWS)
+            if found is not None:
+                return found
+            return value_changes(self.relative, limit, self._run_key)
+        block_min = np.empty(-(-self.relative.size // SKIP_ROWS), dtype=np.float32)
+        found = value_changes(self.relative, limit, self._run_key, block_min, SKIP_ROWS)
+        self._block_min = block_min  # whole, or never set: a twin on another thread reads it as it is
+        return found
 
     def covered(self, delta):
         """``(rows, labels, motion)`` of every covered row (:meth:`covered_runs`, row by row)."""
