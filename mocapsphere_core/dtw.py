@@ -124,10 +124,12 @@ def subsequence_dtw(template, rows, motion, *, frame_weights=None) -> np.ndarray
     return laid_out_dtw(template, x[layout.source], layout.pad_rows, frame_weights=frame_weights)[layout.position]
 
 
-def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None) -> np.ndarray:
+def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None, threads: int | None = None) -> np.ndarray:
     """:func:`subsequence_dtw` over rows already laid out (:func:`motion_layout`): ``padded``
     ``(total, d)`` with the :data:`PAD` rows before each motion at ``pad_rows``. Returns ``(total,)``
-    float32, ``inf`` on the pads. A caller that gathers its rows itself gathers them once, laid out."""
+    float32, ``inf`` on the pads. A caller that gathers its rows itself gathers them once, laid out.
+    ``threads``: at most this many (default: the CPU count; a caller already on a worker thread of
+    its own gives 1)."""
     q = np.ascontiguousarray(template, dtype=np.float32)
     padded = np.ascontiguousarray(padded, dtype=np.float32)
     if q.ndim != 2 or padded.ndim != 2 or q.shape[1] != padded.shape[1] or len(q) == 0:
@@ -161,7 +163,7 @@ def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None) -> np.ndarra
                 c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
                 out[lo:hi] = _dtw_block(c, lines)[lo - a:]
 
-    threads = min(os.cpu_count() or 1, len(starts) // THREAD_BLOCKS)
+    threads = min(threads or os.cpu_count() or 1, len(starts) // THREAD_BLOCKS)
     if threads <= 1:
         work(starts)
     else:  # numpy releases the GIL in the products and ufuncs; halves of the blocks per thread

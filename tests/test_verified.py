@@ -484,3 +484,46 @@ def test_best_path_end_with_penalties_asked_where_they_can_matter_is_the_exhaust
             np.testing.assert_array_equal(best, want_row)
         pruned += int((dtw_cost > np.repeat(want, runs)).sum())
     assert pruned > 0  # some rows were never candidates: the bound prunes
+
+
+# -- the verification split over threads -------------------------------------------------------------
+
+def test_thread_groups_split_motions_by_their_verified_rows():
+    from mocapsphere_core.methods import verified
+
+    rows = np.array([10, 10, 10, 10, 60_000, 10, 40_000, 40_000])
+    assert verified._thread_groups(rows, 1) == [slice(0, 8)]
+    assert verified._thread_groups(np.array([10, 20]), 2) == [slice(0, 2)]  # too few rows for a thread
+    groups = verified._thread_groups(rows, 2)
+    assert [(g.start, g.stop) for g in groups] == [(0, 6), (6, 8)]  # 60,050 rows | 80,000 (not 100,050 | 40,000)
+    many = verified._thread_groups(np.full(1000, 1000), 4)
+    assert len(many) == 4 and many[0].start == 0 and many[-1].stop == 1000
+    assert all(a.stop == b.start for a, b in zip(many[:-1], many[1:]))
+    assert {g.stop - g.start for g in many} == {250}
+
+
+@pytest.mark.parametrize("threads", [2, 3])
+def test_verification_on_threads_gives_each_motion_its_one_thread_cost(bandai2, monkeypatch, threads):
+    """Split by motions over threads (VERIFY_THREAD_ROWS made small), every motion's verified cost is the
+    one-thread cost to float32 rounding (the DTW's blocks then start elsewhere), its checks the same, and
+    the matches and their order at several deltas unchanged."""
+    from mocapsphere_core.methods import verified
+
+    index, _ = bandai2
+    q, feats = loo_query(index, index.find("bvh/dataset-2_wave-left-hand_masculine_017.bvh"), "verified")
+    monkeypatch.setattr(verified, "VERIFY_THREAD_ROWS", 10 ** 12)
+    one = run_query(index, q, clip_features=feats)
+    want = {d: [(m.file, m.match) for m in one.at_delta(d)] for d in (None, 0.8 * one.delta, 1.4 * one.delta)}
+    monkeypatch.setattr(verified, "VERIFY_THREAD_ROWS", 500)
+    monkeypatch.setattr(verified.os, "cpu_count", lambda: threads)
+    pools = []
+    real_pool = verified.ThreadPoolExecutor
+    monkeypatch.setattr(verified, "ThreadPoolExecutor", lambda n: pools.append(n) or real_pool(n))
+    split = run_query(index, q, clip_features=feats)
+    got = {d: [(m.file, m.match) for m in split.at_delta(d)] for d in want}
+    assert pools and set(pools) == {threads}  # the verification ran on that many threads
+    assert got == want
+    known = ~np.isnan(one.verified)
+    np.testing.assert_array_equal(known, ~np.isnan(split.verified))
+    np.testing.assert_allclose(split.verified[known], one.verified[known], rtol=1e-5, atol=1e-6)
+    np.testing.assert_array_equal(split.off_course, one.off_course)

@@ -60,6 +60,8 @@ does not depend on the slider and is computed once per motion, the first time it
 
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from typing import cast
 
 import numpy as np
@@ -91,6 +93,10 @@ VERIFY_HZ = 30.0
 #: cost cmu F1 0.027 (climbs 0.848 -> 0.764); DTW and checks at 19 Hz (CMU every 6th frame, Bandai every
 #: 2nd) were as good but verify 120 Hz and 30 Hz files at different rates (docs/quality.md, tenth pass).
 DTW_EVERY = 2
+#: Verified rows per thread at least (the verification of more is split by motions over threads). Measured
+#: at 4M frames, 1 thread / 2 threads (ms): 38k rows (a jump) 8.0 / 10.4, 45k 6.8 / 7.9, 86k 9.7 / 7.3-10.7,
+#: 97k 10.9 / 8.3, 155k 26.8 / 22.0, 228k 55.5 / 28.1, 471k (a walk) 81-123 / 57-80.
+VERIFY_THREAD_ROWS = 50_000
 #: Poses of the query window, and frames of each file (evenly spaced), of the chamfer distance that
 #: ranks the files not retrieved, and the matches of a query that moves about
 #: (:meth:`VerifiedResult.pose_distances`). LOO mAP cmu / bandai1 / bandai2 (eighth pass: the tail
@@ -223,6 +229,21 @@ def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return out
 
 
+def _thread_groups(rows: np.ndarray, cpus: int) -> list[slice]:
+    """Contiguous groups of motions with about as many of ``rows`` (``(k,)`` verified rows per motion)
+    each, one per thread: ``min(cpus, total // VERIFY_THREAD_ROWS)`` of them (one for a few rows)."""
+    total = int(rows.sum())
+    threads = max(1, min(cpus, total // VERIFY_THREAD_ROWS, len(rows)))
+    if threads == 1:
+        return [slice(0, len(rows))]
+    before = np.concatenate([[0], np.cumsum(rows)])  # rows of the motions before each cut
+    targets = total * np.arange(1, threads) / threads
+    cut = np.searchsorted(before, targets)  # the first cut at or past each target, or the one before it
+    cut -= (targets - before[cut - 1]) <= (before[cut] - targets)
+    bounds = [0] + np.clip(cut, 1, len(rows) - 1).tolist() + [len(rows)]
+    return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+
+
 def stride_for(frame_time: float) -> int:
     """Rows to step so that ``frame_time`` data is verified at about ``VERIFY_HZ``."""
     return int(strides_for(np.array([frame_time]))[0])
@@ -349,10 +370,22 @@ class VerifiedResult(RobustResult):
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
         DTW over every ``DTW_EVERY``-th of their rows strided to about ``VERIFY_HZ``, plus the checks'
-        penalties (read on every such row)."""
+        penalties (read on every such row). Many rows are split by motions over threads
+        (:data:`VERIFY_THREAD_ROWS`): each motion's cost depends on its own rows only."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
+        groups = _thread_groups(self._verify_counts(todo)[2], os.cpu_count() or 1)
+        if len(groups) == 1:
+            self._verify_group(todo)
+            return
+        with ThreadPoolExecutor(len(groups)) as pool:  # numpy releases the GIL in the gathers, products, ufuncs
+            for _ in pool.map(lambda part: self._verify_group(todo[part], dtw_threads=1), groups):
+                pass  # re-raises a worker's error
+
+    def _verify_group(self, todo: np.ndarray, dtw_threads: int | None = None) -> None:
+        """:meth:`_verify` of ``todo`` (increasing, none verified yet) on the calling thread (the DTW on
+        at most ``dtw_threads``)."""
         rows, motion, seconds, offset = self._verify_rows(todo)
         if rows.size == 0:
             self.verified[todo] = np.inf
@@ -366,7 +399,7 @@ class VerifiedResult(RobustResult):
         columns = take_rows(_verify_columns(take_rows(hands, sub), take_rows(channels, sub), self.verify_w),
                             layout.source)
         dtw = np.full(len(rows), np.inf)
-        dtw[sub] = laid_out_dtw(self.template, columns, layout.pad_rows)[layout.position]
+        dtw[sub] = laid_out_dtw(self.template, columns, layout.pad_rows, threads=dtw_threads)[layout.position]
         check_rows = None
         if self.checks:
             feet = take_rows(self.index.array("feet"), rows) if any("feet" in c.reads for c in self.checks) else None
@@ -380,16 +413,21 @@ class VerifiedResult(RobustResult):
                 off |= check.fails(check_rows, best)
             self.off_course[motion[best]] = off
 
+    def _verify_counts(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``(first row (k,), step (k,), rows (k,), frame time (k,))`` of each of ``motions``' verified
+        rows: from its ``first_frame``, every ``step``-th row (about ``VERIFY_HZ``)."""
+        ft = self.index.frame_times()[motions]
+        lo = self.starts[motions] + first_frames(self.index)[motions]
+        step = strides_for(ft)
+        count = np.maximum(0, -(-(self.starts[motions + 1] - lo) // step))  # ceil((hi - lo) / step)
+        return lo, step, count, ft
+
     def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(rows (n,) int64, motion (n,), seconds (n,) float64, offset (n,) int64)``: the library rows
         verified for ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion
         by motion, the motion of each, the seconds between it and the next, and its number within its
         motion's rows (0 on each motion's first)."""
-        ft = self.index.frame_times()[motions]
-        lo = self.starts[motions] + first_frames(self.index)[motions]
-        hi = self.starts[motions + 1]
-        step = strides_for(ft)
-        count = np.maximum(0, -(-(hi - lo) // step))  # ceil((hi - lo) / step)
+        lo, step, count, ft = self._verify_counts(motions)
         offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
         return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
                 np.repeat(ft * step, count), offset)
