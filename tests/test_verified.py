@@ -527,3 +527,29 @@ def test_verification_on_threads_gives_each_motion_its_one_thread_cost(bandai2, 
     np.testing.assert_array_equal(known, ~np.isnan(split.verified))
     np.testing.assert_allclose(split.verified[known], one.verified[known], rtol=1e-5, atol=1e-6)
     np.testing.assert_array_equal(split.off_course, one.off_course)
+
+
+def test_the_checks_gather_only_the_arrays_they_read(bandai2, monkeypatch):
+    """A straight walk's checks (RootChecks: channels and feet) get every verified row of those; the hands
+    are gathered for the DTW's rows only (every DTW_EVERY-th row, laid out); a wave's (HandCheck) get the
+    hands and no feet, and the same matches come out as with every array gathered."""
+    from mocapsphere_core.methods import verified
+
+    index, _ = bandai2
+    calls = []
+    real = verified.take_rows
+    monkeypatch.setattr(verified, "take_rows", lambda a, rows: calls.append((a.shape[1], len(rows))) or real(a, rows))
+    widths = {"channels": 4, "hands": 6, "feet": index.array("feet").shape[1]}
+    for name, reads in (("bvh/dataset-2_walk_masculine_014.bvh", {"channels", "feet"}),
+                        ("bvh/dataset-2_wave-left-hand_masculine_017.bvh", {"hands"})):
+        q, feats = loo_query(index, index.find(name), "verified")
+        calls.clear()
+        result = run_query(index, q, clip_features=feats)
+        result.at_delta()
+        assert {n for c in result.checks for n in c.reads} == reads
+        todo = np.flatnonzero(~np.isnan(result.verified))
+        total = len(result._verify_rows(todo)[0])
+        whole = {w for w, n in calls if n == total}  # the arrays gathered at every verified row
+        assert whole == {widths[n] for n in reads}, name
+        laid = [n for w, n in calls if w == 6 and n != total]
+        assert laid and all(n < total for n in laid)  # the DTW's hands: about half the rows, and pads

@@ -390,20 +390,23 @@ class VerifiedResult(RobustResult):
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        # Gathered once from the maps; the checks read them as they are, the DTW every DTW_EVERY-th row
-        # of each motion laid out (pad rows before each motion); a row it skips costs inf.
-        hands, channels = take_rows(self.index.array("hands"), rows), take_rows(self.index.array("channels"), rows)
+        # The DTW reads every DTW_EVERY-th row of each motion, laid out (pad rows before each motion),
+        # gathered from the maps in that order; a row it skips costs inf. The checks read every row of
+        # the arrays they name (Check.reads), gathered once: a walk's checks never read the hands.
         first_rows = np.flatnonzero(offset == 0)  # each motion's first row
         sub = np.flatnonzero(offset % DTW_EVERY == 0)
         layout = motion_layout(motion[sub])
-        columns = take_rows(_verify_columns(take_rows(hands, sub), take_rows(channels, sub), self.verify_w),
-                            layout.source)
+        laid = rows[sub][layout.source]
+        columns = _verify_columns(take_rows(self.index.array("hands"), laid),
+                                  take_rows(self.index.array("channels"), laid), self.verify_w)
         dtw = np.full(len(rows), np.inf)
         dtw[sub] = laid_out_dtw(self.template, columns, layout.pad_rows, threads=dtw_threads)[layout.position]
         check_rows = None
         if self.checks:
-            feet = take_rows(self.index.array("feet"), rows) if any("feet" in c.reads for c in self.checks) else None
-            check_rows = CheckRows(channels=channels, hands=hands, feet=feet, motion=motion, step=seconds)
+            read = {name for check in self.checks for name in check.reads}
+            arrays = {name: take_rows(self.index.array(name), rows) if name in read else None
+                      for name in ("channels", "hands", "feet")}
+            check_rows = CheckRows(**arrays, motion=motion, step=seconds)
         cost, best = _best_with_penalty(dtw, first_rows, self.checks, check_rows)
         self.verified[todo] = np.inf  # motions with no row to verify
         self.verified[motion[first_rows]] = cost

@@ -145,13 +145,13 @@ class CheckRows:
 
     Attributes:
         channels: ``(n, 4)`` the ``channels`` rows; hands: ``(n, 6)`` the ``hands`` rows; feet:
-            ``(n, 1)`` the ``feet`` rows (``gait.py``), or None when no check reads them
-            (:attr:`Check.reads`).
+            ``(n, 1)`` the ``feet`` rows (``gait.py``); each None when no check reads it
+            (:attr:`Check.reads`: the verification gathers only those).
         motion: ``(n,)`` motion of each row; step: ``(n,)`` float64 seconds per row.
     """
 
-    channels: np.ndarray
-    hands: np.ndarray
+    channels: np.ndarray | None
+    hands: np.ndarray | None
     feet: np.ndarray | None
     motion: np.ndarray
     step: np.ndarray
@@ -175,6 +175,7 @@ class CheckRows:
         (the heading turned per row: turn rad/s x ``step`` s), once for every window of every check."""
         if name not in self._sums:
             column = {"ahead": AHEAD, "aside": ASIDE, "turn": TURN}[name]
+            assert self.channels is not None, "a check that reads channels says so (Check.reads)"
             values = np.asarray(self.channels[:, column], np.float64)
             self._sums[name] = PrefixSum(values * np.asarray(self.step, np.float64) if name == "turn" else values)
         return self._sums[name]
@@ -335,6 +336,7 @@ class HandCheck(Check):
         (``CLEARLY_RAISED`` / ``CLEARLY_LOWERED``), or either hand's reversals differ from the query's
         by more than the tolerance factor."""
         hands, motion, step = rows.hands, rows.motion, rows.step
+        assert hands is not None, "HandCheck reads hands (Check.reads)"
         lo, hi = self.context.rows(self.duration, rows, at)  # one context for both counts
         lifted = wrist_raised(hands)
         share = _window_count(lifted, lo, hi) / (hi - lo)[:, None]  # (k, 2) of the context's rows
@@ -369,6 +371,7 @@ class HandLeadCheck(Check):
         with the other hand is another activity)."""
         span = _rows(self.duration, rows.step_at(at))
         lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
+        assert rows.hands is not None, "HandLeadCheck reads hands (Check.reads)"
         path = window_sum(wrist_paths(rows.hands, rows.motion), lo, hi)  # (k, 2) left, right
         lead = np.log2(np.maximum(path[:, 0], 1e-12) / np.maximum(path[:, 1], 1e-12))
         return lead * np.sign(self.lead) < LEAD_MATCH
