@@ -47,8 +47,8 @@ FACING = (2, 5)
 
 
 def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> np.ndarray:
-    """``(n, 2)`` float64: 1 on the rows where the left (column 0) or right (1) wrist's sideways
-    velocity reverses, else 0.
+    """``(n, 2)`` bool: True on the rows where the left (column 0) or right (1) wrist's sideways
+    velocity reverses.
 
     Args:
         hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
@@ -59,10 +59,12 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
     n = len(hands)
     step = np.asarray(step, np.float64)
     cut = np.flatnonzero(motion[1:] != motion[:-1]) + 1  # rows whose velocity would span two motions
-    out = np.zeros((n, 2))
+    # Bools, not 0/1 floats: the counts over windows read them as they are (a 228k-row verification:
+    # the float64 (n, 2) output and its product with the raised rows were 1.3 of its 5.3 ms).
+    out = np.zeros((n, 2), dtype=bool)
+    v = np.zeros(n)
     for hand in range(2):  # two columns, each vectorised over rows (1-D and contiguous: 3x faster)
         h = hands[:, 3 * hand + SIDEWAYS].astype(np.float64)
-        v = np.zeros(n)
         np.subtract(h[1:], h[:-1], out=v[1:])
         v[1:] /= step[1:]
         v[cut] = 0.0
@@ -70,15 +72,15 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
         moving = np.flatnonzero(sign)
         if moving.size > 1:
             flip = (sign[moving[1:]] != sign[moving[:-1]]) & (motion[moving[1:]] == motion[moving[:-1]])
-            out[moving[1:][flip], hand] = 1.0
+            out[moving[1:][flip], hand] = True
     return out
 
 
 def wrist_raised(hands: np.ndarray) -> np.ndarray:
-    """``(n, 2)`` float64: 1 on the rows where the left (column 0) / right (1) wrist is above
-    ``RAISED_HEIGHT``, else 0 (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
+    """``(n, 2)`` bool: True on the rows where the left (column 0) / right (1) wrist is above
+    ``RAISED_HEIGHT`` (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
     h = np.asarray(np.asarray(hands)[:, list(HEIGHT)], np.float64)  # only the two heights in float64
-    return (h > RAISED_HEIGHT).astype(np.float64)
+    return h > RAISED_HEIGHT
 
 
 def wrist_paths(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:

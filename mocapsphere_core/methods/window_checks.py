@@ -378,11 +378,11 @@ class HandLeadCheck(Check):
 
 
 def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, lifted: np.ndarray) -> np.ndarray:
-    """``(n, 2)``: :func:`..hand_activity.hand_reversals` on the rows where that wrist is raised
+    """``(n, 2)`` bool: :func:`..hand_activity.hand_reversals` on the rows where that wrist is raised
     (``lifted``: :func:`..hand_activity.wrist_raised`). A raised hand held still while the other
     waves, or a hand swinging low at the side, does not count; a wave does (bandai1 bye / guide and
     bandai2's raises / waves: F1 +0.009 / +0.002)."""
-    return hand_reversals(hands, motion, step) * lifted
+    return hand_reversals(hands, motion, step) & lifted
 
 
 def _window_count(flags: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
