@@ -224,8 +224,9 @@ def cover_labels(distances, delta, valid_mask=None) -> np.ndarray:
 #: Rows per block of :func:`pose_minimum` when BLAS can be kept on one thread: the block's columns
 #: and its (centres, block) product stay in the L2 cache (measured best of 2048-32768 at 4M frames).
 MIN_BLOCK_ROWS = 8192
-#: Rows per span of :func:`pose_minimum`'s elementwise passes (its BLAS products still run on
-#: ``block_rows`` sub-blocks, so their rounding, and every output bit, is that of ``block_rows``):
+#: Rows per span of :func:`pose_minimum`'s elementwise passes (unscaled, the paper's, its BLAS products
+#: still run on ``block_rows`` sub-blocks, so their rounding, and every output bit, is that of
+#: ``block_rows``; scaled, each span's products are one BLAS call each):
 #: numpy's per-call cost on (poses, 8192) blocks was most of the kernel. Measured at 4M frames, two
 #: threads, one process, spans interleaved (7 runs, median; 4 poses / 4 poses x 2 centres): 8192 rows
 #: 160 / 155 ms, 16384 129 / 135, 32768 100 / 118, 65536 86 / 110, 131072 92 / 110 (docs/scale.md,
@@ -385,6 +386,8 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
     # Elementwise passes over spans of whole product blocks (see SPAN_ROWS).
     span = max(block_rows, min(SPAN_ROWS, SPAN_ENTRIES // max(1, rows_total)) // block_rows * block_rows)
 
+    whole_span = scales is not None  # the features' product in one call per span (see the loop)
+
     def work(lo: int, hi: int) -> None:
         sources = [_Columns(features, span)] + [_Columns(x, span) for x, _ in extra]
         squares = [np.empty((e, span), np.float32) for e in widths] if feature_sq is not None else []
@@ -417,11 +420,15 @@ def pose_minimum(features, centres, *, scales=None, extra=(), row_sq=None, featu
                 target = prod if i == 0 else spare[:, :b]
                 # An extra source's product (the channels: 4 columns) is one BLAS call per span: in
                 # block_rows pieces its calls cost more than their arithmetic (4M frames, 4-8 centres:
-                # 71-106 -> 60-93 ms, bit-identical on the bench's 11 queries). The features' product
-                # stays in pieces: for 8 centres its rounding follows the piece's width.
-                if i and rows_total > 1:
+                # 71-106 -> 60-93 ms, bit-identical on the bench's 11 queries). So is the features'
+                # product when scaled (robust, verified: bye 54 -> 51 ms at 4M frames, bit-identical
+                # with one centre per pose; with several, values move by float32 rounding as the
+                # product's width does). Unscaled (the paper) it stays in block_rows pieces: its
+                # golden answers' rounding follows the piece's width.
+                if (i or whole_span) and rows_total > 1:
                     np.matmul(operand, src.block(a, b), out=target)
-                    prod += target
+                    if i:
+                        prod += target
                     continue
                 for s in range(0, b, block_rows):  # loop over BLAS blocks within the span
                     c = min(s + block_rows, b) - s

@@ -73,12 +73,25 @@ def test_zero_negatives_is_maximum_with_zero():
     assert not np.signbit(got[:6]).any()  # -0.0 comes out +0.0, as from np.maximum
 
 
+def _same_up_to_rounding(got, want):
+    """Values within float32 rounding and the same nearest pose on all but a few rows (a near tie moves
+    with the rounding): the scaled kernel's products run over whole spans, their rounding follows the
+    span's width."""
+    best_g, value_g = got
+    best_w, value_w = want
+    np.testing.assert_array_equal(np.isinf(value_g), np.isinf(value_w))
+    finite = np.isfinite(value_w)
+    np.testing.assert_allclose(value_g[finite], value_w[finite], rtol=2e-6, atol=1e-6)
+    assert (best_g != best_w).mean() < 1e-4
+
+
 @pytest.mark.parametrize("counts", [(1, 1, 1), (2, 2, 1), (1, 5, 1, 1, 1)])  # padded, padded, per-pose rows
-@pytest.mark.parametrize("tables", ["none", "row_sq", "feature_sq", "extra_squares"])
-def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
-    """The elementwise passes run over spans of several BLAS blocks (cover.SPAN_ROWS); every output bit
-    must be that of one pass per block (SPAN_ROWS = block_rows), across spans, a ragged last span and
-    the thread split."""
+@pytest.mark.parametrize("tables", ["unscaled", "none", "row_sq", "feature_sq", "extra_squares"])
+def test_pose_minimum_spans_change_no_bit_of_the_paper(monkeypatch, counts, tables):
+    """The elementwise passes run over spans of several BLAS blocks (cover.SPAN_ROWS): unscaled (the
+    paper's kernel, products in block_rows pieces) every output bit must be that of one pass per
+    block (SPAN_ROWS = block_rows), across spans, a ragged last span and the thread split; scaled (the
+    robust and verified stage 1, each span's product one BLAS call) the same up to float32 rounding."""
     rng = np.random.default_rng(len(counts))
     n = 70_001  # 3 spans of 32768 rows at most, the last ragged; 2 threads at THREAD_ROWS = 20000
     feats = np.asfortranarray(rng.normal(size=(n, 24)).astype(np.float32))
@@ -87,23 +100,28 @@ def test_pose_minimum_spans_change_no_bit(monkeypatch, counts, tables):
     centres = [rng.normal(size=(c, 28)).astype(np.float32) for c in counts]
     kwargs = {"scales": np.linspace(0.8, 1.4, len(counts)).astype(np.float32), "extra": ((ch, w),),
               "valid": rng.random(n) > 0.01, "block_rows": 512}
-    if tables == "row_sq":
+    if tables == "unscaled":
+        kwargs = {"valid": kwargs["valid"], "block_rows": 512, "row_sq": cover.row_norms_sq(feats)}
+        centres = [c[:, :24] for c in centres]
+    elif tables == "row_sq":
         kwargs["row_sq"] = cover.row_norms_sq(feats) + cover.row_norms_sq(ch * w[None, :])
     elif tables == "feature_sq":
         kwargs["feature_sq"] = cover.row_norms_sq(feats)
     elif tables == "extra_squares":
         kwargs["feature_sq"] = cover.row_norms_sq(feats)
         kwargs["extra_squares"] = (cover.column_squares(ch),)
+    same = (lambda a, b: all(np.array_equal(x, y) for x, y in zip(a, b))) if tables == "unscaled" else \
+        (lambda a, b: _same_up_to_rounding(a, b) is None)
     monkeypatch.setattr(cover, "THREAD_ROWS", 20_000)
     got = cover.pose_minimum(feats, centres, **kwargs)
     monkeypatch.setattr(cover, "SPAN_ROWS", 512)  # one elementwise pass per product block
     want = cover.pose_minimum(feats, centres, **kwargs)
-    assert all(np.array_equal(a, b) for a, b in zip(want, got))
+    assert same(got, want)
     assert np.isinf(got[1][~kwargs["valid"]]).all() and np.isfinite(got[1][kwargs["valid"]]).all()
     # a span never holds more than SPAN_ENTRIES product entries: the cap still gives whole blocks
     monkeypatch.setattr(cover, "SPAN_ROWS", 32768)
     monkeypatch.setattr(cover, "SPAN_ENTRIES", 3000)
-    assert all(np.array_equal(a, b) for a, b in zip(want, cover.pose_minimum(feats, centres, **kwargs)))
+    assert same(cover.pose_minimum(feats, centres, **kwargs), want)
 
 
 def test_pose_minimum_with_squared_channel_tables_matches_float64():
