@@ -120,6 +120,56 @@ def find_occurrences(values, pattern, groups=None) -> np.ndarray:
     return np.flatnonzero(hit).astype(np.int64)
 
 
+def find_any_occurrence(values, patterns, groups=None) -> np.ndarray:
+    """Start indices of every contiguous occurrence of any of ``patterns`` in ``values``: what
+    :func:`find_occurrences` gives for each pattern, merged (ascending, each start once).
+
+    Patterns of one length are found together: each window of that many elements is read as one
+    integer (its values as digits in base ``max + 1``) and compared with the patterns' integers, one
+    pass per window element instead of one per pattern and element (a cyclic 4-pose query searches
+    4 rotations and 12 part sequences: 68 passes over the sequence -> 7 and 2 lookups).
+
+    Args:
+        values: ``(e,)`` simplified sequence of non-negative pose numbers.
+        patterns: sequences to find, each of length ``>= 1``.
+        groups: optional ``(e,)`` non-decreasing group ids; an occurrence lies inside one group.
+    """
+    values = np.asarray(values)
+    by_length: dict[int, list] = {}
+    for pat in patterns:
+        pat = np.asarray(pat)
+        if pat.ndim != 1 or pat.size == 0:
+            raise MocapError("a search pattern must be a non-empty one-dimensional sequence")
+        by_length.setdefault(int(pat.size), []).append(pat)
+    found = [np.zeros(0, dtype=np.int64)]
+    for length, pats in by_length.items():  # loop over pattern lengths (one or two)
+        count = values.size - length + 1
+        if count <= 0:
+            continue
+        base = int(max(int(values.max()), max(int(p.max()) for p in pats))) + 1
+        if min(int(p.min()) for p in pats) < 0 or (values.size and int(values.min()) < 0) or \
+                length * np.log2(base) > 62:  # no exact integer code: pattern by pattern
+            found += [find_occurrences(values, p, groups) for p in pats]
+            continue
+        code = values[:count].astype(np.int64)
+        for j in range(1, length):  # loop over the window's elements, vectorised over the sequence
+            code *= base
+            code += values[j:j + count]
+        targets = [sum(int(x) * base ** (length - 1 - k) for k, x in enumerate(p.tolist())) for p in pats]
+        if base ** length <= 1 << 16:  # a table of every code (poses 1..p: 5^4 = 625 entries for p = 4)
+            table = np.zeros(base ** length, dtype=bool)
+            table[targets] = True
+            hit = table[code]
+        else:
+            hit = np.isin(code, np.array(targets, dtype=np.int64))
+        if groups is not None and length > 1:
+            groups = np.asarray(groups)
+            hit &= groups[:count] == groups[length - 1:length - 1 + count]
+        found.append(np.flatnonzero(hit).astype(np.int64))
+    # one length: each start matches one pattern at most, already ascending
+    return found[1] if len(found) == 2 else np.unique(np.concatenate(found))
+
+
 def remark_sequence(p: int) -> tuple[int, ...]:
     """The Remark Sequence ``(1, ..., p)``."""
     return tuple(range(1, p + 1))

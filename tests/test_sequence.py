@@ -61,3 +61,34 @@ def test_search_is_vectorised_against_naive():
     pattern = [1, 2, 3]
     naive = [i for i in range(len(values) - 2) if list(values[i:i + 3]) == pattern]
     assert find_occurrences(values, pattern).tolist() == naive
+
+
+def test_any_occurrence_is_every_patterns_occurrences_merged():
+    """Patterns of one length found together (each window read as one integer, looked up in a table
+    of the patterns' integers, or np.isin for large codes) give what each pattern gives alone, merged:
+    known answers, then random sequences with planted occurrences, groups, mixed lengths and pose
+    numbers past the table's reach."""
+    from mocapsphere_core.sequence import find_any_occurrence
+
+    values = np.array([1, 2, 3, 4, 1, 2, 3, 4, 2, 3, 4, 1])
+    rotations = [(1, 2, 3, 4), (2, 3, 4, 1), (3, 4, 1, 2), (4, 1, 2, 3)]
+    assert find_any_occurrence(values, rotations).tolist() == [0, 1, 2, 3, 4, 8]
+    groups = np.array([0] * 6 + [1] * 6)
+    assert find_any_occurrence(values, rotations, groups).tolist() == [0, 1, 2, 8]  # inside one group
+    assert find_any_occurrence(values, [(2, 4), (1, 3)]).size == 0
+    assert find_any_occurrence(values, [(3, 4), (1,)]).tolist() == [0, 2, 4, 6, 9, 11]  # two lengths
+    assert find_any_occurrence(values[:2], rotations).size == 0
+    rng = np.random.default_rng(3)
+    for _ in range(400):
+        p = int(rng.choice([2, 4, 6, 300]))  # 300^3 codes: past the table, np.isin
+        n = int(rng.integers(0, 150))
+        vals = rng.integers(1, p + 1, n)
+        length = int(rng.integers(1, 5))
+        pats = [tuple(int(x) for x in rng.integers(1, p + 1, length)) for _ in range(int(rng.integers(1, 6)))]
+        if n >= length:
+            at = int(rng.integers(0, n - length + 1))
+            vals[at:at + length] = pats[0]
+        grp = np.sort(rng.integers(0, 4, n)) if rng.random() < 0.7 else None
+        want = np.unique(np.concatenate([np.zeros(0, np.int64)] + [find_occurrences(vals, q, grp) for q in pats]))
+        got = find_any_occurrence(vals, pats, grp)
+        assert got.dtype == np.int64 and np.array_equal(got, want)

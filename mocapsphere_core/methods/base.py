@@ -19,7 +19,7 @@ import numpy as np
 from ..cover import check_delta, column_squares, row_norms_sq
 from ..errors import MocapError
 from ..protocols import IndexLike
-from ..sequence import find_occurrences, part_sequences, remark_sequence, simplify, simplify_runs
+from ..sequence import find_any_occurrence, part_sequences, remark_sequence, simplify, simplify_runs
 
 SIMILAR = "similar"
 MAIN_SIMILAR = "main_similar"
@@ -153,6 +153,14 @@ def motion_parity(row_motion: np.ndarray) -> np.ndarray:
 def index_motion_parity(index) -> np.ndarray:
     """:func:`motion_parity` of the index's rows, computed once per index object."""
     return index.derived("motion_parity", lambda: motion_parity(index.row_tables()[1]))
+
+
+def _by_length(patterns) -> list[tuple[int, list]]:
+    """``[(length, patterns of that length), ...]`` in order of first appearance."""
+    groups: dict[int, list] = {}
+    for pat in patterns:
+        groups.setdefault(len(pat), []).append(pat)
+    return list(groups.items())
 
 
 def run_rows(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -345,15 +353,16 @@ class CoverResult:
             kinds = np.zeros(len(self.entries), dtype=np.int8)
             full, parts = self.patterns()
             seg = [(np.zeros(0, np.int64), np.zeros(0, np.int64))]
-            for pat in full:
-                hit = find_occurrences(values, pat, motion)
+            # Patterns of one length are searched together (sequence.find_any_occurrence).
+            for length, pats in _by_length(full):
+                hit = find_any_occurrence(values, pats, motion)
                 kinds[motion[hit]] = 1
-                seg.append((rs[hit], re_[hit + len(pat) - 1]))
-            for pat in parts:
-                hit = find_occurrences(values, pat, motion)
+                seg.append((rs[hit], re_[hit + length - 1]))
+            for length, pats in _by_length(parts):
+                hit = find_any_occurrence(values, pats, motion)
                 hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
                 kinds[motion[hit]] = 2
-                seg.append((rs[hit], re_[hit + len(pat) - 1]))
+                seg.append((rs[hit], re_[hit + length - 1]))
             seg_s, seg_e = (np.concatenate(x).astype(np.int64) for x in zip(*seg))
             order = np.lexsort((seg_e, seg_s))
             seg_s, seg_e = seg_s[order], seg_e[order]
