@@ -125,6 +125,12 @@ class _StoredArray:
         return self.data
 
 
+#: Derived tables kept per index object at most (the oldest goes first): the verified method keeps 7
+#: (row norms, squared channels, first frames, invalid rows, motion parity, minimum runs, valid counts),
+#: each robust weight vector one more.
+DERIVED_ENTRIES = 10
+
+
 class LibraryIndex:
     """A loaded (or in-memory) index: what every retrieval method reads (see ``protocols.IndexLike``).
 
@@ -261,7 +267,7 @@ class LibraryIndex:
             # The browser queries on threads (a background query, a delta sweep) over one index: two may
             # compute one key (the same value), but the table must not change size mid-eviction.
             with self._derived_lock:
-                if key not in self._derived and len(self._derived) >= 8:
+                if key not in self._derived and len(self._derived) >= DERIVED_ENTRIES:
                     self._derived.pop(next(iter(self._derived)))
                 self._derived[key] = value
         return value

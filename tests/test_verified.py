@@ -553,3 +553,25 @@ def test_the_checks_gather_only_the_arrays_they_read(bandai2, monkeypatch):
         assert whole == {widths[n] for n in reads}, name
         laid = [n for w, n in calls if w == 6 and n != total]
         assert laid and all(n < total for n in laid)  # the DTW's hands: about half the rows, and pads
+
+
+def test_a_verified_query_keeps_its_per_index_tables_with_room_for_robust_weights(bandai2):
+    """The verified method's per-index tables (row norms, squared channels, first frames, ...) stay in
+    the index's derived cache, with room for robust queries' weight tables besides: a second verified
+    query computes none of them again."""
+    from mocapsphere_core import index as index_module
+
+    index = index_module.load_index(bandai2[0].path)  # a fresh index object: its own derived cache
+    q, feats = loo_query(index, index.find("bvh/dataset-2_wave-left-hand_masculine_017.bvh"), "verified")
+    run_query(index, q, clip_features=feats).at_delta()
+    kept = dict(index._derived)
+    assert "channel_squares" in kept and kept["channel_squares"].shape == (4, index.total_frames)
+    assert len(kept) + 2 <= index_module.DERIVED_ENTRIES  # two robust weight vectors fit beside them
+    computed = []
+    real = index.derived
+    index.derived = lambda key, compute: real(key, lambda: computed.append(key) or compute())
+    try:
+        run_query(index, q, clip_features=feats).at_delta()
+    finally:
+        del index.derived
+    assert computed == []

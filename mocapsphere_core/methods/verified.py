@@ -371,7 +371,8 @@ class VerifiedResult(RobustResult):
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
         DTW over every ``DTW_EVERY``-th of their rows strided to about ``VERIFY_HZ``, plus the checks'
         penalties (read on every such row). Many rows are split by motions over threads
-        (:data:`VERIFY_THREAD_ROWS`): each motion's cost depends on its own rows only."""
+        (:data:`VERIFY_THREAD_ROWS`): each motion's cost comes from its own rows (to float32 rounding,
+        which follows where they fall in the DTW's blocks, as in any batch of motions)."""
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
