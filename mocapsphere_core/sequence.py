@@ -120,6 +120,18 @@ def find_occurrences(values, pattern, groups=None) -> np.ndarray:
     return np.flatnonzero(hit).astype(np.int64)
 
 
+def patterns_by_length(patterns) -> list[tuple[int, list[np.ndarray]]]:
+    """``[(length, [pattern (length,), ...]), ...]``: ``patterns`` grouped by length, in order of first
+    appearance (a search reports each group's occurrences with that group's length)."""
+    groups: dict[int, list[np.ndarray]] = {}
+    for pat in patterns:
+        pat = np.asarray(pat)
+        if pat.ndim != 1 or pat.size == 0:
+            raise MocapError("a search pattern must be a non-empty one-dimensional sequence")
+        groups.setdefault(int(pat.size), []).append(pat)
+    return list(groups.items())
+
+
 def find_any_occurrence(values, patterns, groups=None) -> np.ndarray:
     """Start indices of every contiguous occurrence of any of ``patterns`` in ``values``: what
     :func:`find_occurrences` gives for each pattern, merged (ascending, each start once).
@@ -135,14 +147,8 @@ def find_any_occurrence(values, patterns, groups=None) -> np.ndarray:
         groups: optional ``(e,)`` non-decreasing group ids; an occurrence lies inside one group.
     """
     values = np.asarray(values)
-    by_length: dict[int, list] = {}
-    for pat in patterns:
-        pat = np.asarray(pat)
-        if pat.ndim != 1 or pat.size == 0:
-            raise MocapError("a search pattern must be a non-empty one-dimensional sequence")
-        by_length.setdefault(int(pat.size), []).append(pat)
     found = [np.zeros(0, dtype=np.int64)]
-    for length, pats in by_length.items():  # loop over pattern lengths (one or two)
+    for length, pats in patterns_by_length(patterns):  # loop over pattern lengths (one or two)
         count = values.size - length + 1
         if count <= 0:
             continue

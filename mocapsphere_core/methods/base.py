@@ -19,7 +19,8 @@ import numpy as np
 from ..cover import check_delta, column_squares, row_norms_sq
 from ..errors import MocapError
 from ..protocols import IndexLike
-from ..sequence import find_any_occurrence, part_sequences, remark_sequence, simplify, simplify_runs
+from ..sequence import (find_any_occurrence, part_sequences, patterns_by_length, remark_sequence, simplify,
+                        simplify_runs)
 
 SIMILAR = "similar"
 MAIN_SIMILAR = "main_similar"
@@ -153,14 +154,6 @@ def motion_parity(row_motion: np.ndarray) -> np.ndarray:
 def index_motion_parity(index) -> np.ndarray:
     """:func:`motion_parity` of the index's rows, computed once per index object."""
     return index.derived("motion_parity", lambda: motion_parity(index.row_tables()[1]))
-
-
-def _by_length(patterns) -> list[tuple[int, list]]:
-    """``[(length, patterns of that length), ...]`` in order of first appearance."""
-    groups: dict[int, list] = {}
-    for pat in patterns:
-        groups.setdefault(len(pat), []).append(pat)
-    return list(groups.items())
 
 
 def run_rows(starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
@@ -354,11 +347,11 @@ class CoverResult:
             full, parts = self.patterns()
             seg = [(np.zeros(0, np.int64), np.zeros(0, np.int64))]
             # Patterns of one length are searched together (sequence.find_any_occurrence).
-            for length, pats in _by_length(full):
+            for length, pats in patterns_by_length(full):
                 hit = find_any_occurrence(values, pats, motion)
                 kinds[motion[hit]] = 1
                 seg.append((rs[hit], re_[hit + length - 1]))
-            for length, pats in _by_length(parts):
+            for length, pats in patterns_by_length(parts):
                 hit = find_any_occurrence(values, pats, motion)
                 hit = hit[kinds[motion[hit]] != 1]  # a similar motion keeps only its full occurrences
                 kinds[motion[hit]] = 2

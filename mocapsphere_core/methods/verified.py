@@ -376,18 +376,20 @@ class VerifiedResult(RobustResult):
         todo = motions[np.isnan(self.verified[motions])]
         if todo.size == 0:
             return
-        groups = _thread_groups(self._verify_counts(todo)[2], os.cpu_count() or 1)
+        counts = self._verify_counts(todo)
+        groups = _thread_groups(counts[2], os.cpu_count() or 1)
         if len(groups) == 1:
-            self._verify_group(todo)
+            self._verify_group(todo, counts)
             return
         with ThreadPoolExecutor(len(groups)) as pool:  # numpy releases the GIL in the gathers, products, ufuncs
-            for _ in pool.map(lambda part: self._verify_group(todo[part], dtw_threads=1), groups):
+            for _ in pool.map(lambda part: self._verify_group(todo[part], tuple(c[part] for c in counts), 1),
+                              groups):
                 pass  # re-raises a worker's error
 
-    def _verify_group(self, todo: np.ndarray, dtw_threads: int | None = None) -> None:
-        """:meth:`_verify` of ``todo`` (increasing, none verified yet) on the calling thread (the DTW on
-        at most ``dtw_threads``)."""
-        rows, motion, seconds, offset = self._verify_rows(todo)
+    def _verify_group(self, todo: np.ndarray, counts: tuple, dtw_threads: int | None = None) -> None:
+        """:meth:`_verify` of ``todo`` (increasing, none verified yet; ``counts``: their
+        :meth:`_verify_counts`) on the calling thread (the DTW on at most ``dtw_threads``)."""
+        rows, motion, seconds, offset = self._verify_rows(todo, counts)
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
@@ -426,12 +428,14 @@ class VerifiedResult(RobustResult):
         count = np.maximum(0, -(-(self.starts[motions + 1] - lo) // step))  # ceil((hi - lo) / step)
         return lo, step, count, ft
 
-    def _verify_rows(self, motions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def _verify_rows(self, motions: np.ndarray, counts: tuple | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(rows (n,) int64, motion (n,), seconds (n,) float64, offset (n,) int64)``: the library rows
         verified for ``motions`` (from each one's ``first_frame``, strided to about ``VERIFY_HZ``), motion
         by motion, the motion of each, the seconds between it and the next, and its number within its
-        motion's rows (0 on each motion's first)."""
-        lo, step, count, ft = self._verify_counts(motions)
+        motion's rows (0 on each motion's first). ``counts``: :meth:`_verify_counts` of ``motions``
+        when the caller has it."""
+        lo, step, count, ft = self._verify_counts(motions) if counts is None else counts
         offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
         return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
                 np.repeat(ft * step, count), offset)
