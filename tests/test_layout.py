@@ -121,3 +121,39 @@ def test_take_rows_is_fancy_indexing_for_either_layout_and_a_memory_map(tmp_path
         np.testing.assert_array_equal(got, np.asarray(source)[rows % len(source)])
         assert got.dtype == np.float32 and got.shape == (300, source.shape[1])
     assert layout.take_rows(a, np.array([], np.int64)).shape == (0, 6)
+
+
+@pytest.mark.skipif(not blas.AVAILABLE, reason="numpy's OpenBLAS has no per-thread setting")
+def test_one_blas_thread_stays_one_until_the_last_block_on_any_thread_ends():
+    """Two threads' blocks overlapping (A enters, B enters, A leaves, B leaves): BLAS stays at one
+    thread until B leaves, then the count before A's block is back (each block restoring its own let
+    B's products run on two threads, which changed their rounding from run to run)."""
+    import threading
+
+    previous = blas._LOCAL(2)
+    a_in, b_in, a_out = threading.Event(), threading.Event(), threading.Event()
+    seen = {}
+
+    def a():
+        with blas.one_thread():
+            a_in.set()
+            b_in.wait(5)
+        a_out.set()
+
+    def b():
+        a_in.wait(5)
+        with blas.one_thread():
+            b_in.set()
+            a_out.wait(5)
+            seen["inside, after A left"] = blas._LOCAL(1)
+        seen["after both"] = blas._LOCAL(2)
+
+    try:
+        threads = [threading.Thread(target=a), threading.Thread(target=b)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(10)
+        assert seen == {"inside, after A left": 1, "after both": 2}
+    finally:
+        blas._LOCAL(previous)
