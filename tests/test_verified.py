@@ -260,7 +260,8 @@ def test_a_twin_thresholds_on_its_own_and_answers_like_the_result(wave_library, 
 def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(wave_library, monkeypatch, fps):
     """``VerifiedResult.file_values`` (the tail of ``ranking``): per file the symmetric chamfer distance to
     the query window (the mean over the window's ``RANK_POSES`` poses of the file's closest valid frame
-    at about ``VERIFY_HZ``: every 4th frame at 120 Hz, plus the mean over ``RANK_POSES`` evenly spaced
+    among every ``RANK_EVERY``-th verified row, those at about ``VERIFY_HZ``: every 16th frame at 120 Hz
+    and every 4th at 30 Hz, plus the mean over ``RANK_POSES`` evenly spaced
     valid frames of the file of their closest window pose), in mean radii, rounded to
     ``POSE_DECIMALS``, against a per-file loop in float64; the same in blocks of whole motions as in one."""
     from mocapsphere_core.methods import verified
@@ -274,7 +275,7 @@ def test_files_not_retrieved_rank_by_their_chamfer_distance_to_the_query_window(
     np.testing.assert_array_equal(result.rank_poses[0, :24], index.features[first + lo])  # the window's first frame
     rows = np.concatenate([np.asarray(index.features), np.asarray(index.array("channels")) * result.weights], axis=1)
     rows, poses = rows.astype(np.float64), result.rank_poses.astype(np.float64)
-    stride = {30.0: 1, 120.0: 4}[fps]
+    stride = {30.0: 1, 120.0: 4}[fps] * verified.RANK_EVERY
     want = []
     for i, e in enumerate(index.entries):  # loop over files: the reference
         own = rows[int(index.starts[i]) + e.first_frame:int(index.starts[i + 1])]

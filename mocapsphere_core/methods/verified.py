@@ -108,6 +108,13 @@ VERIFY_THREAD_ROWS = 50_000
 RANK_POSES = 32
 #: Decimals the pose distances keep (``VerifiedResult.pose_distances``): those of the JSON rows.
 POSE_DECIMALS = 6
+#: Of a motion's verified rows, the first direction of that distance reads every RANK_EVERY-th (from its
+#: first: about 7.5 Hz; the other direction, RANK_POSES of its frames). For speed: a CMU dance at 4M frames
+#: measures 1.0M rows, 520-550 ms of a 820-860 ms query, at every verified row. LOO mAP cmu / bandai1 /
+#: bandai2 at 1 / 2 / 4 / 8: 0.8392 / 0.7806 / 0.8737, 0.8391 / 0.7807 / 0.8737, 0.8390 / 0.7807 /
+#: 0.8735, 0.8346 / 0.7809 / 0.8729 (F1 does not move): a pose held for a fraction of a second is met
+#: at 7.5 Hz as closely as at 30 Hz, to within 0.0002 of mAP.
+RANK_EVERY = 4
 #: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float64 squares, 8 MiB).
 RANK_BLOCK_ROWS = 1 << 15
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
@@ -229,6 +236,12 @@ def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return out
 
 
+def _offsets(count: np.ndarray) -> np.ndarray:
+    """``(count.sum(),)`` int64: ``0 .. count[i] - 1`` for each of ``(k,)`` ``count`` in turn."""
+    count = np.asarray(count, np.int64)
+    return np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+
+
 def _thread_groups(rows: np.ndarray, cpus: int) -> list[slice]:
     """Contiguous groups of motions with about as many of ``rows`` (``(k,)`` verified rows per motion)
     each, one per thread: ``min(cpus, total // VERIFY_THREAD_ROWS)`` of them (one for a few rows)."""
@@ -312,8 +325,8 @@ class VerifiedResult(RobustResult):
     def pose_distances(self, motions: np.ndarray) -> np.ndarray:
         """``(len(motions),)`` float64 for increasing motion numbers ``motions``: the symmetric chamfer
         distance between each motion and the query window, in mean radii: the mean over the window's
-        :data:`RANK_POSES` poses (:attr:`rank_poses`) of the motion's closest valid frame to each (its
-        valid frames at about ``VERIFY_HZ``, like the verification), plus the mean over
+        :data:`RANK_POSES` poses (:attr:`rank_poses`) of the motion's closest valid frame to each (every
+        :data:`RANK_EVERY`-th of its verified rows, those at about ``VERIFY_HZ``), plus the mean over
         :data:`RANK_POSES` evenly spaced valid frames of the motion of their closest window pose (``inf``
         for a motion with no valid frame), rounded to :data:`POSE_DECIMALS`.
 
@@ -329,10 +342,12 @@ class VerifiedResult(RobustResult):
             return out
         poses = np.asarray(self.rank_poses, np.float64)
         poses_sq = np.einsum("ij,ij->i", poses, poses)
-        rows, motion, _, _ = self._verify_rows(motions)  # valid rows, strided to about VERIFY_HZ
+        lo, step, count, _ = self._verify_counts(motions)  # valid rows, strided to about VERIFY_HZ ...
+        count = -(-count // RANK_EVERY)  # ... of which every RANK_EVERY-th, from the first
+        rows = np.repeat(lo, count) + _offsets(count) * np.repeat(step * RANK_EVERY, count)
         if rows.size:
-            group = np.searchsorted(motions, motion)  # position in ``motions`` of each row's motion
-            bounds = np.flatnonzero(np.diff(group, prepend=-1))  # first row of each motion held
+            group = np.repeat(np.arange(motions.size), count)  # position in ``motions`` of each row's motion
+            bounds = (np.cumsum(count) - count)[count > 0]  # first row of each motion held
             cuts = np.unique(np.append(bounds[np.searchsorted(bounds, np.arange(0, rows.size, RANK_BLOCK_ROWS),
                                                               side="right") - 1], rows.size))
             for a, b in zip(cuts[:-1].tolist(), cuts[1:].tolist()):  # loop over blocks of whole motions
@@ -436,7 +451,7 @@ class VerifiedResult(RobustResult):
         motion's rows (0 on each motion's first). ``counts``: :meth:`_verify_counts` of ``motions``
         when the caller has it."""
         lo, step, count, ft = self._verify_counts(motions) if counts is None else counts
-        offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+        offset = _offsets(count)
         return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
                 np.repeat(ft * step, count), offset)
 
