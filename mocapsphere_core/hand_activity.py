@@ -100,6 +100,22 @@ def wrist_paths(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
     return out
 
 
+def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``(n, 6)`` float64 ``|change|`` of each ``hands`` column from the previous row of its motion (0
+    on a motion's first row): summed over a window, how far each wrist moved along each body axis.
+
+    Args:
+        hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
+        motion: ``(n,)`` motion of each row.
+    """
+    h = np.asarray(hands, np.float64)
+    out = np.zeros(h.shape)
+    if len(h) > 1:
+        np.abs(h[1:] - h[:-1], out=out[1:])
+        out[1:][np.asarray(motion)[1:] != np.asarray(motion)[:-1]] = 0.0
+    return out
+
+
 def hand_lead(hands: np.ndarray) -> float:
     """The lead of one window (module docstring): ``log2(left wrist's path / right wrist's path)`` over
     the ``(n, 6)`` ``hands`` rows of one motion, when it is hand-led (``|lead| >= LEAD`` and the leading

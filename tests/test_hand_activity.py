@@ -8,7 +8,7 @@ import numpy as np
 from mocapsphere_core.methods.window_checks import CheckRows, Context, HandCheck, HandLeadCheck, query_checks
 from mocapsphere_core.methods.verified import query_weights
 from checked_queries import tally_with_and_without_checks, with_and_without_checks
-from mocapsphere_core.hand_activity import LEAD, hand_lead, hand_reversals, wrist_paths, wrist_raised
+from mocapsphere_core.hand_activity import LEAD, column_steps, hand_lead, hand_reversals, wrist_paths, wrist_raised
 
 
 def wrists(seconds, fps, swings_per_s=0.0, amplitude=0.3, tremble=0.0, seed=0):
@@ -116,15 +116,32 @@ def test_a_bouncing_hand_leads_and_a_walks_arm_swing_does_not():
     assert hand_lead(dribbling(4.0, fps, vertical=0.05, swing=0.1)) == 0.0  # both hands move about alike
 
 
-def test_hand_lead_check_keeps_the_same_leading_hand():
+def test_hand_lead_check_keeps_a_bouncing_hand_either_one_and_drops_an_arm_swinging_forwards_and_back():
     fps = 30
-    rows = np.concatenate([dribbling(3.0, fps), dribbling(3.0, fps, hand="right"), dribbling(3.0, fps, swing=0.5)])
-    motion = np.repeat([0, 1, 2], 3 * fps)
+    t = np.arange(3 * fps) / fps
+    walk = np.zeros((len(t), 6))
+    walk[:, 2], walk[:, 5] = 0.2 * np.sin(2 * np.pi * t), -0.06 * np.sin(2 * np.pi * t)  # the left arm swings more
+    rows = np.concatenate([dribbling(3.0, fps), dribbling(3.0, fps, hand="right"), dribbling(3.0, fps, swing=0.5),
+                           walk, dribbling(3.0, fps, vertical=0.05, swing=0.1)])
+    motion = np.repeat([0, 1, 2, 3, 4], 3 * fps)
     checked = CheckRows(np.zeros((len(rows), 4)), rows, np.zeros((len(rows), 1)), motion, np.full(len(rows), 1 / fps))
-    penalty, off = HandLeadCheck(duration=2.0, lead=1.0).compare(checked)
-    ends = [3 * fps - 1, 6 * fps - 1, 9 * fps - 1]
-    assert off[ends].tolist() == [False, True, True]  # the left hand leads in the first motion only
-    assert not penalty.any()
+    for lead in (1.0, -1.0):  # the query's leading hand does not matter
+        penalty, off = HandLeadCheck(duration=2.0, lead=lead).compare(checked)
+        ends = (np.arange(1, 6) * 3 * fps - 1).tolist()
+        # bouncing left, bouncing right: kept; the other arm swinging far more forwards and back, a walk
+        # whose left arm swings more, both hands moving about alike: dropped
+        assert off[ends].tolist() == [False, False, True, True, True]
+        assert not penalty.any()
+
+
+def test_column_steps_are_each_columns_change_within_a_motion():
+    h = np.zeros((4, 6))
+    h[:, 1] = [0.0, 0.3, 0.1, 0.7]
+    h[:, 5] = [0.0, -0.2, -0.2, 0.4]
+    steps = column_steps(h, np.array([0, 0, 0, 1]))
+    want = np.zeros((4, 6))
+    want[1:3, 1], want[1, 5] = [0.3, 0.2], 0.2  # the fourth row starts a motion: 0
+    np.testing.assert_allclose(steps, want)
 
 
 def test_a_hand_led_travelling_query_ignores_its_direction_and_checks_the_leading_hand():

@@ -26,7 +26,10 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   about, plus :class:`.window_checks.HandLeadCheck`). Measured with that check: F1 / mAP cmu 0.680 /
   0.747 -> 0.749 / 0.812 (dribble 0.261 / 0.353 -> 0.607 / 0.677), bandai1 0.705 / 0.763 -> 0.695 /
   0.755 (its two "musical" side walks swing one arm up and down: walk-left 0.82 -> 0.78, walk-right
-  0.97 -> 0.91), bandai2 unchanged; the direction weights x 0.25 instead: cmu 0.727 / 0.785.
+  0.97 -> 0.91), bandai2 unchanged; the direction weights x 0.25 instead: cmu 0.727 / 0.785. The
+  check then asked for the same leading hand; since the twelfth pass either hand may lead, moving up
+  and down (``window_checks.LEAD_MATCH_VERTICAL``): cmu 0.746 / 0.839 -> 0.762 / 0.851 (dribble 0.597
+  -> 0.676: 06_04 dribbles with the left hand), the Bandai sets unchanged.
 
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a

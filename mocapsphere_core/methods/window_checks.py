@@ -27,7 +27,7 @@ Which checks a query gets (:func:`query_checks`):
   ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), no
   hand clearly raised where the query's is lowered or clearly lowered where it is raised; for a query
   that travels hand-led (``hand_activity.hand_lead``: its direction weights are 0, ``verified.py``),
-  also :class:`HandLeadCheck`: the same hand leads over the window.
+  also :class:`HandLeadCheck`: one hand (either) leads over the window, moving up and down.
 
 Measured on the three shared sets together, leave-one-out, mean F1 / mAP (cmu / bandai1 / bandai2):
 
@@ -51,7 +51,9 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + direction over the context         0.677 / 0.747 0.701 / 0.759 0.835 / 0.866
 + direction tolerance 30 deg          0.680 / 0.747 0.705 / 0.763 0.835 / 0.866
 + hand-led travel, no direction       0.704 / 0.813 0.697 / 0.755 0.835 / 0.866
-+ the same hand leads (ships)         0.749 / 0.812 0.695 / 0.755 0.835 / 0.866
++ the same hand leads                 0.749 / 0.812 0.695 / 0.755 0.835 / 0.866
+passes 5-11 (ranking, DTW rate)        0.746 / 0.839 0.694 / 0.781 0.837 / 0.874
++ either hand, up and down (ships)     0.762 / 0.851 0.694 / 0.781 0.837 / 0.874
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -104,7 +106,8 @@ import numpy as np
 
 from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
-from ..hand_activity import RAISED_FRACTION, hand_lead, hand_reversals, wrist_paths, wrist_raised
+from ..hand_activity import (FACING, HEIGHT, RAISED_FRACTION, column_steps, hand_lead, hand_reversals, wrist_paths,
+                             wrist_raised)
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, PrefixSum, angle_between,
                            heading_change, motion_bounds, trailing_direction, trailing_sum, trailing_window,
                            travel_direction, turns, window_around, window_sum)
@@ -127,10 +130,21 @@ CLEARLY_RAISED = 0.2
 CLEARLY_LOWERED = 0.05
 #: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
 OSCILLATION_TOLERANCE = 1.4
-#: A hand-led query's match must be led by the same hand, its wrist's path at least 2 ** LEAD_MATCH
-#: = 1.3x the other's over the window (0.2 / 0.6 / 0.8: cmu F1 0.736 / 0.742 / 0.735 against 0.749,
-#: the Bandai sets unchanged within 0.001).
+#: A hand-led query's match must be hand-led over the window too: one wrist's path at least
+#: 2 ** LEAD_MATCH = 1.3x the other's (0.2 / 0.6 / 0.8: cmu F1 0.736 / 0.742 / 0.735 against 0.749
+#: (fourth pass, the same hand then), the Bandai sets unchanged within 0.001)...
 LEAD_MATCH = 0.4
+#: ...and that wrist moving up and down at least LEAD_MATCH_VERTICAL of what it moves forwards and back
+#: (the query's own gate is ``hand_activity.LEAD_VERTICAL`` = 0.9; a window of the query's duration,
+#: often one or two bounces, is a noisier measure than the query's). Either hand may lead: CMU's
+#: 06_04 dribbles with the left hand, the other nine with the right. Twelfth pass, LOO F1 / mAP cmu:
+#: the same hand, no vertical gate (the rule before) 0.746 / 0.839; either hand, no gate 0.742 / 0.838;
+#: either hand, gate 0.45 / 0.6 / 0.7 / 0.75 / 0.8 / 0.9: 0.752 / 0.843, 0.758 / 0.848, 0.761 / 0.851,
+#: 0.762 / 0.851, 0.762 / 0.850, 0.755 / 0.850 (dribble 0.597 -> 0.676 at 0.75); the same hand with the
+#: gate 0.6 / 0.9: 0.748 / 0.841, 0.740 / 0.840. The Bandai sets within 0.0001 at every value (3 of
+#: their 304 queries are hand-led). A walk that swings one arm more swings it forwards and back, which
+#: the gate keeps out; without it, either hand let them in.
+LEAD_MATCH_VERTICAL = 0.75
 #: The query's context: its window extended by up to this much on each side, within the clip. Long
 #: enough to hold a whole gesture or a corner a few steps away (3 s: bandai2 F1 0.811; 5 s and 10 s:
 #: 0.814, the same as the whole clip), short enough that a long take holding several activities is
@@ -354,10 +368,11 @@ class HandCheck(Check):
 
 @dataclass(frozen=True)
 class HandLeadCheck(Check):
-    """The leading hand of a hand-led query (:func:`..hand_activity.hand_lead`: a dribble).
+    """A hand-led query's match is hand-led too (:func:`..hand_activity.hand_lead`: a dribble).
 
     Attributes:
-        duration: seconds of the query's window; lead: its lead (> 0: the left hand leads).
+        duration: seconds of the query's window; lead: its lead (> 0: the left hand leads; either
+            hand may lead the match).
     """
 
     duration: float
@@ -366,15 +381,21 @@ class HandLeadCheck(Check):
     reads = ("hands",)
 
     def fails(self, rows: CheckRows, at=None) -> np.ndarray:
-        """A row fails unless, over the library window ending there, the query's leading wrist travels
-        at least ``2 ** LEAD_MATCH`` times the other's path (a walk swings both arms alike; a dribble
-        with the other hand is another activity)."""
+        """A row fails unless, over the library window ending there, one wrist travels at least
+        ``2 ** LEAD_MATCH`` times the other's path and moves up and down at least
+        ``LEAD_MATCH_VERTICAL`` of what it moves forwards and back (a walk swings both arms alike, or
+        one more, forwards and back; a dribble with either hand bounces it)."""
         span = _rows(self.duration, rows.step_at(at))
         lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
         assert rows.hands is not None, "HandLeadCheck reads hands (Check.reads)"
         path = window_sum(wrist_paths(rows.hands, rows.motion), lo, hi)  # (k, 2) left, right
         lead = np.log2(np.maximum(path[:, 0], 1e-12) / np.maximum(path[:, 1], 1e-12))
-        return lead * np.sign(self.lead) < LEAD_MATCH
+        axes = [HEIGHT[0], FACING[0], HEIGHT[1], FACING[1]]
+        moved = window_sum(column_steps(rows.hands, rows.motion)[:, axes], lo, hi)  # (k, 4)
+        left = lead > 0  # the leading wrist's up-and-down over its forwards-and-back
+        up, ahead = np.where(left, moved[:, 0], moved[:, 2]), np.where(left, moved[:, 1], moved[:, 3])
+        vertical = up / np.maximum(ahead, 1e-12)
+        return (np.abs(lead) < LEAD_MATCH) | (vertical < LEAD_MATCH_VERTICAL)
 
 
 def raised_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray, lifted: np.ndarray) -> np.ndarray:
