@@ -19,7 +19,7 @@ Roder's relational features tell them apart whatever the style:
   dribbles at |lead| 0.82-1.34 over the whole take, the active hand moving up and down as much as
   forwards and back) against walks and runs, whose arms swing alike (|lead| below 0.5 in 176 of the
   191 walks, runs and dashes of the three sets; 3 of them are hand-led by the rule, bandai1's
-  "musical" style).
+  "musical" style; a walking arm swings forwards and back, which ``LEAD_VERTICAL`` keeps out).
 """
 
 from __future__ import annotations
@@ -36,8 +36,13 @@ RAISED_FRACTION = 0.1
 HEIGHT = (1, 4)
 #: The body frame's axis of "sideways" in the ``hands`` columns (x of each wrist).
 SIDEWAYS = 0
-#: A window is hand-led when one wrist's path is at least 2 ** 0.8 = 1.7x the other's...
-LEAD = 0.8
+#: A window is hand-led when one wrist's path is at least 2 ** LEAD = 1.37x the other's... Twelfth pass
+#: (0.8 before), with ``window_checks.LEAD_MATCH_VERTICAL``: LOO F1 / mAP cmu at 0.3 / 0.35 / 0.4-0.5 /
+#: 0.6-0.8: 0.785 / 0.872, 0.785 / 0.872, 0.775 / 0.863, 0.762 / 0.851 (dribble 0.676 -> 0.739 from
+#: 0.5: 06_05, |lead| 0.51 over its window, dribbles with the right hand and then both; from 0.35
+#: 06_02, 0.38, too); bandai1 F1 0.689 at 0.3 (a dash comes in), 0.694 from 0.35; bandai2 the same
+#: at every value. 0.45, the middle of the 0.4-0.5 plateau, keeps a margin on both sides.
+LEAD = 0.45
 #: ...and that wrist moves up and down (OY) at least this much of what it moves forwards and back (OZ):
 #: a walking arm swings forwards and back (0.2-0.7 in the walks of the three sets), a bouncing ball's
 #: hand up and down (CMU's dribbles 0.91-1.41). Without this gate bandai1 F1 0.695 -> 0.678.
