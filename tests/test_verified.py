@@ -149,6 +149,32 @@ def test_direction_weights_follow_how_consistently_the_query_travels():
 
 
 
+def test_a_window_that_turns_without_repeating_moves_about():
+    """A travelling query whose window turns by 45-180 degrees keeps its direction weights (and so the
+    heading check of a gait turning a corner) when its key poses repeat (cyclic), and drops them (it
+    moves about, like a dance's turn step) when they do not; a window that does not turn, or turns
+    more than 180 degrees, keeps them either way."""
+    from mocapsphere_core.methods.window_checks import MOVES_ABOUT, ONE_WAY, travel_kind
+
+    fps = 30.0
+    walk = np.tile([1.4, 1.0, 0.0, 0.0], (60, 1)).astype(np.float32)  # 2 s straight ahead
+    corner = walk.copy()
+    corner[:, 3] = np.radians(90.0) / 2.0  # the turn channel, rad/s: 90 degrees over the window
+    circle = walk.copy()
+    circle[:, 3] = np.radians(400.0) / 2.0
+    for clip, turning in ((walk, False), (corner, True), (circle, False)):
+        plain = query_weights(clip, (0, 59))
+        cyclic = query_weights(clip, (0, 59), frame_time=1 / fps, cyclic=True)
+        once = query_weights(clip, (0, 59), frame_time=1 / fps, cyclic=False)
+        np.testing.assert_array_equal(cyclic, plain)
+        assert travel_kind(clip, (0, 59), cyclic) == ONE_WAY
+        if turning:
+            assert once[1] == once[2] == 0.0 and once[0] == plain[0] and once[3] == plain[3]
+            assert travel_kind(clip, (0, 59), once) == MOVES_ABOUT
+        else:
+            np.testing.assert_array_equal(once, plain)
+
+
 def test_how_a_query_travels_stands_one_way_or_about():
     """``window_checks.travel_kind``, which picks a query's checks and how its matches are ranked: a
     walk in one direction travels one way, a clip wandering about at the same speed moves about (so

@@ -81,7 +81,7 @@ from .base import QueryClip, channel_squares, features_row_sq, first_frames, inv
 from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 from .window_checks import MOVES_ABOUT, CheckRows, query_checks, travel_kind
-from ..root_checks import TRAVEL_SPEED
+from ..root_checks import TRAVEL_SPEED, heading_change, turns
 from ..sequence import interchangeable_patterns
 
 NAME = "verified"
@@ -128,12 +128,25 @@ _DIRECTION = [CHANNEL_NAMES.index("ahead"), CHANNEL_NAMES.index("aside")]
 _TRAVEL = [CHANNEL_NAMES.index("speed")] + _DIRECTION
 
 
-def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = None) -> np.ndarray:
+def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = None, *,
+                  frame_time: float | None = None, cyclic: bool = True) -> np.ndarray:
     """``(4,)`` float32 channel weights for one query: the robust defaults, with the speed and direction
     weights times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range``
     (inclusive) of the clip's ``(frames, 4)`` channels when the query travels (mean speed >=
     ``TRAVEL_SPEED``), and the direction weights 0 when it travels hand-led (the clip's ``(frames, 6)``
-    ``hands`` over the range: :func:`..hand_activity.hand_lead`)."""
+    ``hands`` over the range: :func:`..hand_activity.hand_lead`) or, given its ``frame_time``, when it
+    is not ``cyclic`` (its key poses do not repeat: :func:`.robust.is_cyclic`) and its window turns
+    (``root_checks.turns``: 45-180 degrees).
+
+    Why the last: a window that turns is compared by its turn (``window_checks.RootChecks``'s heading
+    check), which fits a gait turning a corner, a repeated motion (bandai2's turning walks); a window
+    that turns without repeating is an activity whose turns are take-specific (CMU's dances 05_14 and
+    05_15 turn 119 and 136 degrees over their whole-clip windows and found 1-2 of 13 dances), so it moves
+    about, like hand-led travel. Twelfth pass, LOO F1 / mAP cmu 0.775 / 0.863 -> 0.792 / 0.881 (dance
+    0.485 -> 0.561: 05_14 0.18 -> 0.72, 05_15 0.12 -> 0.71; climb 0.848 -> 0.859), the Bandai sets
+    unchanged; for the queries that travel one way only: 0.791 / 0.878; every non-cyclic travelling
+    query, turning or not: 0.794 / 0.886 but bandai1 0.694 / 0.781 -> 0.680 / 0.763 (its styled walks
+    that the suggestion finds no cycle in)."""
     w = weight_vector(None).copy()
     lo, hi = frame_range
     part = np.asarray(channels[lo:hi + 1], np.float64)
@@ -144,6 +157,8 @@ def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = 
         consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
         w[_TRAVEL] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
         if hands is not None and hand_lead(hands[lo:hi + 1]) != 0.0:
+            w[_DIRECTION] = 0.0
+        if frame_time is not None and not cyclic and turns(heading_change(channels, frame_time, lo, hi)):
             w[_DIRECTION] = 0.0
     return w
 
@@ -521,7 +536,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     lo, hi = max(int(lo), int(clip.first_frame)), min(int(hi), n_clip - 1)
     if hi < lo:
         raise MocapError(f"empty frame range {query.frame_range} for a clip of {n_clip} frames", query.source)
-    w = query_weights(ch, (lo, hi), clip.array("hands"))
+    w = query_weights(ch, (lo, hi), clip.array("hands"), frame_time=clip.frame_time,
+                      cyclic=is_cyclic(query.key_poses))
     centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                for c, f in zip(centres, query.key_poses)]
     auto = auto_radii(centres)
