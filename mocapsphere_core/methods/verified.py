@@ -30,6 +30,10 @@ Sequences, relative coverage) with one change measured on the three shared sets:
   check then asked for the same leading hand; since the twelfth pass either hand may lead, moving up
   and down (``window_checks.LEAD_MATCH_VERTICAL``): cmu 0.746 / 0.839 -> 0.762 / 0.851 (dribble 0.597
   -> 0.676: 06_04 dribbles with the left hand), the Bandai sets unchanged.
+* **A window that turns without repeating ignores the direction** too (:func:`query_weights`: it travels,
+  its key poses are not cyclic and it turns by 45-180 degrees): the heading check is for a gait turning
+  a corner; a dance's turn step is take-specific. Twelfth pass: cmu 0.775 / 0.863 -> 0.792 / 0.881
+  (dance 0.485 -> 0.561), the Bandai sets unchanged.
 
 Stage 1 also lets **interchangeable key poses** stand for each other in the Remark and part
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a

@@ -18,9 +18,11 @@ not. The library context is the library window extended by as much, half on each
 Which checks a query gets (:func:`query_checks`):
 
 * it travels in one direction (mean ``speed`` >= ``root_checks.TRAVEL_SPEED``, direction factor >=
-  ``CHECK_CONSISTENCY``): :class:`RootChecks`: travel direction within ``DIRECTION_TOLERANCE`` and
-  on the same side of ``STRAIGHT_AHEAD`` (straight ahead, or not), over the context; when the query
-  turns by 45-180 degrees, over the window, with the same turn within ``HEADING_TOLERANCE``; when neither the
+  ``CHECK_CONSISTENCY``; neither hand-led nor a window that turns without repeating, whose direction
+  weights are 0: ``verified.query_weights``): :class:`RootChecks`: travel direction within
+  ``DIRECTION_TOLERANCE`` and on the same side of ``STRAIGHT_AHEAD`` (straight ahead, or not), over the
+  context; when the query (a gait turning a corner) turns by 45-180 degrees, over the window, with the
+  same turn within ``HEADING_TOLERANCE``; when neither the
   window nor the context turns (``root_checks.TURN_MIN``), no turn over the library context either;
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
   :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
@@ -53,7 +55,9 @@ heading + direction                    0.614 / 0.725 0.619 / 0.712 0.603 / 0.727
 + hand-led travel, no direction       0.704 / 0.813 0.697 / 0.755 0.835 / 0.866
 + the same hand leads                 0.749 / 0.812 0.695 / 0.755 0.835 / 0.866
 passes 5-11 (ranking, DTW rate)        0.746 / 0.839 0.694 / 0.781 0.837 / 0.874
-+ either hand, up and down (ships)     0.762 / 0.851 0.694 / 0.781 0.837 / 0.874
++ either hand, up and down            0.762 / 0.851 0.694 / 0.781 0.837 / 0.874
++ hand-led from |lead| 0.45           0.775 / 0.863 0.694 / 0.781 0.837 / 0.874
++ turning, not cyclic: moves (ships)  0.792 / 0.881 0.694 / 0.781 0.837 / 0.874
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
