@@ -36,13 +36,18 @@ RAISED_FRACTION = 0.1
 HEIGHT = (1, 4)
 #: The body frame's axis of "sideways" in the ``hands`` columns (x of each wrist).
 SIDEWAYS = 0
-#: A window is hand-led when one wrist's path is at least 2 ** LEAD = 1.37x the other's... Twelfth pass
-#: (0.8 before), with ``window_checks.LEAD_MATCH_VERTICAL``: LOO F1 / mAP cmu at 0.3 / 0.35 / 0.4-0.5 /
-#: 0.6-0.8: 0.785 / 0.872, 0.785 / 0.872, 0.775 / 0.863, 0.762 / 0.851 (dribble 0.676 -> 0.739 from
-#: 0.5: 06_05, |lead| 0.51 over its window, dribbles with the right hand and then both; from 0.35
-#: 06_02, 0.38, too); bandai1 F1 0.689 at 0.3 (a dash comes in), 0.694 from 0.35; bandai2 the same
-#: at every value. 0.45, the middle of the 0.4-0.5 plateau, keeps a margin on both sides.
-LEAD = 0.45
+#: A window is hand-led when one wrist's path is at least 2 ** LEAD = 1.27x the other's... Twelfth pass
+#: (0.8 before). Over the LOO query windows of the three sets that travel with the leading wrist moving
+#: up and down (``LEAD_VERTICAL``), |lead| reaches 0.312 for any non-dribble (a bandai1 dash; then
+#: bandai2 0.299, walks 0.293 and below) and starts at 0.377 for CMU's dribbles (06_02 0.377, 06_05
+#: 0.513, the other eight 0.82-1.34; three "musical" bandai1 walks and dashes 1.25-1.71, as before):
+#: 0.35 is the middle of that gap. LOO F1 / mAP cmu (with ``window_checks.LEAD_MATCH_VERTICAL``, before
+#: the turning rule of ``verified.query_weights``) at 0.3 / 0.35 / 0.4-0.5 / 0.6-0.8: 0.785 / 0.872,
+#: 0.785 / 0.872, 0.775 / 0.863, 0.762 / 0.851 (dribble 0.676 -> 0.739 from 0.5, -> 0.790 from 0.35);
+#: bandai1 F1 0.689 at 0.3 (the dash comes in), 0.694 from 0.35; bandai2 the same at every value.
+#: With the turning rule: 0.45: 0.792 / 0.881, 0.345: 0.802 / 0.890. The gap is narrow (0.065): a take
+#: whose window falls in it is classed by a margin of 0.03.
+LEAD = 0.35
 #: ...and that wrist moves up and down (OY) at least this much of what it moves forwards and back (OZ):
 #: a walking arm swings forwards and back (0.2-0.7 in the walks of the three sets), a bouncing ball's
 #: hand up and down (CMU's dribbles 0.91-1.41). Without this gate bandai1 F1 0.695 -> 0.678.
