@@ -341,6 +341,34 @@ def test_the_dtw_reads_every_other_verified_row_of_template_and_motions(wave_lib
         assert result.verified[i] == pytest.approx(want, rel=1e-5, abs=1e-6)
 
 
+def test_a_query_that_moves_about_time_warps_every_sixth_verified_row(cmu):
+    """On the real CMU data: a dance (05_03, it moves about: ranked by pose distance) time-warps every
+    ``MOVING_DTW_EVERY``-th verified row of its window and of each motion (about 5 Hz), a walk (07_01)
+    every ``DTW_EVERY``-th; each motion's cost is the subsequence DTW at that stride."""
+    from mocapsphere_core.methods import verified
+
+    index, _ = cmu
+    for name, moves in (("05_03.bvh", True), ("07_01.bvh", False)):
+        i = next(k for k, e in enumerate(index.entries) if str(e.path).endswith(name))
+        q, feats = loo_query(index, i, "verified")
+        result = run_query(index, q, clip_features=feats)
+        every = verified.MOVING_DTW_EVERY if moves else verified.DTW_EVERY
+        assert result.by_poses == moves and result.dtw_every == every
+        stride = 4 * every  # 120 Hz: every 4th frame is a verified row
+        lo, hi = q.frame_range
+        assert len(result.template) == len(range(lo, hi + 1, stride))
+        result.checks = ()  # the DTW alone
+        some = np.array([i, (i + 17) % len(index.entries)])
+        result._verify(np.sort(some))
+        hands, channels = np.asarray(index.array("hands")), np.asarray(index.array("channels"))
+        for m in some.tolist():
+            e = index.entries[m]
+            rows = np.arange(int(index.starts[m]) + e.first_frame, int(index.starts[m + 1]), stride)
+            columns = verified._verify_columns(hands[rows], channels[rows], result.verify_w)
+            want = float(dtw.subsequence_dtw(result.template, columns, np.zeros(len(rows), int)).min())
+            assert result.verified[m] == pytest.approx(want, rel=1e-5, abs=1e-6)
+
+
 def test_pose_distances_of_chosen_motions_are_their_file_values(wave_library, monkeypatch):
     """``VerifiedResult.pose_distances`` of any increasing set of motions (consecutive or not, in one
     block or a block per motion or two) equals ``file_values`` at those motions, to the last digit:

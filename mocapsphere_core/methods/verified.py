@@ -45,7 +45,8 @@ Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dy
 warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,
 over a descriptor that stage 1 does not see: where the hands are (the ``hands`` frame array,
 :mod:`..descriptors`) and the root motion channels, on every ``DTW_EVERY``-th row of rows strided to about
-``VERIFY_HZ`` frames per second (the checks read every such row).
+``VERIFY_HZ`` frames per second (``MOVING_DTW_EVERY``-th for a query that moves about; the checks read
+every such row).
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; a query that moves about (:func:`.window_checks.travel_kind`: a dance, a climb,
 a dribble) ranks them by their chamfer distance to the query window's poses instead
@@ -100,6 +101,15 @@ VERIFY_HZ = 30.0
 #: cost cmu F1 0.027 (climbs 0.848 -> 0.764); DTW and checks at 19 Hz (CMU every 6th frame, Bandai every
 #: 2nd) were as good but verify 120 Hz and 30 Hz files at different rates (docs/quality.md, tenth pass).
 DTW_EVERY = 2
+#: The DTW of a query that moves about (``window_checks.travel_kind``) reads every MOVING_DTW_EVERY-th
+#: verified row (about 5 Hz), template and motions alike: its matches rank by pose distance, so its
+#: DTW only places the checks (each motion's best path end) and breaks ties. Twelfth pass, LOO F1 /
+#: mAP cmu at 2 / 4 / 6 / 8 rows: 0.802 / 0.890, 0.801 / 0.888, 0.804 / 0.890, 0.800 / 0.888 (the
+#: Bandai sets within 0.0001: 3 of their queries move about); at 4M frames, alternating in fresh
+#: processes, 2 against 6: dance 05_14 421-482 -> 294-350 ms, dribble 06_02 666-781 -> 415-576 ms,
+#: dance 05_03 722-1,456 -> 607-972 ms, dribbles 06_04 / 06_06 524-663 / 409-486 -> 459-616 /
+#: 374-412 ms (9x fewer DTW cells).
+MOVING_DTW_EVERY = 6
 #: Verified rows per thread at least (the verification of more is split by motions over threads). Measured
 #: at 4M frames, 1 thread / 2 threads (ms): 38k rows (a jump) 8.0 / 10.4, 45k 6.8 / 7.9, 86k 9.7 / 7.3-10.7,
 #: 97k 10.9 / 8.3, 155k 26.8 / 22.0, 228k 55.5 / 28.1, 471k (a walk) 81-123 / 57-80.
@@ -295,7 +305,8 @@ class VerifiedResult(RobustResult):
 
     Attributes:
         template: ``(m, 10)`` float32 verification descriptor of the query's frame range (every
-            ``DTW_EVERY``-th verified row).
+            :attr:`dtw_every`-th verified row: ``DTW_EVERY``, or ``MOVING_DTW_EVERY`` for a query that
+            moves about).
         verified: ``(motions,)`` float64 verified cost (mean per-frame distance along the best warp
             path), ``nan`` until a motion is first retrieved, ``inf`` when no path fits.
         by_poses: the query moves about (``window_checks.travel_kind``): its matches rank by
@@ -307,7 +318,7 @@ class VerifiedResult(RobustResult):
 
     def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
                  rank_poses: np.ndarray, auto_radii: np.ndarray | None = None, by_poses: bool = False,
-                 **kwargs):
+                 dtw_every: int = DTW_EVERY, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
         # (k, D) poses of the query window, in the stage-1 space: the threshold-free ranking's yardstick
@@ -323,6 +334,8 @@ class VerifiedResult(RobustResult):
         self.ranked_by = "pose_distance" if self.by_poses else "verified"
         self.pose_distance = np.full(len(self.entries), np.nan)
         self._patterns: tuple | None = None
+        # Rows the DTW steps (DTW_EVERY; MOVING_DTW_EVERY for a query that moves about), as the template.
+        self.dtw_every = int(dtw_every)
 
     def twin(self) -> VerifiedResult:
         """:meth:`CoverResult.twin`, with copies of the verified costs and checks found so far (they
@@ -406,7 +419,7 @@ class VerifiedResult(RobustResult):
 
     def _verify(self, motions: np.ndarray) -> None:
         """Compute the verified cost of ``motions`` (entry numbers) not yet verified: one vectorised
-        DTW over every ``DTW_EVERY``-th of their rows strided to about ``VERIFY_HZ``, plus the checks'
+        DTW over every :attr:`dtw_every`-th of their rows strided to about ``VERIFY_HZ``, plus the checks'
         penalties (read on every such row). Many rows are split by motions over threads
         (:data:`VERIFY_THREAD_ROWS`): each motion's cost comes from its own rows (to float32 rounding,
         which follows where they fall in the DTW's blocks, as in any batch of motions)."""
@@ -430,11 +443,11 @@ class VerifiedResult(RobustResult):
         if rows.size == 0:
             self.verified[todo] = np.inf
             return
-        # The DTW reads every DTW_EVERY-th row of each motion, laid out (pad rows before each motion),
+        # The DTW reads every dtw_every-th row of each motion, laid out (pad rows before each motion),
         # gathered from the maps in that order; a row it skips costs inf. The checks read every row of
         # the arrays they name (Check.reads), gathered once: a walk's checks never read the hands.
         first_rows = np.flatnonzero(offset == 0)  # each motion's first row
-        sub = np.flatnonzero(offset % DTW_EVERY == 0)
+        sub = np.flatnonzero(offset % self.dtw_every == 0)
         layout = motion_layout(motion[sub])
         laid = rows[sub][layout.source]
         columns = _verify_columns(take_rows(self.index.array("hands"), laid),
@@ -564,13 +577,15 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
                                                    valid=clip_valid)
     step = stride_for(clip.frame_time)
     vw = verify_weights(w)
-    template = _verify_columns(clip.array("hands")[lo:hi + 1:step * DTW_EVERY], ch[lo:hi + 1:step * DTW_EVERY], vw)
+    moves = travel_kind(ch, (lo, hi), w) == MOVES_ABOUT
+    every = MOVING_DTW_EVERY if moves else DTW_EVERY
+    template = _verify_columns(clip.array("hands")[lo:hi + 1:step * every], ch[lo:hi + 1:step * every], vw)
     window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
     rank_poses = np.concatenate([np.asarray(clip.features, np.float32)[window], ch[window] * w[None, :]], axis=1)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
                           template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
-                          by_poses=travel_kind(ch, (lo, hi), w) == MOVES_ABOUT,
+                          by_poses=moves, dtw_every=every,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
                                               (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
 
