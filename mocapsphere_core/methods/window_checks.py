@@ -58,7 +58,8 @@ passes 5-11 (ranking, DTW rate)        0.746 / 0.839 0.694 / 0.781 0.837 / 0.874
 + either hand, up and down            0.762 / 0.851 0.694 / 0.781 0.837 / 0.873
 + hand-led from |lead| 0.45           0.775 / 0.863 0.694 / 0.781 0.837 / 0.873
 + turning, not cyclic: moves about    0.792 / 0.881 0.694 / 0.781 0.837 / 0.873
-+ hand-led from |lead| 0.35 (ships)   0.802 / 0.890 0.694 / 0.781 0.837 / 0.873
++ hand-led from |lead| 0.35           0.802 / 0.890 0.694 / 0.781 0.837 / 0.873
++ moving: DTW at 5 Hz (ships)         0.804 / 0.890 0.694 / 0.781 0.837 / 0.873
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
