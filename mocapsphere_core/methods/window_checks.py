@@ -144,8 +144,8 @@ LEAD_MATCH = 0.4
 #: (the query's own gate is ``hand_activity.LEAD_VERTICAL`` = 0.9; a window of the query's duration,
 #: often one or two bounces, is a noisier measure than the query's). Either hand may lead: CMU's
 #: 06_04 dribbles with the left hand, the other nine with the right. Twelfth pass, LOO F1 / mAP cmu:
-#: the same hand, no vertical gate (the rule before) 0.746 / 0.839; either hand, no gate 0.742 / 0.838;
-#: either hand, gate 0.45 / 0.6 / 0.7 / 0.75 / 0.8 / 0.9: 0.752 / 0.843, 0.758 / 0.848, 0.761 / 0.851,
+#: the same hand, no vertical gate (the rule before) 0.746 / 0.839; either hand, gate 0.3 0.742 / 0.838;
+#: 0.45 / 0.6 / 0.7 / 0.75 / 0.8 / 0.9: 0.752 / 0.843, 0.758 / 0.848, 0.761 / 0.851,
 #: 0.762 / 0.851, 0.762 / 0.850, 0.755 / 0.850 (dribble 0.597 -> 0.676 at 0.75); the same hand with the
 #: gate 0.6 / 0.9: 0.748 / 0.841, 0.740 / 0.840. The Bandai sets within 0.0001 at every value (3 of
 #: their 304 queries are hand-led). A walk that swings one arm more swings it forwards and back, which
