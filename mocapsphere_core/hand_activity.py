@@ -93,26 +93,9 @@ def wrist_raised(hands: np.ndarray) -> np.ndarray:
     return h > RAISED_HEIGHT
 
 
-def wrist_paths(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
-    """``(n, 2)`` float64: how far the left (column 0) / right (1) wrist moved from the previous row
-    of its motion (leg lengths; 0 on a motion's first row).
-
-    Args:
-        hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
-        motion: ``(n,)`` motion of each row.
-    """
-    h = np.asarray(hands, np.float64)
-    out = np.zeros((len(h), 2))
-    if len(h) > 1:
-        for hand in range(2):  # two wrists, each vectorised over rows
-            out[1:, hand] = np.linalg.norm(h[1:, 3 * hand:3 * hand + 3] - h[:-1, 3 * hand:3 * hand + 3], axis=1)
-        out[1:][np.asarray(motion)[1:] != np.asarray(motion)[:-1]] = 0.0
-    return out
-
-
-def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
-    """``(n, 6)`` float64 ``|change|`` of each ``hands`` column from the previous row of its motion (0
-    on a motion's first row): summed over a window, how far each wrist moved along each body axis.
+def column_changes(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``(n, 6)`` float64 change of each ``hands`` column from the previous row of its motion (0 on a
+    motion's first row): what :func:`wrist_paths` and :func:`column_steps` sum over windows.
 
     Args:
         hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
@@ -121,9 +104,36 @@ def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
     h = np.asarray(hands, np.float64)
     out = np.zeros(h.shape)
     if len(h) > 1:
-        np.abs(h[1:] - h[:-1], out=out[1:])
+        np.subtract(h[1:], h[:-1], out=out[1:])
         out[1:][np.asarray(motion)[1:] != np.asarray(motion)[:-1]] = 0.0
     return out
+
+
+def wrist_paths(hands: np.ndarray, motion: np.ndarray, changes: np.ndarray | None = None) -> np.ndarray:
+    """``(n, 2)`` float64: how far the left (column 0) / right (1) wrist moved from the previous row
+    of its motion (leg lengths; 0 on a motion's first row). ``changes``: :func:`column_changes` of the
+    same rows, when the caller has it."""
+    ch = column_changes(hands, motion) if changes is None else changes
+    return np.linalg.norm(ch.reshape(len(ch), 2, 3), axis=2)
+
+
+def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
+    """``(n, 6)`` float64 ``|change|`` of each ``hands`` column from the previous row of its motion (0
+    on a motion's first row): summed over a window, how far each wrist moved along each body axis."""
+    return np.abs(column_changes(hands, motion))
+
+
+def window_lead(paths: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(lead (k,), vertical (k,))`` of ``k`` windows from their sums of :func:`wrist_paths` ``(k, 2)``
+    and of :func:`column_steps` ``(k, 6)``: ``log2(left path / right path)``, and how far the leading
+    wrist (left where the lead is > 0) moved up and down over how far it moved forwards and back. The
+    query's hand-led test (:func:`hand_lead`) and the match's (``window_checks.HandLeadCheck``) read
+    these two numbers, each with its own thresholds."""
+    lead = np.log2(np.maximum(paths[:, 0], 1e-12) / np.maximum(paths[:, 1], 1e-12))
+    left = lead > 0
+    up = np.where(left, steps[:, HEIGHT[0]], steps[:, HEIGHT[1]])
+    ahead = np.where(left, steps[:, FACING[0]], steps[:, FACING[1]])
+    return lead, up / np.maximum(ahead, 1e-12)
 
 
 def hand_lead(hands: np.ndarray) -> float:
@@ -133,10 +143,10 @@ def hand_lead(hands: np.ndarray) -> float:
     h = np.asarray(hands, np.float64)
     if len(h) < 3:
         return 0.0
-    step = np.abs(np.diff(h, axis=0)).mean(axis=0)  # (6,) mean |change| per column
-    path = wrist_paths(h, np.zeros(len(h), np.int64)).sum(axis=0)
-    lead = float(np.log2(max(path[0], 1e-12) / max(path[1], 1e-12)))
-    k = 0 if lead > 0 else 1
-    if abs(lead) < LEAD or step[HEIGHT[k]] < LEAD_VERTICAL * step[FACING[k]]:
+    one = np.zeros(len(h), np.int64)  # the rows of one motion
+    changes = column_changes(h, one)
+    lead, vertical = window_lead(wrist_paths(h, one, changes).sum(axis=0)[None, :],
+                                 np.abs(changes).sum(axis=0)[None, :])
+    if abs(float(lead[0])) < LEAD or float(vertical[0]) < LEAD_VERTICAL:
         return 0.0
-    return lead
+    return float(lead[0])

@@ -268,10 +268,12 @@ def chamfer_squares(rows: np.ndarray, poses: np.ndarray) -> np.ndarray:
     return out
 
 
-def _offsets(count: np.ndarray) -> np.ndarray:
-    """``(count.sum(),)`` int64: ``0 .. count[i] - 1`` for each of ``(k,)`` ``count`` in turn."""
+def _strided_rows(lo: np.ndarray, step: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(rows (count.sum(),) int64, offset (count.sum(),) int64)``: for each of ``k`` motions in turn,
+    its ``count`` rows ``lo + j * step``, and ``j`` (``0 .. count - 1``)."""
     count = np.asarray(count, np.int64)
-    return np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+    offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(np.cumsum(count) - count, count)
+    return np.repeat(lo, count) + offset * np.repeat(step, count), offset
 
 
 def _thread_groups(rows: np.ndarray, cpus: int) -> list[slice]:
@@ -379,7 +381,7 @@ class VerifiedResult(RobustResult):
         poses_sq = np.einsum("ij,ij->i", poses, poses)
         lo, step, count, _ = self._verify_counts(motions)  # valid rows, strided to about VERIFY_HZ ...
         count = -(-count // RANK_EVERY)  # ... of which every RANK_EVERY-th, from the first
-        rows = np.repeat(lo, count) + _offsets(count) * np.repeat(step * RANK_EVERY, count)
+        rows, _ = _strided_rows(lo, step * RANK_EVERY, count)
         if rows.size:
             group = np.repeat(np.arange(motions.size), count)  # position in ``motions`` of each row's motion
             bounds = (np.cumsum(count) - count)[count > 0]  # first row of each motion held
@@ -486,9 +488,8 @@ class VerifiedResult(RobustResult):
         motion's rows (0 on each motion's first). ``counts``: :meth:`_verify_counts` of ``motions``
         when the caller has it."""
         lo, step, count, ft = self._verify_counts(motions) if counts is None else counts
-        offset = _offsets(count)
-        return (np.repeat(lo, count) + offset * np.repeat(step, count), np.repeat(motions, count),
-                np.repeat(ft * step, count), offset)
+        rows, offset = _strided_rows(lo, step, count)
+        return rows, np.repeat(motions, count), np.repeat(ft * step, count), offset
 
     def filter_matches(self, delta, kinds, segs):
         """Robust's rules, then drop the matches whose best path fails a check (:mod:`.window_checks`)."""
@@ -553,8 +554,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     lo, hi = max(int(lo), int(clip.first_frame)), min(int(hi), n_clip - 1)
     if hi < lo:
         raise MocapError(f"empty frame range {query.frame_range} for a clip of {n_clip} frames", query.source)
-    w = query_weights(ch, (lo, hi), clip.array("hands"), frame_time=clip.frame_time,
-                      cyclic=is_cyclic(query.key_poses))
+    cyclic = is_cyclic(query.key_poses)
+    w = query_weights(ch, (lo, hi), clip.array("hands"), frame_time=clip.frame_time, cyclic=cyclic)
     centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                for c, f in zip(centres, query.key_poses)]
     auto = auto_radii(centres)
@@ -583,7 +584,7 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
     rank_poses = np.concatenate([np.asarray(clip.features, np.float32)[window], ch[window] * w[None, :]], axis=1)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
-                          is_cyclic(query.key_poses), w, clip_nearest, clip_relative, clip.frame_time,
+                          cyclic, w, clip_nearest, clip_relative, clip.frame_time,
                           template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
                           by_poses=moves, dtw_every=every,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),

@@ -112,7 +112,7 @@ import numpy as np
 
 from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
-from ..hand_activity import (FACING, HEIGHT, RAISED_FRACTION, column_steps, hand_lead, hand_reversals, wrist_paths,
+from ..hand_activity import (RAISED_FRACTION, column_changes, hand_lead, hand_reversals, window_lead, wrist_paths,
                              wrist_raised)
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, PrefixSum, angle_between,
                            heading_change, motion_bounds, trailing_direction, trailing_sum, trailing_window,
@@ -394,13 +394,9 @@ class HandLeadCheck(Check):
         span = _rows(self.duration, rows.step_at(at))
         lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
         assert rows.hands is not None, "HandLeadCheck reads hands (Check.reads)"
-        path = window_sum(wrist_paths(rows.hands, rows.motion), lo, hi)  # (k, 2) left, right
-        lead = np.log2(np.maximum(path[:, 0], 1e-12) / np.maximum(path[:, 1], 1e-12))
-        axes = [HEIGHT[0], FACING[0], HEIGHT[1], FACING[1]]
-        moved = window_sum(column_steps(rows.hands, rows.motion)[:, axes], lo, hi)  # (k, 4)
-        left = lead > 0  # the leading wrist's up-and-down over its forwards-and-back
-        up, ahead = np.where(left, moved[:, 0], moved[:, 2]), np.where(left, moved[:, 1], moved[:, 3])
-        vertical = up / np.maximum(ahead, 1e-12)
+        changes = column_changes(rows.hands, rows.motion)  # once, for both sums
+        lead, vertical = window_lead(window_sum(wrist_paths(rows.hands, rows.motion, changes), lo, hi),
+                                     window_sum(np.abs(changes), lo, hi))
         return (np.abs(lead) < LEAD_MATCH) | (vertical < LEAD_MATCH_VERTICAL)
 
 
