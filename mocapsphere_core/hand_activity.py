@@ -114,7 +114,14 @@ def wrist_paths(hands: np.ndarray, motion: np.ndarray, changes: np.ndarray | Non
     of its motion (leg lengths; 0 on a motion's first row). ``changes``: :func:`column_changes` of the
     same rows, when the caller has it."""
     ch = column_changes(hands, motion) if changes is None else changes
-    return np.linalg.norm(ch.reshape(len(ch), 2, 3), axis=2)
+    out = np.empty((len(ch), 2))
+    for hand in range(2):  # two wrists, (n,) temporaries only: ((x^2 + y^2) + z^2), norm's own order
+        x, y, z = (ch[:, 3 * hand + j] for j in range(3))
+        total = np.multiply(x, x)
+        total += y * y
+        total += z * z
+        np.sqrt(total, out=out[:, hand])
+    return out
 
 
 def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:

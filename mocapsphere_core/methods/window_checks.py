@@ -395,8 +395,10 @@ class HandLeadCheck(Check):
         lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
         assert rows.hands is not None, "HandLeadCheck reads hands (Check.reads)"
         changes = column_changes(rows.hands, rows.motion)  # once, for both sums
-        lead, vertical = window_lead(window_sum(wrist_paths(rows.hands, rows.motion, changes), lo, hi),
-                                     window_sum(np.abs(changes), lo, hi))
+        paths = window_sum(wrist_paths(rows.hands, rows.motion, changes), lo, hi)
+        # |change| in place: the (n, 6) float64 changes are not read again (a 4M-frame dribble query
+        # verifies 1.25M rows, 60 MB per such array over its two threads)
+        lead, vertical = window_lead(paths, window_sum(np.abs(changes, out=changes), lo, hi))
         return (np.abs(lead) < LEAD_MATCH) | (vertical < LEAD_MATCH_VERTICAL)
 
 
