@@ -174,3 +174,18 @@ def test_real_backwards_dribble_finds_the_dribbles_of_every_direction_and_no_wal
     # forwards (06_02-06_05), backwards (06_07), sideways (06_08, 06_09) and about (06_10, 06_11)
     assert len(dribbles) >= 8 and {"bvh/06_03.bvh", "bvh/06_08.bvh", "bvh/06_10.bvh"} <= dribbles
     assert "walk" not in found.values()
+
+
+def test_wrist_paths_are_the_norms_of_the_column_changes_bit_for_bit():
+    """``wrist_paths`` sums each wrist's squared changes in ``(n,)`` temporaries (a 4M-frame dribble
+    query verifies 1.25M rows): the same bits as ``np.linalg.norm`` over the wrist's 3 columns."""
+    from mocapsphere_core.hand_activity import column_changes
+
+    rng = np.random.default_rng(1)
+    hands = rng.normal(size=(5000, 6)).astype(np.float32)
+    motion = np.sort(rng.integers(0, 40, len(hands)))
+    changes = column_changes(hands, motion)
+    want = np.linalg.norm(changes.reshape(len(changes), 2, 3), axis=2)
+    assert np.array_equal(wrist_paths(hands, motion), want)
+    assert np.array_equal(wrist_paths(hands, motion, changes), want)
+    assert not wrist_paths(hands, motion)[np.flatnonzero(np.diff(motion, prepend=-1))].any()  # motion starts
