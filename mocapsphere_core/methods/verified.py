@@ -95,12 +95,16 @@ DIRECTION_POWER = 2.0
 #: Frames per second of the verification's rows (library rows and template are strided to about this:
 #: CMU's 120 Hz every 4th frame, Bandai's 30 Hz every frame): what the checks and the pose distances read.
 VERIFY_HZ = 30.0
-#: The DTW reads every this many of those rows (template and library alike: about 15 Hz for all data).
+#: The DTW reads every this many of those rows (template and library alike: about 10 Hz for all data).
 #: Tenth pass, LOO F1 / mAP cmu, bandai1, bandai2 with 1: 0.749 / 0.840, 0.695 / 0.782, 0.835 / 0.872;
 #: with 2: 0.746 / 0.839, 0.694 / 0.781, 0.837 / 0.874, for 4x fewer DTW cells. The checks at 15 Hz too
 #: cost cmu F1 0.027 (climbs 0.848 -> 0.764); DTW and checks at 19 Hz (CMU every 6th frame, Bandai every
 #: 2nd) were as good but verify 120 Hz and 30 Hz files at different rates (docs/quality.md, tenth pass).
-DTW_EVERY = 2
+#: Thirteenth pass (the checks still read every row), 2 / 3 / 4: 0.8036 / 0.8904, 0.6937 / 0.7808, 0.8368 /
+#: 0.8735; 0.8030 / 0.8904, 0.6938 / 0.7805, 0.8370 / 0.8738; 0.8030 / 0.8903, 0.6933 / 0.7805, 0.8368 /
+#: 0.8743 (per class within 0.01): 3 for 2.25x fewer DTW cells; at 4M frames, in one process, the bench's
+#: 11 queries' median 106 -> 101 ms, their re-threshold's mean 19.5 -> 16.5 ms (4: 97 ms, 16.3 ms).
+DTW_EVERY = 3
 #: The DTW of a query that moves about (``window_checks.travel_kind``) reads every MOVING_DTW_EVERY-th
 #: verified row (about 5 Hz), template and motions alike: its matches rank by pose distance, so its
 #: DTW only places the checks (each motion's best path end) and breaks ties. Twelfth pass, LOO F1 /
