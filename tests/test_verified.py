@@ -630,3 +630,34 @@ def test_a_verified_query_keeps_its_per_index_tables_with_room_for_robust_weight
     finally:
         del index.derived
     assert computed == []
+
+
+def test_a_query_reads_its_hand_lead_and_travel_kind_once(cmu, monkeypatch):
+    """On the real CMU data: a hand-led dribble (06_04, its window travels while the left hand bounces
+    the ball) gets the lead check and ranks by pose distance, and one query computes the window's hand
+    lead and travel kind once each (the weights and the checks read the same values)."""
+    from mocapsphere_core.hand_activity import hand_lead
+    from mocapsphere_core.methods import verified, window_checks
+
+    calls = {"lead": 0, "kind": 0}
+    travel_kind = window_checks.travel_kind
+
+    def counted_lead(hands):
+        calls["lead"] += 1
+        return hand_lead(hands)
+
+    def counted_kind(*args):
+        calls["kind"] += 1
+        return travel_kind(*args)
+
+    index, _ = cmu
+    q, feats = loo_query(index, index.find("bvh/06_04.bvh"), "verified")
+    for module in (verified, window_checks):
+        monkeypatch.setattr(module, "hand_lead", counted_lead)
+        monkeypatch.setattr(module, "travel_kind", counted_kind)
+    result = run_query(index, q, clip_features=feats)
+    assert calls == {"lead": 1, "kind": 1}
+    assert result.by_poses and any(isinstance(c, window_checks.HandLeadCheck) for c in result.checks)
+    lead = next(c.lead for c in result.checks if isinstance(c, window_checks.HandLeadCheck))
+    lo, hi = q.frame_range
+    assert lead == hand_lead(np.asarray(index.motion_array("hands", index.find("bvh/06_04.bvh")))[lo:hi + 1])

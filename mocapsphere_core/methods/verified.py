@@ -147,14 +147,15 @@ _TRAVEL = [CHANNEL_NAMES.index("speed")] + _DIRECTION
 
 
 def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = None, *,
-                  frame_time: float | None = None, cyclic: bool = True) -> np.ndarray:
+                  frame_time: float | None = None, cyclic: bool = True, lead: float | None = None) -> np.ndarray:
     """``(4,)`` float32 channel weights for one query: the robust defaults, with the speed and direction
     weights times ``(|mean direction| / mean |direction|) ** DIRECTION_POWER`` over ``frame_range``
     (inclusive) of the clip's ``(frames, 4)`` channels when the query travels (mean speed >=
     ``TRAVEL_SPEED``), and the direction weights 0 when it travels hand-led (the clip's ``(frames, 6)``
     ``hands`` over the range: :func:`..hand_activity.hand_lead`) or, given its ``frame_time``, when it
     is not ``cyclic`` (its key poses do not repeat: :func:`.robust.is_cyclic`) and its window turns
-    (``root_checks.turns``: 45-180 degrees).
+    (``root_checks.turns``: 45-180 degrees). ``lead``: the window's :func:`..hand_activity.hand_lead`
+    when the caller has it (it is not computed again).
 
     Why the last: a window that turns is compared by its turn (``window_checks.RootChecks``'s heading
     check), which fits a gait turning a corner, a repeated motion (bandai2's turning walks); a window
@@ -174,7 +175,9 @@ def query_weights(channels: np.ndarray, frame_range, hands: np.ndarray | None = 
         spread = float(np.linalg.norm(direction, axis=1).mean())
         consistency = float(np.linalg.norm(direction.mean(axis=0))) / spread if spread > 0 else 1.0
         w[_TRAVEL] *= np.float32(min(1.0, consistency) ** DIRECTION_POWER)
-        if hands is not None and hand_lead(hands[lo:hi + 1]) != 0.0:
+        if lead is None and hands is not None:
+            lead = hand_lead(hands[lo:hi + 1])
+        if lead:
             w[_DIRECTION] = 0.0
         if frame_time is not None and not cyclic and turns(heading_change(channels, frame_time, lo, hi)):
             w[_DIRECTION] = 0.0
@@ -559,7 +562,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     if hi < lo:
         raise MocapError(f"empty frame range {query.frame_range} for a clip of {n_clip} frames", query.source)
     cyclic = is_cyclic(query.key_poses)
-    w = query_weights(ch, (lo, hi), clip.array("hands"), frame_time=clip.frame_time, cyclic=cyclic)
+    lead = hand_lead(clip.array("hands")[lo:hi + 1])  # once, for the weights and the checks
+    w = query_weights(ch, (lo, hi), frame_time=clip.frame_time, cyclic=cyclic, lead=lead)
     centres = [np.concatenate([c, ch[np.asarray(f, np.intp)] * w[None, :]], axis=1)
                for c, f in zip(centres, query.key_poses)]
     auto = auto_radii(centres)
@@ -582,7 +586,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
                                                    valid=clip_valid)
     step = stride_for(clip.frame_time)
     vw = verify_weights(w)
-    moves = travel_kind(ch, (lo, hi), w) == MOVES_ABOUT
+    how = travel_kind(ch, (lo, hi), w)
+    moves = how == MOVES_ABOUT
     every = MOVING_DTW_EVERY if moves else DTW_EVERY
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step * every], ch[lo:hi + 1:step * every], vw)
     window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
@@ -592,7 +597,8 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
                           template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
                           by_poses=moves, dtw_every=every,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
-                                              (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step))
+                                              (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step,
+                                              how=how, lead=lead))
 
 
 METHOD = register_method(Method(

@@ -455,16 +455,18 @@ def travel_kind(channels: np.ndarray, frame_range, stage1: np.ndarray) -> str:
 
 
 def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, frame_range, clip_range,
-                 frame_time: float, stage1: np.ndarray, stride: int) -> tuple:
+                 frame_time: float, stage1: np.ndarray, stride: int, *, how: str | None = None,
+                 lead: float | None = None) -> tuple:
     """The checks of a query (module docstring) from its clip's ``(frames, 4)`` channels,
     ``(frames, 6)`` hands and ``(frames, 1)`` feet, its window ``frame_range`` within ``clip_range``
     (inclusive frame numbers), its stage-1 channel weights ``stage1`` (``verified.query_weights``) and
-    the verification's row ``stride``."""
+    the verification's row ``stride``. ``how`` (:func:`travel_kind`) and ``lead`` (the window's
+    :func:`..hand_activity.hand_lead`): when the caller has them (not computed again)."""
     lo, hi = frame_range
     duration = (hi - lo + 1) * float(frame_time)
     context = query_context(frame_range, clip_range, frame_time)
     a, b = context_range(frame_range, clip_range, frame_time)
-    how = travel_kind(channels, frame_range, stage1)
+    how = travel_kind(channels, frame_range, stage1) if how is None else how
     travels = how != STANDS
     if how == ONE_WAY:
         change = heading_change(channels, frame_time, lo, hi)
@@ -482,5 +484,5 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     up = lifted.mean(axis=0) >= RAISED_FRACTION
     checks = (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
                         reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
-    lead = hand_lead(hands[lo:hi + 1]) if travels else 0.0
+    lead = (hand_lead(hands[lo:hi + 1]) if lead is None else lead) if travels else 0.0
     return checks + ((HandLeadCheck(duration=duration, lead=lead),) if lead else ())
