@@ -74,8 +74,8 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
     out = np.zeros((n, 2), dtype=bool)
     v = np.zeros(n)
     for hand in range(2):  # two columns, each vectorised over rows (1-D and contiguous: 3x faster)
-        h = hands[:, 3 * hand + SIDEWAYS].astype(np.float64)
-        np.subtract(h[1:], h[:-1], out=v[1:])
+        h = hands[:, 3 * hand + SIDEWAYS]  # the change in float64 (cast as it is read: no float64 copy)
+        np.subtract(h[1:], h[:-1], out=v[1:], dtype=np.float64)
         v[1:] /= step[1:]
         v[cut] = 0.0
         sign = (v > MIN_SPEED).view(np.int8) - (v < -MIN_SPEED).view(np.int8)
@@ -89,8 +89,22 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
 def wrist_raised(hands: np.ndarray) -> np.ndarray:
     """``(n, 2)`` bool: True on the rows where the left (column 0) / right (1) wrist is above
     ``RAISED_HEIGHT`` (``hands``: ``(n, 6)`` rows of the ``hands`` array)."""
-    h = np.asarray(np.asarray(hands)[:, list(HEIGHT)], np.float64)  # only the two heights in float64
-    return h > RAISED_HEIGHT
+    hands = np.asarray(hands)
+    out = np.empty((len(hands), 2), dtype=bool)
+    for k, column in enumerate(HEIGHT):  # the two heights, compared as they are stored (no copy)
+        _above(hands[:, column], RAISED_HEIGHT, out[:, k])
+    return out
+
+
+def _above(values: np.ndarray, threshold: float, out: np.ndarray) -> np.ndarray:
+    """``values > threshold`` into ``out`` (bool), the threshold taken as the float64 it is. float32
+    ``values`` are compared in float32 with the float32 next to it that gives the same answer (the
+    float64 copy of a 1.25M-row verification's heights was 20 MB): ``x > 0.2`` for a float32 ``x`` is
+    ``x >= float32(0.2)`` when that rounds up, ``x > float32(0.2)`` when it rounds down."""
+    if values.dtype != np.float32:
+        return np.greater(values, threshold, out=out)
+    near = np.float32(threshold)
+    return (np.greater_equal if float(near) > threshold else np.greater)(values, near, out=out)
 
 
 def column_changes(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
@@ -128,6 +142,35 @@ def column_steps(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
     """``(n, 6)`` float64 ``|change|`` of each ``hands`` column from the previous row of its motion (0
     on a motion's first row): summed over a window, how far each wrist moved along each body axis."""
     return np.abs(column_changes(hands, motion))
+
+
+def window_wrist_sums(hands: np.ndarray, motion: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """``(paths (k, 2), steps (k, 6))`` float64: over rows ``lo..hi - 1`` of each of ``k`` windows, the sums
+    of :func:`wrist_paths` and of :func:`column_steps` of the ``(n, 6)`` ``hands`` rows (``motion``: the
+    motion of each row), bit for bit ``root_checks.window_sum`` of those two arrays, one ``(n,)`` column
+    at a time: their ``(n, 6)`` changes, ``(n, 2)`` paths and the prefix sums of both were 16 float64 per
+    row at once, which a 4M-frame dribble query's lead check held for 1.25M rows (160 MB; this: 3)."""
+    h = np.asarray(hands)
+    n = len(h)
+    cut = np.flatnonzero(np.asarray(motion)[1:] != np.asarray(motion)[:-1]) + 1  # a motion's first row
+    csum = np.zeros(n + 1)
+
+    def summed(values: np.ndarray) -> np.ndarray:  # window_sum of one column (one sequential prefix sum)
+        np.cumsum(values, out=csum[1:])
+        return csum[hi] - csum[lo]
+
+    paths, steps = np.empty((len(lo), 2)), np.empty((len(lo), 6))
+    for hand in range(2):  # two wrists, three columns each
+        total = np.zeros(n)
+        for j in range(3):  # x, y, z: ((x^2 + y^2) + z^2), wrist_paths' (and np.linalg.norm's) order
+            change = np.zeros(n)  # column_changes of one column, in float64
+            np.subtract(h[1:, 3 * hand + j], h[:-1, 3 * hand + j], out=change[1:], dtype=np.float64)
+            change[cut] = 0.0
+            steps[:, 3 * hand + j] = summed(np.abs(change, out=change))
+            total += np.multiply(change, change, out=change)  # |x|^2 is x^2 to the bit; 0 + x^2 is x^2
+        paths[:, hand] = summed(np.sqrt(total, out=total))
+    return paths, steps
 
 
 def window_lead(paths: np.ndarray, steps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

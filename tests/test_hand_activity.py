@@ -189,3 +189,43 @@ def test_wrist_paths_are_the_norms_of_the_column_changes_bit_for_bit():
     assert np.array_equal(wrist_paths(hands, motion), want)
     assert np.array_equal(wrist_paths(hands, motion, changes), want)
     assert not wrist_paths(hands, motion)[np.flatnonzero(np.diff(motion, prepend=-1))].any()  # motion starts
+
+
+def test_window_wrist_sums_are_the_window_sums_of_paths_and_steps_bit_for_bit():
+    """``window_wrist_sums`` (the match's lead check: one ``(n,)`` column at a time) gives the bits of
+    ``window_sum`` over ``wrist_paths`` and ``column_steps`` of the same rows, for windows anywhere in
+    any motion, and holds a few ``(n,)`` float64 arrays at once, not the ``(n, 16)`` of the sums."""
+    import tracemalloc
+
+    from mocapsphere_core.hand_activity import column_steps, window_wrist_sums
+    from mocapsphere_core.root_checks import window_around, window_sum
+
+    rng = np.random.default_rng(2)
+    hands = rng.normal(size=(200_000, 6)).astype(np.float32)
+    motion = np.sort(rng.integers(0, 300, len(hands)))
+    at = np.sort(rng.choice(len(hands), 500, replace=False))
+    span = rng.integers(1, 400, at.size)
+    lo, hi = window_around(motion, span - 1, np.zeros(at.size, np.int64), at=at)
+    tracemalloc.start()
+    paths, steps = window_wrist_sums(hands, motion, lo, hi)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    np.testing.assert_array_equal(paths, window_sum(wrist_paths(hands, motion), lo, hi))
+    np.testing.assert_array_equal(steps, window_sum(column_steps(hands, motion), lo, hi))
+    assert peak < 5 * 8 * len(hands)  # bytes: four (n,) float64 columns at once (the sums held sixteen)
+
+
+def test_a_wrist_is_raised_above_the_float64_threshold_whatever_the_rows_dtype():
+    """``wrist_raised`` compares float32 rows in float32 (no float64 copy) with the answer of the
+    float64 threshold, on every float32 within 50 ulps of ``RAISED_HEIGHT`` (0.2 rounds up in float32,
+    to 0.2000000030: that float32 is above it, the one below is not), and float64 rows as they are."""
+    from mocapsphere_core.hand_activity import HEIGHT, RAISED_HEIGHT, wrist_raised
+
+    near = np.float32(RAISED_HEIGHT)
+    heights = near + (np.arange(-50, 51) * np.spacing(near)).astype(np.float32)
+    rows = np.zeros((len(heights), 6), np.float32)
+    rows[:, HEIGHT[0]], rows[:, HEIGHT[1]] = heights, heights[::-1]
+    want = rows[:, list(HEIGHT)].astype(np.float64) > RAISED_HEIGHT
+    assert want[50, 0] and not want[49, 0] and want.sum() == 2 * 51
+    np.testing.assert_array_equal(wrist_raised(rows), want)
+    np.testing.assert_array_equal(wrist_raised(rows.astype(np.float64)), want)

@@ -112,7 +112,7 @@ import numpy as np
 
 from ..channels import weight_vector
 from ..gait import FLIGHT_FRACTION, in_flight
-from ..hand_activity import (RAISED_FRACTION, column_changes, hand_lead, hand_reversals, window_lead, wrist_paths,
+from ..hand_activity import (RAISED_FRACTION, hand_lead, hand_reversals, window_lead, window_wrist_sums,
                              wrist_raised)
 from ..root_checks import (AHEAD, ASIDE, SPEED, TRAVEL_SPEED, TURN, TURN_MIN, PrefixSum, angle_between,
                            heading_change, motion_bounds, trailing_direction, trailing_sum, trailing_window,
@@ -394,11 +394,7 @@ class HandLeadCheck(Check):
         span = _rows(self.duration, rows.step_at(at))
         lo, hi = window_around(rows.motion, span - 1, np.zeros(len(span), np.int64), rows.bounds, at)
         assert rows.hands is not None, "HandLeadCheck reads hands (Check.reads)"
-        changes = column_changes(rows.hands, rows.motion)  # once, for both sums
-        paths = window_sum(wrist_paths(rows.hands, rows.motion, changes), lo, hi)
-        # |change| in place: the (n, 6) float64 changes are not read again (a 4M-frame dribble query
-        # verifies 1.25M rows, 60 MB per such array over its two threads)
-        lead, vertical = window_lead(paths, window_sum(np.abs(changes, out=changes), lo, hi))
+        lead, vertical = window_lead(*window_wrist_sums(rows.hands, rows.motion, lo, hi))
         return (np.abs(lead) < LEAD_MATCH) | (vertical < LEAD_MATCH_VERTICAL)
 
 
