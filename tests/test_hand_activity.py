@@ -229,3 +229,30 @@ def test_a_wrist_is_raised_above_the_float64_threshold_whatever_the_rows_dtype()
     assert want[50, 0] and not want[49, 0] and want.sum() == 2 * 51
     np.testing.assert_array_equal(wrist_raised(rows), want)
     np.testing.assert_array_equal(wrist_raised(rows.astype(np.float64)), want)
+
+
+def test_a_standing_query_judges_only_the_hands_it_clearly_raises_or_lowers():
+    """A standing query's hand raised on a share of its context between ``RAISED_FRACTION`` and
+    ``CLEARLY_RAISED`` is not judged (``raised`` None for it): a match is not dropped for doing either
+    with that hand; below, the hand is lowered, from ``CLEARLY_RAISED`` raised, and judged."""
+    from mocapsphere_core.methods.window_checks import CLEARLY_RAISED
+
+    fps, seconds = 30, 4.0
+    n = int(seconds * fps)
+    standing = np.zeros((n, 4), np.float32)
+    for share, want in ((0.0, False), (0.05, False), (0.15, None), (CLEARLY_RAISED, True), (0.6, True)):
+        hands = np.zeros((n, 6), np.float32)
+        hands[:, 1], hands[:, 4] = -0.4, -0.4  # both wrists low
+        hands[:int(round(share * n)), 1] = 0.7  # the left one raised on ``share`` of the rows
+        checks = query_checks(standing, hands, np.zeros((n, 1)), (0, n - 1), (0, n - 1), 1 / fps,
+                              query_weights(standing, (0, n - 1), hands), 1)
+        assert checks[0].raised == (want, False), share
+    unsure = HandCheck(duration=seconds, context=Context(reach=0.0), raised=(None, False), reversals=(0.0, 0.0))
+    up, down = wrists(seconds, fps), wrists(seconds, fps)
+    down[:, 1] = -0.4
+    rows = np.concatenate([up, down])
+    checked = CheckRows(np.zeros((len(rows), 4)), rows, np.zeros((len(rows), 1)), np.repeat([0, 1], n),
+                        np.full(len(rows), 1 / fps))
+    assert not unsure.fails(checked, np.array([n - 1, 2 * n - 1])).any()  # left hand up or down: both pass
+    judged = HandCheck(duration=seconds, context=Context(reach=0.0), raised=(False, False), reversals=(0.0, 0.0))
+    assert judged.fails(checked, np.array([n - 1, 2 * n - 1])).tolist() == [True, False]

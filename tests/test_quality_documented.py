@@ -19,7 +19,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: docs/quality.md, "Summary": the default method at its automatic setting, mean over classes of F1
 #: and of average precision.
-LOO = {"cmu": (0.803, 0.890), "bandai1": (0.694, 0.781), "bandai2": (0.837, 0.874)}
+LOO = {"cmu": (0.803, 0.890), "bandai1": (0.699, 0.783), "bandai2": (0.837, 0.874)}
 
 #: README, "Retrieval quality on the shared data": the hand-marked examples with ``method`` and
 #: ``delta`` removed (the default method at its automatic setting), F1 over files.

@@ -27,7 +27,7 @@ Which checks a query gets (:func:`query_checks`):
 * otherwise (it stands, or moves about in changing directions: a gesture, a dance, a climb):
   :class:`HandCheck`, over the context: each hand's sideways reversals while raised within a factor
   ``exp(OSCILLATION_TOLERANCE)``, and, for a query that stands (mean speed below ``TRAVEL_SPEED``), no
-  hand clearly raised where the query's is lowered or clearly lowered where it is raised; for a query
+  hand clearly raised where the query's is lowered or clearly lowered where it is clearly raised; for a query
   that travels hand-led (``hand_activity.hand_lead``: its direction weights are 0, ``verified.py``),
   also :class:`HandLeadCheck`: one hand (either) leads over the window, moving up and down.
 
@@ -59,7 +59,9 @@ passes 5-11 (ranking, DTW rate)        0.746 / 0.839 0.694 / 0.781 0.837 / 0.874
 + hand-led from |lead| 0.45           0.775 / 0.863 0.694 / 0.781 0.837 / 0.873
 + turning, not cyclic: moves about    0.792 / 0.881 0.694 / 0.781 0.837 / 0.873
 + hand-led from |lead| 0.35           0.802 / 0.890 0.694 / 0.781 0.837 / 0.873
-+ moving: DTW at 5 Hz (ships)         0.804 / 0.890 0.694 / 0.781 0.837 / 0.873
++ moving: DTW at 5 Hz                 0.804 / 0.890 0.694 / 0.781 0.837 / 0.873
++ DTW at 10 Hz (``verified``)          0.803 / 0.890 0.694 / 0.781 0.837 / 0.874
++ query hands judged if clear (ships)  0.803 / 0.890 0.699 / 0.783 0.837 / 0.874
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
@@ -100,7 +102,13 @@ fewer" 1.4): 0.663 / 0.679 / 0.805 and 0.657 / 0.677 / 0.790. "Clearly" (``CLEAR
 ``RAISED_FRACTION`` + m, ``CLEARLY_LOWERED`` = ``RAISED_FRACTION`` - min(m, 0.05)) for m = 0.05 / 0.1 /
 0.15 / 0.2: 0.672 / 0.690 / 0.836, 0.672 / 0.691 / 0.836, 0.672 / 0.689 / 0.836, 0.672 / 0.687 / 0.836;
 one cut at 0.2 for both sides instead: 0.660 / 0.699 / 0.836 (bandai1 bow 0.55 -> 0.62 but cmu dance
-0.46 -> 0.42).
+0.46 -> 0.42). Thirteenth pass: a query hand raised on a share of its context between
+``RAISED_FRACTION`` and a cut c is not judged (the match may raise it or not): c = 0.15 / 0.2 / 0.25 /
+0.3 / 0.4 / 0.5 / 0.7: bandai1 0.6964 / 0.7820, 0.6993 / 0.7833, 0.6982 / 0.7826, 0.6968 / 0.7820,
+0.6962 / 0.7814, 0.6966 / 0.7826, 0.7012 / 0.7843 (from 0.6938 / 0.7805; bow 0.573 -> 0.600, guide
+0.566 -> 0.596 at 0.2), cmu and bandai2 unchanged to 0.5 (their raised query hands are on 0.54-0.94
+of the context, lowered ones on 0; at 0.7 bandai2 0.837 -> 0.830): c is ``CLEARLY_RAISED``, the
+match's own cut.
 """
 
 from __future__ import annotations
@@ -128,10 +136,11 @@ DIRECTION_UNIT = np.radians(45.0)
 #: A window travels straight ahead when its direction is within this angle of the facing; a query and
 #: a match must agree on it (a straight walk is not a diagonal one, however close the two angles).
 STRAIGHT_AHEAD = np.radians(10.0)
-#: A query's hand is raised when raised on ``hand_activity.RAISED_FRACTION`` (10 %) of its context; a
-#: match's hand differs only when clearly so: raised on at least ``CLEARLY_RAISED`` of its context
-#: against a lowered query hand, on less than ``CLEARLY_LOWERED`` against a raised one. One cut for
-#: both sides flipped on takes near it (a deep bow's hands reach 0.2 legs along the spine).
+#: A query's hand is lowered when raised on less than ``hand_activity.RAISED_FRACTION`` (10 %) of its
+#: context, raised from ``CLEARLY_RAISED``, not judged in between (thirteenth pass); a match's hand
+#: differs only when clearly so: raised on at least ``CLEARLY_RAISED`` of its context against a lowered
+#: query hand, on less than ``CLEARLY_LOWERED`` against a raised one. One cut for both sides flipped on
+#: takes near it (a deep bow's hands reach 0.2 legs along the spine).
 CLEARLY_RAISED = 0.2
 CLEARLY_LOWERED = 0.05
 #: |log((reversals + 1) / (query reversals + 1))| allowed per hand: a factor of about 4.
@@ -338,14 +347,16 @@ class HandCheck(Check):
 
     Attributes:
         duration: seconds of the query's window; context: where its context lies around it.
-        raised: ``(left, right)``: whether each hand is raised in the context; None (not checked)
-            for a query that moves about (a dance raises its hands at other times take to take).
+        raised: ``(left, right)``: whether each hand is raised in the context, each None (not checked)
+            when raised on a share of it between ``RAISED_FRACTION`` and ``CLEARLY_RAISED`` (neither
+            clearly); None for a query that moves about (a dance raises its hands at other times take
+            to take).
         reversals: ``(left, right)`` sideways reversals of each wrist while raised, in the context.
     """
 
     duration: float
     context: Context
-    raised: tuple[bool, bool] | None
+    raised: tuple[bool | None, bool | None] | None
     reversals: tuple[float, float]
 
     reads = ("hands",)
@@ -368,6 +379,8 @@ class HandCheck(Check):
         off = far[counts[:, 0], 0] | far[counts[:, 1], 1]
         if self.raised is not None:  # a hand fails only when the match clearly does the other
             for k in range(2):
+                if self.raised[k] is None:
+                    continue
                 off |= share[:, k] < CLEARLY_LOWERED if self.raised[k] else share[:, k] >= CLEARLY_RAISED
         return off
 
@@ -477,8 +490,11 @@ def query_checks(channels: np.ndarray, hands: np.ndarray, feet: np.ndarray, fram
     motion, step = np.zeros(len(rows), np.int64), np.full(len(rows), frame_time * stride)
     lifted = wrist_raised(rows)
     flips = raised_reversals(rows, motion, step, lifted)
-    up = lifted.mean(axis=0) >= RAISED_FRACTION
-    checks = (HandCheck(duration=duration, context=context, raised=None if travels else (bool(up[0]), bool(up[1])),
+    # A query hand raised on a share between RAISED_FRACTION and CLEARLY_RAISED is not judged (None): a
+    # match is held to what the query clearly does (thirteenth pass: bandai1 bow 0.573 -> 0.600, guide
+    # 0.566 -> 0.596; docs/quality.md)
+    up = [None if RAISED_FRACTION <= x < CLEARLY_RAISED else bool(x >= RAISED_FRACTION) for x in lifted.mean(axis=0)]
+    checks = (HandCheck(duration=duration, context=context, raised=None if travels else (up[0], up[1]),
                         reversals=(float(flips[:, 0].sum()), float(flips[:, 1].sum()))),)
     lead = (hand_lead(hands[lo:hi + 1]) if lead is None else lead) if travels else 0.0
     return checks + ((HandLeadCheck(duration=duration, lead=lead),) if lead else ())
