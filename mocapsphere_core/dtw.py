@@ -26,10 +26,10 @@ from . import blas
 from .cover import zero_negatives
 from .errors import MocapError
 
-#: Entries of the (template, library) cost matrix computed at once: 4 MB of float32, so a block's
-#: costs and the recursion's rows stay in the L2 cache. Measured (60-frame template, 400k rows, one
-#: core): 82 ms in blocks of 2**20 entries, 171 ms in blocks of 2**16 columns (15 MB), 120 ms in
-#: blocks of 2**17 entries (the per-step numpy calls then dominate).
+#: Entries of the (template, library) cost matrix computed at once: 4 MB of float32 (and its float64
+#: product, 8 MB), so a block's costs and the recursion's rows stay in the caches. Measured (60-frame
+#: template, 400k rows, one core): 82 ms in blocks of 2**20 entries, 171 ms in blocks of 2**16 columns
+#: (15 MB), 120 ms in blocks of 2**17 entries (the per-step numpy calls then dominate).
 BLOCK_ELEMENTS = 1 << 20
 #: Columns per block at most (the overlap of ``2 m`` columns is paid once per block).
 BLOCK_ROWS = 1 << 17
@@ -39,33 +39,51 @@ THREAD_BLOCKS = 4
 #: keep every path inside one motion with no per-step test of "same motion" (measured at 4M frames:
 #: the two ``np.where`` masks and their ``inf`` fills were half of the recursion's passes).
 PAD = 2
-#: ``||t - r||^2`` is taken as ``(1 - ROUNDING) (||t||^2 + ||r||^2) - 2 t.r``: float32 rounding of the
-#: expanded form leaves up to ~1e-6 x ``||t||^2 + ||r||^2`` where the rows are equal, whose square root
-#: (0.0002-0.001 measured) then depended on the BLAS kernel and on which rows shared a block, so copies
-#: of one file and a file's match with itself came out in an arbitrary order. 1e-5 of the squared norms
-#: makes equal rows exactly 0 and moves a distance of 1 by at most 1e-5 x the norms (~3e-4).
+#: ``||t - r||^2`` is taken as ``(1 - ROUNDING) (||t||^2 + ||r||^2) - 2 t.r``: the rounding of the
+#: expanded form leaves up to ~1e-6 x ``||t||^2 + ||r||^2`` where the rows are equal (float32 norms),
+#: whose square root (0.0002-0.001 measured) ordered copies of one file and a file's match with itself
+#: arbitrarily. 1e-5 of the squared norms makes equal rows exactly 0 and moves a distance of 1 by at
+#: most 1e-5 x the norms (~3e-4).
 ROUNDING = 1e-5
 
 
-def _costs(neg2_template: np.ndarray, t2: np.ndarray, rows: np.ndarray, weights: np.ndarray | None,
-           buffers: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    """``(m, n)`` float32 Euclidean distances between template frames and rows, times ``weights`` (m,).
+def _costs(expanded_template: np.ndarray, rows: np.ndarray, weights: np.ndarray | None,
+           buffers: tuple[np.ndarray, np.ndarray, np.ndarray]) -> np.ndarray:
+    """``(m, n)`` float32 Euclidean distances between template frames and ``(n, d)`` float32 rows, times
+    ``weights`` (m,).
 
-    ``(1 - ROUNDING)(||t||^2 + ||r||^2) - 2 t.r`` with ``neg2_template = -2 t`` ``(m, d)`` and
-    ``t2 = (1 - ROUNDING) ||t||^2`` ``(m,)`` given once per call (scaling by -2 is exact, so the sum is
-    bit-identical to subtracting ``2 t.r``), written into two reused flat ``buffers`` of at least
-    ``m n`` floats: fresh 4 MB temporaries per block cost a page fault per page."""
-    m, n = len(neg2_template), len(rows)
+    ``(1 - ROUNDING)(||t||^2 + ||r||^2) - 2 t.r`` as ONE float64 product of ``expanded_template`` ``(m,
+    d + 2)`` = ``[-2 t, (1 - ROUNDING) ||t||^2, 1]`` (:func:`_expanded`) with ``[r; 1; (1 - ROUNDING)
+    ||r||^2]`` ``(d + 2, n)``, rounded once to float32. Why float64: every factor is a float32 value, so
+    every product is exact in float64 and a BLAS kernel's fused or unfused multiply-add gives the same
+    sum; a float32 product's bits followed the row's place in the block (FMA against multiply-then-add,
+    edge kernels), so a motion's verified cost changed in its last bits with the motions verified beside
+    it (30 of 160 CMU walk matches; a shard's JSON then differed from one process's in the 6th decimal).
+    Measured, one core, per 1M cells: 2.3-4.4 ms against 1.7-3.0 ms in float32 (m = 69 / 12). Written
+    into reused flat ``buffers`` (float32 ``m n``, float64 ``m n``, float64 ``(d + 2) n``): fresh 4 MB
+    temporaries per block cost a page fault per page."""
+    m, n, d = len(expanded_template), len(rows), rows.shape[1]
     c = buffers[0][:m * n].reshape(m, n)
-    prod = buffers[1][:m * n].reshape(m, n)
-    np.add(t2[:, None], np.einsum("ij,ij->i", rows, rows)[None, :] * np.float32(1.0 - ROUNDING), out=c)
-    np.matmul(neg2_template, rows.T, out=prod)
-    c += prod
+    wide = buffers[1][:m * n].reshape(m, n)
+    right = buffers[2][:(d + 2) * n].reshape(d + 2, n)
+    right[:d] = rows.T
+    right[d] = 1.0
+    right[d + 1] = np.einsum("ij,ij->i", rows, rows) * np.float32(1.0 - ROUNDING)  # float32 values
+    np.matmul(expanded_template, right, out=wide)
+    np.copyto(c, wide, casting="same_kind")  # rounded once to float32
     zero_negatives(c)
     np.sqrt(c, out=c)
     if weights is not None:
         c *= weights[:, None]
     return c
+
+
+def _expanded(template: np.ndarray) -> np.ndarray:
+    """``(m, d + 2)`` float64 ``[-2 t, (1 - ROUNDING) ||t||^2, 1]`` of a ``(m, d)`` float32 template
+    (:func:`_costs`' left factor; each entry a float32 value)."""
+    t2 = np.einsum("ij,ij->i", template, template) * np.float32(1.0 - ROUNDING)
+    return np.concatenate([np.float32(-2.0) * template, t2[:, None], np.ones((len(template), 1), np.float32)],
+                          axis=1).astype(np.float64)
 
 
 @dataclass(frozen=True)
@@ -147,18 +165,19 @@ def laid_out_dtw(template, padded, pad_rows, *, frame_weights=None, threads: int
     # Blocks overlap by 2 m rows (the longest path), so every path ending in a block is complete.
     reach = 2 * m
     cols = min(BLOCK_ROWS, max(reach, BLOCK_ELEMENTS // m))
-    neg2, t2 = np.float32(-2.0) * q, np.einsum("ij,ij->i", q, q) * np.float32(1.0 - ROUNDING)
+    expanded = _expanded(q)
     width = min(total, cols + reach)
     starts = list(range(0, total, cols))
 
     def work(span: list[int]) -> None:
-        buffers = (np.empty(m * width, np.float32), np.empty(m * width, np.float32))
+        buffers = (np.empty(m * width, np.float32), np.empty(m * width, np.float64),
+                   np.empty((q.shape[1] + 2) * width, np.float64))
         lines = np.empty((4, width), np.float32)
-        with blas.one_thread():  # a thin (m, d) x (d, n) product: BLAS threads only spin (blas.py)
+        with blas.one_thread():  # a thin (m, d + 2) x (d + 2, n) product: BLAS threads only spin (blas.py)
             for lo in span:  # loop over blocks; each block is independent of the others
                 a = max(0, lo - reach)
                 hi = min(total, lo + cols)
-                c = _costs(neg2, t2, padded[a:hi], w, buffers)
+                c = _costs(expanded, padded[a:hi], w, buffers)
                 pads = pad_rows[(pad_rows >= a) & (pad_rows < hi)] - a
                 c[:, pads] = np.inf  # no path enters a pad row, so none crosses into the next motion
                 out[lo:hi] = _dtw_block(c, lines)[lo - a:]

@@ -3,6 +3,8 @@ retrieval on synthetic humanoids with known answers (left- vs right-arm waves, a
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -18,7 +20,9 @@ from mocapsphere_core.methods.verified import query_weights
 from mocapsphere_core.motion import motion_from_bvh
 from mocapsphere_core.bvh import parse_bvh
 from mocapsphere_core.channels import weight_vector
-from mocapsphere_core.query import Query, run_query
+from mocapsphere_core.query import Query, load_query, run_query
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 # -- subsequence DTW -------------------------------------------------------------------------------
@@ -99,6 +103,41 @@ def test_dtw_blocks_give_the_same_answer(monkeypatch):
     one = dtw.subsequence_dtw(q, x, motion)
     monkeypatch.setattr(dtw, "BLOCK_ROWS", 64)
     np.testing.assert_array_equal(dtw.subsequence_dtw(q, x, motion), one)
+
+
+@pytest.mark.parametrize("m", [12, 30, 69])
+def test_a_motions_dtw_costs_do_not_depend_on_the_motions_beside_it(m):
+    """A motion's DTW costs are the same bits alone, after other motions of any length and across block
+    cuts (the cost matrix is one float64 product of float32 values, exact per term): shard-by-shard
+    answers equal one process's. A float32 product changed them in the last bits with the rows beside."""
+    rng = np.random.default_rng(m)
+    q = (rng.normal(size=(m, 10)) * 3).astype(np.float32)
+    mine = (rng.normal(size=(4 * m, 10)) * 3).astype(np.float32)
+    alone = dtw.subsequence_dtw(q, mine, np.zeros(len(mine), int))
+    for before in (1, 7, 33, 250, 1001):
+        other = (rng.normal(size=(before, 10)) * 3).astype(np.float32)
+        rows = np.concatenate([other, mine, other[:before // 2]])
+        motion = np.repeat([0, 1, 2], [before, len(mine), before // 2])
+        got = dtw.subsequence_dtw(q, rows, motion)[before:before + len(mine)]
+        np.testing.assert_array_equal(got, alone)
+
+
+def test_real_verified_costs_do_not_depend_on_the_motions_verified_with_them(cmu):
+    """On the real CMU data (the walk example under the default method): each match's verified cost is
+    the same bits when it is verified with every match, or with a random third of them."""
+    index, _ = cmu
+    q = load_query(EXAMPLES / "cmu" / "walk.json")
+    q.method, q.delta = "verified", None
+    every = run_query(index, q)
+    every.at_delta()
+    matched = np.flatnonzero(np.isfinite(every.verified))
+    assert matched.size >= 20
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        some = np.sort(rng.choice(matched, matched.size // 3, replace=False))
+        part = run_query(index, q)
+        part._verify(some)
+        np.testing.assert_array_equal(part.verified[some], every.verified[some])
 
 
 def test_dtw_rejects_bad_shapes():
