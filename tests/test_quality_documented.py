@@ -19,13 +19,13 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: docs/quality.md, "Summary": the default method at its automatic setting, mean over classes of F1
 #: and of average precision.
-LOO = {"cmu": (0.803, 0.890), "bandai1": (0.699, 0.783), "bandai2": (0.837, 0.874)}
+LOO = {"cmu": (0.809, 0.892), "bandai1": (0.699, 0.783), "bandai2": (0.837, 0.874)}
 
 #: README, "Retrieval quality on the shared data": the hand-marked examples with ``method`` and
 #: ``delta`` removed (the default method at its automatic setting), F1 over files.
 EXAMPLE_F1 = {
     ("cmu", "walk"): 0.837, ("cmu", "run"): 1.000, ("cmu", "jump"): 1.000,
-    ("bandai", "walk"): 0.931, ("bandai", "walk-back"): 0.846, ("bandai", "bow"): 0.750,
+    ("bandai", "walk"): 0.949, ("bandai", "walk-back"): 0.846, ("bandai", "bow"): 0.750,
     ("bandai", "guide"): 0.625, ("bandai", "run"): 0.629, ("bandai", "dash"): 0.400,
     ("bandai", "bye"): 0.333,
 }

@@ -700,3 +700,29 @@ def test_a_query_reads_its_hand_lead_and_travel_kind_once(cmu, monkeypatch):
     lead = next(c.lead for c in result.checks if isinstance(c, window_checks.HandLeadCheck))
     lo, hi = q.frame_range
     assert lead == hand_lead(np.asarray(index.motion_array("hands", index.find("bvh/06_04.bvh")))[lo:hi + 1])
+
+
+def test_a_long_window_that_does_not_repeat_matches_its_key_poses_in_any_order(cmu):
+    """On the real CMU data: a dance's whole-clip window (05_04, 10.0 s, its three key poses not
+    repeated) searches every order of its poses (and of any two for "main similar"), and finds more
+    of the other dances than in its own order; a cyclic walk's window keeps its rotations only."""
+    from itertools import permutations
+
+    from mocapsphere_core.evaluate import label_of
+    from mocapsphere_core.methods import verified
+
+    index, labels = cmu
+    q, feats = loo_query(index, index.find("bvh/05_04.bvh"), "verified")
+    lo, hi = q.frame_range
+    assert (hi - lo + 1) * index.entries[index.find("bvh/05_04.bvh")].frame_time >= verified.ANY_ORDER_SECONDS
+    result = run_query(index, q, clip_features=feats)
+    full, parts = result.patterns()
+    assert result.any_order and set(permutations((1, 2, 3))) <= set(full)
+    assert set(permutations((1, 2), 2)) | set(permutations((1, 3), 2)) | set(permutations((2, 3), 2)) <= set(parts)
+    dances = lambda r: sum(label_of(m.file, labels) == "dance" for m in r.at_delta())  # noqa: E731
+    in_order = run_query(index, q, clip_features=feats)
+    in_order.any_order = False
+    assert dances(result) > dances(in_order)
+    walk, walk_feats = loo_query(index, index.find("bvh/02_01.bvh"), "verified")
+    cyclic = run_query(index, walk, clip_features=walk_feats)
+    assert not cyclic.any_order and (3, 2, 1) not in cyclic.patterns()[0]

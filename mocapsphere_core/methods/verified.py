@@ -70,6 +70,7 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
+from itertools import combinations, permutations
 from typing import cast
 
 import numpy as np
@@ -136,6 +137,19 @@ POSE_DECIMALS = 6
 #: 0.8735, 0.8346 / 0.7809 / 0.8729 (F1 does not move): a pose held for a fraction of a second is met
 #: at 7.5 Hz as closely as at 30 Hz, to within 0.0002 of mAP.
 RANK_EVERY = 4
+#: A window of at least this many seconds whose key poses do not repeat (not cyclic) matches them in any
+#: order (:meth:`VerifiedResult.patterns`): a long window that does not repeat is a sequence of moves,
+#: and another take of the activity makes them in its own order (CMU's 14 dances are 14 choreographies).
+#: Thirteenth pass, LOO F1 / mAP with the gate at 0 (every non-cyclic window) / 3 / 4.5 / 5 / 6 / 7 / 8 /
+#: 10 s: cmu 0.8087 / 0.8918 up to 6 s, 0.8074 / 0.8914 at 7-8 s, 0.8036 / 0.8904 at 10 s (from 0.8030
+#: / 0.8904; dance 0.559 -> 0.584, AP 0.751 -> 0.758); bandai1 0.6985 / 0.7822 at 0-3 s, 0.6992 / 0.7833
+#: at 4.5-5.5 s, 0.6993 / 0.7833 (unchanged) from 6 s (bow 0.600 -> 0.592 at 0 s); bandai2 0.8397 /
+#: 0.8744 at 0 s (raise-up-both-hands 0.667 -> 0.694), unchanged from 3 s. The windows' durations
+#: overlap across classes (bandai2's waves 5.6-8.5 s, bandai1's gestures 0.7-10.9 s, CMU's dances 3.6-11.3
+#: s), so the gate is where no set loses, not a boundary between activities.
+ANY_ORDER_SECONDS = 6.0
+#: ... for at most this many key poses (the orders are enumerated as patterns: 6! = 720).
+ANY_ORDER_POSES = 6
 #: Library rows per block of that ranking (whole motions; (rows, RANK_POSES) float64 squares, 8 MiB).
 RANK_BLOCK_ROWS = 1 << 15
 #: Verification descriptor weights: hands (6 columns) and the channels (speed, ahead, aside, turn).
@@ -327,7 +341,7 @@ class VerifiedResult(RobustResult):
 
     def __init__(self, *args, template: np.ndarray, verify_w: np.ndarray, checks: tuple = (),
                  rank_poses: np.ndarray, auto_radii: np.ndarray | None = None, by_poses: bool = False,
-                 dtw_every: int = DTW_EVERY, **kwargs):
+                 dtw_every: int = DTW_EVERY, any_order: bool = False, **kwargs):
         super().__init__(*args, **kwargs)
         self.template, self.verify_w = template, verify_w
         # (k, D) poses of the query window, in the stage-1 space: the threshold-free ranking's yardstick
@@ -345,6 +359,8 @@ class VerifiedResult(RobustResult):
         self._patterns: tuple | None = None
         # Rows the DTW steps (DTW_EVERY; MOVING_DTW_EVERY for a query that moves about), as the template.
         self.dtw_every = int(dtw_every)
+        # A long window that does not repeat matches its key poses in any order (ANY_ORDER_SECONDS).
+        self.any_order = bool(any_order)
 
     def twin(self) -> VerifiedResult:
         """:meth:`CoverResult.twin`, with copies of the verified costs and checks found so far (they
@@ -415,7 +431,9 @@ class VerifiedResult(RobustResult):
         """Robust's patterns, with interchangeable key poses (:func:`interchangeable_poses`) standing
         for each other: a raise marked "down, up, down" matches a take whose frames come out
         "down(3), up, down(1)" (F1 bandai2 0.822 -> 0.836, raises +0.02-0.05; cmu, bandai1 +0.002).
-        The same at every delta: computed once."""
+        The same at every delta: computed once. A long window that does not repeat (:attr:`any_order`,
+        ``ANY_ORDER_SECONDS``) also takes every order of its key poses, and of any ``p - 1`` of them for
+        "main similar"."""
         if self._patterns is None:
             full, parts = super().patterns()
             classes = interchangeable_poses(self.centres, self.auto_radii)
@@ -423,6 +441,11 @@ class VerifiedResult(RobustResult):
             if not self.cyclic and any(len(c) > 1 for c in classes):
                 full = interchangeable_patterns(full, classes)
                 parts = [x for x in interchangeable_patterns(parts, classes) if x not in set(full)]
+            if self.any_order:
+                poses = range(1, self.poses + 1)
+                full = sorted(set(full) | set(permutations(poses)))
+                parts = sorted((set(parts) | {order for some in combinations(poses, self.poses - 1)
+                                              for order in permutations(some)}) - set(full))
             self._patterns = (full, parts)
         return self._patterns
 
@@ -591,11 +614,13 @@ def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
     every = MOVING_DTW_EVERY if moves else DTW_EVERY
     template = _verify_columns(clip.array("hands")[lo:hi + 1:step * every], ch[lo:hi + 1:step * every], vw)
     window = np.unique(np.linspace(lo, hi, RANK_POSES).round().astype(np.intp))
+    any_order = (not cyclic and 3 <= len(query.key_poses) <= ANY_ORDER_POSES
+                 and (hi - lo + 1) * float(clip.frame_time) >= ANY_ORDER_SECONDS)
     rank_poses = np.concatenate([np.asarray(clip.features, np.float32)[window], ch[window] * w[None, :]], axis=1)
     return VerifiedResult(index, query, centres, radii, float(auto.mean()), nearest, relative,
                           cyclic, w, clip_nearest, clip_relative, clip.frame_time,
                           template=template, verify_w=vw, auto_radii=auto, rank_poses=rank_poses,
-                          by_poses=moves, dtw_every=every,
+                          by_poses=moves, dtw_every=every, any_order=any_order,
                           checks=query_checks(ch, clip.array("hands"), clip.array("feet"), (lo, hi),
                                               (int(clip.first_frame), n_clip - 1), clip.frame_time, w, step,
                                               how=how, lead=lead))
