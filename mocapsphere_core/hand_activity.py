@@ -150,7 +150,7 @@ def window_wrist_sums(hands: np.ndarray, motion: np.ndarray, lo: np.ndarray, hi:
     of :func:`wrist_paths` and of :func:`column_steps` of the ``(n, 6)`` ``hands`` rows (``motion``: the
     motion of each row), bit for bit ``root_checks.window_sum`` of those two arrays, one ``(n,)`` column
     at a time: their ``(n, 6)`` changes, ``(n, 2)`` paths and the prefix sums of both were 16 float64 per
-    row at once, which a 4M-frame dribble query's lead check held for 1.25M rows (160 MB; this: 3)."""
+    row at once, which a 4M-frame dribble query's lead check held for 1.25M rows (160 MB; this: 4)."""
     h = np.asarray(hands)
     n = len(h)
     cut = np.flatnonzero(np.asarray(motion)[1:] != np.asarray(motion)[:-1]) + 1  # a motion's first row

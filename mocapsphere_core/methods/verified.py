@@ -39,7 +39,10 @@ Stage 1 also lets **interchangeable key poses** stand for each other in the Rema
 sequences (:func:`interchangeable_poses`: each pose's centre inside the other's cover domain, so a
 frame near either gets one of the two labels by chance; judged at the automatic radii, whatever the
 slider): a gesture that ends where it began ("hands down, up, down") matches a take whose frames come
-out "down (3), up, down (1)".
+out "down (3), up, down (1)". And a window of at least ``ANY_ORDER_SECONDS`` whose key poses do not
+repeat matches them **in any order** (every order of the p poses, and of any p - 1 for "main
+similar"): a long window that does not repeat is a sequence of moves that another take of the activity
+makes in its own order (thirteenth pass: cmu F1 0.803 -> 0.809, dance 0.559 -> 0.584).
 
 Stage 2, only on the motions stage 1 retrieves: **verification by subsequence dynamic time
 warping** (:mod:`..dtw`) of the query's frame range (or whole clip) against each retrieved motion,

@@ -61,7 +61,8 @@ passes 5-11 (ranking, DTW rate)        0.746 / 0.839 0.694 / 0.781 0.837 / 0.874
 + hand-led from |lead| 0.35           0.802 / 0.890 0.694 / 0.781 0.837 / 0.873
 + moving: DTW at 5 Hz                 0.804 / 0.890 0.694 / 0.781 0.837 / 0.873
 + DTW at 10 Hz (``verified``)          0.803 / 0.890 0.694 / 0.781 0.837 / 0.874
-+ query hands judged if clear (ships)  0.803 / 0.890 0.699 / 0.783 0.837 / 0.874
++ query hands judged if clear         0.803 / 0.890 0.699 / 0.783 0.837 / 0.874
++ long windows in any order (ships)    0.809 / 0.892 0.699 / 0.783 0.837 / 0.874
 ====================================== ============= ============= =============
 
 Parameters and what else was measured: heading weight 2 gave the same as 1, 0.5 bandai2 mAP 0.678;
