@@ -125,9 +125,9 @@ class _StoredArray:
         return self.data
 
 
-#: Derived tables kept per index object at most (the oldest goes first): the verified method keeps 7
-#: (row norms, squared channels, first frames, invalid rows, motion parity, minimum runs, valid counts),
-#: each robust weight vector one more.
+#: Derived tables kept per index object at most (the oldest goes first): the verified method keeps 8
+#: (row norms, squared channels, first frames, invalid rows, motion parity, minimum runs, valid counts,
+#: the paths' rank order), each robust weight vector one more.
 DERIVED_ENTRIES = 10
 
 

@@ -9,7 +9,7 @@ reader) sees what an index and a result must provide. ``index.LibraryIndex`` and
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -44,6 +44,8 @@ class IndexLike(Protocol):
     def frame_times(self) -> np.ndarray: ...  # (motions,) float64
 
     def find(self, path) -> int | None: ...
+
+    def derived(self, key, compute) -> Any: ...  # compute() once per index object and key, then kept
 
 
 @runtime_checkable

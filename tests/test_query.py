@@ -338,3 +338,23 @@ def test_a_query_of_suggested_numpy_frames_writes_plain_json():
     text = json.dumps(q.to_dict())
     assert json.loads(text)["key_poses"] == [[3, 9], [20]] and json.loads(text)["frame_range"] == [1, 30]
     assert Query.from_dict(json.loads(text)) == q
+
+
+@pytest.mark.parametrize("method", ["paper", "robust", "verified"])
+def test_the_ranked_matches_are_sorted_by_each_ones_sort_key(cmu, method):
+    """On the real CMU data, for each method: ``at_delta``'s order (one lexsort of the methods'
+    ``rank_keys`` and the paths' ranks) is the order of a Python sort by ``sort_key`` (the key shard
+    answers merge by), for a walk ranked by verified cost or score and a dribble that moves about (ranked
+    by pose distance), at three scales; copies of one key (none here) would fall back to the path."""
+    from mocapsphere_core.evaluate import loo_query
+
+    index, _ = cmu
+    walk = load_query(Path(__file__).resolve().parents[1] / "examples" / "cmu" / "walk.json")
+    walk.method = method
+    dribble, feats = loo_query(index, index.find("bvh/06_02.bvh"), method)
+    for q, clip in ((walk, None), (dribble, feats)):
+        result = run_query(index, q, clip_features=clip)
+        for scale in (0.7, 1.0, 1.4):
+            matches = result.at_delta(scale * result.delta)
+            assert len(matches) >= 2
+            assert [m.file for m in matches] == [m.file for m in sorted(matches, key=result.sort_key)]

@@ -271,7 +271,8 @@ class ShardActor:
 
         if self.query_id != query_id or self.result is None:
             return None
-        return [(self.result.sort_key(m), asdict(m)) for m in self.result.at_delta(delta)]
+        matches = self.result.at_delta(delta)
+        return [(key, asdict(m)) for key, m in zip(self.result.sort_keys(matches), matches)]
 
     def labels_for(self, query_id: str, path: str, delta):
         """``(frames,)`` int16 cover labels of the motion ``path`` at ``delta``, or None."""

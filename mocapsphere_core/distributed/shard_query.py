@@ -1,6 +1,6 @@
 """One query on one shard, and the exact merge of the shards' answers into the one-process JSON.
 
-Why it is exact: a result's rank key (the method's ``sort_key``: kind, unrounded score, file) is a
+Why it is exact: a result's rank key (the method's ``sort_keys``: kind, unrounded score, file) is a
 property of one motion alone, computed from that motion's rows and the query, so each shard's list
 is the one-process list restricted to the shard's motions, and a k-way merge by the same key
 (``heapq.merge``) restores the one-process order; ties fall to the file path as in one process.
@@ -66,10 +66,11 @@ def run_on_shard(index, query, payload: dict):
 def ranked_rows(result, delta=None) -> tuple[dict, list[tuple[tuple, dict]]]:
     """One shard's answer at ``delta``: the JSON fields other than ``results``, and
     ``[(rank key, result row)]`` in rank order (rows as ``result.to_json`` writes them, keys the
-    method's ``sort_key`` of the unrounded matches)."""
+    method's ``sort_keys`` of the unrounded matches)."""
     delta = result._delta(delta)
     header = {"delta": delta, **result.json_extra(delta)}
-    return header, [(result.sort_key(m), result.json_row(m)) for m in result.at_delta(delta)]
+    matches = result.at_delta(delta)
+    return header, [(key, result.json_row(m)) for key, m in zip(result.sort_keys(matches), matches)]
 
 
 def merge_answers(answers: list[tuple[dict, list]], names: list[str]) -> dict:

@@ -25,6 +25,7 @@ from ..sequence import (find_any_occurrence, part_sequences, patterns_by_length,
 SIMILAR = "similar"
 MAIN_SIMILAR = "main_similar"
 KIND_NAMES = {1: SIMILAR, 2: MAIN_SIMILAR}
+KIND_CODES = {name: code for code, name in KIND_NAMES.items()}
 
 
 @dataclass
@@ -280,9 +281,26 @@ class CoverResult:
         """``(motions,)`` factor on the mean closeness (default 1)."""
         return 1.0
 
+    def rank_keys(self, entries: np.ndarray, kinds: np.ndarray, scores: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The rank order's keys before the path, most significant first, each ``(k,)``, of the matches
+        ``entries`` ``(k,)`` with their ``kinds`` (1 similar, 2 main similar) and ``scores`` (float64):
+        :meth:`at_delta` sorts by them and then the path in one ``np.lexsort``, :meth:`sort_key` gives
+        the same key for one match. Default: every "similar" first, then higher score."""
+        return (kinds != 1, -scores)
+
+    def sort_keys(self, matches: list[Match]) -> list[tuple]:
+        """The rank order's key of each of ``matches``: its :meth:`rank_keys` as Python numbers, then its
+        path (a key that compares across indexes: shard-by-shard answers merge by it into the
+        one-process order), computed for all at once."""
+        entries = np.array([m.entry for m in matches], np.int64)
+        kinds = np.array([KIND_CODES[m.match] for m in matches], np.int8)
+        keys = [np.asarray(k).tolist() for k in self.rank_keys(entries, kinds, np.array([m.score for m in matches],
+                                                                                       np.float64))]
+        return list(zip(*keys, [m.file for m in matches]))
+
     def sort_key(self, match: Match):
-        """Rank order of matches: every "similar" first, then higher score, then path."""
-        return (match.match != SIMILAR, -match.score, match.file)
+        """:meth:`sort_keys` of one match."""
+        return self.sort_keys([match])[0]
 
     def json_extra(self, delta: float) -> dict:
         """Keys of :meth:`to_json` between ``delta`` and ``results`` (default none)."""
@@ -405,13 +423,17 @@ class CoverResult:
         return self.score_factor(kinds) * np.where(count > 0, total / np.maximum(count, 1), 0.0)
 
     def at_delta(self, delta=None) -> list[Match]:
-        """The ranked matches at ``delta`` (default: ``self.delta``), ordered by :meth:`sort_key`."""
+        """The ranked matches at ``delta`` (default: ``self.delta``), ordered by :meth:`sort_key`: one
+        ``np.lexsort`` of :meth:`rank_keys` and each path's rank among the index's paths (a Python sort
+        by ``sort_key`` took 0.5-1.8 ms for 544-1,664 matches at 4M frames, per re-threshold)."""
         delta = self._delta(delta)
         kinds, (seg_m, seg_s, seg_e) = self._search(delta)
         score = self.scores(delta, kinds, seg_m, seg_s, seg_e)
+        matched = np.flatnonzero(kinds)
+        keys = self.rank_keys(matched, kinds[matched], score[matched])
+        matched = matched[np.lexsort((self._path_rank[matched],) + tuple(reversed(keys)))]
         # Segments per motion: seg_m is sorted, so each motion's segments are one slice. Frame numbers
         # are made local and turned into Python lists in one pass (thousands of matches at 4M frames).
-        matched = np.flatnonzero(kinds)
         lo = np.searchsorted(seg_m, matched, side="left").tolist()
         hi = np.searchsorted(seg_m, matched, side="right").tolist()
         base = self.starts[seg_m] if seg_m.size else np.zeros(0, np.int64)
@@ -420,9 +442,17 @@ class CoverResult:
         names = [KIND_NAMES[k] for k in kinds[matched].tolist()]
         files = [self.files[i] for i in entries]
         segments = [local[a:b] for a, b in zip(lo, hi)]
-        matches = list(map(Match, files, entries, names, score[matched].tolist(), segments))  # positional: 2x faster
-        matches.sort(key=self.sort_key)
-        return matches
+        return list(map(Match, files, entries, names, score[matched].tolist(), segments))  # positional: 2x faster
+
+    @cached_property
+    def _path_rank(self) -> np.ndarray:
+        """``(motions,)`` int64: each entry's rank among the index's paths in Python's string order (the
+        last key of :meth:`sort_key`), once per index."""
+        def compute():
+            rank = np.empty(len(self.files), np.int64)
+            rank[sorted(range(len(self.files)), key=self.files.__getitem__)] = np.arange(len(self.files))
+            return rank
+        return self.index.derived("path_rank", compute)
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64: the smallest :meth:`frame_values` of each motion (threshold-free)."""

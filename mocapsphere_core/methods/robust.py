@@ -223,8 +223,8 @@ class RobustResult(CoverResult):
     def score_factor(self, kinds):
         return np.where(kinds == 1, 1.0, (self.poses - 1) / max(self.poses, 1))
 
-    def sort_key(self, match):
-        return (-match.score, match.file)
+    def rank_keys(self, entries, kinds, scores):
+        return (-scores,)
 
     def json_extra(self, delta):
         return {"radii": [round(float(r), 6) for r in self.radii_at(delta)]}

@@ -53,7 +53,7 @@ every such row).
 The matches are ranked by that verified cost (lower = closer), so the files that really move like
 the query come first; a query that moves about (:func:`.window_checks.travel_kind`: a dance, a climb,
 a dribble) ranks them by their chamfer distance to the query window's poses instead
-(:meth:`VerifiedResult.pose_distances`, :meth:`VerifiedResult.sort_key`). The threshold-free ranking
+(:meth:`VerifiedResult.pose_distances`, :meth:`VerifiedResult.rank_keys`). The threshold-free ranking
 of every file (average precision) puts the retrieved files in that order, then the others by that
 chamfer distance (:meth:`VerifiedResult.file_values`). Every match is verified (and measured), so a
 motion's rank key depends on its own rows and the query only (shards merge exactly).
@@ -355,7 +355,7 @@ class VerifiedResult(RobustResult):
         self.checks = tuple(checks)  # window_checks.query_checks: what a verified path must also satisfy
         self.verified = np.full(len(self.entries), np.nan)
         self.off_course = np.zeros(len(self.entries), dtype=bool)  # best path fails a check
-        # A query that moves about ranks its matches by pose_distances (sort_key), nan until known.
+        # A query that moves about ranks its matches by pose_distances (rank_keys), nan until known.
         self.by_poses = bool(by_poses)
         self.ranked_by = "pose_distance" if self.by_poses else "verified"
         self.pose_distance = np.full(len(self.entries), np.nan)
@@ -375,7 +375,7 @@ class VerifiedResult(RobustResult):
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64, threshold-free: how :meth:`ranking` orders the files the threshold does
-        not retrieve: every motion's :meth:`pose_distances` (kept for :meth:`sort_key`). A file that
+        not retrieve: every motion's :meth:`pose_distances` (kept for :meth:`rank_keys`). A file that
         comes near the query's poses throughout, and holds little else, ranks above one that holds a
         single pose closely (the base's rule: the closest frame to any key pose). mAP cmu / bandai1 /
         bandai2 0.812 / 0.755 / 0.866 -> 0.827 / 0.782 / 0.872 (docs/quality.md, eighth pass). For
@@ -538,7 +538,7 @@ class VerifiedResult(RobustResult):
         return kinds, segs
 
     def at_delta(self, delta=None):
-        """The matches at ``delta``, every one verified first, ranked by :meth:`sort_key`."""
+        """The matches at ``delta``, every one verified first, ranked by :meth:`rank_keys`."""
         matched = np.flatnonzero(self.match_kinds(delta))
         self._verify(matched)
         if self.by_poses:
@@ -546,8 +546,8 @@ class VerifiedResult(RobustResult):
             self.pose_distance[todo] = self.pose_distances(todo)
         return super().at_delta(delta)
 
-    def sort_key(self, match):
-        """Verified cost (lower first), then robust's score, then path; for a query that moves about
+    def rank_keys(self, entries, kinds, scores):
+        """Verified cost (lower first), then robust's score (then the path); for a query that moves about
         (:attr:`by_poses`) its pose distance (:meth:`pose_distances`) first. A function of the motion
         and the query only, so shard-by-shard answers merge into the one-process order.
 
@@ -559,8 +559,8 @@ class VerifiedResult(RobustResult):
         bandai1's 165 queries move about, none of bandai2's); every query ranked so: bandai2 0.872
         -> 0.853 (its raises, which stand, lose 0.05-0.07); F1 does not change (docs/quality.md,
         ninth pass)."""
-        key = (float(self.verified[match.entry]), -match.score, match.file)
-        return (float(self.pose_distance[match.entry]),) + key if self.by_poses else key
+        keys = (self.verified[entries], -scores)
+        return (self.pose_distance[entries],) + keys if self.by_poses else keys
 
     # The base's is a staticmethod; both are called on instances only, with (match)
     def json_row(self, match) -> dict:  # type: ignore[override]
