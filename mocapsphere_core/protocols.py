@@ -64,6 +64,7 @@ class ResultLike(Protocol):
     files: list[str]
     poses: int
     ranked_by: str  # what orders the matches: "score", "verified", "pose_distance"
+    any_order: bool  # the key poses match in any order (a long window that does not repeat)
 
     def at_delta(self, delta=None) -> list: ...
 

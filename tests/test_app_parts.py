@@ -106,6 +106,8 @@ def test_the_results_and_the_evaluation_alone(folder):
     q = Query(clip=WALK, key_poses=[[f] for f in WALK_POSES])  # the default method: its own ranking
     res.show(run_query(lib.index, q), run_query(lib.index, q).delta, q.method)
     assert res.ranking_note() == "ranked by verified cost (time-warped check)"
+    res.result.any_order = True  # as a long window that does not repeat sets it
+    assert res.ranking_note() == "ranked by verified cost (time-warped check); any order"
     res.clear()
     assert res.result is None and res.rows == [] and ev.scores(9) is None and res.ranking_note() == ""
 

@@ -717,7 +717,7 @@ def test_a_long_window_that_does_not_repeat_matches_its_key_poses_in_any_order(c
     assert (hi - lo + 1) * index.entries[index.find("bvh/05_04.bvh")].frame_time >= verified.ANY_ORDER_SECONDS
     result = run_query(index, q, clip_features=feats)
     full, parts = result.patterns()
-    assert result.any_order and set(permutations((1, 2, 3))) <= set(full)
+    assert result.any_order and set(permutations((1, 2, 3))) <= set(full) and result.to_json()["any_order"] is True
     assert set(permutations((1, 2), 2)) | set(permutations((1, 3), 2)) | set(permutations((2, 3), 2)) <= set(parts)
     dances = lambda r: sum(label_of(m.file, labels) == "dance" for m in r.at_delta())  # noqa: E731
     in_order = run_query(index, q, clip_features=feats)
@@ -725,4 +725,4 @@ def test_a_long_window_that_does_not_repeat_matches_its_key_poses_in_any_order(c
     assert dances(result) > dances(in_order)
     walk, walk_feats = loo_query(index, index.find("bvh/02_01.bvh"), "verified")
     cyclic = run_query(index, walk, clip_features=walk_feats)
-    assert not cyclic.any_order and (3, 2, 1) not in cyclic.patterns()[0]
+    assert not cyclic.any_order and (3, 2, 1) not in cyclic.patterns()[0] and cyclic.to_json()["any_order"] is False

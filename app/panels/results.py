@@ -12,6 +12,7 @@ from app.scene import pose_color
 
 from app.state.query import METHODS
 from app.state.text import shown
+from mocapsphere_core.methods.verified import ANY_ORDER_SECONDS
 
 # Logarithmic, over a range where a few pixels of drag are a few per cent: a scale of the automatic
 # radii (robust) or one ball radius (paper) in the 24-D unit-bone-vector space.
@@ -33,7 +34,8 @@ def draw(ui, state) -> None:
         state.set_method(METHOD_NAMES[m])
     help_marker("verified (default): robust's retrieval with travel-direction weights from the query, each\n"
                 "match then checked over time (hands, root motion, turns) and ranked by that check; a query\n"
-                "that moves about (a dance, a climb) ranks its matches by pose distance instead.\n"
+                "that moves about (a dance, a climb) ranks its matches by pose distance instead; a query\n"
+                f"window of {ANY_ORDER_SECONDS:g} s or more whose key poses do not repeat matches them in any order.\n"
                 "robust: a radius per pose chosen automatically, minimum durations, cyclic poses,\n"
                 "ranking by match quality; the slider scales every radius.\n"
                 "paper (exact): the paper's method, one ball radius delta for every pose.")
@@ -64,9 +66,14 @@ def draw(ui, state) -> None:
         imgui.set_tooltip("export every result's matched segments as trimmed BVH files\n"
                           "(right-click a result: only its segments)")
     help_marker("similar: the motion's cover sequence contains the whole Remark Sequence 1..p;\n"
-                "main similar: it contains it with one pose left out.\n"
+                "main similar: it contains it with one pose left out (both in any order of the poses\n"
+                "when the note below says so: a long query window that does not repeat).\n"
                 "Strip: frames coloured by the pose whose cover domain holds them; outlined: matched segments.")
-    imgui.text_disabled(fit_text(state.results.ranking_note(), imgui.get_content_region_avail().x))
+    note = state.results.ranking_note()
+    cut = fit_text(note, imgui.get_content_region_avail().x)
+    imgui.text_disabled(cut)
+    if cut != note and imgui.is_item_hovered():  # the whole note where the panel is too narrow for it
+        imgui.set_tooltip(note)
     imgui.begin_child("rows")
     clipper = imgui.ListClipper()
     clipper.begin(len(state.results.rows), 38)

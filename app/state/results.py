@@ -71,6 +71,8 @@ class Results:
         if self.result is None:
             return ""
         note = RANKED_BY.get(self.result.ranked_by, f"ranked by {self.result.ranked_by}")
+        if self.result.any_order:
+            note += "; any order"  # of the key poses (the help marker says when)
         return "similar first, then " + note if similar_first(self._method) else note
 
     def show(self, result: ResultLike | None, delta: float, method: str) -> None:

@@ -213,12 +213,15 @@ class CoverResult:
             slider's scale (``radius_scale`` in a query file of a ``slider="scale"`` method).
         poses: the number of key poses p.
         entries, files, starts: the index's motions, their paths and row offsets.
+        any_order: the key poses match in any order (the verified method's long window that does not
+            repeat), not only in their Remark Sequence's order (False: as marked).
         ranked_by: what orders the matches (``"score"``; the verified method: ``"verified"`` or
             ``"pose_distance"``), for the app's result list and the JSON header.
     """
 
     method = ""
     ranked_by = "score"
+    any_order = False
 
     def __init__(self, index: IndexLike, query, poses: int, delta: float, auto_delta: float | None = None):
         self.index = index

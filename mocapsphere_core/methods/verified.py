@@ -573,8 +573,8 @@ class VerifiedResult(RobustResult):
 
     def json_extra(self, delta):
         """Robust's header, with what ranks the matches: ``"ranked_by"``: ``"verified"`` or
-        ``"pose_distance"``."""
-        return {**super().json_extra(delta), "ranked_by": self.ranked_by}
+        ``"pose_distance"``, and ``"any_order"``: whether the key poses matched in any order."""
+        return {**super().json_extra(delta), "ranked_by": self.ranked_by, "any_order": self.any_order}
 
 
 def run(index: IndexLike, query, clip: QueryClip) -> VerifiedResult:
