@@ -68,16 +68,14 @@ def hand_reversals(hands: np.ndarray, motion: np.ndarray, step: np.ndarray) -> n
     hands = np.asarray(hands)
     n = len(hands)
     step = np.asarray(step, np.float64)
-    cut = np.flatnonzero(motion[1:] != motion[:-1]) + 1  # rows whose velocity would span two motions
+    starts = _motion_starts(motion)  # rows whose velocity would span two motions
     # Bools, not 0/1 floats: the counts over windows read them as they are (a 228k-row verification:
     # the float64 (n, 2) output and its product with the raised rows were 1.3 of its 5.3 ms).
     out = np.zeros((n, 2), dtype=bool)
-    v = np.zeros(n)
     for hand in range(2):  # two columns, each vectorised over rows (1-D and contiguous: 3x faster)
-        h = hands[:, 3 * hand + SIDEWAYS]  # the change in float64 (cast as it is read: no float64 copy)
-        np.subtract(h[1:], h[:-1], out=v[1:], dtype=np.float64)
+        v = _column_change(hands, 3 * hand + SIDEWAYS, starts)
         v[1:] /= step[1:]
-        v[cut] = 0.0
+        v[starts] = 0.0  # whatever a motion's first step holds
         sign = (v > MIN_SPEED).view(np.int8) - (v < -MIN_SPEED).view(np.int8)
         moving = np.flatnonzero(sign)
         if moving.size > 1:
@@ -115,11 +113,27 @@ def column_changes(hands: np.ndarray, motion: np.ndarray) -> np.ndarray:
         hands: ``(n, 6)`` rows of the ``hands`` array, motions laid end to end (in time order).
         motion: ``(n,)`` motion of each row.
     """
-    h = np.asarray(hands, np.float64)
-    out = np.zeros(h.shape)
-    if len(h) > 1:
-        np.subtract(h[1:], h[:-1], out=out[1:])
-        out[1:][np.asarray(motion)[1:] != np.asarray(motion)[:-1]] = 0.0
+    h = np.asarray(hands)
+    starts = _motion_starts(motion)
+    out = np.empty((len(h), h.shape[1]))
+    for column in range(h.shape[1]):  # six columns, each vectorised over rows
+        out[:, column] = _column_change(h, column, starts)
+    return out
+
+
+def _motion_starts(motion: np.ndarray) -> np.ndarray:
+    """``(k,)`` the rows, after row 0, that start a motion (``motion``: ``(n,)``, each motion's rows
+    adjacent): where a change from the previous row would span two motions."""
+    motion = np.asarray(motion)
+    return np.flatnonzero(motion[1:] != motion[:-1]) + 1
+
+
+def _column_change(hands: np.ndarray, column: int, starts: np.ndarray) -> np.ndarray:
+    """``(n,)`` float64 change of one ``hands`` column from the previous row (0 on row 0 and on the
+    rows ``starts``, :func:`_motion_starts`), subtracted in float64 as it is read (no float64 copy)."""
+    out = np.zeros(len(hands))
+    np.subtract(hands[1:, column], hands[:-1, column], out=out[1:], dtype=np.float64)
+    out[starts] = 0.0
     return out
 
 
@@ -153,7 +167,7 @@ def window_wrist_sums(hands: np.ndarray, motion: np.ndarray, lo: np.ndarray, hi:
     row at once, which a 4M-frame dribble query's lead check held for 1.25M rows (160 MB; this: 4)."""
     h = np.asarray(hands)
     n = len(h)
-    cut = np.flatnonzero(np.asarray(motion)[1:] != np.asarray(motion)[:-1]) + 1  # a motion's first row
+    starts = _motion_starts(motion)
     csum = np.zeros(n + 1)
 
     def summed(values: np.ndarray) -> np.ndarray:  # window_sum of one column (one sequential prefix sum)
@@ -164,9 +178,7 @@ def window_wrist_sums(hands: np.ndarray, motion: np.ndarray, lo: np.ndarray, hi:
     for hand in range(2):  # two wrists, three columns each
         total = np.zeros(n)
         for j in range(3):  # x, y, z: ((x^2 + y^2) + z^2), wrist_paths' (and np.linalg.norm's) order
-            change = np.zeros(n)  # column_changes of one column, in float64
-            np.subtract(h[1:, 3 * hand + j], h[:-1, 3 * hand + j], out=change[1:], dtype=np.float64)
-            change[cut] = 0.0
+            change = _column_change(h, 3 * hand + j, starts)
             steps[:, 3 * hand + j] = summed(np.abs(change, out=change))
             total += np.multiply(change, change, out=change)  # |x|^2 is x^2 to the bit; 0 + x^2 is x^2
         paths[:, hand] = summed(np.sqrt(total, out=total))
@@ -190,13 +202,12 @@ def hand_lead(hands: np.ndarray) -> float:
     """The lead of one window (module docstring): ``log2(left wrist's path / right wrist's path)`` over
     the ``(n, 6)`` ``hands`` rows of one motion, when it is hand-led (``|lead| >= LEAD`` and the leading
     wrist moves up and down at least ``LEAD_VERTICAL`` of its forwards and back), else 0.0."""
-    h = np.asarray(hands, np.float64)
+    h = np.asarray(hands)
     if len(h) < 3:
         return 0.0
-    one = np.zeros(len(h), np.int64)  # the rows of one motion
-    changes = column_changes(h, one)
-    lead, vertical = window_lead(wrist_paths(h, one, changes).sum(axis=0)[None, :],
-                                 np.abs(changes).sum(axis=0)[None, :])
+    # one window over the rows of one motion: the sums the match's HandLeadCheck reads, from one function
+    whole = np.array([0]), np.array([len(h)])
+    lead, vertical = window_lead(*window_wrist_sums(h, np.zeros(len(h), np.int64), *whole))
     if abs(float(lead[0])) < LEAD or float(vertical[0]) < LEAD_VERTICAL:
         return 0.0
     return float(lead[0])

@@ -193,6 +193,16 @@ def part_sequences(p: int) -> list[tuple[int, ...]]:
     return [full[:k] + full[k + 1:] for k in range(p)]
 
 
+def any_order_sequences(p: int) -> tuple[list[tuple[int, ...]], list[tuple[int, ...]]]:
+    """``(full, parts)``: every order of the poses ``1..p``, and every order of any ``p - 1`` of them
+    (sorted): the Remark and part sequences of a query whose key poses may come in any order."""
+    from itertools import combinations, permutations
+
+    poses = remark_sequence(p)
+    return (sorted(permutations(poses)),
+            sorted(order for some in combinations(poses, p - 1) for order in permutations(some)))
+
+
 def interchangeable_patterns(patterns, classes) -> list[tuple[int, ...]]:
     """Every pattern with each pose replaced by any pose of its class, without a pose repeated next
     to itself (a simplified sequence never holds one), sorted and without duplicates.

@@ -134,6 +134,17 @@ def first_frames(index) -> np.ndarray:
     return index.derived("first_frames", lambda: np.array([e.first_frame for e in index.entries], np.int64))
 
 
+def path_ranks(index) -> np.ndarray:
+    """``(motions,)`` int64 each entry's rank among the index's paths in Python's string order (the last
+    key of :meth:`CoverResult.sort_key`, for :meth:`CoverResult.at_delta`'s lexsort), kept per index."""
+    def ranks() -> np.ndarray:
+        paths = [str(e.path) for e in index.entries]
+        out = np.empty(len(paths), np.int64)
+        out[sorted(range(len(paths)), key=paths.__getitem__)] = np.arange(len(paths))
+        return out
+    return index.derived("path_ranks", ranks)
+
+
 def invalid_rows(index) -> np.ndarray:
     """``(k,)`` int64 rows before each motion's ``first_frame`` (never covered), kept per index object."""
     return index.derived("invalid_rows", lambda: np.flatnonzero(~index.row_tables()[0]))
@@ -289,7 +300,7 @@ class CoverResult:
         ``entries`` ``(k,)`` with their ``kinds`` (1 similar, 2 main similar) and ``scores`` (float64):
         :meth:`at_delta` sorts by them and then the path in one ``np.lexsort``, :meth:`sort_key` gives
         the same key for one match. Default: every "similar" first, then higher score."""
-        return (kinds != 1, -scores)
+        return (kinds != KIND_CODES[SIMILAR], -scores)
 
     def sort_keys(self, matches: list[Match]) -> list[tuple]:
         """The rank order's key of each of ``matches``: its :meth:`rank_keys` as Python numbers, then its
@@ -434,7 +445,7 @@ class CoverResult:
         score = self.scores(delta, kinds, seg_m, seg_s, seg_e)
         matched = np.flatnonzero(kinds)
         keys = self.rank_keys(matched, kinds[matched], score[matched])
-        matched = matched[np.lexsort((self._path_rank[matched],) + tuple(reversed(keys)))]
+        matched = matched[np.lexsort((path_ranks(self.index)[matched],) + tuple(reversed(keys)))]
         # Segments per motion: seg_m is sorted, so each motion's segments are one slice. Frame numbers
         # are made local and turned into Python lists in one pass (thousands of matches at 4M frames).
         lo = np.searchsorted(seg_m, matched, side="left").tolist()
@@ -446,16 +457,6 @@ class CoverResult:
         files = [self.files[i] for i in entries]
         segments = [local[a:b] for a, b in zip(lo, hi)]
         return list(map(Match, files, entries, names, score[matched].tolist(), segments))  # positional: 2x faster
-
-    @cached_property
-    def _path_rank(self) -> np.ndarray:
-        """``(motions,)`` int64: each entry's rank among the index's paths in Python's string order (the
-        last key of :meth:`sort_key`), once per index."""
-        def compute():
-            rank = np.empty(len(self.files), np.int64)
-            rank[sorted(range(len(self.files)), key=self.files.__getitem__)] = np.arange(len(self.files))
-            return rank
-        return self.index.derived("path_rank", compute)
 
     def file_values(self) -> np.ndarray:
         """``(motions,)`` float64: the smallest :meth:`frame_values` of each motion (threshold-free)."""

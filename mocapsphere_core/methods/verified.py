@@ -73,7 +73,6 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from itertools import combinations, permutations
 from typing import cast
 
 import numpy as np
@@ -91,7 +90,7 @@ from .registry import Method, register_method
 from .robust import MIN_RELATIVE_COVERAGE, RobustResult, is_cyclic
 from .window_checks import MOVES_ABOUT, CheckRows, query_checks, travel_kind
 from ..root_checks import TRAVEL_SPEED, heading_change, turns
-from ..sequence import interchangeable_patterns
+from ..sequence import any_order_sequences, interchangeable_patterns
 
 NAME = "verified"
 #: Direction-channel weight factor ``consistency ** DIRECTION_POWER`` (see the module docstring).
@@ -445,10 +444,9 @@ class VerifiedResult(RobustResult):
                 full = interchangeable_patterns(full, classes)
                 parts = [x for x in interchangeable_patterns(parts, classes) if x not in set(full)]
             if self.any_order:
-                poses = range(1, self.poses + 1)
-                full = sorted(set(full) | set(permutations(poses)))
-                parts = sorted((set(parts) | {order for some in combinations(poses, self.poses - 1)
-                                              for order in permutations(some)}) - set(full))
+                every, some = any_order_sequences(self.poses)
+                full = sorted(set(full) | set(every))
+                parts = sorted((set(parts) | set(some)) - set(full))
             self._patterns = (full, parts)
         return self._patterns
 
